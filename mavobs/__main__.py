@@ -1,0 +1,5 @@
+import sys
+
+from mavobs.cli import main
+
+sys.exit(main())

@@ -1,0 +1,63 @@
+"""``mavobs`` command line: argument parsing only. Each sub-command lives in
+``mavobs/commands/<name>.py`` with ``add_parser(subparsers)`` and ``run(args) -> int``;
+``main(argv)`` is called directly by the tests."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from mavobs import __version__
+from mavobs.errors import UserError
+
+#: sub-command name -> module under mavobs.commands
+COMMANDS = {
+    "run": "run",
+    "demo": "demo",
+    "replay": "replay",
+    "experiment": "experiment",
+    "tune": "tune",
+    "bench": "bench",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mavobs",
+        description="Nonlinear state observers and controllers for quadrotors, beside a "
+        "MAVLink autopilot (ArduPilot, PX4) or the sim_vehicle emulator.",
+    )
+    parser.add_argument("--version", action="version", version=f"mavobs {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, modname in COMMANDS.items():
+        try:
+            mod = importlib.import_module(f"mavobs.commands.{modname}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"mavobs.commands.{modname}":
+                raise
+            continue  # command not built yet
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None) or not hasattr(args, "func"):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f"mavobs: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("mavobs: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,167 @@
+"""Validated, frozen configuration loaded from TOML (``tomllib``); unknown keys are errors.
+
+Every config file under ``configs/`` maps onto a frozen dataclass. :func:`build` checks each
+key against the dataclass fields, coerces numbers and sequences, and raises
+:class:`ConfigError` with one line naming the file, the key and what is accepted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from mavobs.errors import UserError
+
+#: The repository's configs/ folder (the project is installed editable, see README).
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+T = TypeVar("T")
+
+
+class ConfigError(UserError, ValueError):
+    """A config file or value a user supplied is wrong; the message is one clear line."""
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; a missing or malformed file is a :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, expected a TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file, expected TOML") from None
+
+
+def available(kind: str) -> list[str]:
+    """Names of the config files shipped in ``configs/<kind>/`` (without ``.toml``)."""
+    return sorted(p.stem for p in (CONFIG_DIR / kind).glob("*.toml"))
+
+
+def resolve(kind: str, name_or_path: str | Path) -> Path:
+    """A shipped config by name (``ekbf_smc``) or a path to a TOML file.
+
+    Raises :class:`ConfigError` naming the accepted names when neither exists.
+    """
+    s = str(name_or_path)
+    p = Path(s)
+    if s.endswith(".toml") or p.is_file():
+        if not p.is_file():
+            raise ConfigError(f"{kind[:-1] if kind.endswith('s') else kind} file {s}: no such file")
+        return p
+    cand = CONFIG_DIR / kind / f"{s}.toml"
+    if cand.is_file():
+        return cand
+    names = ", ".join(available(kind)) or "(none)"
+    singular = kind[:-1] if kind.endswith("s") else kind
+    raise ConfigError(f"unknown {singular} '{s}': choose one of {names}, or give a .toml file")
+
+
+def _coerce(value: Any, tp: Any, where: str) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise ConfigError(f"{where}: must be finite, got {value!r}")
+        return v
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
+        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    if origin is typing.Union or str(origin) == "types.UnionType":
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _coerce(value, a, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{where}: bad value {value!r}")
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a table, got {value!r}")
+        return build(tp, value, where)
+    if tp is typing.Any:
+        return value
+    return value
+
+
+def build(cls: type[T], data: dict[str, Any], where: str = "config") -> T:
+    """Build the frozen dataclass ``cls`` from ``data``; unknown or missing keys are errors."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a table")
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    hints = typing.get_type_hints(cls)
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown key '{unknown[0]}' (accepted: {', '.join(sorted(fields))})"
+        )
+    kwargs = {}
+    for name, f in fields.items():
+        if name in data:
+            kwargs[name] = _coerce(data[name], hints[name], f"{where}.{name}")
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"{where}: missing key '{name}'")
+    try:
+        obj = cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{where}: {exc}") from None
+    return obj
+
+
+def load(cls: type[T], kind: str, name_or_path: str | Path, section: str | None = None) -> T:
+    """Resolve ``name_or_path`` in ``configs/<kind>/``, read it and build ``cls`` from it
+    (from the table ``section`` when given)."""
+    path = resolve(kind, name_or_path)
+    data = read_toml(path)
+    if section is not None:
+        if section not in data:
+            raise ConfigError(f"{path}: no [{section}] table")
+        data = data[section]
+    return build(cls, data, where=str(path))
+
+
+def as_array(values, n: int, where: str) -> np.ndarray:
+    """A length-``n`` float vector from a scalar or a sequence (per-axis gains)."""
+    a = np.asarray(values, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape != (n,):
+        raise ConfigError(f"{where}: expected {n} values, got shape {a.shape}")
+    return a

@@ -1,0 +1,62 @@
+"""Rotor mixing of the papers' "+" frame (paper 2 eq. 7-8; paper 1 eq. 8, 10) and motor lag.
+
+``w`` (4,) rotor speeds in rad/s, rotors numbered as in :mod:`mavobs.model.params`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mavobs.model.params import VehicleParams
+from mavobs.model.state import N_INPUT
+
+
+def mixer_matrix(p: VehicleParams) -> np.ndarray:
+    """M (4, 4) with [U1, tau_x, tau_y, tau_z] = M @ w**2."""
+    b, d, l = p.thrust_coeff_n_s2, p.drag_coeff_n_m_s2, p.arm_m
+    return np.array([
+        [b, b, b, b],
+        [0.0, -l * b, 0.0, l * b],      # tau_x = l b (w4^2 - w2^2)
+        [-l * b, 0.0, l * b, 0.0],      # tau_y = l b (w3^2 - w1^2)
+        [-d, d, -d, d],                 # tau_z = d (w2^2 + w4^2 - w1^2 - w3^2)
+    ])
+
+
+def rotor_residual(w: np.ndarray) -> float:
+    """Om = w2 + w4 - w1 - w3 (rad/s), the gyroscopic input (paper 1, paper 2 eq. 8)."""
+    return float(w[1] + w[3] - w[0] - w[2])
+
+
+def inputs_from_rotor_speeds(w: np.ndarray, p: VehicleParams) -> np.ndarray:
+    """u (5,) = [U1, tau_x, tau_y, tau_z, Om] from rotor speeds ``w`` (4,) rad/s."""
+    w = np.asarray(w, dtype=float)
+    u = np.empty(N_INPUT)
+    u[:4] = mixer_matrix(p) @ (w * w)
+    u[4] = rotor_residual(w)
+    return u
+
+
+def rotor_speeds_from_inputs(wrench: np.ndarray, p: VehicleParams) -> np.ndarray:
+    """Rotor speeds (4,) rad/s realising [U1, tau_x, tau_y, tau_z] (first four of ``u``),
+    each squared speed clipped to the rotor limits (so a saturated wrench is not exact)."""
+    w2 = np.linalg.solve(mixer_matrix(p), np.asarray(wrench, dtype=float)[:4])
+    w2 = np.clip(w2, p.rotor_speed_min_rad_s**2, p.rotor_speed_max_rad_s**2)
+    return np.sqrt(w2)
+
+
+def motor_lag_step(w: np.ndarray, w_cmd: np.ndarray, dt: float, tau_s: float) -> np.ndarray:
+    """Exact discretisation of the first-order lag tau dw/dt = w_cmd - w over ``dt`` seconds."""
+    if tau_s <= 0:
+        return np.array(w_cmd, dtype=float)
+    a = np.exp(-dt / tau_s)
+    return a * np.asarray(w, dtype=float) + (1.0 - a) * np.asarray(w_cmd, dtype=float)
+
+
+def throttle_from_rotor_speed(w: np.ndarray, p: VehicleParams) -> np.ndarray:
+    """Normalised motor command 0..1, thrust linear in throttle: t = (w / w_max)^2."""
+    return (np.asarray(w, dtype=float) / p.rotor_speed_max_rad_s) ** 2
+
+
+def rotor_speed_from_throttle(t: np.ndarray, p: VehicleParams) -> np.ndarray:
+    """Inverse of :func:`throttle_from_rotor_speed` (throttle clipped to 0..1)."""
+    return p.rotor_speed_max_rad_s * np.sqrt(np.clip(np.asarray(t, dtype=float), 0.0, 1.0))
