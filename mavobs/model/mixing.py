@@ -60,3 +60,39 @@ def throttle_from_rotor_speed(w: np.ndarray, p: VehicleParams) -> np.ndarray:
 def rotor_speed_from_throttle(t: np.ndarray, p: VehicleParams) -> np.ndarray:
     """Inverse of :func:`throttle_from_rotor_speed` (throttle clipped to 0..1)."""
     return p.rotor_speed_max_rad_s * np.sqrt(np.clip(np.asarray(t, dtype=float), 0.0, 1.0))
+
+
+# --- ArduCopter "+" frame motor outputs ------------------------------------------------------
+#: ArduCopter's "+" frame numbers its motors 1 right, 2 left, 3 front, 4 back (SERVO1..4).
+#: SERVO_TO_ROTOR[k] is the papers' rotor index (0-based: 0 front, 1 right, 2 rear, 3 left) of
+#: servo output k+1. Spin directions are the papers' (see params.py), not ArduCopter's.
+SERVO_TO_ROTOR = (1, 3, 0, 2)
+PWM_MIN_US = 1000.0
+PWM_MAX_US = 2000.0
+
+
+def pwm_from_throttle(t: np.ndarray) -> np.ndarray:
+    """Motor PWM (us) from normalised throttle 0..1 (linear, as MOT_PWM_MIN/MAX 1000/2000)."""
+    return PWM_MIN_US + (PWM_MAX_US - PWM_MIN_US) * np.clip(np.asarray(t, dtype=float), 0.0, 1.0)
+
+
+def throttle_from_pwm(pwm_us: np.ndarray) -> np.ndarray:
+    """Normalised throttle 0..1 from motor PWM (us), clipped."""
+    t = (np.asarray(pwm_us, dtype=float) - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US)
+    return np.clip(t, 0.0, 1.0)
+
+
+def servo_pwm_from_rotor_speeds(w: np.ndarray, p: VehicleParams) -> np.ndarray:
+    """SERVO1..4 PWM (us) for the papers' rotor speeds ``w`` (4,) rad/s."""
+    pwm_rotor = pwm_from_throttle(throttle_from_rotor_speed(w, p))
+    return np.array([pwm_rotor[r] for r in SERVO_TO_ROTOR])
+
+
+def rotor_speeds_from_servo_pwm(pwm_us: np.ndarray, p: VehicleParams) -> np.ndarray:
+    """The papers' rotor speeds (4,) rad/s from SERVO1..4 PWM (us), via the vehicle's rotor
+    model (thrust linear in throttle, see :func:`throttle_from_rotor_speed`)."""
+    w_servo = rotor_speed_from_throttle(throttle_from_pwm(pwm_us), p)
+    w = np.empty(4)
+    for k, r in enumerate(SERVO_TO_ROTOR):
+        w[r] = w_servo[k]
+    return w
