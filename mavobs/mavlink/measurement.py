@@ -1,0 +1,297 @@
+"""Telemetry -> measurements: the one path from MAVLink messages to observer inputs, shared by
+the live companion and tlog replay (a log and a link are read by the same code).
+
+Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it returns a
+:class:`Measurement` on each accepted ATTITUDE (the trigger), else None.
+
+- Time is the autopilot's ``time_boot_ms`` (never the tlog or wall clock): integer
+  microseconds ``t_us``. An ATTITUDE older than the last one is out of order (dropped, counted);
+  equal time is a duplicate (dropped, counted); a jump back of more than ``reset_back_s`` is a
+  reboot and starts a new ``segment``; a forward jump over ``gap_s`` is counted as a gap and
+  flagged on the measurement (``gap=True``) so consumers can reset their observer.
+- Attitude from ATTITUDE (roll, pitch, yaw, body rates FRD) -> model Euler angles and Euler
+  rates (frames.py). Position from LOCAL_POSITION_NED, or from GLOBAL_POSITION_INT about the
+  first fix when LOCAL_POSITION_NED is absent or stale (``position_source='auto'``); NED -> NWU.
+- ``values`` (12,) holds the autopilot's own estimate of every state in model order (its
+  positions, velocities, angles and Euler rates): observers read only their measured channels
+  from it, scoring uses the rest as the reference. ``fresh`` (12,) marks entries updated since
+  the previous measurement; ``have`` (12,) entries received at least once.
+- Inputs: :func:`inputs_from_servo` rebuilds u (5,) from SERVO_OUTPUT_RAW through the vehicle's
+  rotor model; :func:`inputs_from_attitude_target` gives thrust only from ATTITUDE_TARGET.
+
+Messages from other systems than ``sysid`` (when set) are ignored and counted; messages with
+NaN/inf fields are dropped and counted. Nothing here raises on bad telemetry.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mavobs.mavlink import frames
+from mavobs.model import mixing
+from mavobs.model import state as S
+from mavobs.model.params import VehicleParams
+
+EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial radius, for the local tangent plane about the first fix
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One observer-ready sample.
+
+    t_us     int        autopilot time (time_boot_ms * 1000)
+    values   (12,)      autopilot-reported state, model order and frame (NaN where never received)
+    fresh    (12,) bool entries updated since the previous measurement
+    have     (12,) bool entries received at least once
+    segment  int        increments on a time_boot_ms reset (reboot)
+    gap      bool       a forward time gap over the threshold preceded this sample
+    dt_s     float|None seconds since the previous measurement of the same segment (None first)
+    position_source str "local", "global" or "none"
+    """
+
+    t_us: int
+    values: np.ndarray
+    fresh: np.ndarray
+    have: np.ndarray
+    segment: int
+    gap: bool
+    dt_s: float | None
+    position_source: str
+
+
+@dataclass
+class TelemetryStats:
+    """Counters of what the builder saw and dropped (per reason)."""
+
+    accepted: Counter = field(default_factory=Counter)
+    dropped: Counter = field(default_factory=Counter)
+    out_of_order: int = 0
+    duplicates: int = 0
+    resets: int = 0
+    gaps: int = 0
+    other_system: int = 0
+    nonfinite: int = 0
+    max_gap_s: float = 0.0
+
+    def as_dict(self) -> dict:
+        return {
+            "accepted": dict(self.accepted), "dropped": dict(self.dropped),
+            "out_of_order": self.out_of_order, "duplicates": self.duplicates,
+            "resets": self.resets, "gaps": self.gaps, "other_system": self.other_system,
+            "nonfinite": self.nonfinite, "max_gap_s": self.max_gap_s,
+        }
+
+
+def _finite(*vals) -> bool:
+    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals)
+
+
+class MeasurementBuilder:
+    """Stateful telemetry -> :class:`Measurement` converter. See the module docstring.
+
+    sysid, compid    only messages from this source are used (None: the first autopilot seen,
+                     i.e. the first HEARTBEAT/ATTITUDE source, is locked in)
+    position_source  'auto' | 'local' | 'global'
+    gap_s            forward jumps of time_boot_ms beyond this are gaps
+    reset_back_s     backward jumps beyond this are reboots (new segment), smaller ones are
+                     out-of-order packets (unless RESET_AFTER_BACK come in a row)
+    local_stale_s    in 'auto', prefer GLOBAL_POSITION_INT when LOCAL_POSITION_NED is older than this
+    """
+
+    TRIGGER = "ATTITUDE"
+    #: this many ATTITUDEs in a row older than the last accepted one mean a reboot, even when
+    #: the jump back is small (an autopilot that reboots seconds after boot)
+    RESET_AFTER_BACK = 10
+
+    def __init__(self, sysid: int | None = None, compid: int | None = None,
+                 position_source: str = "auto", gap_s: float = 1.0, reset_back_s: float = 5.0,
+                 local_stale_s: float = 1.0):
+        if position_source not in ("auto", "local", "global"):
+            raise ValueError(f"position_source '{position_source}': choose auto, local or global")
+        self.sysid = sysid
+        self.compid = compid
+        self.position_source = position_source
+        self.gap_s = gap_s
+        self.reset_back_s = reset_back_s
+        self.local_stale_s = local_stale_s
+        self.stats = TelemetryStats()
+        self.segment = 0
+        self._values = np.full(S.N_STATE, np.nan)
+        self._have = np.zeros(S.N_STATE, dtype=bool)
+        self._fresh = np.zeros(S.N_STATE, dtype=bool)
+        self._last_att_ms: int | None = None
+        self._back_run = 0
+        self._local_ms: int | None = None
+        self._global_ms: int | None = None
+        self._origin: tuple[float, float, float] | None = None  # lat, lon (deg), alt (m AMSL)
+        self._local_pos: np.ndarray | None = None  # NWU pos (3), vel (3)
+        self._global_pos: np.ndarray | None = None
+        self._src = "none"
+
+    # -- source filtering ----------------------------------------------------------------
+    def _accept_source(self, msg) -> bool:
+        try:
+            sys_id, comp_id = msg.get_srcSystem(), msg.get_srcComponent()
+        except AttributeError:
+            return True
+        if self.sysid is None:
+            t = msg.get_type()
+            if t == "HEARTBEAT" and getattr(msg, "type", None) in (6, 18, 26, 27):
+                return False  # a GCS / onboard controller / ADSB heartbeat: not the vehicle
+            if t in ("HEARTBEAT", "ATTITUDE"):
+                self.sysid, self.compid = sys_id, comp_id
+            else:
+                return False
+        if sys_id != self.sysid or (self.compid is not None and comp_id != self.compid):
+            self.stats.other_system += 1
+            return False
+        return True
+
+    # -- per-message handlers ------------------------------------------------------------
+    def feed(self, msg) -> Measurement | None:
+        """Consume one pymavlink message; return a Measurement when it is an accepted ATTITUDE."""
+        t = msg.get_type()
+        if t not in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HEARTBEAT"):
+            return None
+        if not self._accept_source(msg):
+            return None
+        if t == "HEARTBEAT":
+            return None
+        if t == "LOCAL_POSITION_NED":
+            self._on_local(msg)
+            return None
+        if t == "GLOBAL_POSITION_INT":
+            self._on_global(msg)
+            return None
+        return self._on_attitude(msg)
+
+    def _drop(self, t: str, reason: str) -> None:
+        self.stats.dropped[f"{t}:{reason}"] += 1
+
+    def _on_local(self, m) -> None:
+        vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
+        if not _finite(*vals):
+            self.stats.nonfinite += 1
+            self._drop("LOCAL_POSITION_NED", "nonfinite")
+            return
+        if self._local_ms is not None and m.time_boot_ms <= self._local_ms and \
+                self._local_ms - m.time_boot_ms < self.reset_back_s * 1000:
+            self._drop("LOCAL_POSITION_NED", "old")
+            return
+        self._local_ms = m.time_boot_ms
+        pv = np.concatenate([frames.vec_ned_to_nwu(vals[:3]), frames.vec_ned_to_nwu(vals[3:])])
+        self._local_pos = pv
+        self.stats.accepted["LOCAL_POSITION_NED"] += 1
+        if self.position_source in ("local", "auto"):
+            self._set_pos(pv, "local")
+
+    def _on_global(self, m) -> None:
+        if not _finite(m.lat, m.lon, m.alt, m.vx, m.vy, m.vz):
+            self.stats.nonfinite += 1
+            self._drop("GLOBAL_POSITION_INT", "nonfinite")
+            return
+        if m.lat == 0 and m.lon == 0:
+            self._drop("GLOBAL_POSITION_INT", "nofix")
+            return
+        if self._global_ms is not None and m.time_boot_ms <= self._global_ms and \
+                self._global_ms - m.time_boot_ms < self.reset_back_s * 1000:
+            self._drop("GLOBAL_POSITION_INT", "old")
+            return
+        self._global_ms = m.time_boot_ms
+        lat, lon, alt = m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3
+        if self._origin is None:
+            self._origin = (lat, lon, alt)
+        lat0, lon0, alt0 = self._origin
+        north = math.radians(lat - lat0) * EARTH_RADIUS_M
+        east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
+        down = -(alt - alt0)
+        pos = frames.vec_ned_to_nwu((north, east, down))
+        vel = frames.vec_ned_to_nwu((m.vx * 0.01, m.vy * 0.01, m.vz * 0.01))
+        pv = np.concatenate([pos, vel])
+        self._global_pos = pv
+        self.stats.accepted["GLOBAL_POSITION_INT"] += 1
+        use_global = self.position_source == "global" or (
+            self.position_source == "auto" and (
+                self._local_ms is None or m.time_boot_ms - self._local_ms > self.local_stale_s * 1000))
+        if use_global:
+            self._set_pos(pv, "global")
+
+    def _set_pos(self, pv: np.ndarray, src: str) -> None:
+        self._values[S.POS] = pv[:3]
+        self._values[S.VEL] = pv[3:]
+        self._have[S.POS] = self._have[S.VEL] = True
+        self._fresh[S.POS] = self._fresh[S.VEL] = True
+        self._src = src
+
+    def _on_attitude(self, m) -> Measurement | None:
+        vals = (m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed)
+        if not _finite(*vals):
+            self.stats.nonfinite += 1
+            self._drop("ATTITUDE", "nonfinite")
+            return None
+        t_ms = int(m.time_boot_ms)
+        gap = False
+        dt_s = None
+        if self._last_att_ms is not None:
+            d = t_ms - self._last_att_ms
+            if d == 0:
+                self.stats.duplicates += 1
+                self._drop("ATTITUDE", "duplicate")
+                return None
+            if d < 0:
+                self._back_run += 1
+                if -d < self.reset_back_s * 1000 and self._back_run < self.RESET_AFTER_BACK:
+                    self.stats.out_of_order += 1
+                    self._drop("ATTITUDE", "out_of_order")
+                    return None
+                self._back_run = 0
+                self.stats.resets += 1
+                self.segment += 1
+                self._local_ms = self._global_ms = None
+            else:
+                self._back_run = 0
+                dt_s = d / 1000.0
+                self.stats.max_gap_s = max(self.stats.max_gap_s, dt_s)
+                if dt_s > self.gap_s:
+                    self.stats.gaps += 1
+                    gap = True
+        self._last_att_ms = t_ms
+        att = frames.euler_ned_to_model(m.roll, m.pitch, m.yaw)
+        rates = frames.body_rates_frd_to_model_euler_rates(att, (m.rollspeed, m.pitchspeed, m.yawspeed))
+        self._values[S.ATT] = att
+        self._values[S.RATE] = rates
+        self._have[S.ATT] = self._have[S.RATE] = True
+        self._fresh[S.ATT] = self._fresh[S.RATE] = True
+        self.stats.accepted["ATTITUDE"] += 1
+        meas = Measurement(
+            t_us=t_ms * 1000, values=self._values.copy(), fresh=self._fresh.copy(),
+            have=self._have.copy(), segment=self.segment, gap=gap,
+            dt_s=None if gap else dt_s, position_source=self._src,
+        )
+        self._fresh[:] = False
+        return meas
+
+
+def inputs_from_servo(msg, vehicle: VehicleParams) -> np.ndarray | None:
+    """u (5,) [U1, tau_x, tau_y, tau_z, Om] from SERVO_OUTPUT_RAW servo1..4 through the rotor
+    model (mixing.rotor_speeds_from_servo_pwm). None when the outputs are absent (0) or not finite."""
+    pwm = np.array([msg.servo1_raw, msg.servo2_raw, msg.servo3_raw, msg.servo4_raw], dtype=float)
+    if not np.all(np.isfinite(pwm)) or np.any(pwm <= 0):
+        return None
+    w = mixing.rotor_speeds_from_servo_pwm(pwm, vehicle)
+    return mixing.inputs_from_rotor_speeds(w, vehicle)
+
+
+def inputs_from_attitude_target(msg, vehicle: VehicleParams, hover_thrust_norm: float) -> np.ndarray | None:
+    """u (5,) with only U1 from ATTITUDE_TARGET.thrust (0..1, hover at ``hover_thrust_norm``,
+    thrust linear in the normalised value); torques are unknown there and left 0."""
+    th = msg.thrust
+    if not _finite(th) or not 0.0 <= th <= 1.0 or not hover_thrust_norm > 0:
+        return None
+    u = np.zeros(S.N_INPUT)
+    u[S.U_THRUST] = vehicle.hover_thrust_n * th / hover_thrust_norm
+    return u
