@@ -20,7 +20,7 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
   rotor model; :func:`inputs_from_attitude_target` gives thrust only from ATTITUDE_TARGET.
 
 Messages from other systems than ``sysid`` (when set) are ignored and counted; messages with
-NaN/inf fields are dropped and counted. Nothing here raises on bad telemetry.
+NaN/inf or physically impossible fields (``MAX_*`` bounds) are dropped and counted. Nothing here raises on bad telemetry.
 """
 
 from __future__ import annotations
@@ -88,6 +88,17 @@ class TelemetryStats:
 
 def _finite(*vals) -> bool:
     return all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals)
+
+
+#: physical bounds beyond which a field is corrupt or hostile, not a measurement
+MAX_ANGLE_RAD = 2 * math.pi + 0.01     # some autopilots report yaw in [0, 2 pi)
+MAX_RATE_RAD_S = 100.0                 # ~5700 deg/s, far beyond any multirotor gyro range
+MAX_POS_M = 1.0e6                      # local frame extent
+MAX_VEL_M_S = 300.0
+
+
+def _within(vals, bound) -> bool:
+    return all(abs(v) <= bound for v in vals)
 
 
 class MeasurementBuilder:
@@ -178,6 +189,9 @@ class MeasurementBuilder:
             self.stats.nonfinite += 1
             self._drop("LOCAL_POSITION_NED", "nonfinite")
             return
+        if not (_within(vals[:3], MAX_POS_M) and _within(vals[3:], MAX_VEL_M_S)):
+            self._drop("LOCAL_POSITION_NED", "out_of_range")
+            return
         if self._local_ms is not None and m.time_boot_ms <= self._local_ms and \
                 self._local_ms - m.time_boot_ms < self.reset_back_s * 1000:
             self._drop("LOCAL_POSITION_NED", "old")
@@ -193,6 +207,10 @@ class MeasurementBuilder:
         if not _finite(m.lat, m.lon, m.alt, m.vx, m.vy, m.vz):
             self.stats.nonfinite += 1
             self._drop("GLOBAL_POSITION_INT", "nonfinite")
+            return
+        if abs(m.lat) > 900_000_000 or abs(m.lon) > 1_800_000_000 or \
+                not _within((m.vx * 0.01, m.vy * 0.01, m.vz * 0.01), MAX_VEL_M_S):
+            self._drop("GLOBAL_POSITION_INT", "out_of_range")
             return
         if m.lat == 0 and m.lon == 0:
             self._drop("GLOBAL_POSITION_INT", "nofix")
@@ -232,6 +250,9 @@ class MeasurementBuilder:
         if not _finite(*vals):
             self.stats.nonfinite += 1
             self._drop("ATTITUDE", "nonfinite")
+            return None
+        if not (_within(vals[:3], MAX_ANGLE_RAD) and _within(vals[3:], MAX_RATE_RAD_S)):
+            self._drop("ATTITUDE", "out_of_range")
             return None
         t_ms = int(m.time_boot_ms)
         gap = False
