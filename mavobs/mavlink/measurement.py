@@ -11,7 +11,15 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
   flagged on the measurement (``gap=True``) so consumers can reset their observer.
 - Attitude from ATTITUDE (roll, pitch, yaw, body rates FRD) -> model Euler angles and Euler
   rates (frames.py). Position from LOCAL_POSITION_NED, or from GLOBAL_POSITION_INT about the
-  first fix when LOCAL_POSITION_NED is absent or stale (``position_source='auto'``); NED -> NWU.
+  first fix when LOCAL_POSITION_NED is absent, stale or sparse (``position_source='auto'``:
+  GLOBAL_POSITION_INT is preferred once it has arrived clearly more often than
+  LOCAL_POSITION_NED in the segment, so two frames are not interleaved); NED -> NWU.
+  A jump of GLOBAL_POSITION_INT.alt that the reported vertical speed cannot explain (the
+  altitude datum changing, e.g. ArduPilot reporting relative altitude as ``alt`` until the
+  EKF origin is set, then AMSL) re-anchors the origin's altitude so the position stays
+  continuous (counted as ``datum_jumps``).
+- ``unwrap_yaw=True`` (optional) keeps psi continuous within a segment instead of wrapped
+  to [-pi, pi), for observers that must not see a 2 pi step.
 - ``values`` (12,) holds the autopilot's own estimate of every state in model order (its
   positions, velocities, angles and Euler rates): observers read only their measured channels
   from it, scoring uses the rest as the reference. ``fresh`` (12,) marks entries updated since
@@ -76,6 +84,8 @@ class TelemetryStats:
     other_system: int = 0
     nonfinite: int = 0
     max_gap_s: float = 0.0
+    datum_jumps: int = 0
+    source_switches: int = 0
 
     def as_dict(self) -> dict:
         return {
@@ -83,6 +93,7 @@ class TelemetryStats:
             "out_of_order": self.out_of_order, "duplicates": self.duplicates,
             "resets": self.resets, "gaps": self.gaps, "other_system": self.other_system,
             "nonfinite": self.nonfinite, "max_gap_s": self.max_gap_s,
+            "datum_jumps": self.datum_jumps, "source_switches": self.source_switches,
         }
 
 
@@ -95,6 +106,11 @@ MAX_ANGLE_RAD = 2 * math.pi + 0.01     # some autopilots report yaw in [0, 2 pi)
 MAX_RATE_RAD_S = 100.0                 # ~5700 deg/s, far beyond any multirotor gyro range
 MAX_POS_M = 1.0e6                      # local frame extent
 MAX_VEL_M_S = 300.0
+#: a GLOBAL_POSITION_INT altitude step this much beyond what vz explains is a datum change
+DATUM_JUMP_M = 50.0
+#: in 'auto', GLOBAL_POSITION_INT wins once it has this many samples and this ratio over local
+DENSER_MIN_COUNT = 10
+DENSER_RATIO = 1.5
 
 
 def _within(vals, bound) -> bool:
@@ -111,6 +127,7 @@ class MeasurementBuilder:
     reset_back_s     backward jumps beyond this are reboots (new segment), smaller ones are
                      out-of-order packets (unless RESET_AFTER_BACK come in a row)
     local_stale_s    in 'auto', prefer GLOBAL_POSITION_INT when LOCAL_POSITION_NED is older than this
+    unwrap_yaw       keep psi continuous within a segment (default False: wrapped to [-pi, pi))
     """
 
     TRIGGER = "ATTITUDE"
@@ -120,7 +137,7 @@ class MeasurementBuilder:
 
     def __init__(self, sysid: int | None = None, compid: int | None = None,
                  position_source: str = "auto", gap_s: float = 1.0, reset_back_s: float = 5.0,
-                 local_stale_s: float = 1.0):
+                 local_stale_s: float = 1.0, unwrap_yaw: bool = False):
         if position_source not in ("auto", "local", "global"):
             raise ValueError(f"position_source '{position_source}': choose auto, local or global")
         self.sysid = sysid
@@ -129,6 +146,11 @@ class MeasurementBuilder:
         self.gap_s = gap_s
         self.reset_back_s = reset_back_s
         self.local_stale_s = local_stale_s
+        self.unwrap_yaw = unwrap_yaw
+        self._psi_last: float | None = None
+        self._n_local = 0   # accepted in the current segment (for the 'auto' density rule)
+        self._n_global = 0
+        self._last_alt_m: float | None = None
         self.stats = TelemetryStats()
         self.segment = 0
         self._values = np.full(S.N_STATE, np.nan)
@@ -200,7 +222,9 @@ class MeasurementBuilder:
         pv = np.concatenate([frames.vec_ned_to_nwu(vals[:3]), frames.vec_ned_to_nwu(vals[3:])])
         self._local_pos = pv
         self.stats.accepted["LOCAL_POSITION_NED"] += 1
-        if self.position_source in ("local", "auto"):
+        self._n_local += 1
+        if self.position_source == "local" or (
+                self.position_source == "auto" and not self._global_denser()):
             self._set_pos(pv, "local")
 
     def _on_global(self, m) -> None:
@@ -219,10 +243,20 @@ class MeasurementBuilder:
                 self._global_ms - m.time_boot_ms < self.reset_back_s * 1000:
             self._drop("GLOBAL_POSITION_INT", "old")
             return
+        prev_ms = self._global_ms
         self._global_ms = m.time_boot_ms
         lat, lon, alt = m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3
         if self._origin is None:
             self._origin = (lat, lon, alt)
+        elif self._last_alt_m is not None:
+            dt = 0.0 if prev_ms is None else (m.time_boot_ms - prev_ms) / 1000.0
+            # vz explains the step only over a short forward interval (not across a reboot)
+            expected = -m.vz * 0.01 * dt if 0.0 < dt <= self.reset_back_s else 0.0
+            jump = (alt - self._last_alt_m) - expected
+            if abs(jump) > DATUM_JUMP_M:   # datum change, not motion: keep the position continuous
+                self._origin = (self._origin[0], self._origin[1], self._origin[2] + jump)
+                self.stats.datum_jumps += 1
+        self._last_alt_m = alt
         lat0, lon0, alt0 = self._origin
         north = math.radians(lat - lat0) * EARTH_RADIUS_M
         east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
@@ -232,13 +266,20 @@ class MeasurementBuilder:
         pv = np.concatenate([pos, vel])
         self._global_pos = pv
         self.stats.accepted["GLOBAL_POSITION_INT"] += 1
+        self._n_global += 1
         use_global = self.position_source == "global" or (
             self.position_source == "auto" and (
-                self._local_ms is None or m.time_boot_ms - self._local_ms > self.local_stale_s * 1000))
+                self._local_ms is None or self._global_denser()
+                or m.time_boot_ms - self._local_ms > self.local_stale_s * 1000))
         if use_global:
             self._set_pos(pv, "global")
 
+    def _global_denser(self) -> bool:
+        return self._n_global >= DENSER_MIN_COUNT and self._n_global > DENSER_RATIO * self._n_local
+
     def _set_pos(self, pv: np.ndarray, src: str) -> None:
+        if self._src != "none" and src != self._src:
+            self.stats.source_switches += 1
         self._values[S.POS] = pv[:3]
         self._values[S.VEL] = pv[3:]
         self._have[S.POS] = self._have[S.VEL] = True
@@ -273,6 +314,8 @@ class MeasurementBuilder:
                 self.stats.resets += 1
                 self.segment += 1
                 self._local_ms = self._global_ms = None
+                self._n_local = self._n_global = 0
+                self._psi_last = None
             else:
                 self._back_run = 0
                 dt_s = d / 1000.0
@@ -282,6 +325,10 @@ class MeasurementBuilder:
                     gap = True
         self._last_att_ms = t_ms
         att = frames.euler_ned_to_model(m.roll, m.pitch, m.yaw)
+        if self.unwrap_yaw:
+            if self._psi_last is not None:
+                att[2] = self._psi_last + frames.wrap_pi(att[2] - self._psi_last)
+            self._psi_last = float(att[2])
         rates = frames.body_rates_frd_to_model_euler_rates(att, (m.rollspeed, m.pitchspeed, m.yawspeed))
         self._values[S.ATT] = att
         self._values[S.RATE] = rates
