@@ -36,7 +36,7 @@ from mavobs.model.disturbances import Gust, input_disturbance_vector
 from mavobs.model.dynamics import hover_input
 from mavobs.model.params import VehicleParams
 from mavobs.model.state import ATT, N_INPUT, N_STATE, POS, U_OMEGA_R
-from mavobs.observers.base import ObserverInputError
+from mavobs.errors import UserError
 
 DIVERGED_ABS = 1e6
 
@@ -192,7 +192,7 @@ def simulate(
             if i > 0:
                 try:
                     est = observer.step(y, u_obs, observer_dt)
-                except ObserverInputError as exc:
+                except UserError as exc:  # ObserverInputError: NaN/inf reached the observer
                     diverged, reason = True, f"observer rejected input at t={t:.3f}s: {exc}"
                     break
                 x_hat = np.asarray(est.x, dtype=float)
@@ -205,7 +205,12 @@ def simulate(
         if i % k_ctl == 0:
             ref = ref_of(t)
             if controller is not None:
-                cmd = controller.update(t, x_hat if feedback == "estimate" else x.copy(), ref, control_dt)
+                try:
+                    cmd = controller.update(t, x_hat if feedback == "estimate" else x.copy(),
+                                            ref, control_dt)
+                except UserError as exc:  # ControllerInputError on a non-finite estimate
+                    diverged, reason = True, f"controller rejected input at t={t:.3f}s: {exc}"
+                    break
                 wrench = np.asarray(cmd.wrench, dtype=float)
                 att_t = np.asarray(cmd.att_target_rad, dtype=float)
                 if not np.all(np.isfinite(wrench)):
