@@ -1,0 +1,81 @@
+"""Helpers shared by the observers: vehicle and config resolution, measured-index arrays,
+per-channel gain vectors, angle wrapping of innovations. No I/O beyond config loading at
+construction (never inside ``step``)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from mavobs import config as _config
+from mavobs.model import state as S
+from mavobs.model.params import VehicleParams, load_vehicle
+from mavobs.observers.base import check_mask
+
+#: attitude indices whose innovation is wrapped to (-pi, pi]
+ANGLE_IDX = np.arange(S.ATT.start, S.ATT.stop)
+
+
+def resolve_vehicle(vehicle) -> VehicleParams:
+    """A :class:`VehicleParams`, or the name/path of a vehicle TOML."""
+    if isinstance(vehicle, VehicleParams):
+        return vehicle
+    if isinstance(vehicle, (str, Path)):
+        return load_vehicle(vehicle)
+    raise _config.ConfigError(f"vehicle must be a VehicleParams or a vehicle name, got {vehicle!r}")
+
+
+def resolve_config(cls, name: str, cfg):
+    """``cfg`` None -> configs/observers/<name>.toml; a dataclass instance of ``cls`` as is;
+    a str/Path -> that shipped name or TOML file; a dict -> built and validated."""
+    if cfg is None:
+        return _config.load(cls, "observers", name)
+    if isinstance(cfg, cls):
+        return cfg
+    if isinstance(cfg, dict):
+        return _config.build(cls, cfg, where=f"{name} config")
+    if isinstance(cfg, (str, Path)):
+        return _config.load(cls, "observers", cfg)
+    if dataclasses.is_dataclass(cfg):
+        raise _config.ConfigError(
+            f"{name}: config must be a {cls.__name__}, got a {type(cfg).__name__}")
+    raise _config.ConfigError(f"{name}: config must be a {cls.__name__}, a dict or a TOML name")
+
+
+def mask_or_default(mask, default) -> np.ndarray:
+    return check_mask(default if mask is None else mask)
+
+
+def wrap_angle(a):
+    """Wrap radians into [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def innovation(y: np.ndarray, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(12,) y - x on measured channels (angle entries wrapped), 0 elsewhere."""
+    e = np.zeros(S.N_STATE)
+    e[mask] = y[mask] - x[mask]
+    e[ANGLE_IDX] = np.where(mask[ANGLE_IDX], wrap_angle(e[ANGLE_IDX]), 0.0)
+    return e
+
+
+def channel_vector(values, where: str) -> np.ndarray:
+    """Six per-channel values in state.CHANNELS order (phi, theta, psi, x, y, z) from a scalar
+    or a 6-sequence, all > 0."""
+    a = _config.as_array(values, len(S.CHANNELS), where)
+    if not np.all(a > 0):
+        raise _config.ConfigError(f"{where}: every value must be > 0, got {a.tolist()}")
+    return a
+
+
+def positive(value: float, where: str) -> float:
+    if not value > 0:
+        raise _config.ConfigError(f"{where}: must be > 0, got {value}")
+    return float(value)
+
+
+def n_substeps(dt: float, h_max: float) -> int:
+    """Number of equal sub-steps so that each is <= h_max."""
+    return max(1, int(np.ceil(dt / h_max - 1e-9)))
