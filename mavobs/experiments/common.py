@@ -38,7 +38,7 @@ def observer(name: str, vehicle, mask=None, cfg=None):
         raise Missing(f"observer '{name}' not available ({exc})") from None
     except config.ConfigError as exc:
         if "unknown observer" in str(exc):
-            raise Missing(f"observer '{name}' not available ({exc})") from None
+            raise Missing(f"observer '{name}' not built yet") from None
         raise
 
 
@@ -50,7 +50,7 @@ def controller(name: str, vehicle, cfg=None):
         raise Missing(f"controller '{name}' not available ({exc})") from None
     except config.ConfigError as exc:
         if "unknown controller" in str(exc):
-            raise Missing(f"controller '{name}' not available ({exc})") from None
+            raise Missing(f"controller '{name}' not built yet") from None
         raise
 
 

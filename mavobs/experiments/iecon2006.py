@@ -1,0 +1,167 @@
+"""Paper 3 (iecon2006): the coupled discrete-time controller and observer on the vertical helix
+``Xref = 0.2 cos(0.12 k)``, ``Yref = 0.2 sin(0.12 k)``, ``Zref = 0.01 k - 0.1``, ``psi_ref = pi/4``
+at Ts = 1/14 s (section IV.B); positions and Euler angles measured, velocities estimated.
+
+The vehicle starts at rest at the origin; the observer starts off (positions [-10, -10, 10] cm,
+velocities 0.08 m/s, angles (psi, theta, phi) = (8, 10, 10) deg, rates 0.48 rad/s, the
+paper's initial conditions). The plant is the continuous model at 1/70 of Ts (RK4); controller
+and observer run at Ts with the input held between samples. A second run corrupts the
+measurements with zero-mean Gaussian noise of standard deviation 5 % of each measured value
+(the paper's "amplitude equivalent to 5 % on the corresponding measures"; our reading).
+
+Claims (DIGEST.md, paper 3): the estimation error converges faster than the tracking error
+(the observer reacts before the controller: convergence time = when the error norm falls to
+``conv_frac`` of its initial value and stays there, :func:`mavobs.metrics.convergence_time`,
+on the position errors, metres, for both); the helix is tracked; still tracked with 5 % noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavobs import metrics
+from mavobs.experiments import common
+from mavobs.experiments.claims import Outcome
+from mavobs.model.params import load_vehicle
+from mavobs.model.state import MASK_POSE, PHI, POS, PSI, THETA, VEL, RATE, zero_state
+from mavobs.simulate import simulate
+
+NAME = "iecon2006"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """configs/experiments/iecon2006.toml (every field documented there)."""
+
+    vehicle: str = "iecon2006"
+    mission: str = "helix"
+    ts_s: float = 1.0 / 14.0
+    physics_substeps: int = 70
+    duration_s: float = 20.0
+    quick_duration_s: float = 6.0
+    observer: str = "iecon2006"
+    controller: str = "iecon2006"
+    est_pos0_m: tuple[float, float, float] = (-0.1, -0.1, 0.1)
+    est_vel0_m_s: tuple[float, float, float] = (0.08, 0.08, 0.08)
+    est_att0_deg: tuple[float, float, float] = (10.0, 10.0, 8.0)
+    est_rate0_rad_s: tuple[float, float, float] = (0.48, 0.48, 0.48)
+    noise_rel: float = 0.05
+    conv_frac: float = 0.1
+    track_from_frac: float = 0.5
+    track_tol_m: float = 0.02
+    noisy_track_tol_m: float = 0.05
+
+
+def load(path=None) -> Scenario:
+    return common.load_scenario(Scenario, NAME, path)
+
+
+def initial_estimate(sc: Scenario) -> np.ndarray:
+    x = zero_state()
+    x[POS] = sc.est_pos0_m
+    x[VEL] = sc.est_vel0_m_s
+    x[PHI], x[THETA], x[PSI] = np.radians(sc.est_att0_deg)
+    x[RATE] = sc.est_rate0_rad_s
+    return x
+
+
+def _run(sc, veh, T, noise_rel, seed):
+    obs = common.observer(sc.observer, veh, mask=MASK_POSE)
+    ctl = common.controller(sc.controller, veh)
+    traj = common.trajectory(sc.mission)
+    return simulate(veh, obs, ctl, traj, zero_state(), initial_estimate(sc), T,
+                    physics_dt=sc.ts_s / sc.physics_substeps, observer_dt=sc.ts_s,
+                    control_dt=sc.ts_s, noise_rel=noise_rel, seed=seed)
+
+
+def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
+    sc = load(config)
+    out = Outcome(NAME)
+    veh = load_vehicle(sc.vehicle)
+    T = sc.quick_duration_s if quick else sc.duration_s
+    c_fast = "estimation error converges faster than the tracking error (position)"
+    c_track = f"helix tracked at Ts = {sc.ts_s:.4g} s"
+    c_noise = f"still tracking with {sc.noise_rel:.0%} measurement noise"
+    try:
+        clean = _run(sc, veh, T, 0.0, seed)
+    except common.Missing as exc:
+        for c, p in ((c_fast, "observer reacts before the controller (Fig. 3)"),
+                     (c_track, "good tracking (Fig. 3)"), (c_noise, "good performance")):
+            out.blocked(c, p, str(exc))
+        return out
+    out.runs["clean"] = clean
+    if clean.diverged:
+        out.add(c_track, "good tracking (Fig. 3)", f"diverged: {clean.reason}", False)
+        return out
+    e_est = np.linalg.norm(clean.est_error[:, POS], axis=1)
+    e_trk = np.linalg.norm(clean.pos_error, axis=1)
+    t_est = metrics.convergence_time(clean.t, e_est, sc.conv_frac * e_est[0])
+    t_trk = metrics.convergence_time(clean.t, e_trk, sc.conv_frac * e_trk[0])
+    out.numbers.update(t_est_s=t_est, t_track_s=t_trk)
+    out.add(c_fast, f"observer reacts before the controller (Fig. 3); we compare the times to "
+            f"{sc.conv_frac:.0%} of the initial error",
+            f"estimation {t_est:.2f} s ({t_est / sc.ts_s:.0f} samples), tracking {t_trk:.2f} s "
+            f"({t_trk / sc.ts_s:.0f} samples)", t_est < t_trk)
+    late = clean.after(sc.track_from_frac * T)
+    rms_c = float(np.sqrt(np.mean(e_trk[late] ** 2)))
+    out.numbers["rms_track_clean_m"] = rms_c
+    out.add(c_track, f"good tracking (Fig. 3); we test RMS over t >= {sc.track_from_frac * T:g} s"
+            f" < {sc.track_tol_m:g} m", f"RMS position error {rms_c * 100:.2f} cm", rms_c < sc.track_tol_m)
+    noisy = _run(sc, veh, T, sc.noise_rel, seed)
+    out.runs["noisy"] = noisy
+    if noisy.diverged:
+        out.add(c_noise, "good performance and robustness", f"diverged: {noisy.reason}", False)
+        return out
+    e_n = np.linalg.norm(noisy.pos_error, axis=1)
+    rms_n = float(np.sqrt(np.mean(e_n[noisy.after(sc.track_from_frac * T)] ** 2)))
+    rms_meas = float(metrics.rms(np.linalg.norm(noisy.y[:, POS] - noisy.x[:, POS], axis=1)))
+    out.numbers["rms_track_noisy_m"] = rms_n
+    out.add(c_noise, f"good performance and robustness; we test RMS < {sc.noisy_track_tol_m:g} m",
+            f"RMS position error {rms_n * 100:.2f} cm (measurement noise RMS "
+            f"{rms_meas * 100:.2f} cm)", rms_n < sc.noisy_track_tol_m)
+    return out
+
+
+def plot(out: Outcome, out_dir) -> list:
+    from mavobs.experiments import plots
+
+    paths = []
+    for key, res in out.runs.items():
+        fig, ax = plots.grid(3, 2, f"{NAME} ({key}): actual (solid), estimate (dotted), "
+                             "desired (dashed) (cf. Fig. 3)")
+        for i in range(3):
+            ax[i, 0].plot(res.t, res.ref_pos[:, i], "k--")
+            ax[i, 0].plot(res.t, res.x[:, i])
+            ax[i, 0].plot(res.t, res.x_hat[:, i], ":")
+            plots.label(ax[i, 0], i)
+        for i, k in enumerate((PSI, THETA, PHI)):
+            if k == PSI:
+                ax[i, 1].plot(res.t, res.ref_yaw, "k--")
+            ax[i, 1].plot(res.t, res.x[:, k])
+            ax[i, 1].plot(res.t, res.x_hat[:, k], ":")
+            plots.label(ax[i, 1], k)
+        paths.append(plots.save(fig, out_dir, f"{NAME}_{key}"))
+        fig, ax = plots.grid(3, 2, f"{NAME} ({key}): velocities and their estimates (cf. Fig. 4)")
+        for i in range(3):
+            ax[i, 0].plot(res.t, res.x[:, 3 + i])
+            ax[i, 0].plot(res.t, res.x_hat[:, 3 + i], ":")
+            plots.label(ax[i, 0], 3 + i)
+            ax[i, 1].plot(res.t, res.x[:, 9 + i])
+            ax[i, 1].plot(res.t, res.x_hat[:, 9 + i], ":")
+            plots.label(ax[i, 1], 9 + i)
+        paths.append(plots.save(fig, out_dir, f"{NAME}_{key}_velocities"))
+    if "clean" in out.runs:
+        import matplotlib.pyplot as plt
+
+        res = out.runs["clean"]
+        fig = plt.figure(figsize=(6, 5))
+        a3 = fig.add_subplot(projection="3d")
+        a3.plot(*res.ref_pos.T, "k--", label="desired")
+        a3.plot(*res.x[:, POS].T, label="actual")
+        a3.legend()
+        fig.suptitle(f"{NAME}: helix in 3D (cf. Fig. 2)")
+        paths.append(plots.save(fig, out_dir, f"{NAME}_helix3d"))
+    return paths

@@ -1,0 +1,227 @@
+"""Paper 4 (smfo2023): disturbance reconstruction by the sliding-mode classical observer (SMCO)
+and its Riemann-Liouville fractional version (SMFO), Section 4 and Table 3.
+
+The paper simulates its linearised hover model open loop, all 12 states measured, Ts = 25 ms,
+with bounded additive input disturbances xi_1 sine, xi_2 square, xi_3 sawtooth, one per run,
+from non-zero initial conditions. It prints neither amplitudes, periods nor the disturbed input
+channel; configs/experiments/smfo2023.toml chooses them (thrust channel U1, so that the plant
+stays level and the nonlinear plant coincides with the paper's linear model). Our plant is the
+nonlinear model (RK4 at 1 kHz) at hover thrust plus xi(t); the observers step every 25 ms with
+the commanded (undisturbed) input and never see xi.
+
+The observers' disturbance estimate is the filtered equivalent injection (12,) in state
+coordinates (paper 4 eq. 24: v -> D2 xi on the sliding surface); it is mapped to the input
+channels by least squares through the observer's input matrix (``input_matrix`` of the observer
+if it has one, else the continuous hover linearisation's df/du), ``xi_hat = pinv(D) d_hat``.
+
+Indices (:mod:`mavobs.metrics`) on the reconstruction error e = xi_hat - xi of the disturbed
+channel, over the whole run: MSE = mean e^2, FPM = mean e, SPM = mean (e - FPM)^2; BQR names the
+observer with both the smaller MSE and SPM. The paper's Table 3 is printed beside ours; the
+absolute values are not comparable (unknown amplitudes, and the paper's SPM > MSE shows it
+computes its moments differently, see mavobs.metrics).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavobs import metrics
+from mavobs.experiments import common
+from mavobs.experiments.claims import Outcome
+from mavobs.model.disturbances import InputDisturbance
+from mavobs.model.dynamics import hover_input, jacobian_u
+from mavobs.model.params import load_vehicle
+from mavobs.model.state import MASK_FULL, hover_state
+from mavobs.simulate import simulate
+
+NAME = "smfo2023"
+SHAPES = ("sine", "square", "sawtooth")
+#: the paper's Table 3: shape -> (MSE, FPM, SPM) for (SMCO, SMFO), and BQR
+PAPER_TABLE3 = {
+    "sine": ((2.669, 2.668), (-0.132, -0.130), (5.052, 4.918), "SMFO"),
+    "square": ((3.286, 3.277), (-0.147, -0.144), (5.396, 5.246), "SMFO"),
+    "sawtooth": ((2.995, 2.983), (0.345, 0.344), (3.216, 3.171), "SMFO"),
+}
+CHANNEL_NAMES = ("U1 thrust", "tau_x", "tau_y", "tau_z")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """configs/experiments/smfo2023.toml (every field documented there)."""
+
+    vehicle: str = "smfo2023"
+    duration_s: float = 20.0
+    quick_duration_s: float = 6.0
+    physics_dt_s: float = 0.001
+    observer_dt_s: float = 0.025
+    observers: tuple[str, ...] = ("smco", "smfo")
+    channel: int = 0
+    amplitude: float = 2.0
+    period_s: float = 4.0
+    start_s: float = 0.0
+    start_pos_m: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    estimate_offset: tuple[float, ...] = (0.1, -0.1, 0.1, 0.05, -0.05, 0.05,
+                                          0.02, -0.02, 0.02, 0.01, -0.01, 0.01)
+    conv_frac: float = 0.1
+    jump_guard_s: float = 0.25
+    conv_limit_s: float = 6.0
+
+
+def load(path=None) -> Scenario:
+    return common.load_scenario(Scenario, NAME, path)
+
+
+def input_map(obs, veh) -> np.ndarray:
+    """(4, 12) least-squares map from a (12,) state-space disturbance estimate to the four
+    input channels [U1, tau_x, tau_y, tau_z]."""
+    D = getattr(obs, "input_matrix", None)
+    if D is None:
+        D = jacobian_u(0.0, hover_state(), hover_input(veh), veh)[:, :4]
+    D = np.asarray(D, dtype=float)
+    if D.shape[1] > 4:
+        D = D[:, :4]
+    return np.linalg.pinv(D)
+
+
+def reconstruction(res, obs, veh) -> np.ndarray:
+    """(N, 4) input-channel disturbance estimate of a run."""
+    d = res.d_hat
+    if d.shape[1] == 4:
+        return d
+    return d @ input_map(obs, veh).T
+
+
+def settle_time(t, e, xi, sc: Scenario) -> float:
+    """Convergence time of the reconstruction: after it, |e| <= conv_frac * amplitude at every
+    sample except within ``jump_guard_s`` after a jump of the disturbance (a square or sawtooth
+    edge no filter follows instantly)."""
+    jumps = np.flatnonzero(np.abs(np.diff(xi)) > 0.5 * sc.amplitude) + 1
+    ok = np.abs(e) <= sc.conv_frac * sc.amplitude
+    for j in jumps:
+        ok[(t >= t[j]) & (t < t[j] + sc.jump_guard_s)] = True
+    bad = np.flatnonzero(~ok)
+    if bad.size == 0:
+        return 0.0
+    if bad[-1] == t.size - 1:
+        return float("inf")
+    return float(t[bad[-1] + 1] - t[0])
+
+
+def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
+    sc = load(config)
+    out = Outcome(NAME)
+    veh = load_vehicle(sc.vehicle)
+    T = sc.quick_duration_s if quick else sc.duration_s
+    x0 = hover_state(sc.start_pos_m)
+    x_hat0 = x0 + np.asarray(sc.estimate_offset, dtype=float)
+    ch = sc.channel
+    idx: dict = {}
+    for shape in SHAPES:
+        xi = InputDisturbance(channel=ch, shape=shape, amplitude=sc.amplitude,
+                              period_s=sc.period_s, start_s=sc.start_s)
+        idx[shape] = {}
+        for name in sc.observers:
+            try:
+                obs = common.observer(name, veh, mask=MASK_FULL)
+            except common.Missing as exc:
+                idx[shape][name] = str(exc)
+                continue
+            res = simulate(veh, obs, None, None, x0, x_hat0, T, physics_dt=sc.physics_dt_s,
+                           observer_dt=sc.observer_dt_s, input_disturbances=[xi], seed=seed)
+            if res.diverged or res.d_hat is None:
+                idx[shape][name] = res.reason if res.diverged else f"{name} gives no disturbance estimate"
+                continue
+            xh = reconstruction(res, obs, veh)[:, ch]
+            e = xh - res.xi[:, ch]
+            out.runs[f"{shape}_{name}"] = (res, xh)
+            idx[shape][name] = {
+                "mse": float(metrics.mse(e)), "fpm": float(metrics.fpm(e)),
+                "spm": float(metrics.spm(e)), "settle_s": settle_time(res.t, e, res.xi[:, ch], sc),
+            }
+    out.numbers["indices"] = idx
+    for i, shape in enumerate(SHAPES, start=1):
+        r = idx[shape]
+        pm, _pf, ps, pb = PAPER_TABLE3[shape]
+        claim = f"xi_{i} ({shape} on {CHANNEL_NAMES[ch]}): BQR = SMFO (smaller MSE and SPM)"
+        paper = (f"MSE {pm[0]}/{pm[1]}, SPM {ps[0]}/{ps[1]} (SMCO/SMFO): BQR = {pb}")
+        missing = [n for n in ("smco", "smfo") if not isinstance(r.get(n), dict)]
+        if missing:
+            why = "; ".join(f"{n}: {r.get(n, 'not configured')}" for n in missing)
+            out.blocked(claim, paper, why)
+            out.blocked(f"xi_{i}: reconstruction converges in about 5 s", "about 5 s", why)
+            continue
+        c, f = r["smco"], r["smfo"]
+        best = metrics.bqr({"SMCO": (c["mse"], c["spm"]), "SMFO": (f["mse"], f["spm"])})
+        r["bqr"] = best
+        out.add(claim, paper, f"MSE {c['mse']:.4g}/{f['mse']:.4g}, SPM {c['spm']:.4g}/"
+                f"{f['spm']:.4g}: BQR = {best}", best == "SMFO")
+        worst = max(c["settle_s"], f["settle_s"])
+        out.add(f"xi_{i}: reconstruction converges in about 5 s (both observers)",
+                f"about 5 s (we test <= {sc.conv_limit_s:g} s to |e| <= "
+                f"{sc.conv_frac:.0%} of the amplitude)",
+                f"SMCO {c['settle_s']:.2f} s, SMFO {f['settle_s']:.2f} s", worst <= sc.conv_limit_s)
+    out.tables.append(table3(idx, sc, T))
+    return out
+
+
+def table3(idx, sc: Scenario, T: float) -> str:
+    """The paper's Table 3 beside ours (SMCO / SMFO per index)."""
+    head = (f"Table 3, paper vs ours ({CHANNEL_NAMES[sc.channel]} disturbance, amplitude "
+            f"{sc.amplitude:g}, period {sc.period_s:g} s, indices over 0..{T:g} s)")
+    lines = [head, f"{'':10s} {'':6s} {'MSE SMCO/SMFO':>22s} {'FPM SMCO/SMFO':>22s} "
+             f"{'SPM SMCO/SMFO':>22s}  BQR"]
+    for i, shape in enumerate(SHAPES, start=1):
+        pm, pf, ps, pb = PAPER_TABLE3[shape]
+        lines.append(f"xi_{i} {shape:8s} paper {pm[0]:>10.3f}/{pm[1]:<10.3f} {pf[0]:>10.3f}/"
+                     f"{pf[1]:<10.3f} {ps[0]:>10.3f}/{ps[1]:<10.3f}  {pb}")
+        r = idx.get(shape, {})
+        if all(isinstance(r.get(n), dict) for n in ("smco", "smfo")):
+            c, f = r["smco"], r["smfo"]
+            lines.append(f"{'':14s}ours  {c['mse']:>10.4g}/{f['mse']:<10.4g} {c['fpm']:>10.4g}/"
+                         f"{f['fpm']:<10.4g} {c['spm']:>10.4g}/{f['spm']:<10.4g}  "
+                         f"{r.get('bqr', '?')}")
+        else:
+            lines.append(f"{'':14s}ours  (blocked)")
+    return "\n".join(lines)
+
+
+def plot(out: Outcome, out_dir) -> list:
+    from mavobs.experiments import plots
+
+    paths = []
+    if not out.runs:
+        return paths
+    fig, ax = plots.grid(3, 1, f"{NAME}: disturbance reconstruction, SMCO vs SMFO "
+                         "(cf. Figs. 9-11)", height=2.6)
+    for i, shape in enumerate(SHAPES):
+        for name, style in (("smco", "-"), ("smfo", "--")):
+            key = f"{shape}_{name}"
+            if key in out.runs:
+                res, xh = out.runs[key]
+                if name == "smco":
+                    ax[i, 0].plot(res.t, res.xi[:, out_channel(res)], "k", lw=1.5, label="xi")
+                ax[i, 0].plot(res.t, xh, style, label=name.upper())
+        ax[i, 0].set_ylabel(f"xi_{i + 1} ({shape})")
+        ax[i, 0].legend(fontsize=7)
+    ax[2, 0].set_xlabel("t [s]")
+    paths.append(plots.save(fig, out_dir, f"{NAME}_reconstruction"))
+    fig, ax = plots.grid(3, 1, f"{NAME}: running MSE of the reconstruction (cf. Figs. 12-14)",
+                         height=2.6)
+    for i, shape in enumerate(SHAPES):
+        for name in ("smco", "smfo"):
+            key = f"{shape}_{name}"
+            if key in out.runs:
+                res, xh = out.runs[key]
+                e = xh - res.xi[:, out_channel(res)]
+                ax[i, 0].plot(res.t, np.cumsum(e * e) / np.arange(1, e.size + 1), label=name.upper())
+        ax[i, 0].set_ylabel(f"MSE xi_{i + 1}")
+        ax[i, 0].legend(fontsize=7)
+    paths.append(plots.save(fig, out_dir, f"{NAME}_mse"))
+    return paths
+
+
+def out_channel(res) -> int:
+    """The disturbed channel of a run (the one with a non-zero disturbance)."""
+    return int(np.argmax(np.max(np.abs(res.xi), axis=0)))
