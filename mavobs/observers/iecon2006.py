@@ -1,0 +1,153 @@
+"""Discrete-time high-gain observer of paper 3 (iecon2006, eq. 10 and Theorem 1).
+
+Euler-discretised model x(k+1) = x(k) + Ts (A x(k) + phi(x1, x2, u)), y = C x = q
+(positions and Euler angles measured; velocities estimated), A the chain of integrators
+[[0, I6], [0, 0]] and phi the accelerations (here f of :mod:`mavobs.model.dynamics`).
+Observer, eq. 10:
+
+    x^(k+1) = x^(k) + Ts (A x^(k) + phi(x^(k), u(k))) - Delta_Theta^-1 H (C x^(k) - y(k))
+
+The printed Delta_Theta is garbled ("diag(Theta I, Theta I)" would not give the proof's
+identities). The proof needs Delta A Delta^-1 = Theta A and C Delta^-1 = Theta C, which with
+Delta = diag(d1 I6, d2 I6) forces d1/d2 = Theta and d1 = 1/Theta:
+
+    Delta_Theta = diag(I6 / Theta, I6 / Theta^2)
+
+Then eps = Delta (x^ - x) obeys eps(k+1) = (I12 + Theta (Ts A - H C)) eps + Delta Ts dphi
+(eq. 14-15). H (12 x 6) = [H1; H2] with diagonal H1, H2 splits this into six 2x2 blocks
+[[1 - Theta h1, Theta Ts], [-Theta h2, 1]] with characteristic polynomial
+l^2 - (2 - Theta h1) l + 1 - Theta h1 + Theta^2 Ts h2; poles (p1, p2) give
+
+    h1 = (2 - p1 - p2) / Theta,      h2 = (1 - p1)(1 - p2) / (Theta^2 Ts)
+
+and the correction Delta^-1 H applies 2 - p1 - p2 to q and (1 - p1)(1 - p2)/Ts to dq: Theta
+scales H but cancels in the error poles, which are placed exactly (tested). Paper 3:
+Theta = 5, poles sigma1 = (0.70, ..., 0.75), sigma2 = sigma1 ("twice"): channel j of the
+paper's order q = [X, Y, Z, psi, theta, phi] gets the double pole sigma1_j.
+
+Variable dt: the poles are those of one period Ts = 1/14 s; for a step of dt the observer
+uses p^(dt/Ts) (the same continuous-time decay rate ln(p)/Ts) and recomputes h1, h2 for that
+dt (closed form above, no matrix solve).
+
+Time indexing: eq. 10 is a one-step PREDICTOR. ``step(y_k, u, dt)`` returns x^(k) computed
+from x^(k-1), u and the previous measurement y(k-1); y_k is kept for the next step (the first
+step after reset is a pure model prediction). ``innovation`` is y_k - C x^(k).
+Channels whose rate is measured as well (a mask beyond the paper's) get an extra first-order
+correction (1 - p) on dq; channels with q unmeasured get only that, or none.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavobs import config as _config
+from mavobs.model import state as S
+from mavobs.model.kernels import deriv_into
+from mavobs.observers._common import (innovation, mask_or_default, positive, resolve_config,
+                                      resolve_vehicle)
+from mavobs.observers.base import Estimate, check_step_args, check_x0
+
+_SIGMA1 = (0.70, 0.71, 0.72, 0.73, 0.74, 0.75)
+#: paper 3's configuration order q = [X, Y, Z, psi, theta, phi] in mavobs indices
+Q_ORDER = S.ORDER_IECON2006[:6]
+DQ_ORDER = S.ORDER_IECON2006[6:]
+
+
+@dataclass(frozen=True)
+class IECON2006Config:
+    """theta: high-gain parameter Theta; ts_s: the design period Ts (s); poles1, poles2: the
+    two poles of each channel in paper 3's order [X, Y, Z, psi, theta, phi], inside (0, 1)."""
+
+    theta: float = 5.0
+    ts_s: float = 1.0 / 14.0
+    poles1: tuple[float, ...] = _SIGMA1
+    poles2: tuple[float, ...] = _SIGMA1
+    source: str = ""
+
+    def __post_init__(self):
+        positive(self.theta, "iecon2006.theta")
+        positive(self.ts_s, "iecon2006.ts_s")
+        for key in ("poles1", "poles2"):
+            v = np.asarray(getattr(self, key), dtype=float)
+            if v.shape != (6,) or not np.all((v > 0) & (v < 1)):
+                raise _config.ConfigError(f"iecon2006.{key}: need 6 poles in (0, 1)")
+
+
+def gain_h(theta: float, ts: float, p1, p2) -> tuple[np.ndarray, np.ndarray]:
+    """Paper 3's H = [H1; H2] diagonals (6,), (6,) placing the block poles (p1, p2) of
+    I + Theta (Ts A - H C); paper order."""
+    p1 = np.asarray(p1, dtype=float)
+    p2 = np.asarray(p2, dtype=float)
+    h1 = (2.0 - p1 - p2) / theta
+    h2 = (1.0 - p1) * (1.0 - p2) / (theta**2 * ts)
+    return h1, h2
+
+
+def error_matrix(theta: float, ts: float, h1, h2) -> np.ndarray:
+    """A-bar = I12 + Theta (Ts A - H C) of eq. 14 (12 x 12, paper order [q; dq])."""
+    n = 6
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    H = np.vstack([np.diag(h1), np.diag(h2)])
+    C = np.hstack([np.eye(n), np.zeros((n, n))])
+    return np.eye(2 * n) + theta * (ts * A - H @ C)
+
+
+class IECON2006Observer:
+    """Discrete high-gain observer (paper 3 eq. 10). See module docstring."""
+
+    name = "iecon2006"
+    default_mask = S.MASK_POSE
+
+    def __init__(self, config: IECON2006Config | None = None, vehicle="iecon2006", mask=None):
+        self.config = cfg = resolve_config(IECON2006Config, "iecon2006", config)
+        self.vehicle = resolve_vehicle(vehicle)
+        self.mask = mask_or_default(mask, self.default_mask)
+        self._pv = self.vehicle.vector()
+        self._p1 = np.asarray(cfg.poles1, dtype=float)
+        self._p2 = np.asarray(cfg.poles2, dtype=float)
+        #: H1, H2 diagonals at the design period Ts (paper order)
+        self.h1, self.h2 = gain_h(cfg.theta, cfg.ts_s, self._p1, self._p2)
+        self._q_meas = self.mask[Q_ORDER]
+        self._dq_meas = self.mask[DQ_ORDER]
+        self._zero6 = np.zeros(6)
+        self._xdot = np.zeros(S.N_STATE)
+        self.reset(np.zeros(S.N_STATE))
+
+    def reset(self, x0, P0=None) -> None:
+        """Start from ``x0`` (12,) at the time of the next step's previous sample."""
+        self._x = check_x0(x0)
+        self._y_prev = None
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._x.copy()
+
+    def correction_gains(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Delta^-1 H for a step of ``dt``: gains (6,) on q and (6,) on dq (paper order)."""
+        r = dt / self.config.ts_s
+        p1, p2 = self._p1**r, self._p2**r
+        th = self.config.theta
+        h1, h2 = gain_h(th, dt, p1, p2)
+        return th * h1, th**2 * h2
+
+    def step(self, y, u, dt) -> Estimate:
+        y, u, dt = check_step_args(y, u, dt, self.mask)
+        x = self._x
+        deriv_into(x, u, self._pv, self._zero6, self._xdot)
+        x_new = x + dt * self._xdot                      # Euler model, eq. 10
+        if self._y_prev is not None:
+            e = innovation(self._y_prev, x, self.mask)   # y(k-1) - C x^(k-1)
+            gq, gdq = self.correction_gains(dt)
+            eq = e[Q_ORDER]
+            x_new[Q_ORDER] += np.where(self._q_meas, gq * eq, 0.0)
+            x_new[DQ_ORDER] += np.where(self._q_meas, gdq * eq, 0.0)
+            # rate measured too (beyond the paper): first-order correction (1 - p) on dq
+            r = dt / self.config.ts_s
+            x_new[DQ_ORDER] += np.where(self._dq_meas, (1.0 - self._p1**r) * e[DQ_ORDER], 0.0)
+        self._x = x_new
+        self._y_prev = y.copy()
+        return Estimate(x=x_new.copy(), P=None, innovation=innovation(y, x_new, self.mask),
+                        disturbance=None)
