@@ -1,0 +1,183 @@
+"""Pieces every controller shares: output limits, argument checks, the command filter that
+gives desired attitudes their derivatives, the thrust-direction inversion (paper 1 eq. 15 /
+paper 2 eq. 15-16: virtual inputs Ux, Uy to desired roll and pitch) and the rotor-limited
+wrench allocation.
+
+All scalar ``math`` code on floats (a controller step is a few tens of microseconds).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavobs.controllers.base import Reference
+from mavobs.errors import UserError
+from mavobs.model import state as S
+from mavobs.model.mixing import mixer_matrix
+from mavobs.model.params import VehicleParams
+
+
+class ControllerInputError(UserError, ValueError):
+    """An estimate, reference or dt handed to a controller is unusable (one clear line)."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Output bounds shared by every controller (config table ``[limits]``).
+
+    max_tilt_deg     largest roll/pitch the position loop may ask for (degrees)
+    thrust_min_frac  collective thrust floor, fraction of the vehicle's max thrust
+    thrust_max_frac  collective thrust ceiling, fraction of the vehicle's max thrust
+    The rotor speed limits of the vehicle bound the torques (see :class:`Allocator`).
+    """
+
+    max_tilt_deg: float = 35.0
+    thrust_min_frac: float = 0.05
+    thrust_max_frac: float = 0.95
+
+    def __post_init__(self):
+        if not 0 < self.max_tilt_deg < 89:
+            raise ValueError(f"limits.max_tilt_deg must be in (0, 89), got {self.max_tilt_deg}")
+        if not 0 <= self.thrust_min_frac < self.thrust_max_frac <= 1:
+            raise ValueError("limits: need 0 <= thrust_min_frac < thrust_max_frac <= 1")
+
+
+def check_update_args(t, x_hat, ref, dt) -> tuple[np.ndarray, float]:
+    """Validate one ``update``'s arguments; returns (x_hat as float (12,), dt)."""
+    x = np.asarray(x_hat, dtype=float)
+    if x.shape != (S.N_STATE,):
+        raise ControllerInputError(f"estimate x_hat must have shape ({S.N_STATE},), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        bad = [S.STATE_NAMES[i] for i in np.flatnonzero(~np.isfinite(x))]
+        raise ControllerInputError(f"estimate has NaN or inf in {', '.join(bad)}: "
+                                   "refusing to compute a command")
+    if not isinstance(ref, Reference):
+        raise ControllerInputError(f"ref must be a controllers.base.Reference, got {type(ref).__name__}")
+    try:
+        dt = float(dt)
+        tf = float(t)
+    except (TypeError, ValueError):
+        raise ControllerInputError(f"t and dt must be numbers, got {t!r}, {dt!r}") from None
+    if not (math.isfinite(dt) and dt > 0 and math.isfinite(tf)):
+        raise ControllerInputError(f"dt must be finite and > 0 seconds and t finite, got dt={dt}")
+    if not (np.all(np.isfinite(ref.pos_m)) and np.all(np.isfinite(ref.vel_m_s))
+            and np.all(np.isfinite(ref.acc_m_s2)) and math.isfinite(ref.yaw_rad)):
+        raise ControllerInputError("reference has NaN or inf")
+    return x, dt
+
+
+class CommandFilter:
+    """Critically damped second-order filter per axis, ``p'' = w^2 (u - p) - 2 w p'``,
+    integrated exactly for a held input over each dt (command-filtered backstepping: it gives
+    the desired angles their first and second derivatives without differentiating noise).
+    ``omega_rad_s <= 0`` passes the input through with zero derivatives."""
+
+    def __init__(self, n: int, omega_rad_s: float):
+        self.n = n
+        self.w = float(omega_rad_s)
+        self.p = [0.0] * n
+        self.v = [0.0] * n
+        self.started = False
+
+    def reset(self) -> None:
+        self.p = [0.0] * self.n
+        self.v = [0.0] * self.n
+        self.started = False
+
+    def step(self, u: list[float], dt: float) -> tuple[list[float], list[float], list[float]]:
+        """(value, rate, acceleration) after ``dt`` s with input ``u`` held."""
+        w = self.w
+        if w <= 0:
+            return list(u), [0.0] * self.n, [0.0] * self.n
+        if not self.started:
+            self.p = list(u)
+            self.started = True
+        ex = math.exp(-w * dt)
+        acc = [0.0] * self.n
+        for i in range(self.n):
+            e0 = self.p[i] - u[i]
+            b = self.v[i] + w * e0
+            e = (e0 + b * dt) * ex
+            v = (self.v[i] - w * b * dt) * ex
+            self.p[i] = u[i] + e
+            self.v[i] = v
+            acc[i] = -w * w * e - 2.0 * w * v
+        return list(self.p), list(self.v), acc
+
+
+def tilt_from_thrust_direction(ux: float, uy: float, psi: float,
+                               max_tilt_rad: float) -> tuple[float, float]:
+    """Desired (roll, pitch) rad whose thrust direction has world-x, world-y components
+    (ux, uy) at heading psi: ux = c phi s theta c psi + s phi s psi, uy = c phi s theta s psi
+    - s phi c psi (paper 1 eq. 15 with the digest's sign fix). The horizontal component is
+    clipped to sin(max_tilt) and the angles to max_tilt."""
+    n = math.hypot(ux, uy)
+    lim = math.sin(max_tilt_rad)
+    if n > lim:
+        ux, uy = ux * lim / n, uy * lim / n
+    sps, cps = math.sin(psi), math.cos(psi)
+    phi = math.asin(max(-lim, min(lim, ux * sps - uy * cps)))
+    st = (ux * cps + uy * sps) / math.cos(phi)
+    theta = math.asin(max(-lim, min(lim, st)))
+    return phi, theta
+
+
+class Allocator:
+    """Bounds a wrench to what the rotors can give, thrust first: the collective thrust is
+    clipped to the limits, then roll/pitch torques are scaled down together until every
+    rotor's squared speed fits, then yaw torque in what margin is left. Returns the wrench
+    the rotors really produce and the rotor residual Om = w2 + w4 - w1 - w3 (gyroscopic
+    input of the next step)."""
+
+    def __init__(self, vehicle: VehicleParams, limits: Limits):
+        m = mixer_matrix(vehicle)
+        self.minv = np.linalg.inv(m)
+        self.mixer = m
+        self.b = vehicle.thrust_coeff_n_s2
+        self.w2min = vehicle.rotor_speed_min_rad_s**2
+        self.w2max = vehicle.rotor_speed_max_rad_s**2
+        tmax = vehicle.max_thrust_n
+        self.thrust_min_n = max(limits.thrust_min_frac * tmax, 4 * self.b * self.w2min)
+        self.thrust_max_n = min(limits.thrust_max_frac * tmax, 4 * self.b * self.w2max)
+        self.cols = [[float(self.minv[i, j]) for j in range(4)] for i in range(4)]
+
+    def _scale(self, base, delta) -> float:
+        s = 1.0
+        for i in range(4):
+            d = delta[i]
+            if d > 0.0:
+                s = min(s, (self.w2max - base[i]) / d)
+            elif d < 0.0:
+                s = min(s, (self.w2min - base[i]) / d)
+        return max(0.0, s)
+
+    def allocate(self, thrust_n: float, tx: float, ty: float, tz: float):
+        """-> (wrench (4,) ndarray [U1, tau_x, tau_y, tau_z] achievable, omega_r rad/s)."""
+        u1 = min(max(thrust_n, self.thrust_min_n), self.thrust_max_n)
+        c = self.cols
+        base = [c[i][0] * u1 for i in range(4)]
+        drp = [c[i][1] * tx + c[i][2] * ty for i in range(4)]
+        s = self._scale(base, drp)
+        base = [base[i] + s * drp[i] for i in range(4)]
+        dy = [c[i][3] * tz for i in range(4)]
+        sy = self._scale(base, dy)
+        w2 = [min(max(base[i] + sy * dy[i], self.w2min), self.w2max) for i in range(4)]
+        wrench = self.mixer @ np.array(w2)
+        w = [math.sqrt(v) for v in w2]
+        return wrench, w[1] + w[3] - w[0] - w[2]
+
+
+def wrap_pi(a: float) -> float:
+    """Angle wrapped into [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def sat(x: float, width: float) -> float:
+    """Boundary-layer switching: sign(x) when width <= 0, else x/width clipped to [-1, 1]."""
+    if width <= 0.0:
+        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+    r = x / width
+    return 1.0 if r > 1.0 else (-1.0 if r < -1.0 else r)
