@@ -1,0 +1,152 @@
+"""Tlog reading through pymavlink only (no hand-written framing, CRC or tlog parsing).
+
+:func:`read_tlog` yields every record pymavlink's ``mavutil.mavlogfile`` decodes from a tlog
+(8-byte big-endian microsecond stamp before each raw MAVLink packet), MAVLink 1, 2 or both
+mixed, with robust parsing so corrupt bytes come back as ``BAD_DATA`` records and are counted
+in a :class:`~mavobs.replay.damage.Damage` instead of stopping the read.
+
+The parser is pymavlink's MAVLink 2 ``ardupilotmega`` dialect (a superset of ``common``; it
+parses MAVLink 1 frames as well), set on the reader explicitly rather than through
+``mavutil``'s process-wide ``MAVLINK20`` environment switch, so reading a log never changes the
+dialect of other links in the process.
+
+A file that decodes to no MAVLink at all is one clear :class:`NotATlogError`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from mavobs.errors import UserError
+from mavobs.replay.damage import Damage
+
+#: decide "not a tlog" after this many bytes without one decoded message
+PROBE_BYTES = 64 * 1024
+#: or at the end, when fewer than this many records decoded and under 1 % of records
+MIN_DECODED = 20
+
+
+class ReplayError(UserError):
+    """A replay input the user must fix (missing file, not a tlog, ambiguous vehicle...)."""
+
+
+class NotATlogError(ReplayError):
+    """The file is not a MAVLink telemetry log."""
+
+
+def _sniff(path: str) -> str:
+    """A hint about what a non-tlog file is, from its first bytes ('' if nothing obvious)."""
+    with open(path, "rb") as f:
+        head = f.read(512)
+    if head.startswith(b"ULog"):
+        return " (it looks like a PX4 ULog: convert it, or replay the tlog the ground station wrote)"
+    if head[:2] == b"\xa3\x95":
+        return " (it looks like an ArduPilot DataFlash .bin log, not a telemetry log)"
+    if head.startswith(b"\x89PNG"):
+        return " (it is a PNG image)"
+    try:
+        head.decode("utf-8")
+        return " (it is text)"
+    except UnicodeDecodeError:
+        return ""
+
+
+class _TlogFile(mavutil.mavlogfile):
+    """pymavlink's tlog reader with the dialect fixed to MAVLink 2 ardupilotmega and the start
+    offset of each record remembered (to measure a truncated last record)."""
+
+    def __init__(self, path: str):
+        super().__init__(path, robust_parsing=True)
+        self.mav = mavlink2.MAVLink(self, srcSystem=255, srcComponent=0)
+        self.mav.robust_parsing = True
+        self.first_byte = False            # no auto-switch of the process-wide dialect
+        self.WIRE_PROTOCOL_VERSION = "2.0"
+        self.record_start = 0
+
+    def pre_message(self):
+        self.record_start = self.f.tell()
+        super().pre_message()
+
+
+def check_path(path: str) -> None:
+    """One clear error for a missing, unreadable, directory or empty path."""
+    if not os.path.exists(path):
+        raise ReplayError(f"{path}: no such file")
+    if os.path.isdir(path):
+        raise ReplayError(f"{path}: is a directory, not a tlog")
+    if not os.access(path, os.R_OK):
+        raise ReplayError(f"{path}: not readable")
+    if os.path.getsize(path) == 0:
+        raise NotATlogError(f"{path}: empty file, not a tlog")
+
+
+def read_tlog(path: str, damage: Damage | None = None,
+              progress: Callable[[int], None] | None = None,
+              progress_every: int = 4096) -> Iterator:
+    """Yield every decoded pymavlink message of the tlog at ``path`` (BAD_DATA records are
+    counted into ``damage`` and not yielded). Each message carries ``_timestamp`` (tlog
+    seconds). ``progress(bytes_read)`` is called every ``progress_every`` records.
+
+    Raises :class:`ReplayError` / :class:`NotATlogError` for a file that cannot be a tlog;
+    everything else (corruption, truncation) is counted, never raised."""
+    check_path(str(path))
+    path = str(path)
+    dmg = damage if damage is not None else Damage(path)
+    dmg.file_bytes = os.path.getsize(path)
+    try:
+        tlog = _TlogFile(path)
+    except OSError as exc:
+        raise ReplayError(f"{path}: cannot open ({exc.strerror or exc})") from None
+    stamps = dmg._stamps
+    n = 0
+    try:
+        while True:
+            start = tlog.f.tell()
+            try:
+                msg = tlog.recv_msg()
+            except Exception:                     # pymavlink raised on odd bytes: count, go on
+                dmg.decode_errors += 1
+                if tlog.f.tell() == start:
+                    break
+                continue
+            if msg is None:
+                rest = dmg.file_bytes - tlog.record_start
+                dmg.truncated_bytes = rest if rest > 0 else 0
+                break
+            n += 1
+            if progress is not None and n % progress_every == 0:
+                progress(tlog.f.tell())
+            mtype = msg.get_type()
+            if mtype == "BAD_DATA":
+                dmg.add_bad(msg)
+                if dmg.decoded == 0 and tlog.f.tell() > PROBE_BYTES:
+                    raise NotATlogError(f"{path}: not a tlog: no MAVLink packet in the first "
+                                        f"{PROBE_BYTES // 1024} KiB{_sniff(path)}")
+                continue
+            dmg.records += 1
+            dmg.decoded += 1
+            dmg.decoded_bytes += len(msg.get_msgbuf()) + 8
+            stamps.append(msg._timestamp)
+            if mtype.startswith("UNKNOWN_"):
+                dmg.unknown_ids[msg.get_msgId()] += 1
+            yield msg
+    finally:
+        tlog.close()
+        if progress is not None:
+            progress(dmg.file_bytes)
+    if dmg.decoded < MIN_DECODED and dmg.decoded < 0.01 * max(dmg.records, 1):
+        raise NotATlogError(f"{path}: not a tlog: {dmg.decoded} MAVLink packets in "
+                            f"{dmg.records} records{_sniff(path)}")
+    dmg.finish_stamps()
+
+
+def scan_damage(path: str, gap_s: float = 1.0) -> Damage:
+    """Read the whole file and return its damage report (the messages are discarded)."""
+    dmg = Damage(str(path), gap_s=gap_s)
+    for _ in read_tlog(path, dmg):
+        pass
+    return dmg
