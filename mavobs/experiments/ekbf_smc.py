@@ -156,7 +156,7 @@ def plot(out: Outcome, out_dir) -> list:
     for i in range(1, 4):
         ax[1, 1].plot(res.t, res.u[:, i], label=f"tau_{'xyz'[i - 1]}")
     ax[1, 1].set_ylabel("torques [N m]")
-    for a in ax.flat:
+    for a in (ax[0, 0], ax[0, 1], ax[1, 1]):
         a.legend(fontsize=7)
     paths.append(plots.save(fig, out_dir, f"{NAME}_errors_inputs"))
     return paths

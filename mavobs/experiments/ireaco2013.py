@@ -12,6 +12,16 @@ errors vanish except a small steady z error; the SMO's estimation error is small
 HGO's, RMS over the run and after the gust. The estimation error compared is the translational
 one, position and velocity (the paper's Figs. 10-11 and 20-21), as the norm per sample of
 ``x_hat - x`` over [x, y, z, vx, vy, vz] in SI (m and m/s summed as numbers).
+
+What decides that comparison: the model copy inside both observers does not know the gust, an
+unknown constant acceleration d = F_z/m (12.3 m/s^2 here). The HGO's velocity estimate then
+keeps the steady bias ``a1 eps / a2 * d`` (hgo module docstring); the SMO's, on its sliding
+surface, ``lambda1 / lambda2 * d`` (the equivalent injection makes it a linear loop of rate
+lambda2/lambda1). With the shipped configs both factors are 0.1, so the two observers tie under
+the gust; the paper prints no gains, so its ranking cannot be checked beyond that.
+
+The gust's sign: see configs/experiments/ireaco2013.toml (+6 N up exceeds the 4.77 N weight:
+unflyable with rotors; the main runs push down, an extra row reports the upward case).
 """
 
 from __future__ import annotations

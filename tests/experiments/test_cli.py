@@ -1,0 +1,42 @@
+"""`mavobs experiment`: names, exit codes, --json rows, --plot figures."""
+
+import json
+
+from mavobs import cli
+from mavobs.experiments.claims import Claim, format_table
+
+
+def test_unknown_name_is_one_line_exit_2(capsys):
+    assert cli.main(["experiment", "nope"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mavobs: unknown experiment 'nope'")
+    assert "ireaco2013" in err[0] and "all" in err[0]
+
+
+def test_json_rows_and_plots(tmp_path, capsys):
+    rc = cli.main(["experiment", "ekbf_smc", "--quick", "--json", "--plot", str(tmp_path / "fig")])
+    assert rc == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows and all(set(r) == {"experiment", "claim", "paper", "measured", "holds"} for r in rows)
+    assert all(r["experiment"] == "ekbf_smc" and isinstance(r["holds"], bool) for r in rows)
+    pngs = sorted((tmp_path / "fig").glob("*.png"))
+    assert pngs and all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+
+
+def test_table_output_and_config_errors(tmp_path, capsys):
+    rc = cli.main(["experiment", "ekbf_smc", "--quick"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "== ekbf_smc" in out and "claims hold" in out and "| holds" in out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("duration_s = 1.0\nbogus = 3\n")
+    assert cli.main(["experiment", "ekbf_smc", "--config", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown key 'bogus'" in err[0]
+    assert cli.main(["experiment", "all", "--config", str(bad)]) == 2
+
+
+def test_format_table_wraps_and_marks():
+    rows = [Claim("x", "a claim " * 12, "p", "m", False), Claim("x", "short", "p", "m", True)]
+    text = format_table(rows)
+    assert text.splitlines()[0].startswith("claim")
+    assert "| NO" in text and "| yes" in text
