@@ -1,0 +1,102 @@
+"""``mavobs run``: the companion over a real MAVLink link (see mavobs.companion)."""
+
+from __future__ import annotations
+
+import argparse
+
+from mavobs.errors import UserError
+
+DESCRIPTION = """\
+Run an observer (and, with --arm, a controller) beside a MAVLink autopilot: ArduCopter in
+GUIDED mode, or sim-vehicle. Without --arm it only monitors: it never sends a setpoint, a mode
+change, an arm command or a parameter write (only HEARTBEAT and telemetry requests).
+
+examples:
+  sim-vehicle --lockstep &            # sends to udp 127.0.0.1:14550 like ArduPilot SITL
+  mavobs run --connect udpin:0.0.0.0:14550 --observer smo              # monitor
+  mavobs run --connect udpin:0.0.0.0:14550 --observer hgo --controller backstepping \\
+      --mission helix@20+gust@10 --arm --log run.csv
+  mavobs run --connect /dev/ttyACM0 --baud 921600 --observer ekbf      # monitor a real autopilot
+"""
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("run", help="the companion: observer (+ controller with --arm) over a MAVLink link",
+                       description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_run_arguments(p)
+    p.set_defaults(func=run)
+
+
+def add_run_arguments(p, connect_required: bool = True) -> None:
+    p.add_argument("--connect", required=connect_required, metavar="URL",
+                   help="udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT or a serial device")
+    p.add_argument("--baud", type=int, default=115200, help="serial baud rate (default 115200)")
+    p.add_argument("--observer", default="hgo", help="observer name (default hgo)")
+    p.add_argument("--observer-config", metavar="FILE", help="observer gains TOML")
+    p.add_argument("--mask", help="measured channels: pose (angles, positions) or full "
+                   "(default: the observer's own)")
+    p.add_argument("--controller", default="backstepping", help="controller name (default backstepping)")
+    p.add_argument("--vehicle", default="ekbf_smc", metavar="NAME|FILE",
+                   help="vehicle model (default ekbf_smc; must match the airframe)")
+    p.add_argument("--gains", metavar="FILE", help="controller gains TOML (e.g. from mavobs tune)")
+    p.add_argument("--mission", default="hold",
+                   help="phases joined by '+', each SPEC[@SECONDS]: hold, helix, gust, p2p:X,Y,Z, "
+                   "waypoints:FILE (default hold)")
+    p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="setpoint rate (default 50)")
+    p.add_argument("--telemetry-rate", type=float, metavar="HZ",
+                   help="ATTITUDE/LOCAL_POSITION_NED/SERVO_OUTPUT_RAW rate to ask for "
+                   "(default max(100, 2*rate))")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--monitor", action="store_true", help="observer only (the default)")
+    g.add_argument("--arm", action="store_true",
+                   help="control mode: GUIDED, arm, take off, fly the mission, land, disarm")
+    p.add_argument("--nogps", action="store_true", help="use GUIDED_NOGPS instead of GUIDED")
+    p.add_argument("--takeoff-alt", type=float, default=2.0, metavar="M", help="take-off altitude (default 2 m)")
+    p.add_argument("--inputs", choices=("auto", "command", "servo"), default="auto",
+                   help="observer inputs: controller commands, SERVO_OUTPUT_RAW, or auto (default)")
+    p.add_argument("--publish", choices=("none", "named", "debug"), default="none",
+                   help="publish estimates as NAMED_VALUE_FLOAT or DEBUG_VECT (default none)")
+    p.add_argument("--log", metavar="FILE.csv", help="CSV log of measurements, estimates, setpoints")
+    p.add_argument("--tlog", metavar="FILE", help="record the link (both directions) as a tlog")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of telemetry time")
+    p.add_argument("--heartbeat-timeout", type=float, default=10.0, metavar="S",
+                   help="wait this long for the autopilot's HEARTBEAT (default 10)")
+    p.add_argument("--stale-timeout", type=float, default=0.5, metavar="S",
+                   help="telemetry older than this (wall) is reported stale while flying (default 0.5)")
+    p.add_argument("--link-timeout", type=float, default=10.0, metavar="S",
+                   help="nothing received for this long: the link is lost (default 10)")
+    p.add_argument("--gust", type=float, default=6.0, metavar="N",
+                   help="gust force along z during 'gust' phases (default 6 N, paper 1)")
+    p.add_argument("--no-hover-refine", action="store_true", help="keep MOT_THST_HOVER fixed")
+    p.add_argument("--quiet", action="store_true", help="no live status line")
+
+
+def options_from_args(args):
+    from mavobs.companion.session import SessionOptions
+
+    for name in ("rate", "baud", "heartbeat_timeout", "stale_timeout", "link_timeout", "takeoff_alt"):
+        v = getattr(args, name, None)
+        if v is not None and not v > 0:
+            raise UserError(f"--{name.replace('_', '-')} must be > 0, got {v}")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration must be > 0, got {args.duration}")
+    return SessionOptions(
+        url=args.connect, baud=args.baud, observer=args.observer, controller=args.controller,
+        vehicle=args.vehicle, gains=args.gains, observer_config=args.observer_config,
+        mask=args.mask, mission=args.mission, rate_hz=args.rate, telemetry_hz=args.telemetry_rate,
+        control=bool(args.arm), log=args.log, tlog=args.tlog, duration_s=args.duration,
+        takeoff_alt_m=args.takeoff_alt, nogps=args.nogps, inputs=args.inputs,
+        publish=args.publish, heartbeat_timeout_s=args.heartbeat_timeout,
+        stale_s=args.stale_timeout, link_timeout_s=args.link_timeout, quiet=args.quiet,
+        gust_n=args.gust, hover_refine=not args.no_hover_refine,
+    )
+
+
+def run(args) -> int:
+    from mavobs.companion.session import Session
+
+    opts = options_from_args(args)
+    session = Session(opts)
+    result = session.run()
+    print(session.summary())
+    return result.exit_code

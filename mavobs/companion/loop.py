@@ -1,0 +1,356 @@
+"""The companion's per-message core: no sockets, no clock. Feed every received message to
+:meth:`CompanionLoop.feed`; it returns the :class:`~mavobs.mavlink.setpoint.Setpoint` to send
+when one is due (control mode), else None.
+
+    telemetry -> MeasurementBuilder (the one telemetry -> measurement path) -> observer.step
+              -> controller.update -> build_setpoint -> (caller sends it)
+
+Timing is the autopilot's time_boot_ms only: the observer steps on every accepted ATTITUDE with
+the real dt between samples; a setpoint is due every 1/rate seconds of telemetry time and
+answers the frame that crossed that time (its time_boot_ms, LOCKSTEP.md item 5).
+
+Faults handled here (reported through ``on_event``, never raised):
+- a gap in telemetry time (the builder flags it), a reboot (new segment): observer reset from
+  the measurement, control pauses for ``resume_after_s``;
+- the observer refusing an input, returning NaN, or diverging from the measured channels:
+  control stops (no setpoint: the autopilot's GUID_TIMEOUT levels it), the observer is reset
+  and control resumes after ``resume_after_s`` of telemetry time; after ``max_faults`` the
+  loop gives up controlling for good (``gave_up``), and the session lands.
+
+Inputs u (5,) for the observer: ``command`` (the controller's own wrench, thrust as sent),
+``servo`` (SERVO_OUTPUT_RAW through the vehicle's rotor model) or ``auto`` (command while
+controlling, servo otherwise, hover thrust when neither is known).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mavobs.companion.hover import HoverThrust
+from mavobs.companion.mission import MissionRunner
+from mavobs.mavlink.measurement import Measurement, MeasurementBuilder, inputs_from_servo
+from mavobs.mavlink.setpoint import Setpoint, SetpointLimits, ThrustModel, build_setpoint
+from mavobs.model import mixing
+from mavobs.model import state as S
+from mavobs.model.params import VehicleParams
+
+INPUT_SOURCES = ("auto", "command", "servo")
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    rate_hz: float = 50.0
+    inputs: str = "auto"
+    resume_after_s: float = 1.0
+    max_faults: int = 5
+    divergence_pos_m: float = 3.0
+    divergence_att_rad: float = 0.8
+    divergence_vel_m_s: float = 30.0
+    divergence_rate_rad_s: float = 30.0
+    rate_ff: bool = True
+    limits: SetpointLimits = field(default_factory=SetpointLimits)
+
+    def __post_init__(self):
+        if not (math.isfinite(self.rate_hz) and 0 < self.rate_hz <= 1000):
+            raise ValueError(f"setpoint rate must be in (0, 1000] Hz, got {self.rate_hz}")
+        if self.inputs not in INPUT_SOURCES:
+            raise ValueError(f"inputs '{self.inputs}': choose one of {', '.join(INPUT_SOURCES)}")
+
+
+@dataclass
+class LoopStats:
+    measurements: int = 0
+    observer_steps: int = 0
+    observer_resets: int = 0
+    observer_faults: int = 0
+    setpoints: int = 0
+    skipped_no_position: int = 0
+    controller_errors: int = 0
+    # tracking (measured position - reference) and estimate - autopilot, sums of squares
+    track_sq: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    track_n: int = 0
+    est_sq: np.ndarray = field(default_factory=lambda: np.zeros(S.N_STATE))
+    est_n: np.ndarray = field(default_factory=lambda: np.zeros(S.N_STATE))
+
+    def tracking_rms(self) -> np.ndarray:
+        return np.sqrt(self.track_sq / self.track_n) if self.track_n else np.full(3, np.nan)
+
+    def est_rms(self) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.est_n > 0, np.sqrt(self.est_sq / np.maximum(self.est_n, 1)), np.nan)
+
+
+class CompanionLoop:
+    """See the module docstring.
+
+    observer      built observer (mavobs.observers contract)
+    vehicle       VehicleParams (rotor model for servo inputs, hover thrust)
+    controller    built controller, or None (monitor)
+    thrust        ThrustModel start (MOT_THST_HOVER, angle boost), needed to control
+    hover         HoverThrust refiner (None: fixed hover throttle)
+    log           object with ``row(loop, meas, est, sp)`` or None
+    on_event      callable(str) for fault / phase messages
+    """
+
+    def __init__(self, observer, vehicle: VehicleParams, controller=None, mission: MissionRunner | None = None,
+                 thrust: ThrustModel | None = None, hover: HoverThrust | None = None,
+                 config: LoopConfig = LoopConfig(), builder: MeasurementBuilder | None = None,
+                 log=None, on_event=None, on_phase=None):
+        self.observer = observer
+        self.mask = np.asarray(observer.mask, dtype=bool)
+        self.vehicle = vehicle
+        self.controller = controller
+        self.mission = mission
+        self.thrust = thrust
+        self.hover = hover
+        self.config = config
+        self.builder = builder or MeasurementBuilder()
+        self.log = log
+        self.on_event = on_event or (lambda text: None)
+        self.on_phase = on_phase or (lambda phase: None)
+        self.stats = LoopStats()
+        self.period_us = int(round(1e6 / config.rate_hz))
+        self.hover_u = np.array([vehicle.hover_thrust_n, 0.0, 0.0, 0.0, 0.0])
+        # state
+        self.initialised = False
+        self.segment = -1
+        self.last_meas: Measurement | None = None
+        self.est = None
+        self.u_servo: np.ndarray | None = None
+        self.u_servo_t_us = None
+        self.u_cmd: np.ndarray | None = None
+        self.controlling = False
+        self.gave_up = False
+        self.paused_until_us: int | None = None
+        self.next_send_us: int | None = None
+        self.last_ctrl_us: int | None = None
+        self.t_ctrl0_us: int | None = None
+        self.last_sp: Setpoint | None = None
+        self.last_ref = None
+        self.last_cmd = None
+        self.att_target = None   # newest ATTITUDE_TARGET seen (thrust actually applied)
+        self._phase_index = -1
+
+    # -- control on/off ----------------------------------------------------------------
+    def start_control(self) -> None:
+        """Begin the mission at the newest measurement (observer reset there)."""
+        if self.controller is None or self.mission is None or self.thrust is None:
+            raise RuntimeError("control needs a controller, a mission and a thrust model")
+        m = self.last_meas
+        if m is None:
+            raise RuntimeError("no telemetry yet")
+        self._reset_observer(m, "control start")
+        self.controller.reset()
+        self.mission.start(0.0, m.values[S.POS], float(m.values[S.PSI]))
+        self._phase_index = -1
+        self.t_ctrl0_us = m.t_us
+        self.next_send_us = None       # the first controlled sample sends and anchors the grid
+        self.last_ctrl_us = None
+        self.controlling = True
+        self.gave_up = False
+        self.paused_until_us = None
+
+    def stop_control(self) -> None:
+        self.controlling = False
+        self.next_send_us = None
+
+    @property
+    def mission_time_s(self) -> float:
+        if self.t_ctrl0_us is None or self.last_meas is None:
+            return 0.0
+        return (self.last_meas.t_us - self.t_ctrl0_us) * 1e-6
+
+    @property
+    def mission_done(self) -> bool:
+        return self.mission is not None and self.mission.done
+
+    # -- the per-message step ----------------------------------------------------------------
+    def feed(self, msg) -> Setpoint | None:
+        t = msg.get_type()
+        if t == "SERVO_OUTPUT_RAW":
+            if self.builder.sysid is None or msg.get_srcSystem() == self.builder.sysid:
+                u = inputs_from_servo(msg, self.vehicle)
+                if u is not None:
+                    self.u_servo = u
+            return None
+        if t == "ATTITUDE_TARGET":
+            self.att_target = msg
+            return None
+        meas = self.builder.feed(msg)
+        if meas is None:
+            return None
+        return self.on_measurement(meas)
+
+    def _input(self) -> np.ndarray:
+        src = self.config.inputs
+        if src == "servo" or (src == "auto" and not self.controlling):
+            if self.u_servo is not None:
+                return self.u_servo
+            if src == "servo":
+                return self.u_cmd if self.u_cmd is not None else self.hover_u
+        if self.controlling and self.u_cmd is not None:
+            return self.u_cmd
+        return self.u_servo if self.u_servo is not None else self.hover_u
+
+    def _x0(self, m: Measurement) -> np.ndarray:
+        x0 = np.zeros(S.N_STATE)
+        ok = self.mask & np.isfinite(m.values)
+        x0[ok] = m.values[ok]
+        return x0
+
+    def _reset_observer(self, m: Measurement, why: str) -> None:
+        self.observer.reset(self._x0(m))
+        self.stats.observer_resets += 1
+        self.initialised = True
+        self.segment = m.segment
+        self.est = None
+
+    def _pause(self, m: Measurement, why: str) -> None:
+        self.on_event(why)
+        if self.controlling:
+            self.paused_until_us = m.t_us + int(self.config.resume_after_s * 1e6)
+
+    def on_measurement(self, m: Measurement) -> Setpoint | None:
+        self.stats.measurements += 1
+        self.last_meas = m
+        y = m.values
+        if not np.all(m.have[self.mask]):
+            self.stats.skipped_no_position += 1
+            return None
+        if not self.initialised or m.segment != self.segment:
+            if self.initialised:
+                self._pause(m, f"autopilot rebooted (time_boot_ms went back): observer reset at "
+                            f"t={m.t_us * 1e-6:.2f} s")
+            self._reset_observer(m, "start")
+            return None
+        if m.gap or m.dt_s is None:
+            self._pause(m, f"telemetry gap before t={m.t_us * 1e-6:.2f} s "
+                        f"(telemetry time): observer reset")
+            self._reset_observer(m, "gap")
+            return None
+        u = self._input()
+        try:
+            est = self.observer.step(y, u, m.dt_s)
+        except ValueError as exc:  # ObserverInputError is a ValueError
+            self._observer_fault(m, f"observer refused a sample ({exc})")
+            return None
+        self.stats.observer_steps += 1
+        bad = self._diverged(est.x, y)
+        if bad:
+            self._observer_fault(m, f"observer {bad}")
+            return None
+        self.est = est
+        self._score(est.x, y)
+        sp = None
+        if self.controlling:
+            sp = self._control(m, est)
+        if self.log is not None:
+            self.log.row(self, m, est, sp)
+        return sp
+
+    def _diverged(self, x: np.ndarray, y: np.ndarray) -> str | None:
+        c = self.config
+        if not np.all(np.isfinite(x)):
+            return "estimate is NaN or inf"
+        mp = self.mask[S.POS]
+        if mp.any() and np.max(np.abs(x[S.POS][mp] - y[S.POS][mp])) > c.divergence_pos_m:
+            return f"diverged: position off the measurement by more than {c.divergence_pos_m:g} m"
+        ma = self.mask[S.ATT]
+        if ma.any():
+            d = np.abs((x[S.ATT][ma] - y[S.ATT][ma] + math.pi) % (2 * math.pi) - math.pi)
+            if np.max(d) > c.divergence_att_rad:
+                return f"diverged: attitude off the measurement by more than {c.divergence_att_rad:g} rad"
+        if np.max(np.abs(x[S.VEL])) > c.divergence_vel_m_s:
+            return f"diverged: velocity estimate beyond {c.divergence_vel_m_s:g} m/s"
+        if np.max(np.abs(x[S.RATE])) > c.divergence_rate_rad_s:
+            return f"diverged: rate estimate beyond {c.divergence_rate_rad_s:g} rad/s"
+        return None
+
+    def _observer_fault(self, m: Measurement, why: str) -> None:
+        self.stats.observer_faults += 1
+        ctrl = self.controlling and not self.gave_up
+        if ctrl and self.stats.observer_faults >= self.config.max_faults:
+            self.gave_up = True
+            self.on_event(f"{why} at t={m.t_us * 1e-6:.2f} s: {self.stats.observer_faults} "
+                          "observer faults, control given up")
+        else:
+            self._pause(m, f"{why} at t={m.t_us * 1e-6:.2f} s: "
+                        + ("setpoints stopped, observer reset" if ctrl else "observer reset"))
+        self._reset_observer(m, "fault")
+
+    def _score(self, x: np.ndarray, y: np.ndarray) -> None:
+        ok = np.isfinite(y)
+        d = x - y
+        d[S.ATT] = (d[S.ATT] + math.pi) % (2 * math.pi) - math.pi
+        self.stats.est_sq[ok] += d[ok] ** 2
+        self.stats.est_n[ok] += 1
+
+    # -- control -------------------------------------------------------------------------
+    def _control(self, m: Measurement, est) -> Setpoint | None:
+        if self.gave_up:
+            return None
+        if self.paused_until_us is not None:
+            if m.t_us < self.paused_until_us:
+                return None
+            self.paused_until_us = None
+            self.on_event(f"control resumed at t={m.t_us * 1e-6:.2f} s")
+            self.controller.reset()
+            self.last_ctrl_us = None
+        if self.next_send_us is None:
+            self.next_send_us = m.t_us
+        if m.t_us < self.next_send_us:
+            return None
+        self.next_send_us += self.period_us
+        if self.next_send_us <= m.t_us:
+            self.next_send_us = m.t_us + self.period_us
+        t_s = (m.t_us - self.t_ctrl0_us) * 1e-6
+        ref = self.mission.reference(t_s)
+        if self.mission.index != self._phase_index:
+            self._phase_index = self.mission.index
+            self.on_phase(self.mission.phase)
+        if ref is None:
+            return None
+        dt = self.period_us * 1e-6 if self.last_ctrl_us is None else (m.t_us - self.last_ctrl_us) * 1e-6
+        self.last_ctrl_us = m.t_us
+        if self.hover is not None:
+            self.hover.update(dt, ref.pos_m[2] - m.values[S.Z], ref.vel_m_s[2] - est.x[S.VZ])
+            thrust = ThrustModel(self.hover.value, self.thrust.hover_thrust_n, self.thrust.angle_boost)
+        else:
+            thrust = self.thrust
+        try:
+            cmd = self.controller.update(t_s, est.x, ref, dt)
+            sp = build_setpoint(cmd, m.t_us // 1000, thrust, self.config.limits, self.config.rate_ff)
+        except ValueError as exc:  # ControllerInputError is a ValueError
+            self.stats.controller_errors += 1
+            self._pause(m, f"controller refused ({exc}): setpoints stopped")
+            return None
+        w = mixing.rotor_speeds_from_inputs(cmd.wrench, self.vehicle)
+        u = np.empty(S.N_INPUT)
+        u[:4] = cmd.wrench
+        u[S.U_THRUST] = sp.thrust_n
+        u[S.U_OMEGA_R] = mixing.rotor_residual(w)
+        self.u_cmd = u
+        self.last_ref, self.last_cmd, self.last_sp = ref, cmd, sp
+        e = m.values[S.POS] - ref.pos_m
+        self.stats.track_sq += e * e
+        self.stats.track_n += 1
+        self.stats.setpoints += 1
+        return sp
+
+    def warm_up(self) -> None:
+        """One observer and controller step on a hover state (compiles numba kernels before a
+        lock-stepped autopilot would wait for us), then reset."""
+        x0 = S.hover_state((0.0, 0.0, 1.0))
+        self.observer.reset(x0)
+        for _ in range(3):
+            self.observer.step(x0, self.hover_u, 0.01)
+        self.observer.reset(x0)
+        if self.controller is not None:
+            from mavobs.trajectories import make_trajectory
+            ref = make_trajectory("hold", start_m=(0.0, 0.0, 1.0)).sample(0.0)
+            self.controller.reset()
+            self.controller.update(0.0, x0, ref, 0.02)
+            self.controller.reset()

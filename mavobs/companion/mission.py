@@ -1,0 +1,134 @@
+"""Mission phases for the companion, in telemetry time (seconds since control started).
+
+Spec: phases joined by ``+``, each ``TRAJECTORY[@SECONDS]``::
+
+    hold                     hold where control starts (default 10 s)
+    helix@20                 paper 3's helix, started where the previous phase ended
+    gust@10                  hold while a gust is applied (when the vehicle supports it)
+    waypoints:square         a mission file (its own duration)
+    helix@15+gust@10         the demo's mission
+
+TRAJECTORY is anything :func:`mavobs.trajectories.make_trajectory` accepts. Relative
+trajectories (hold without a point, p2p, helix) start at the end of the previous phase's
+reference (the first at the vehicle's position when control starts); the helix is shifted so
+its first sample is that point. Explicit points and waypoint files are absolute (world NWU,
+the autopilot's local origin).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavobs.config import ConfigError
+from mavobs.controllers.base import Reference
+from mavobs.trajectories import make_trajectory
+
+DEFAULT_SECONDS = {"hold": 10.0, "gust": 10.0, "helix": 20.0, "p2p": None, "waypoints": None}
+
+
+@dataclass(frozen=True)
+class Phase:
+    spec: str            # trajectory spec (gust -> hold)
+    kind: str            # hold, gust, helix, p2p, waypoints
+    duration_s: float | None   # None: the trajectory's own duration
+    gust: bool = False
+
+
+def parse_mission(text: str) -> list[Phase]:
+    """Phases of a mission spec (see module docstring); ConfigError with the accepted forms."""
+    if not isinstance(text, str) or not text.strip():
+        raise ConfigError("empty mission: e.g. hold, helix@20, gust@10, waypoints:FILE, helix@15+gust@10")
+    phases = []
+    for part in text.split("+"):
+        part = part.strip()
+        spec, at, secs = part.rpartition("@") if "@" in part else (part, "", "")
+        if not at:
+            spec = part
+        kind = spec.partition(":")[0].strip().lower()
+        if kind not in DEFAULT_SECONDS:
+            raise ConfigError(f"unknown mission phase '{part}': choose hold, gust, helix, p2p:..., "
+                              "waypoints:FILE (joined by '+', each with an optional @SECONDS)")
+        dur = DEFAULT_SECONDS[kind]
+        if at:
+            try:
+                dur = float(secs)
+            except ValueError:
+                raise ConfigError(f"mission phase '{part}': @SECONDS must be a number") from None
+            if not (math.isfinite(dur) and dur > 0):
+                raise ConfigError(f"mission phase '{part}': @SECONDS must be > 0")
+        gust = kind == "gust"
+        tspec = "hold" + spec.strip()[4:] if gust else spec.strip()
+        make_trajectory(tspec)  # validate now (a bad spec fails before the vehicle flies)
+        phases.append(Phase(tspec, kind, dur, gust))
+    return phases
+
+
+class MissionRunner:
+    """References for a phase list, advanced by telemetry time."""
+
+    def __init__(self, phases: list[Phase]):
+        self.phases = phases
+        self.index = -1
+        self.t0_phase = 0.0
+        self._traj = None
+        self._offset = np.zeros(3)
+        self._dur = 0.0
+        self.done = False
+        self.last_ref: Reference | None = None
+
+    @property
+    def phase(self) -> Phase | None:
+        return self.phases[self.index] if 0 <= self.index < len(self.phases) else None
+
+    def start(self, t_s: float, pos_m, yaw_rad: float) -> None:
+        self.index = -1
+        self.done = False
+        self._begin_next(t_s, np.asarray(pos_m, dtype=float), float(yaw_rad))
+
+    def _begin_next(self, t_s: float, pos: np.ndarray, yaw: float) -> None:
+        self.index += 1
+        if self.index >= len(self.phases):
+            self.done = True
+            return
+        ph = self.phases[self.index]
+        traj = make_trajectory(ph.spec, start_m=tuple(pos), start_yaw_rad=yaw)
+        self._offset = np.zeros(3)
+        if ph.kind == "helix":
+            self._offset = pos - traj.sample(0.0).pos_m
+        self._traj = traj
+        self.t0_phase = t_s
+        own = float(getattr(traj, "duration_s", math.inf))
+        self._dur = ph.duration_s if ph.duration_s is not None else own
+        if not math.isfinite(self._dur):
+            self._dur = DEFAULT_SECONDS["hold"]
+
+    def total_duration_s(self) -> float:
+        """Sum of phase durations known up front (waypoints: their own)."""
+        total = 0.0
+        for ph in self.phases:
+            if ph.duration_s is not None:
+                total += ph.duration_s
+            else:
+                d = float(getattr(make_trajectory(ph.spec), "duration_s", math.inf))
+                total += d if math.isfinite(d) else DEFAULT_SECONDS["hold"]
+        return total
+
+    def reference(self, t_s: float) -> Reference | None:
+        """The reference at telemetry time ``t_s`` (None once every phase is done)."""
+        while not self.done and t_s - self.t0_phase >= self._dur:
+            end = self._sample(self.t0_phase + self._dur)
+            self._begin_next(self.t0_phase + self._dur, end.pos_m, end.yaw_rad)
+        if self.done:
+            return None
+        self.last_ref = self._sample(t_s)
+        return self.last_ref
+
+    def _sample(self, t_s: float) -> Reference:
+        r = self._traj.sample(max(0.0, t_s - self.t0_phase))
+        if not self._offset.any():
+            return r
+        return Reference(r.pos_m + self._offset, r.vel_m_s, r.acc_m_s2, r.jerk_m_s3, r.snap_m_s4,
+                         r.yaw_rad, r.yaw_rate_rad_s, r.yaw_acc_rad_s2)

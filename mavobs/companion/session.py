@@ -1,0 +1,482 @@
+"""One companion session over a real link: connect, ask for telemetry, then either monitor
+(observer only; sends nothing but HEARTBEAT and stream requests) or control (GUIDED or
+GUIDED_NOGPS, arm, take off, fly the mission with SET_ATTITUDE_TARGET, land, disarm, put
+GUID_OPTIONS back).
+
+Faults: telemetry stale beyond ``stale_s`` (wall clock) while controlling -> say so (no
+setpoint goes out without telemetry, so the autopilot's GUID_TIMEOUT levels it); nothing at all
+for ``link_timeout_s`` -> :class:`LinkError` (one line, exit code 3); observer faults are the
+loop's (:mod:`.loop`); Ctrl-C while flying lands and disarms before returning.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from mavobs.companion.hover import HoverThrust
+from mavobs.companion.log import CsvLog
+from mavobs.companion.loop import CompanionLoop, LoopConfig
+from mavobs.companion.mission import MissionRunner, parse_mission
+from mavobs.companion.report import (Console, RateMeter, fmt, per_state_line, status_text,
+                                     summary_table)
+from mavobs.errors import UserError
+from mavobs.mavlink import requests as rq
+from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link
+from mavobs.mavlink.measurement import MeasurementBuilder
+from mavobs.mavlink.setpoint import GUID_OPTIONS_THRUST_AS_THRUST, SetpointLimits, ThrustModel, send_setpoint
+from mavobs.model import state as S
+
+#: parameters a sim_vehicle offers for a gust force along world z (N, z up); first found is used
+GUST_PARAMS = ("SIM_GUST_FZ",)
+
+
+@dataclass
+class SessionOptions:
+    url: str
+    observer: str = "hgo"
+    controller: str = "backstepping"
+    vehicle: str = "ekbf_smc"
+    gains: str | None = None
+    observer_config: str | None = None
+    mask: str | None = None
+    mission: str = "hold"
+    rate_hz: float = 50.0
+    telemetry_hz: float | None = None     # default max(100, 2 * rate)
+    control: bool = False
+    baud: int = 115200
+    log: str | None = None
+    tlog: str | None = None
+    duration_s: float | None = None
+    takeoff_alt_m: float = 2.0
+    nogps: bool = False
+    inputs: str = "auto"
+    publish: str = "none"                 # none | named | debug
+    heartbeat_timeout_s: float = 10.0
+    stale_s: float = 0.5
+    link_timeout_s: float = 10.0
+    quiet: bool = False
+    gust_n: float = 6.0
+    hover_refine: bool = True
+    source_system: int = 1
+    source_component: int = 191
+
+
+@dataclass
+class SessionResult:
+    exit_code: int = 0
+    loop: CompanionLoop | None = None
+    events: list = field(default_factory=list)
+    rows: list = field(default_factory=list)
+    control_t0_s: float | None = None
+    phases: list = field(default_factory=list)   # (name, t_start_s autopilot time)
+    hover_start: float | None = None
+    hover_final: float | None = None
+
+
+class Session:
+    def __init__(self, opts: SessionOptions, console: Console | None = None, link: Link | None = None):
+        from mavobs.controllers import make_controller
+        from mavobs.model.params import load_vehicle
+        from mavobs.observers import make_observer
+
+        self.opts = opts
+        self.console = console or Console(quiet=opts.quiet)
+        if opts.control and link is None and is_serial_url(opts.url) and not opts.url.startswith("/dev/pts/"):
+            pass  # control over a real serial device is explicit (--arm); nothing else to do
+        self.vehicle = load_vehicle(opts.vehicle)
+        self.observer = make_observer(opts.observer, self.vehicle, mask=opts.mask,
+                                      config=opts.observer_config)
+        self.controller = make_controller(opts.controller, self.vehicle, opts.gains) if opts.control else None
+        self.phases = parse_mission(opts.mission) if opts.control else []
+        try:
+            self.loop_cfg = LoopConfig(rate_hz=opts.rate_hz, inputs=opts.inputs,
+                                       limits=SetpointLimits())
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+        tel = opts.telemetry_hz or max(100.0, 2.0 * opts.rate_hz)
+        self.telemetry_hz = tel
+        self.link = link
+        self.result = SessionResult()
+        self.meas_rate = RateMeter()
+        self.sp_rate = RateMeter()
+        self.phase_name = "connecting"
+        self.gust_param: str | None = None
+        self.gust_on = False
+        self._last_att_wall: float | None = None
+        self._stale_reported = False
+        self._last_pub_us = 0
+        self.guard: rq.ParamGuard | None = None
+        self.log: CsvLog | None = None
+        self.loop: CompanionLoop | None = None
+        self.ap_armed = False
+        self.ap_mode = None
+
+    # -- events ---------------------------------------------------------------------------
+    def event(self, text: str) -> None:
+        self.result.events.append(text)
+        self.console.event(text)
+
+    def on_phase(self, phase) -> None:
+        if phase is None:
+            return
+        t = self.loop.last_meas.t_us * 1e-6 if self.loop.last_meas else float("nan")
+        self.result.phases.append((phase.kind, t))
+        self.phase_name = phase.kind
+        self.event(f"mission phase {phase.kind} ({phase.spec}) at t={t:.2f} s")
+        want = bool(phase.gust)
+        if want != self.gust_on:
+            self._set_gust(want)
+
+    def _set_gust(self, on: bool) -> None:
+        if self.gust_param is None:
+            if on:
+                self.event("this vehicle offers no gust parameter (looked for "
+                           f"{', '.join(GUST_PARAMS)}): gust phase flown as a plain hold")
+            return
+        value = self.opts.gust_n if on else 0.0
+        # no wait for the echo: a lock-stepped autopilot must keep getting setpoints
+        self.link.mav.param_set_send(self.link.target_system, self.link.target_component,
+                                     self.gust_param.encode(), float(value), mavlink2.MAV_PARAM_TYPE_REAL32)
+        self.gust_on = on
+        self.event(f"gust {'on' if on else 'off'}: {self.gust_param}={value:g} N")
+
+    # -- message pump ---------------------------------------------------------------------
+    def dispatch(self, msg) -> None:
+        t = msg.get_type()
+        if t == "HEARTBEAT" and self.link.is_autopilot(msg) and msg.get_srcSystem() == self.link.target_system:
+            self.ap_armed = rq.is_armed(msg)
+            self.ap_mode = rq.mode_name(msg)
+        elif t == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "ignore")
+            self.event(f"autopilot says: {text.strip()}")
+        loop = self.loop
+        n_before = loop.stats.measurements
+        sp = loop.feed(msg)
+        if loop.stats.measurements != n_before:
+            now = time.monotonic()
+            if self._stale_reported:
+                self.event(f"telemetry back after {now - self._last_att_wall:.1f} s without it")
+                self._stale_reported = False
+            self._last_att_wall = now
+            self.meas_rate.add(loop.last_meas.t_us * 1e-6)
+            self._publish()
+        if sp is not None:
+            send_setpoint(self.link, sp)
+            self.sp_rate.add(sp.time_boot_ms * 1e-3)
+
+    def pump_once(self, timeout_s: float = 0.05) -> None:
+        link = self.link
+        link.tick()
+        msg = link.recv(timeout_s=timeout_s)
+        if msg is not None:
+            self.dispatch(msg)
+            # drain what is already there without waiting
+            for _ in range(200):
+                msg = link.recv(0.0)
+                if msg is None:
+                    break
+                self.dispatch(msg)
+        self._health()
+        self.console.status(lambda: status_text(self.loop, self.meas_rate, self.sp_rate, self.phase_name))
+
+    def _health(self) -> None:
+        now = time.monotonic()
+        since = link_age = self.link.seconds_since_rx()
+        if self._last_att_wall is not None:
+            since = now - self._last_att_wall
+        if self.loop.controlling and not self._stale_reported and since > self.opts.stale_s:
+            self._stale_reported = True
+            self.event(f"telemetry stale ({since:.1f} s without ATTITUDE): setpoints stopped, "
+                       "the autopilot's GUID_TIMEOUT will level the vehicle")
+        if link_age > self.opts.link_timeout_s:
+            raise LinkError(f"link lost: nothing received on {self.link.url} for "
+                            f"{self.opts.link_timeout_s:g} s")
+
+    def pump_until(self, cond, wall_timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + wall_timeout_s
+        while not cond():
+            if time.monotonic() > deadline:
+                raise UserError(f"timed out after {wall_timeout_s:g} s waiting for {what}")
+            self.pump_once()
+
+    def _publish(self) -> None:
+        mode = self.opts.publish
+        loop = self.loop
+        if mode == "none" or loop.est is None:
+            return
+        t_us = loop.last_meas.t_us
+        if t_us - self._last_pub_us < 100_000:
+            return
+        self._last_pub_us = t_us
+        x = loop.est.x
+        ms = int(t_us // 1000)
+        if mode == "debug":
+            self.link.mav.debug_vect_send(b"EST_VEL", t_us, float(x[S.VX]), float(x[S.VY]), float(x[S.VZ]))
+            self.link.mav.debug_vect_send(b"EST_RATE", t_us, float(x[S.DPHI]), float(x[S.DTHETA]),
+                                          float(x[S.DPSI]))
+        else:
+            for i in (S.VX, S.VY, S.VZ, S.DPHI, S.DTHETA, S.DPSI):
+                self.link.mav.named_value_float_send(ms, f"e_{S.STATE_NAMES[i]}"[:10].encode(), float(x[i]))
+
+    # -- the session --------------------------------------------------------------------
+    def run(self) -> SessionResult:
+        opts = self.opts
+        own_link = self.link is None
+        try:
+            if own_link:
+                self.link = open_link(opts.url, baud=opts.baud, source_system=opts.source_system,
+                                      source_component=opts.source_component)
+            if opts.tlog:
+                self.link.start_tlog(opts.tlog)
+            self._build_loop()
+            self.loop.warm_up()
+            self.phase_name = "waiting"
+            hb = self.link.wait_heartbeat(timeout_s=opts.heartbeat_timeout_s)
+            self.loop.builder = MeasurementBuilder(sysid=self.link.target_system,
+                                                   compid=self.link.target_component,
+                                                   gap_s=max(0.25, 20.0 / self.telemetry_hz))
+            self.event(f"autopilot {self.link.target_system}/{self.link.target_component} on "
+                       f"{opts.url} (type {hb.type}, autopilot {hb.autopilot}, mode "
+                       f"{rq.mode_name(hb)}, {'armed' if rq.is_armed(hb) else 'disarmed'})")
+            self._request_telemetry()
+            self._wait_position()
+            if opts.control:
+                self._control()
+            else:
+                self._monitor()
+            self.result.exit_code = 0
+        finally:
+            self._finish(own_link)
+        return self.result
+
+    def _build_loop(self) -> None:
+        opts = self.opts
+        if opts.log:
+            self.log = CsvLog(opts.log, self.observer.mask, self.link)
+        self.loop = CompanionLoop(self.observer, self.vehicle, controller=self.controller,
+                                  mission=MissionRunner(self.phases) if opts.control else None,
+                                  config=self.loop_cfg, log=self.log, on_event=self.event,
+                                  on_phase=self.on_phase)
+
+    def _request_telemetry(self) -> None:
+        hz = self.telemetry_hz
+        rates = {"ATTITUDE": hz, "LOCAL_POSITION_NED": hz, "SERVO_OUTPUT_RAW": hz,
+                 "GLOBAL_POSITION_INT": min(hz, 10.0), "ATTITUDE_TARGET": 10.0}
+        how = rq.request_telemetry(self.link, rates, on_other=self.dispatch)
+        self.event(f"telemetry requested at {hz:g} Hz ("
+                   + ("SET_MESSAGE_INTERVAL" if how == "interval" else
+                      "REQUEST_DATA_STREAM: SET_MESSAGE_INTERVAL was refused") + ")")
+
+    def _wait_position(self) -> None:
+        """Wait for every measured channel (a real ArduCopter sends no position until its
+        EKF has an origin, which can take a minute)."""
+        said = False
+        deadline = time.monotonic() + max(self.opts.heartbeat_timeout_s, 120.0)
+        mask = self.observer.mask
+        while True:
+            m = self.loop.last_meas
+            if m is not None and np.all(m.have[mask]):
+                return
+            if not said and m is not None and time.monotonic() > deadline - 115.0:
+                self.event("waiting for position telemetry (LOCAL_POSITION_NED or "
+                           "GLOBAL_POSITION_INT): the autopilot's EKF may still be getting its origin")
+                said = True
+            if time.monotonic() > deadline:
+                raise LinkError(f"no position telemetry from {self.opts.url}: the observer needs "
+                                "LOCAL_POSITION_NED or GLOBAL_POSITION_INT")
+            self.pump_once()
+
+    # -- monitor --------------------------------------------------------------------------
+    def _monitor(self) -> None:
+        self.phase_name = "monitor"
+        self.event(f"monitor mode: observer {self.opts.observer} only, no setpoint, mode, arm "
+                   "or parameter write will be sent")
+        t_end = None
+        if self.opts.duration_s is not None:
+            t_end = self.loop.last_meas.t_us + int(self.opts.duration_s * 1e6)
+        wall_end = None if self.opts.duration_s is None else time.monotonic() + self.opts.duration_s * 2 + 30
+        try:
+            while t_end is None or self.loop.last_meas.t_us < t_end:
+                if wall_end is not None and time.monotonic() > wall_end:
+                    self.event("monitor: telemetry time advanced slower than the wall clock allowed; stopping")
+                    break
+                self.pump_once()
+        except KeyboardInterrupt:
+            self.event("interrupted: monitor stopped")
+
+    # -- control ---------------------------------------------------------------------------
+    def _param(self, name: str) -> float | None:
+        return rq.param_read(self.link, name, on_other=self.dispatch)
+
+    def _control(self) -> None:
+        opts = self.opts
+        link = self.link
+        hover0 = self._param("MOT_THST_HOVER")
+        if hover0 is None or not 0.0 < hover0 < 1.0:
+            hover0 = self.vehicle.hover_throttle
+            self.event(f"MOT_THST_HOVER not readable: starting from the vehicle model's {hover0:.3f}")
+        boost = self._param("ATC_ANGLE_BOOST")
+        gopt = self._param("GUID_OPTIONS")
+        gto = self._param("GUID_TIMEOUT")
+        if gopt is None:
+            raise rq.RequestError(f"autopilot on {opts.url} has no GUID_OPTIONS: not an ArduCopter "
+                                  "GUIDED-capable firmware")
+        if any(ph.gust for ph in self.phases):
+            for name in GUST_PARAMS:
+                if self._param(name) is not None:
+                    self.gust_param = name
+                    break
+        self.loop.thrust = ThrustModel(hover0, self.vehicle.hover_thrust_n, bool(boost and boost > 0.5))
+        self.loop.hover = HoverThrust(hover0) if opts.hover_refine else None
+        self.result.hover_start = hover0
+        self.event(f"MOT_THST_HOVER {hover0:.3f}, ATC_ANGLE_BOOST {int(boost or 0)}, GUID_OPTIONS "
+                   f"{int(gopt)}, GUID_TIMEOUT {gto if gto is not None else '?'} s")
+        self.guard = rq.ParamGuard(link, on_other=self.dispatch)
+        if not int(gopt) & GUID_OPTIONS_THRUST_AS_THRUST:
+            self.guard.set("GUID_OPTIONS", int(gopt) | GUID_OPTIONS_THRUST_AS_THRUST, original=gopt)
+            self.event(f"GUID_OPTIONS {int(gopt)} -> {int(gopt) | GUID_OPTIONS_THRUST_AS_THRUST} "
+                       "(thrust means thrust); restored on exit")
+        mode = "GUIDED_NOGPS" if opts.nogps else "GUIDED"
+        flying = False
+        try:
+            if not rq.set_mode(link, mode, on_other=self.dispatch):
+                raise rq.RequestError(f"autopilot refused mode {mode}")
+            self.event(f"mode {mode}")
+            res = rq.arm(link, True, on_other=self.dispatch)
+            if res != mavlink2.MAV_RESULT_ACCEPTED:
+                why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
+                raise rq.RequestError(f"autopilot refused to arm ({why})")
+            flying = True
+            self.event("armed")
+            self._takeoff()
+            self._fly()
+        except KeyboardInterrupt:
+            self.loop.stop_control()
+            self.event("interrupted: landing and disarming before exit")
+        finally:
+            self.loop.stop_control()
+            if self.gust_on:
+                self._set_gust(False)
+            if flying:
+                self._land()
+
+    def _takeoff(self) -> None:
+        alt = self.opts.takeoff_alt_m
+        self.phase_name = "takeoff"
+        z0 = self.loop.last_meas.values[S.Z]
+        res = rq.command_long(self.link, mavlink2.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, 0, 0, alt),
+                              on_other=self.dispatch)
+        if res != mavlink2.MAV_RESULT_ACCEPTED:
+            why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
+            raise rq.RequestError(f"autopilot refused take-off ({why})")
+        self.event(f"taking off to {alt:g} m")
+
+        def up():
+            m = self.loop.last_meas
+            return m is not None and m.values[S.Z] - z0 >= 0.95 * alt and abs(m.values[S.VZ]) < 0.2
+        self.pump_until(up, 60.0, f"take-off to {alt:g} m")
+
+    def _fly(self) -> None:
+        opts = self.opts
+        self.loop.start_control()
+        self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
+        total = self.loop.mission.total_duration_s()
+        if opts.duration_s is not None:
+            total = min(total, opts.duration_s)
+        self.event(f"control: {opts.observer} + {opts.controller}, SET_ATTITUDE_TARGET at "
+                   f"{opts.rate_hz:g} Hz, mission {opts.mission} ({total:.1f} s)")
+        t_end_us = self.loop.t_ctrl0_us + int(total * 1e6)
+        wall_end = time.monotonic() + 3.0 * total + 30.0
+        while self.loop.last_meas.t_us < t_end_us and not self.loop.mission_done:
+            if self.loop.gave_up:
+                self.event("control given up after repeated observer faults: landing")
+                break
+            if time.monotonic() > wall_end:
+                raise UserError(f"mission took more than {3.0 * total + 30.0:.0f} s of wall time")
+            self.pump_once()
+        self.loop.stop_control()
+        self.event(f"mission done at t={self.loop.last_meas.t_us * 1e-6:.2f} s")
+
+    def _land(self) -> None:
+        self.phase_name = "land"
+        link = self.link
+        try:
+            if not rq.set_mode(link, "LAND", on_other=self.dispatch):
+                rq.command_long(link, mavlink2.MAV_CMD_NAV_LAND, on_other=self.dispatch)
+            self.event("landing")
+            z0 = self.loop.last_meas.values[S.Z] if self.loop.last_meas is not None else 0.0
+            t_land0 = self.loop.last_meas.t_us if self.loop.last_meas is not None else 0
+
+            def down():
+                m = self.loop.last_meas
+                if not self.ap_armed:
+                    return True
+                if m is None:
+                    return False
+                # landed: near the ground and still for a while (or the autopilot disarmed)
+                return (m.t_us - t_land0 > 2e6 and abs(m.values[S.VZ]) < 0.05
+                        and m.values[S.Z] < min(z0, 0.0) + 0.3 + 0.1 * abs(z0))
+            self.pump_until(down, 60.0, "landing")
+            if self.ap_armed:
+                rq.arm(link, False, on_other=self.dispatch)
+                self.pump_until(lambda: not self.ap_armed, 10.0, "disarm")
+            self.event("landed and disarmed")
+        except KeyboardInterrupt:
+            self.event("interrupted again: leaving the vehicle in LAND mode")
+
+    # -- the end ----------------------------------------------------------------------------
+    def _finish(self, own_link: bool) -> None:
+        self.console.done()
+        if self.guard is not None and self.link is not None:
+            try:
+                failed = self.guard.restore()
+                if failed:
+                    self.event(f"could not restore {', '.join(failed)}")
+                else:
+                    self.event("parameters restored")
+            except (UserError, OSError):
+                self.event("could not restore parameters (link lost)")
+        if self.log is not None:
+            self.log.close()
+        if self.loop is not None:
+            self.result.loop = self.loop
+            if self.loop.hover is not None:
+                self.result.hover_final = self.loop.hover.value
+        if own_link and self.link is not None:
+            self.link.close()
+
+    # -- summary -----------------------------------------------------------------------------
+    def summary(self) -> str:
+        loop = self.loop
+        if loop is None:
+            return ""
+        st, bst = loop.stats, loop.builder.stats
+        o = self.opts
+        rows = [("observer", f"{o.observer} (mask {', '.join(S.STATE_NAMES[i] for i in np.flatnonzero(loop.mask))})"),
+                ("vehicle", o.vehicle)]
+        if o.control:
+            rows.append(("controller", f"{o.controller}, mission {o.mission}"))
+        att = bst.accepted.get("ATTITUDE", 0)
+        rows.append(("telemetry", f"{att} ATTITUDE, {bst.accepted.get('LOCAL_POSITION_NED', 0)} "
+                     f"LOCAL_POSITION_NED; gaps {bst.gaps}, out of order {bst.out_of_order}, "
+                     f"duplicates {bst.duplicates}, resets {bst.resets}"))
+        if self.link is not None:
+            rows.append(("link", f"rx {self.link.stats.rx}, tx {self.link.stats.tx}, bad {self.link.stats.bad}"))
+        rows.append(("observer steps", f"{st.observer_steps} (resets {st.observer_resets}, faults {st.observer_faults})"))
+        if o.control:
+            rows.append(("setpoints sent", str(st.setpoints)))
+            tr = st.tracking_rms()
+            rows.append(("tracking RMS m", f"x {fmt(tr[0]).strip()}  y {fmt(tr[1]).strip()}  z {fmt(tr[2]).strip()}"))
+            if self.result.hover_start is not None:
+                hf = loop.hover.value if loop.hover is not None else self.result.hover_start
+                rows.append(("hover throttle", f"{self.result.hover_start:.4f} (MOT_THST_HOVER) -> {hf:.4f} refined"))
+        rows.append(("est - autopilot RMS", per_state_line(st.est_rms(), range(S.N_STATE))))
+        faults = [e for e in self.result.events if "stale" in e or "diverged" in e or "refused" in e
+                  or "gap" in e or "rebooted" in e]
+        rows.append(("faults", "; ".join(faults) if faults else "none"))
+        return summary_table("mavobs run summary", rows)

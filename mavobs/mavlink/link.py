@@ -1,0 +1,330 @@
+"""MAVLink links chosen by URL, as pymavlink and MAVProxy users know them, plus an in-memory
+link for unit tests.
+
+    link = open_link("udpin:0.0.0.0:14550")          # or udpout:HOST:PORT, tcp:HOST:PORT,
+    link.wait_heartbeat(timeout_s=10)                 # /dev/ttyACM0 with baud=115200
+    msg = link.recv(timeout_s=0.1)                    # a pymavlink message or None
+    link.mav.command_long_send(link.target_system, link.target_component, ...)
+    link.tick()                                       # our own HEARTBEAT at 1 Hz (wall clock)
+
+Everything is built on :func:`pymavlink.mavutil.mavlink_connection` (framing, CRC, sockets,
+serial); this module only adds what a companion needs around it: a clear :class:`LinkError`
+naming the URL (never a traceback), waiting for the *autopilot's* HEARTBEAT (a GCS or another
+companion is not the vehicle), targeting its system and component id, our own HEARTBEAT
+(MAV_TYPE_ONBOARD_CONTROLLER) at 1 Hz, link statistics and an optional tlog of both directions.
+
+The wall clock is used here only for link health (heartbeat period, timeouts), never for control.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 like ArduPilot and sim_vehicle, before mavutil loads
+
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
+
+from mavobs.errors import UserError  # noqa: E402
+
+#: MAV_TYPEs that are not a vehicle (a heartbeat from these is not the autopilot)
+NON_VEHICLE_TYPES = frozenset({
+    mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_TYPE_GIMBAL,
+    mavlink2.MAV_TYPE_ADSB, mavlink2.MAV_TYPE_CAMERA, mavlink2.MAV_TYPE_ANTENNA_TRACKER,
+})
+
+DEFAULT_SOURCE_SYSTEM = 1
+DEFAULT_SOURCE_COMPONENT = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+
+
+class LinkError(UserError):
+    """The link cannot be opened, no autopilot answers, or the link died (one clear line)."""
+
+    exit_code = 3
+
+
+@dataclass
+class LinkStats:
+    """Counts over the life of a link (messages, bad data, sequence losses)."""
+
+    rx: int = 0
+    tx: int = 0
+    bad: int = 0
+    rx_by_type: dict = field(default_factory=dict)
+    tx_by_type: dict = field(default_factory=dict)
+
+    def count_rx(self, t: str) -> None:
+        self.rx += 1
+        self.rx_by_type[t] = self.rx_by_type.get(t, 0) + 1
+
+    def count_tx(self, t: str) -> None:
+        self.tx += 1
+        self.tx_by_type[t] = self.tx_by_type.get(t, 0) + 1
+
+
+def is_serial_url(url: str) -> bool:
+    """True for a serial device (``/dev/ttyUSB0``, ``COM3``, a pty path): no transport prefix."""
+    u = url.strip()
+    if any(u.startswith(p) for p in ("udpin:", "udpout:", "udp:", "tcp:", "tcpin:", "udpbcast:", "mcast:")):
+        return False
+    return u.startswith("/dev/") or u.upper().startswith("COM") or (":" not in u)
+
+
+class Link:
+    """A MAVLink connection to one autopilot. Wraps a pymavlink ``mavfile`` (``self.conn``) or
+    anything with the same small surface (``mav``, ``recv_msg``, ``select``, ``close``), such as
+    :class:`MemoryConn`.
+
+    url              the URL, for messages
+    heartbeat_hz     our own HEARTBEAT rate (0 disables)
+    """
+
+    def __init__(self, conn, url: str, heartbeat_hz: float = 1.0, clock=time.monotonic):
+        self.conn = conn
+        self.url = url
+        self.heartbeat_hz = heartbeat_hz
+        self.clock = clock
+        self.stats = LinkStats()
+        self.target_system: int | None = None
+        self.target_component: int | None = None
+        self.autopilot_heartbeat = None
+        self.last_rx_wall: float | None = None
+        self.last_hb_wall: float | None = None
+        self._next_hb = 0.0
+        self._tlog = None
+        self._closed = False
+        self._wrap_send()
+
+    # -- sending ------------------------------------------------------------------------
+    @property
+    def mav(self):
+        """The pymavlink ``MAVLink`` encoder: ``link.mav.<message>_send(...)``."""
+        return self.conn.mav
+
+    def _wrap_send(self) -> None:
+        def on_send(msg, *_a, **_k):
+            self.stats.count_tx(msg.get_type())
+            if self._tlog is not None:
+                self._write_tlog(msg)
+        self.conn.mav.set_send_callback(on_send)
+
+    def send_heartbeat(self) -> None:
+        self.mav.heartbeat_send(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
+                                0, 0, mavlink2.MAV_STATE_ACTIVE)
+
+    def tick(self) -> None:
+        """Send our HEARTBEAT when due (wall clock, link health only)."""
+        if self.heartbeat_hz <= 0:
+            return
+        now = self.clock()
+        if now >= self._next_hb:
+            self._next_hb = now + 1.0 / self.heartbeat_hz
+            try:
+                self.send_heartbeat()
+            except OSError as exc:
+                raise LinkError(f"{self.url}: cannot send ({exc})") from None
+
+    # -- receiving ----------------------------------------------------------------------
+    def recv(self, timeout_s: float = 0.0):
+        """The next message (pymavlink object) or None after ``timeout_s`` of nothing. BAD_DATA
+        is counted and skipped. Raises :class:`LinkError` when the port is dead."""
+        deadline = None
+        while True:
+            try:
+                msg = self.conn.recv_msg()
+            except (OSError, ValueError) as exc:
+                raise LinkError(f"{self.url}: link lost ({exc})") from None
+            if msg is not None:
+                t = msg.get_type()
+                if t == "BAD_DATA":
+                    self.stats.bad += 1
+                    continue
+                self.stats.count_rx(t)
+                self.last_rx_wall = self.clock()
+                if t == "HEARTBEAT" and self.is_autopilot(msg):
+                    self.last_hb_wall = self.last_rx_wall
+                    if self.target_system is not None and msg.get_srcSystem() == self.target_system:
+                        self.autopilot_heartbeat = msg
+                return msg
+            if getattr(self.conn, "portdead", False):
+                raise LinkError(f"{self.url}: link lost (port closed)")
+            if timeout_s <= 0:
+                return None
+            now = self.clock()
+            if deadline is None:
+                deadline = now + timeout_s
+            if now >= deadline:
+                return None
+            try:
+                self.conn.select(min(0.05, deadline - now))
+            except (OSError, ValueError) as exc:
+                raise LinkError(f"{self.url}: link lost ({exc})") from None
+
+    @staticmethod
+    def is_autopilot(msg) -> bool:
+        return msg.get_type() == "HEARTBEAT" and msg.type not in NON_VEHICLE_TYPES and \
+            msg.autopilot != mavlink2.MAV_AUTOPILOT_INVALID
+
+    def wait_heartbeat(self, timeout_s: float = 10.0, sysid: int | None = None):
+        """Block until an autopilot HEARTBEAT arrives (from ``sysid`` when given), sending our
+        own heartbeat meanwhile (a udpout peer learns our address from it); target its system
+        and component id. Raises :class:`LinkError` naming the URL on timeout."""
+        deadline = self.clock() + timeout_s
+        while True:
+            self.tick()
+            left = deadline - self.clock()
+            if left <= 0:
+                raise LinkError(f"no autopilot HEARTBEAT on {self.url} within {timeout_s:g} s "
+                                "(is the autopilot running and sending to this address?)")
+            msg = self.recv(timeout_s=min(0.2, left))
+            if msg is None or not self.is_autopilot(msg):
+                continue
+            if sysid is not None and msg.get_srcSystem() != sysid:
+                continue
+            self.target_system = msg.get_srcSystem()
+            self.target_component = msg.get_srcComponent()
+            self.autopilot_heartbeat = msg
+            try:
+                self.conn.target_system = self.target_system
+                self.conn.target_component = self.target_component
+            except AttributeError:
+                pass
+            return msg
+
+    def seconds_since_rx(self) -> float:
+        """Wall seconds since anything was received (inf if never)."""
+        return float("inf") if self.last_rx_wall is None else self.clock() - self.last_rx_wall
+
+    # -- tlog ---------------------------------------------------------------------------
+    def start_tlog(self, path: str) -> None:
+        """Record both directions to ``path`` in the tlog format pymavlink reads: received
+        messages by pymavlink's own ``setup_logfile``; sent ones are appended to the same file
+        in the same framing (timestamp + the packed message) from the send callback."""
+        try:
+            self.conn.setup_logfile(path)
+        except OSError as exc:
+            raise UserError(f"cannot write tlog {path}: {exc}") from None
+        self._tlog = self.conn.logfile
+
+    def _write_tlog(self, msg) -> None:
+        usec = int(time.time() * 1.0e6) & ~3
+        try:
+            self._tlog.write(struct.pack(">Q", usec) + msg.get_msgbuf())
+        except (OSError, ValueError):
+            self._tlog = None
+
+    # -- closing ------------------------------------------------------------------------
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._tlog is not None:
+                self._tlog.flush()
+                self._tlog.close()
+                self._tlog = None
+                self.conn.logfile = None
+        except (OSError, ValueError):
+            pass
+        try:
+            self.conn.close()
+        except Exception:  # noqa: BLE001 - closing a dead link must not raise
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_SYSTEM,
+              source_component: int = DEFAULT_SOURCE_COMPONENT, heartbeat_hz: float = 1.0) -> Link:
+    """Open ``url`` (udpin:, udpout:, udp:, tcp:, tcpin:, HOST:PORT or a serial device with
+    ``baud``) with pymavlink. Raises :class:`LinkError` with one line naming the URL."""
+    url = (url or "").strip()
+    if not url:
+        raise LinkError("empty connection URL (try udpin:0.0.0.0:14550, tcp:HOST:PORT or /dev/ttyACM0)")
+    if url.lower().endswith((".tlog", ".bin", ".log")):
+        raise LinkError(f"{url}: is a log file, not a live link (use `mavobs replay` for logs)")
+    if is_serial_url(url) and not os.path.exists(url):
+        raise LinkError(f"{url}: no such serial device (expected udpin:, udpout:, tcp:HOST:PORT "
+                        "or a serial device path)")
+    try:
+        conn = mavutil.mavlink_connection(url, baud=baud, source_system=source_system,
+                                          source_component=source_component, retries=1,
+                                          autoreconnect=False)
+    except Exception as exc:  # noqa: BLE001 - sockets, serial, parsing: all one line
+        msg = str(exc).strip() or type(exc).__name__
+        raise LinkError(f"cannot open {url}: {msg}") from None
+    if getattr(conn, "portdead", False):
+        raise LinkError(f"cannot open {url}: port is dead")
+    return Link(conn, url, heartbeat_hz=heartbeat_hz)
+
+
+# --- in-memory link for unit tests -------------------------------------------------------------
+class _Pipe:
+    def __init__(self):
+        self.q: deque[bytes] = deque()
+
+
+class MemoryConn:
+    """A pymavlink-like connection over in-memory byte queues (one end of a pair). Encoding and
+    decoding are pymavlink's ``MAVLink`` objects; only the transport is replaced."""
+
+    def __init__(self, tx: _Pipe, rx: _Pipe, source_system: int, source_component: int):
+        self._tx, self._rx = tx, rx
+        self.mav = mavlink2.MAVLink(self, srcSystem=source_system, srcComponent=source_component)
+        self.mav.robust_parsing = True
+        self.portdead = False
+        self.logfile = None
+        self.target_system = 0
+        self.target_component = 0
+
+    def write(self, buf) -> None:
+        if self.portdead:
+            raise OSError("memory link closed")
+        self._tx.q.append(bytes(buf))
+
+    def recv_msg(self):
+        while True:
+            msg = self.mav.parse_char(b"")
+            if msg is not None:
+                return self._log(msg)
+            if not self._rx.q:
+                return None
+            msg = self.mav.parse_char(self._rx.q.popleft())
+            if msg is not None:
+                return self._log(msg)
+
+    def _log(self, msg):
+        if self.logfile is not None and msg.get_type() != "BAD_DATA":
+            self.logfile.write(struct.pack(">Q", int(time.time() * 1e6) & ~3) + msg.get_msgbuf())
+        return msg
+
+    def select(self, timeout: float) -> bool:
+        if not self._rx.q:
+            time.sleep(min(timeout, 0.001))
+        return bool(self._rx.q)
+
+    def setup_logfile(self, path: str, mode: str = "wb") -> None:
+        self.logfile = open(path, mode)
+
+    def close(self) -> None:
+        self.portdead = True
+
+
+def memory_pair(a_ids=(DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT), b_ids=(1, 1)):
+    """Two connected :class:`MemoryConn` ends: (companion side, autopilot side)."""
+    p1, p2 = _Pipe(), _Pipe()
+    return MemoryConn(p1, p2, *a_ids), MemoryConn(p2, p1, *b_ids)
+
+
+def memory_link(heartbeat_hz: float = 1.0, autopilot_ids=(1, 1)):
+    """(Link for the companion, MemoryConn for a fake autopilot) joined in memory."""
+    a, b = memory_pair(b_ids=autopilot_ids)
+    return Link(a, "memory:", heartbeat_hz=heartbeat_hz), b

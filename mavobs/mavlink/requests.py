@@ -1,0 +1,222 @@
+"""Request/response exchanges with an autopilot over a :class:`~mavobs.mavlink.link.Link`:
+telemetry rates (MAV_CMD_SET_MESSAGE_INTERVAL, REQUEST_DATA_STREAM as fallback), parameters
+(read, write with verification, restore on exit), commands with COMMAND_ACK, ArduCopter modes
+and arming.
+
+Waiting functions pass every other message they receive to ``on_other`` (so telemetry keeps
+flowing into the measurement builder) and give up after a wall-clock timeout (link health).
+"""
+
+from __future__ import annotations
+
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from mavobs.errors import UserError
+
+#: ArduCopter custom_mode numbers
+COPTER_MODES = {"STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6,
+                "LAND": 9, "BRAKE": 17, "GUIDED_NOGPS": 20}
+COPTER_MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
+
+#: the REQUEST_DATA_STREAM group ArduPilot puts each message in
+STREAM_OF = {
+    "ATTITUDE": mavlink2.MAV_DATA_STREAM_EXTRA1,
+    "LOCAL_POSITION_NED": mavlink2.MAV_DATA_STREAM_POSITION,
+    "GLOBAL_POSITION_INT": mavlink2.MAV_DATA_STREAM_POSITION,
+    "SERVO_OUTPUT_RAW": mavlink2.MAV_DATA_STREAM_RC_CHANNELS,
+    "ATTITUDE_TARGET": mavlink2.MAV_DATA_STREAM_EXTRA1,
+    "SYS_STATUS": mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS,
+    "GPS_RAW_INT": mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS,
+}
+
+RESULT_NAMES = {v.name.replace("MAV_RESULT_", ""): k for k, v in mavlink2.enums["MAV_RESULT"].items()}
+RESULT_TEXT = {k: v.name.replace("MAV_RESULT_", "") for k, v in mavlink2.enums["MAV_RESULT"].items()}
+
+
+class RequestError(UserError):
+    """The autopilot refused or did not answer a request (one clear line)."""
+
+    exit_code = 4
+
+
+def wait_for(link, predicate, timeout_s: float, on_other=None):
+    """Receive until ``predicate(msg)`` holds; return that message, or None after ``timeout_s``
+    (wall clock). Other messages go to ``on_other``; our heartbeat keeps ticking."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        link.tick()
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return None
+        msg = link.recv(timeout_s=min(0.05, left))
+        if msg is None:
+            continue
+        if predicate(msg):
+            return msg
+        if on_other is not None:
+            on_other(msg)
+
+
+def _from_target(link, msg) -> bool:
+    return link.target_system is None or msg.get_srcSystem() == link.target_system
+
+
+def command_long(link, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: float = 2.0,
+                 on_other=None, retries: int = 2) -> int | None:
+    """Send COMMAND_LONG and wait for its COMMAND_ACK; the MAV_RESULT or None (no answer).
+    IN_PROGRESS acks are waited through."""
+    p = list(params) + [0] * (7 - len(params))
+    for attempt in range(retries + 1):
+        link.mav.command_long_send(link.target_system or 0, link.target_component or 0, command,
+                                   attempt, *[float(v) for v in p[:7]])
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            ack = wait_for(link, lambda m: m.get_type() == "COMMAND_ACK" and m.command == command
+                           and _from_target(link, m), left, on_other)
+            if ack is None:
+                break
+            if ack.result == mavlink2.MAV_RESULT_IN_PROGRESS:
+                continue
+            return int(ack.result)
+    return None
+
+
+def set_message_interval(link, msg_id: int, rate_hz: float, timeout_s: float = 1.0,
+                         on_other=None) -> bool:
+    """MAV_CMD_SET_MESSAGE_INTERVAL for one message; True when ACCEPTED."""
+    interval_us = -1 if rate_hz <= 0 else int(round(1e6 / rate_hz))
+    res = command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
+                       timeout_s=timeout_s, on_other=on_other, retries=1)
+    return res == mavlink2.MAV_RESULT_ACCEPTED
+
+
+def request_data_streams(link, rates_hz: dict[str, float]) -> None:
+    """REQUEST_DATA_STREAM (no acknowledgement exists) for the groups holding these messages, at
+    the highest rate asked of each group."""
+    groups: dict[int, float] = {}
+    for name, hz in rates_hz.items():
+        s = STREAM_OF.get(name)
+        if s is not None:
+            groups[s] = max(groups.get(s, 0.0), hz)
+    for s, hz in groups.items():
+        link.mav.request_data_stream_send(link.target_system or 0, link.target_component or 0,
+                                          s, max(1, int(round(hz))), 1)
+
+
+def request_telemetry(link, rates_hz: dict[str, float], timeout_s: float = 1.0,
+                      on_other=None) -> str:
+    """Ask for each message at its rate: SET_MESSAGE_INTERVAL, or REQUEST_DATA_STREAM for
+    the whole set when any interval request is refused or unanswered. Returns the method used
+    ('interval' or 'stream')."""
+    ok = True
+    for name, hz in rates_hz.items():
+        msg_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")
+        if not set_message_interval(link, msg_id, hz, timeout_s=timeout_s, on_other=on_other):
+            ok = False
+            break
+    if ok:
+        return "interval"
+    request_data_streams(link, rates_hz)
+    return "stream"
+
+
+# --- parameters ------------------------------------------------------------------------------
+def _pid(msg) -> str:
+    pid = msg.param_id
+    if isinstance(pid, bytes):
+        pid = pid.decode("ascii", "ignore")
+    return pid.rstrip("\x00")
+
+
+def param_read(link, name: str, timeout_s: float = 1.5, on_other=None, retries: int = 2) -> float | None:
+    """PARAM_REQUEST_READ ``name``; its value, or None when the autopilot has no such parameter
+    or does not answer."""
+    for _ in range(retries + 1):
+        link.mav.param_request_read_send(link.target_system or 0, link.target_component or 0,
+                                         name.encode("ascii"), -1)
+        m = wait_for(link, lambda m: m.get_type() == "PARAM_VALUE" and _pid(m) == name
+                     and _from_target(link, m), timeout_s, on_other)
+        if m is not None:
+            return float(m.param_value)
+    return None
+
+
+def param_write(link, name: str, value: float, timeout_s: float = 1.5, on_other=None,
+                retries: int = 2) -> float:
+    """PARAM_SET and wait for the PARAM_VALUE echo; returns the value the autopilot holds.
+    Raises :class:`RequestError` when it does not take the value."""
+    for _ in range(retries + 1):
+        link.mav.param_set_send(link.target_system or 0, link.target_component or 0,
+                                name.encode("ascii"), float(value), mavlink2.MAV_PARAM_TYPE_REAL32)
+        m = wait_for(link, lambda m: m.get_type() == "PARAM_VALUE" and _pid(m) == name
+                     and _from_target(link, m), timeout_s, on_other)
+        if m is not None:
+            if abs(float(m.param_value) - float(value)) <= 1e-6 * max(1.0, abs(value)):
+                return float(m.param_value)
+            raise RequestError(f"autopilot kept {name}={m.param_value:g}, refused {value:g}")
+    raise RequestError(f"no answer setting parameter {name} on {link.url}")
+
+
+class ParamGuard:
+    """Writes parameters and puts the originals back on :meth:`restore` (idempotent; call it in
+    a ``finally``)."""
+
+    def __init__(self, link, on_other=None):
+        self.link = link
+        self.on_other = on_other
+        self.saved: dict[str, float] = {}
+
+    def set(self, name: str, value: float, original: float | None = None) -> float:
+        if name not in self.saved:
+            if original is None:
+                original = param_read(self.link, name, on_other=self.on_other)
+            if original is None:
+                raise RequestError(f"autopilot has no parameter {name}")
+            self.saved[name] = original
+        return param_write(self.link, name, value, on_other=self.on_other)
+
+    def restore(self) -> list[str]:
+        """Write every saved original back; returns the names that could not be restored."""
+        failed = []
+        for name, v in list(self.saved.items()):
+            try:
+                param_write(self.link, name, v, on_other=self.on_other)
+                del self.saved[name]
+            except UserError:
+                failed.append(name)
+        return failed
+
+
+# --- modes and arming -------------------------------------------------------------------
+def set_mode(link, mode: str, timeout_s: float = 2.0, on_other=None) -> bool:
+    """ArduCopter mode by name via MAV_CMD_DO_SET_MODE; True when accepted."""
+    num = COPTER_MODES[mode]
+    res = command_long(link, mavlink2.MAV_CMD_DO_SET_MODE,
+                       (mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, num), timeout_s=timeout_s,
+                       on_other=on_other)
+    if res is None:  # older firmware: SET_MODE has no ack, check the heartbeat
+        link.mav.set_mode_send(link.target_system or 0, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, num)
+        hb = wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and link.is_autopilot(m)
+                      and _from_target(link, m) and m.custom_mode == num, timeout_s, on_other)
+        return hb is not None
+    return res == mavlink2.MAV_RESULT_ACCEPTED
+
+
+def arm(link, arm_it: bool = True, force: bool = False, timeout_s: float = 3.0, on_other=None) -> int | None:
+    """MAV_CMD_COMPONENT_ARM_DISARM; the MAV_RESULT (ArduPilot's force code 21196 when force)."""
+    return command_long(link, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM,
+                        (1 if arm_it else 0, 21196 if force else 0), timeout_s=timeout_s,
+                        on_other=on_other)
+
+
+def is_armed(hb) -> bool:
+    return bool(hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def mode_name(hb) -> str:
+    return COPTER_MODE_NAMES.get(int(hb.custom_mode), str(hb.custom_mode))

@@ -1,0 +1,161 @@
+"""Controller command (model frame, newtons) -> SET_ATTITUDE_TARGET as ArduCopter reads it.
+
+- Attitude: the model-frame target [phi, theta, psi] (z up) becomes the NED -> FRD quaternion
+  [w, x, y, z] through :mod:`mavobs.mavlink.frames` (the one boundary).
+- Body-rate feed-forward: the controller's Euler-rate feed-forward d(phi, theta, psi)/dt becomes
+  body rates (p, q, r) FRD, Omega = M(phi, theta) d(eta)/dt (paper 1 eq. 7), at the target
+  attitude. ArduCopter takes body rates only all-or-none (type_mask bits 0..2).
+- Thrust: with GUID_OPTIONS bit 3 ("thrust as thrust") ArduCopter takes a 0..1 throttle whose
+  hover value is MOT_THST_HOVER, thrust linear in it: thrust_norm = hover_norm * U1 / (m g).
+  With ATC_ANGLE_BOOST on, ArduCopter multiplies the throttle by 1 / cos(tilt) (its
+  ``get_throttle_boosted``, cos clamped to >= 0.1); U1 is already the thrust along the tilted
+  body axis, so the companion divides the boost out: thrust_norm *= cos(tilt_target).
+- Bounds: the target tilt (angle between body z and world z, cos(tilt) = cos(phi) cos(theta))
+  is limited to ``max_tilt_rad`` by scaling roll and pitch together; thrust to
+  [thrust_min_norm, thrust_max_norm].
+- Time: ``time_boot_ms`` is the autopilot time of the telemetry frame answered (LOCKSTEP.md),
+  never the companion's clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavobs.controllers.base import Command
+from mavobs.mavlink import frames
+
+#: SET_ATTITUDE_TARGET type_mask bits (MAVLink ATTITUDE_TARGET_TYPEMASK)
+IGNORE_BODY_ROLL_RATE = 1
+IGNORE_BODY_PITCH_RATE = 2
+IGNORE_BODY_YAW_RATE = 4
+IGNORE_BODY_RATES = 7
+IGNORE_THROTTLE = 64
+IGNORE_ATTITUDE = 128
+
+#: ArduCopter GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate
+GUID_OPTIONS_THRUST_AS_THRUST = 8
+
+
+@dataclass(frozen=True)
+class SetpointLimits:
+    """Bounds applied before sending (radians, normalised thrust)."""
+
+    max_tilt_rad: float = math.radians(35.0)
+    thrust_min_norm: float = 0.05
+    thrust_max_norm: float = 0.95
+    max_rate_ff_rad_s: float = 3.0
+
+
+@dataclass(frozen=True)
+class ThrustModel:
+    """Newtons <-> ArduCopter's normalised thrust.
+
+    hover_thrust_norm  throttle that holds hover (MOT_THST_HOVER, refined online by the companion)
+    hover_thrust_n     m g of the vehicle model, N
+    angle_boost        ATC_ANGLE_BOOST is on (the autopilot divides by cos(tilt))
+    """
+
+    hover_thrust_norm: float
+    hover_thrust_n: float
+    angle_boost: bool = False
+
+    def norm_from_newtons(self, thrust_n: float, cos_tilt: float = 1.0) -> float:
+        """Throttle 0..1 (unbounded here) that yields ``thrust_n`` along body z."""
+        t = self.hover_thrust_norm * float(thrust_n) / self.hover_thrust_n
+        if self.angle_boost:
+            t *= min(1.0, max(0.1, cos_tilt))
+        return t
+
+    def newtons_from_norm(self, thrust_norm: float, cos_tilt: float = 1.0) -> float:
+        """Inverse of :meth:`norm_from_newtons`."""
+        t = float(thrust_norm)
+        if self.angle_boost:
+            t /= min(1.0, max(0.1, cos_tilt))
+        return t * self.hover_thrust_n / self.hover_thrust_norm
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """One SET_ATTITUDE_TARGET, as sent.
+
+    time_boot_ms     autopilot time of the telemetry answered, ms
+    q_ned_frd        (4,) [w, x, y, z]
+    body_rates_frd   (3,) rad/s (zeros when ignored)
+    thrust_norm      0..1
+    type_mask        MAVLink bits
+    att_model_rad    (3,) the (bounded) model-frame target actually sent
+    thrust_n         the thrust (N) the normalised value stands for after bounding
+    tilt_limited, thrust_limited  whether a bound was hit
+    """
+
+    time_boot_ms: int
+    q_ned_frd: np.ndarray
+    body_rates_frd: np.ndarray
+    thrust_norm: float
+    type_mask: int
+    att_model_rad: np.ndarray
+    thrust_n: float
+    tilt_limited: bool
+    thrust_limited: bool
+
+
+def tilt_rad(phi: float, theta: float) -> float:
+    """Angle between body z and world z for Z-Y-X Euler angles: acos(cos(phi) cos(theta))."""
+    return math.acos(max(-1.0, min(1.0, math.cos(phi) * math.cos(theta))))
+
+
+def limit_tilt(phi: float, theta: float, max_tilt: float) -> tuple[float, float, bool]:
+    """Scale (phi, theta) by one factor s in (0, 1] so that tilt <= max_tilt (bisection on s)."""
+    if tilt_rad(phi, theta) <= max_tilt:
+        return phi, theta, False
+    lo, hi = 0.0, 1.0
+    for _ in range(30):
+        s = 0.5 * (lo + hi)
+        if tilt_rad(s * phi, s * theta) > max_tilt:
+            hi = s
+        else:
+            lo = s
+    return lo * phi, lo * theta, True
+
+
+def build_setpoint(cmd: Command, time_boot_ms: int, thrust: ThrustModel,
+                   limits: SetpointLimits = SetpointLimits(), rate_ff: bool = True) -> Setpoint:
+    """The SET_ATTITUDE_TARGET content for a controller command (see the module docstring).
+    Non-finite command entries raise ValueError (the caller stops controlling)."""
+    att = np.asarray(cmd.att_target_rad, dtype=float)
+    rff = np.asarray(cmd.rate_ff_rad_s, dtype=float)
+    if not (np.all(np.isfinite(att)) and math.isfinite(float(cmd.thrust_n))):
+        raise ValueError("controller command is not finite")
+    phi, theta, tilt_lim = limit_tilt(float(att[0]), float(att[1]), limits.max_tilt_rad)
+    psi = frames.wrap_pi(float(att[2]))
+    q = frames.quat_ned_frd_from_model_euler(phi, theta, psi)
+    q = q / np.linalg.norm(q)
+    if rate_ff and np.all(np.isfinite(rff)):
+        rates = frames.model_euler_rates_to_body_rates_frd((phi, theta, psi), rff)
+        rates = np.clip(rates, -limits.max_rate_ff_rad_s, limits.max_rate_ff_rad_s)
+        mask = 0
+    else:
+        rates = np.zeros(3)
+        mask = IGNORE_BODY_RATES
+    cos_tilt = math.cos(phi) * math.cos(theta)
+    tn = thrust.norm_from_newtons(float(cmd.thrust_n), cos_tilt)
+    tn_b = min(limits.thrust_max_norm, max(limits.thrust_min_norm, tn))
+    return Setpoint(
+        time_boot_ms=int(time_boot_ms), q_ned_frd=q, body_rates_frd=np.asarray(rates, dtype=float),
+        thrust_norm=float(tn_b), type_mask=mask, att_model_rad=np.array([phi, theta, psi]),
+        thrust_n=thrust.newtons_from_norm(tn_b, cos_tilt), tilt_limited=tilt_lim,
+        thrust_limited=tn_b != tn,
+    )
+
+
+def send_setpoint(link, sp: Setpoint) -> None:
+    """Send ``sp`` as SET_ATTITUDE_TARGET to the link's target system and component."""
+    link.mav.set_attitude_target_send(
+        int(sp.time_boot_ms) & 0xFFFFFFFF, link.target_system or 0, link.target_component or 0,
+        sp.type_mask, [float(v) for v in sp.q_ned_frd],
+        float(sp.body_rates_frd[0]), float(sp.body_rates_frd[1]), float(sp.body_rates_frd[2]),
+        float(sp.thrust_norm),
+    )

@@ -1,0 +1,164 @@
+"""Requests against a fake autopilot on the in-memory link, and the per-message loop on
+pymavlink-built telemetry (no sockets, no clock)."""
+
+import threading
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from mavobs.companion.loop import CompanionLoop, LoopConfig
+from mavobs.companion.mission import MissionRunner, parse_mission
+from mavobs.config import ConfigError
+from mavobs.controllers import make_controller
+from mavobs.mavlink import requests as rq
+from mavobs.mavlink.link import memory_link
+from mavobs.mavlink.measurement import MeasurementBuilder
+from mavobs.mavlink.setpoint import ThrustModel
+from mavobs.model import state as S
+from mavobs.model.params import load_vehicle
+from mavobs.observers import make_observer
+
+from .fake_autopilot import FakeAutopilot
+
+
+@pytest.fixture
+def fake():
+    link, conn = memory_link()
+    ap = FakeAutopilot(conn)
+    stop = threading.Event()
+
+    def serve():
+        while not stop.is_set():
+            ap.service()
+            stop.wait(0.001)
+    ap.heartbeat()
+    link.wait_heartbeat(timeout_s=1.0)
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    yield link, ap
+    stop.set()
+    th.join(2)
+
+
+def test_message_interval_accepted(fake):
+    link, ap = fake
+    how = rq.request_telemetry(link, {"ATTITUDE": 100.0, "LOCAL_POSITION_NED": 50.0})
+    assert how == "interval"
+    assert ap.intervals == {mavlink2.MAVLINK_MSG_ID_ATTITUDE: 10000.0,
+                            mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 20000.0}
+
+
+def test_refused_interval_falls_back_to_data_streams(fake):
+    link, ap = fake
+    ap.refuse_interval = True
+    how = rq.request_telemetry(link, {"ATTITUDE": 100.0, "LOCAL_POSITION_NED": 50.0})
+    assert how == "stream"
+    import time
+    time.sleep(0.05)
+    assert ap.streams[mavlink2.MAV_DATA_STREAM_EXTRA1] == 100
+    assert ap.streams[mavlink2.MAV_DATA_STREAM_POSITION] == 50
+
+
+def test_params_read_write_and_restore(fake):
+    link, ap = fake
+    assert rq.param_read(link, "MOT_THST_HOVER") == pytest.approx(0.39)
+    assert rq.param_read(link, "NO_SUCH", timeout_s=0.1, retries=0) is None
+    g = rq.ParamGuard(link)
+    g.set("GUID_OPTIONS", 8)
+    assert ap.params["GUID_OPTIONS"] == 8
+    assert g.restore() == [] and ap.params["GUID_OPTIONS"] == 0
+    assert rq.set_mode(link, "GUIDED") and ap.mode == 4
+    assert rq.arm(link, True) == mavlink2.MAV_RESULT_ACCEPTED and ap.armed
+
+
+# --- the loop ---------------------------------------------------------------------------
+MAV = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+
+
+def wire(msg):
+    return mavlink2.MAVLink(None).decode(bytearray(msg.pack(MAV)))
+
+
+def frame(t_ms, z_ned=-2.0, roll=0.0):
+    return [wire(mavlink2.MAVLink_local_position_ned_message(t_ms, 0.0, 0.0, z_ned, 0, 0, 0)),
+            wire(mavlink2.MAVLink_attitude_message(t_ms, roll, 0.0, 0.0, 0, 0, 0))]
+
+
+def make_loop(observer="hgo", mission="hold@2", events=None):
+    veh = load_vehicle("ekbf_smc")
+    obs = make_observer(observer, veh)
+    ctrl = make_controller("backstepping", veh)
+    loop = CompanionLoop(obs, veh, controller=ctrl, mission=MissionRunner(parse_mission(mission)),
+                         thrust=ThrustModel(veh.hover_throttle, veh.hover_thrust_n, True),
+                         config=LoopConfig(rate_hz=50), builder=MeasurementBuilder(sysid=1),
+                         on_event=(events.append if events is not None else None))
+    return loop
+
+
+def test_setpoints_every_20_ms_of_telemetry_time_answering_the_frame():
+    loop = make_loop()
+    for t in range(1000, 1050, 10):
+        for m in frame(t):
+            loop.feed(m)
+    loop.start_control()
+    sent = []
+    for t in range(1050, 1550, 10):         # 100 Hz telemetry
+        for m in frame(t):
+            sp = loop.feed(m)
+            if sp is not None:
+                sent.append(sp)
+    times = [sp.time_boot_ms for sp in sent]
+    assert times[0] == 1050 and np.all(np.diff(times) == 20)
+    q = np.array([sp.q_ned_frd for sp in sent])
+    np.testing.assert_allclose(q[:, 0], 1.0, atol=1e-3)   # hovering where it is: level
+    thr = np.array([sp.thrust_norm for sp in sent])
+    assert np.all(np.abs(thr - load_vehicle("ekbf_smc").hover_throttle) < 0.05)
+
+
+def test_gap_and_divergence_stop_control_then_resume():
+    events = []
+    loop = make_loop(mission="hold@20", events=events)
+    t = 1000
+    for _ in range(5):
+        for m in frame(t):
+            loop.feed(m)
+        t += 10
+    loop.start_control()
+    for _ in range(20):
+        for m in frame(t):
+            loop.feed(m)
+        t += 10
+    t += 3000                               # 3 s without telemetry
+    sent_after = []
+    for k in range(200):
+        for m in frame(t):
+            sp = loop.feed(m)
+            if sp is not None:
+                sent_after.append(t)
+        t += 10
+    assert any("telemetry gap" in e for e in events)
+    assert any("control resumed" in e for e in events)
+    t_gap_end = 1000 + 250 + 3000
+    assert sent_after and sent_after[0] >= t_gap_end + 1000   # paused for resume_after_s
+    # an attitude jump the observer cannot follow: divergence -> fault, reset, no crash
+    n0 = loop.stats.observer_faults
+    for m in frame(t, roll=2.5):
+        loop.feed(m)
+    assert loop.stats.observer_faults == n0 + 1
+    assert any("diverged" in e for e in events)
+
+
+def test_mission_spec_errors_are_config_errors():
+    with pytest.raises(ConfigError):
+        parse_mission("loop-the-loop")
+    with pytest.raises(ConfigError):
+        parse_mission("hold@-1")
+    ph = parse_mission("helix@15+gust@10")
+    assert [p.kind for p in ph] == ["helix", "gust"] and ph[1].gust
+    r = MissionRunner(ph)
+    r.start(0.0, (1.0, 2.0, 3.0), 0.0)
+    np.testing.assert_allclose(r.reference(0.0).pos_m, (1.0, 2.0, 3.0), atol=1e-12)
+    end = r.reference(14.999).pos_m
+    np.testing.assert_allclose(r.reference(15.5).pos_m, end, atol=1e-2)   # hold where helix ended
+    assert r.reference(25.1) is None and r.done
