@@ -139,6 +139,8 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
             idx[shape][name] = {
                 "mse": float(metrics.mse(e)), "fpm": float(metrics.fpm(e)),
                 "spm": float(metrics.spm(e)), "settle_s": settle_time(res.t, e, res.xi[:, ch], sc),
+                "mse_after_5s": float(metrics.mse(e[res.after(5.0)])) if T > 5.0 else float("nan"),
+                "mse_zero_estimate": float(metrics.mse(res.xi[:, ch])),
             }
     out.numbers["indices"] = idx
     for i, shape in enumerate(SHAPES, start=1):
