@@ -1,0 +1,175 @@
+"""Sliding-mode classical observer of paper 4 (smfo2023, eq. 11-24) for disturbance
+reconstruction, on the linear hover model of :mod:`mavobs.observers.linear_hover`.
+
+All states measured (C = I12, eq. 31), so T = I, F11, F12, F21 are empty and F22 = F = A
+(eq. 25). Observer, eq. 19, with e_y = x^ - y (paper's sign, eq. 22):
+
+    dx^/dt = A x^ + B (u - u_e) - Gl e_y + Gnl v
+    v = -rho ||D2|| Q2 e_y / ||Q2 e_y||   (0 when Q2 e_y = 0)                  (eq. 17/22)
+    Gl = A - F22s  (eq. 20),  Gnl = ||D2|| I12 = I12  (eq. 21, 29)
+    tau d(xi_e)/dt + xi_e = v                                                  (eq. 24)
+
+Derivation of the signs (the printed Gl of eq. 28 is 1 - F22s on the diagonal: the paper put
+the DISCRETE Ak, whose diagonal is 1, where the continuous F belongs; with A it is A - F22s):
+the error e = x^ - x of a plant dx = A x + B du + D xi obeys de = F22s e + v - D xi. With
+Q2 F22s + F22s' Q2 = -I (Q2 diagonal, Q2_ii = 1/(2|s_i|): exactly the printed
+0.25, 0.1667, ..., 0.1, with 0.455 a typo for 0.0455), V = e' Q2 e gives
+
+    dV/dt = -|e|^2 - 2 rho ||Q2 e|| - 2 e' Q2 D xi <= -|e|^2 - 2 ||Q2 e|| (rho - ||D xi||) < 0
+
+for rho > ||D xi||: the sliding surface e = 0 is reached in finite time and on it the
+equivalent injection v_eq = D xi, so xi_e (Estimate.disturbance, (12,) in state-derivative
+units, mavobs order) reconstructs D xi. ``input_matrix`` (= B, (12, 5)) maps it back to the
+input channels by least squares.
+
+Discretisation: forward Euler on the measurement times (the paper simulates a discrete
+model at Ts = 25 ms), long steps split into equal sub-steps of at most ``max_substep_s``,
+the measurement interpolated linearly between samples (first-order hold), e_y taken at the
+same instant as x^. The filter (eq. 24) is integrated exactly per sub-step. In discrete time
+the unit-vector injection chatters with amplitude about rho h. With the paper's tau = 0.02 s
+< Ts the filter hardly averages v: the reconstruction is good on a uniform 25 ms stream but
+noisy when dt jitters (20 % jitter: correlation with the true disturbance drops from 0.99 to
+about 0.8); tau = 0.1 s restores it (tests/observers/test_smco_smfo.py).
+F22s and Q2 are given in paper 4's order [phi, dphi, theta, dtheta, psi, dpsi, x, dx, y, dy,
+z, dz]; Q2 defaults to the Lyapunov solution (scipy), or the printed values if given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
+
+from mavobs import config as _config
+from mavobs.model import dynamics, state as S
+from mavobs.observers._common import (ANGLE_IDX, mask_or_default, n_substeps, positive,
+                                      resolve_config, resolve_vehicle, wrap_angle)
+from mavobs.observers.base import (Estimate, ObserverInputError, check_step_args, check_x0)
+from mavobs.observers.linear_hover import hover_linear_model
+
+_F22S = (-2.0, -3.0, -4.0, -5.0, -6.0, -7.0, -8.0, -9.0, -10.0, -11.0, -3.0, -5.0)
+
+
+@dataclass(frozen=True)
+class SMCOConfig:
+    """f22s_diag: stable design eigenvalues (1/s), paper 4 order (eq. 27); q2_diag: Lyapunov
+    matrix (empty = solve it); rho: injection magnitude (state-derivative units, > ||D xi||);
+    d2_norm: ||D2|| (Gnl = d2_norm I12); tau_s: disturbance filter time constant."""
+
+    f22s_diag: tuple[float, ...] = _F22S
+    q2_diag: tuple[float, ...] = ()
+    rho: float = 2.5
+    d2_norm: float = 1.0
+    tau_s: float = 0.02
+    max_substep_s: float = 0.025
+    source: str = ""
+
+    def __post_init__(self):
+        f = np.asarray(self.f22s_diag, dtype=float)
+        if f.shape != (12,) or not np.all(f < 0):
+            raise _config.ConfigError("f22s_diag: need 12 negative (stable) eigenvalues")
+        q = np.asarray(self.q2_diag, dtype=float)
+        if q.size and (q.shape != (12,) or not np.all(q > 0)):
+            raise _config.ConfigError("q2_diag: need 12 positive values, or [] to derive it")
+        for k in ("rho", "d2_norm", "tau_s", "max_substep_s"):
+            positive(getattr(self, k), k)
+
+
+def lyapunov_q2(f22s_diag) -> np.ndarray:
+    """Q2 solving F22s' Q2 + Q2 F22s = -I (paper 4 eq. 17: 'a symmetric positive definite
+    Lyapunov matrix for F22s'), (12, 12) in the order of ``f22s_diag``."""
+    f = np.diag(np.asarray(f22s_diag, dtype=float))
+    return solve_continuous_lyapunov(f.T, -np.eye(len(f)))
+
+
+class SMCO:
+    """Sliding-mode classical observer (paper 4 eq. 11-24). See module docstring."""
+
+    name = "smco"
+    default_mask = S.MASK_FULL
+
+    def __init__(self, config: SMCOConfig | None = None, vehicle="smfo2023", mask=None):
+        self.config = cfg = resolve_config(self._config_cls(), self.name, config)
+        self.vehicle = resolve_vehicle(vehicle)
+        self.mask = mask_or_default(mask, self.default_mask)
+        if not self.mask.all():
+            raise _config.ConfigError(
+                f"{self.name} needs every state measured (paper 4: C = I12), got mask "
+                f"{''.join('1' if m else '0' for m in self.mask)}")
+        self.A, self.input_matrix = hover_linear_model(self.vehicle)
+        self.u_e = dynamics.hover_input(self.vehicle)
+        order = "smfo2023"
+        self.F22s = S.paper_matrix_to_mavobs(np.diag(cfg.f22s_diag), order)
+        q2 = np.diag(cfg.q2_diag) if len(cfg.q2_diag) else lyapunov_q2(cfg.f22s_diag)
+        self.Q2 = S.paper_matrix_to_mavobs(q2, order)
+        self.Gl = self.A - self.F22s                        # eq. 20 with T = I
+        self.Gnl = cfg.d2_norm * np.eye(S.N_STATE)          # eq. 21 / 29
+        self._Ac = np.ascontiguousarray(self.A)
+        self._Glc = np.ascontiguousarray(self.Gl)
+        self._Q2c = np.ascontiguousarray(self.Q2)
+        self.reset(np.zeros(S.N_STATE))
+
+    @staticmethod
+    def _config_cls():
+        return SMCOConfig
+
+    def reset(self, x0, P0=None) -> None:
+        """Start from ``x0`` (12,); the disturbance estimate starts at 0."""
+        self._x = check_x0(x0)
+        self._xi = np.zeros(S.N_STATE)
+        self._y_prev = None
+        self._reset_memory()
+
+    def _reset_memory(self) -> None:
+        pass
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._x.copy()
+
+    def _rhs(self, x, ys, du):
+        """(g, v): the right-hand side of eq. 19 at x^ = x, y = ys, and the injection v."""
+        e = x - ys
+        e[ANGLE_IDX] = wrap_angle(e[ANGLE_IDX])
+        qe = self._Q2c @ e
+        nq = float(np.sqrt(qe @ qe))
+        v = (-self.config.rho * self.config.d2_norm / nq) * qe if nq > 0.0 else np.zeros(12)
+        g = self._Ac @ x + self.input_matrix @ du - self._Glc @ e + self.config.d2_norm * v
+        return g, v
+
+    def _advance(self, x, g, h):
+        return x + h * g                                    # forward Euler
+
+    def step(self, y, u, dt) -> Estimate:
+        y, u, dt = check_step_args(y, u, dt, self.mask)
+        ya = y if self._y_prev is None else self._y_prev
+        dy = y - ya
+        dy[ANGLE_IDX] = wrap_angle(dy[ANGLE_IDX])
+        du = u - self.u_e
+        n = n_substeps(dt, self.config.max_substep_s)
+        h = dt / n
+        a_f = 1.0 - np.exp(-h / self.config.tau_s)          # exact ZOH of eq. 24
+        x, xi = self._x.copy(), self._xi.copy()
+        snap = self._snapshot(n)
+        try:
+            for k in range(n):
+                g, v = self._rhs(x, ya + (k / n) * dy, du)
+                x = self._advance(x, g, h)
+                xi = xi + a_f * (v - xi)
+        except Exception:
+            self._restore(snap)
+            raise
+        if not np.all(np.isfinite(x)):
+            self._restore(snap)
+            raise ObserverInputError(f"{self.name}: estimate diverged; state left unchanged")
+        innov = y - self._x
+        innov[ANGLE_IDX] = wrap_angle(innov[ANGLE_IDX])
+        self._x, self._xi, self._y_prev = x, xi, y
+        return Estimate(x=x.copy(), P=None, innovation=innov, disturbance=xi.copy())
+
+    def _snapshot(self, n_push: int):
+        return None
+
+    def _restore(self, snap) -> None:
+        pass
