@@ -1,0 +1,476 @@
+"""ArduCopter personality: flight modes, arming, GUIDED semantics, takeoff/land/RTL sequencing,
+GUID_TIMEOUT, landing detection, auto-disarm, GCS failsafe. It writes the kernel's target array
+(:mod:`sim_vehicle.kernel` T_*) and never touches the plant's state.
+
+What mirrors ArduCopter (GCS_MAVLink_Copter.cpp handle_message_set_attitude_target,
+mode_guided.cpp set_angle / angle_control_run):
+
+- SET_ATTITUDE_TARGET only in GUIDED / GUIDED_NOGPS; THROTTLE_IGNORE set -> rejected;
+  ATTITUDE_IGNORE -> body rates only; the three body-rate bits must be all set or all clear;
+  a quaternion with | |q|^2 - 1 | >= 1e-3 -> rejected. A rejected setpoint re-initialises
+  GUIDED (ArduCopter calls ``mode_guided.init(true)``: hold position; in GUIDED_NOGPS: level,
+  climb rate zero).
+- thrust is a climb rate (0.5 holds, 1.0 = WPNAV_SPEED_UP, 0.0 = -WPNAV_SPEED_DN) unless
+  GUID_OPTIONS bit 3 is set, then normalised thrust (with angle boost when ATC_ANGLE_BOOST=1).
+- after GUID_TIMEOUT s without a setpoint: level at the current yaw target, body rates zero,
+  climb rate zero, and thrust mode falls back to climb-rate mode.
+- landed with no upward demand: motors at ground idle (the kernel).
+
+Mode numbers are ArduCopter's custom_mode values.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavobs.mavlink import frames
+from sim_vehicle import kernel as K
+from sim_vehicle.params import GUID_OPTIONS_THRUST_AS_THRUST
+
+STABILIZE, ALT_HOLD, GUIDED, LOITER, RTL, LAND, GUIDED_NOGPS = 0, 2, 4, 5, 6, 9, 20
+MODE_NAMES = {STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", GUIDED: "GUIDED", LOITER: "LOITER",
+              RTL: "RTL", LAND: "LAND", GUIDED_NOGPS: "GUIDED_NOGPS"}
+ARMABLE = {STABILIZE, ALT_HOLD, GUIDED, LOITER, GUIDED_NOGPS}
+FORCE_CODE = 21196  # ArduPilot's magic param2 of MAV_CMD_COMPONENT_ARM_DISARM
+
+_TM = mavlink
+RATE_BITS = (_TM.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+             | _TM.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+             | _TM.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+FAILED = mavlink.MAV_RESULT_FAILED
+DENIED = mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+
+
+class SetpointRejected(ValueError):
+    """A setpoint ArduCopter would refuse; ``reason`` is one line."""
+
+
+class Autopilot:
+    def __init__(self, plant, params, log=print):
+        self.plant = plant
+        self.params = params
+        self.log = log
+        self.mode = STABILIZE
+        self.armed = False
+        self.submode = "pos"          # GUIDED: pos | vel | angle | takeoff
+        self.last_setpoint_us = None  # sim time of the last accepted GUIDED setpoint
+        self.angle_timed_out = False
+        self.vel_timed_out = False
+        self.land_since_us = None
+        self.idle_since_us = None
+        self.rtl_stage = None
+        self.rc = {}                  # RC_CHANNELS_OVERRIDE channel -> PWM
+        self.last_gcs_hb_us = None
+        self.failsafe = False
+        self.home_nwu = np.zeros(3)
+        self.status_texts: list[str] = []
+        params.on_change(self._on_param)
+        self._load_cfg()
+        self._apply_mode_targets(0)
+
+    # --- parameters -> controller gains ---------------------------------------------------
+    def _on_param(self, name, value):
+        self._load_cfg()
+
+    def _load_cfg(self):
+        P = self.params
+        c = self.plant.cfg
+        c[K.C_HOVER] = P["MOT_THST_HOVER"]
+        c[K.C_BOOST] = P["ATC_ANGLE_BOOST"]
+        c[K.C_ANG_P:K.C_ANG_P + 3] = (P["ATC_ANG_RLL_P"], P["ATC_ANG_PIT_P"], P["ATC_ANG_YAW_P"])
+        c[K.C_RAT_P:K.C_RAT_P + 3] = (P["ATC_RAT_RLL_P"], P["ATC_RAT_PIT_P"], P["ATC_RAT_YAW_P"])
+        c[K.C_RAT_I:K.C_RAT_I + 3] = (P["ATC_RAT_RLL_I"], P["ATC_RAT_PIT_I"], P["ATC_RAT_YAW_I"])
+        c[K.C_ANGLE_MAX] = math.radians(P["ANGLE_MAX"] / 100.0)
+        c[K.C_SPEED_XY] = P["WPNAV_SPEED"] / 100.0
+        c[K.C_SPEED_UP] = P["WPNAV_SPEED_UP"] / 100.0
+        c[K.C_SPEED_DN] = P["WPNAV_SPEED_DN"] / 100.0
+        c[K.C_POSXY_P] = P["PSC_POSXY_P"]
+        c[K.C_VELXY_P] = P["PSC_VELXY_P"]
+        c[K.C_VELXY_I] = P["PSC_VELXY_I"]
+        c[K.C_POSZ_P] = P["PSC_POSZ_P"]
+        c[K.C_VELZ_P] = P["PSC_VELZ_P"]
+        c[K.C_VELZ_I] = P["PSC_VELZ_I"]
+        c[K.C_SPIN_ARM] = P["MOT_SPIN_ARM"]
+        c[K.C_RATE_MAX_RP] = 3.0
+        c[K.C_RATE_MAX_Y] = 1.5
+
+    # --- state -----------------------------------------------------------------------------
+    @property
+    def mode_name(self) -> str:
+        return MODE_NAMES.get(self.mode, str(self.mode))
+
+    def in_guided(self) -> bool:
+        return self.mode in (GUIDED, GUIDED_NOGPS)
+
+    def landed(self) -> bool:
+        return self.plant.on_ground
+
+    def text(self, s: str) -> None:
+        self.status_texts.append(s)
+        self.log(s)
+
+    # --- target helpers --------------------------------------------------------------------
+    def _tgt(self):
+        return self.plant.tgt
+
+    def _hold_position(self, z_too: bool = True):
+        t = self._tgt()
+        x = self.plant.x
+        t[K.T_MODE] = K.M_POSVEL if self.armed else K.M_OFF
+        t[K.T_POS:K.T_POS + 3] = x[0:3]
+        t[K.T_POS_XY] = 1.0
+        t[K.T_POS_Z] = 1.0 if z_too else 0.0
+        t[K.T_VEL:K.T_VEL + 3] = 0.0
+        t[K.T_ATT + 2] = x[8]
+        t[K.T_USE_YAW_RATE] = 0.0
+
+    def _level_climb(self, climb_m_s: float = 0.0, yaw: float | None = None):
+        t = self._tgt()
+        t[K.T_MODE] = K.M_ANGLE if self.armed else K.M_OFF
+        t[K.T_ATT] = 0.0
+        t[K.T_ATT + 1] = 0.0
+        t[K.T_ATT + 2] = self.plant.cst[K.S_OUT_ATT + 2] if yaw is None else yaw
+        t[K.T_ATT_VALID] = 1.0
+        t[K.T_RATE:K.T_RATE + 3] = 0.0
+        t[K.T_DIRECT] = 0.0
+        t[K.T_CLIMB] = climb_m_s
+
+    def _apply_mode_targets(self, t_us: int):
+        """(Re)initialise the targets for the current mode, as a mode's init() does."""
+        if not self.armed:
+            self._tgt()[K.T_MODE] = K.M_OFF
+            return
+        if self.mode == GUIDED:
+            self.submode = "pos"
+            self._hold_position()
+        elif self.mode == GUIDED_NOGPS:
+            self.submode = "angle"
+            self._level_climb(0.0, yaw=self.plant.x[8])
+            self.last_setpoint_us = t_us
+        elif self.mode == LOITER:
+            self._hold_position()
+        elif self.mode == LAND:
+            self._hold_position(z_too=False)
+            self._tgt()[K.T_VEL + 2] = -self.params["LAND_SPEED"] / 100.0
+        elif self.mode == RTL:
+            self.rtl_stage = "climb"
+            self._hold_position()
+            self._tgt()[K.T_POS + 2] = max(self.plant.x[2], self.params["RTL_ALT"] / 100.0)
+        elif self.mode in (STABILIZE, ALT_HOLD):
+            self._manual_targets()
+
+    def _manual_targets(self):
+        """STABILIZE / ALT_HOLD from RC_CHANNELS_OVERRIDE (1500 centre; no RC: sticks
+        centred, throttle low)."""
+        t = self._tgt()
+        amax = math.radians(self.params["ANGLE_MAX"] / 100.0)
+        roll = (self.rc.get(1, 1500) - 1500) / 500.0 * amax
+        pitch = (self.rc.get(2, 1500) - 1500) / 500.0 * amax
+        thr = min(max((self.rc.get(3, 1000) - 1000) / 1000.0, 0.0), 1.0)
+        t[K.T_MODE] = K.M_ANGLE if self.armed else K.M_OFF
+        phi, theta, _ = frames.euler_ned_to_model(roll, pitch, 0.0)
+        t[K.T_ATT] = phi
+        t[K.T_ATT + 1] = theta
+        if t[K.T_ATT_VALID] < 0.5:
+            t[K.T_ATT + 2] = self.plant.x[8]
+        t[K.T_ATT_VALID] = 1.0
+        t[K.T_RATE:K.T_RATE + 3] = 0.0
+        if self.mode == STABILIZE:
+            t[K.T_DIRECT] = 1.0
+            t[K.T_THRUST] = thr
+        else:
+            t[K.T_DIRECT] = 0.0
+            up, dn = self.params["WPNAV_SPEED_UP"] / 100.0, self.params["WPNAV_SPEED_DN"] / 100.0
+            c = thr - 0.5
+            t[K.T_CLIMB] = 0.0 if abs(c) < 0.05 else (2 * c * (up if c > 0 else dn))
+
+    # --- commands --------------------------------------------------------------------------
+    def set_mode(self, mode: int, t_us: int) -> int:
+        if mode not in MODE_NAMES:
+            return FAILED
+        if mode == self.mode:
+            return ACCEPTED
+        self.mode = mode
+        self.angle_timed_out = False
+        self.land_since_us = None
+        self._apply_mode_targets(t_us)
+        self.text(f"Mode {self.mode_name}")
+        return ACCEPTED
+
+    def arm(self, arm: bool, force: bool, t_us: int) -> int:
+        if arm:
+            if self.armed:
+                return ACCEPTED
+            if self.mode not in ARMABLE and not force:
+                self.text(f"Arm: Mode not armable ({self.mode_name})")
+                return FAILED
+            if self.mode == STABILIZE and self.rc.get(3, 1000) > 1100 and not force:
+                self.text("Arm: Throttle too high")
+                return FAILED
+            self.armed = True
+            self.idle_since_us = t_us
+            self._apply_mode_targets(t_us)
+            self.text("Arming motors")
+            return ACCEPTED
+        if not self.armed:
+            return ACCEPTED
+        if not self.landed() and not force and self.mode not in (LAND,):
+            self.text("Disarm: not landed (use force)")
+            return FAILED
+        self.disarm("command")
+        return ACCEPTED
+
+    def disarm(self, why: str):
+        self.armed = False
+        self._tgt()[K.T_MODE] = K.M_OFF
+        self.text(f"Disarming motors ({why})")
+
+    def takeoff(self, alt_m: float, t_us: int) -> int:
+        if self.mode != GUIDED or not self.armed:
+            return FAILED
+        if not self.landed():
+            return FAILED                      # ArduCopter: "already flying"
+        if not (math.isfinite(alt_m) and 0 < alt_m <= 1000):
+            return DENIED
+        self.submode = "takeoff"
+        self._hold_position()
+        self._tgt()[K.T_POS + 2] = self.plant.x[2] + alt_m
+        self.last_setpoint_us = t_us
+        self.text(f"Takeoff to {alt_m:.1f} m")
+        return ACCEPTED
+
+    def set_rc_override(self, chans: dict[int, int], t_us: int):
+        for ch, v in chans.items():
+            if v in (0, 65535):
+                self.rc.pop(ch, None)
+            elif 800 <= v <= 2200:
+                self.rc[ch] = v
+        if self.mode in (STABILIZE, ALT_HOLD):
+            self._manual_targets()
+
+    # --- GUIDED setpoints -------------------------------------------------------------------
+    def set_attitude_target(self, m, t_us: int) -> None:
+        """Apply a SET_ATTITUDE_TARGET as ArduCopter does; raises SetpointRejected."""
+        if not self.in_guided():
+            raise SetpointRejected(f"SET_ATTITUDE_TARGET ignored in {self.mode_name}")
+        mask = int(m.type_mask)
+        vals = [*m.q, m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate, m.thrust]
+        if not all(math.isfinite(v) for v in vals):
+            raise SetpointRejected("SET_ATTITUDE_TARGET with NaN/inf field dropped")
+        if mask & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
+            self._reinit_guided(t_us)
+            raise SetpointRejected("SET_ATTITUDE_TARGET rejected: THROTTLE_IGNORE set (thrust must be given)")
+        att_ignore = bool(mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)
+        if not att_ignore:
+            q = np.asarray(m.q, dtype=float)
+            if abs(float(q @ q) - 1.0) >= 1e-3:
+                self._reinit_guided(t_us)
+                raise SetpointRejected("SET_ATTITUDE_TARGET rejected: quaternion not unit length")
+        rb = mask & RATE_BITS
+        if rb not in (0, RATE_BITS):
+            self._reinit_guided(t_us)
+            raise SetpointRejected("SET_ATTITUDE_TARGET rejected: body-rate bits must be all set or all clear")
+        if att_ignore and rb == RATE_BITS:
+            self._reinit_guided(t_us)
+            raise SetpointRejected("SET_ATTITUDE_TARGET rejected: neither attitude nor rates given")
+        rates_frd = [0.0, 0.0, 0.0] if rb else [m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate]
+        if max(abs(r) for r in rates_frd) > 20.0:
+            raise SetpointRejected("SET_ATTITUDE_TARGET body rate beyond 20 rad/s dropped")
+        use_thrust = bool(int(self.params["GUID_OPTIONS"]) & GUID_OPTIONS_THRUST_AS_THRUST)
+        t = self._tgt()
+        t[K.T_MODE] = K.M_ANGLE if self.armed else K.M_OFF
+        if att_ignore:
+            t[K.T_ATT_VALID] = 0.0
+        else:
+            t[K.T_ATT:K.T_ATT + 3] = frames.model_euler_from_quat_ned_frd(m.q)
+            t[K.T_ATT_VALID] = 1.0
+        t[K.T_RATE:K.T_RATE + 3] = frames.vec_frd_to_flu(rates_frd)
+        if use_thrust:
+            t[K.T_DIRECT] = 1.0
+            t[K.T_THRUST] = min(max(float(m.thrust), 0.0), 1.0)   # no reverse thrust
+        else:
+            th = min(max(float(m.thrust), 0.0), 1.0)
+            up, dn = self.params["WPNAV_SPEED_UP"] / 100.0, self.params["WPNAV_SPEED_DN"] / 100.0
+            climb = 0.0 if th == 0.5 else ((th - 0.5) * 2.0 * up if th > 0.5 else (0.5 - th) * 2.0 * -dn)
+            t[K.T_DIRECT] = 0.0
+            t[K.T_CLIMB] = climb
+        self.submode = "angle"
+        self.angle_timed_out = False
+        self.last_setpoint_us = t_us
+
+    def set_position_target_local_ned(self, m, t_us: int) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED in GUIDED (position, velocity, yaw, yaw rate; frames
+        LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED)."""
+        if self.mode != GUIDED:
+            raise SetpointRejected(f"SET_POSITION_TARGET_LOCAL_NED ignored in {self.mode_name}")
+        fr = int(m.coordinate_frame)
+        ok_frames = (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
+                     mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED)
+        if fr not in ok_frames:
+            self._reinit_guided(t_us)
+            raise SetpointRejected(f"SET_POSITION_TARGET_LOCAL_NED frame {fr} not supported")
+        mask = int(m.type_mask)
+        pos_ign = (mask & 0b111) != 0
+        vel_ign = (mask & 0b111000) != 0
+        acc_ign = (mask & 0b111000000) == 0b111000000
+        yaw_ign = bool(mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE)
+        yr_ign = bool(mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+        fields = []
+        if not pos_ign:
+            fields += [m.x, m.y, m.z]
+        if not vel_ign:
+            fields += [m.vx, m.vy, m.vz]
+        if not yaw_ign:
+            fields.append(m.yaw)
+        if not yr_ign:
+            fields.append(m.yaw_rate)
+        if not all(math.isfinite(v) for v in fields):
+            raise SetpointRejected("SET_POSITION_TARGET_LOCAL_NED with NaN/inf field dropped")
+        if (not pos_ign and max(abs(m.x), abs(m.y), abs(m.z)) > 1e5) or \
+           (not vel_ign and max(abs(m.vx), abs(m.vy), abs(m.vz)) > 100):
+            raise SetpointRejected("SET_POSITION_TARGET_LOCAL_NED out-of-range field dropped")
+        if pos_ign and vel_ign:
+            self._reinit_guided(t_us)
+            raise SetpointRejected("SET_POSITION_TARGET_LOCAL_NED: neither position nor velocity given"
+                                   + ("" if acc_ign else " (acceleration-only targets not supported)"))
+        x = self.plant.x
+        psi = x[8]
+        body = fr in (mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED)
+        offset = fr != mavlink.MAV_FRAME_LOCAL_NED
+
+        def rot(vn, ve):  # body-frame forward/right -> north/east, yaw from NED heading
+            yaw_ned = -psi
+            c, s = math.cos(yaw_ned), math.sin(yaw_ned)
+            return c * vn - s * ve, s * vn + c * ve
+
+        t = self._tgt()
+        t[K.T_MODE] = K.M_POSVEL if self.armed else K.M_OFF
+        if not pos_ign:
+            n, e, d = float(m.x), float(m.y), float(m.z)
+            if body:
+                n, e = rot(n, e)
+            p = frames.vec_ned_to_nwu([n, e, d])
+            if offset:
+                p = p + x[0:3]
+            t[K.T_POS:K.T_POS + 3] = p
+            t[K.T_POS_XY] = 1.0
+            t[K.T_POS_Z] = 1.0
+        else:
+            t[K.T_POS_XY] = 0.0
+            t[K.T_POS_Z] = 0.0
+        if not vel_ign:
+            vn, ve, vd = float(m.vx), float(m.vy), float(m.vz)
+            if body:
+                vn, ve = rot(vn, ve)
+            t[K.T_VEL:K.T_VEL + 3] = frames.vec_ned_to_nwu([vn, ve, vd])
+        else:
+            t[K.T_VEL:K.T_VEL + 3] = 0.0
+        if not yaw_ign:
+            yaw_ned = float(m.yaw) + (-psi if body else 0.0)
+            t[K.T_ATT + 2] = frames.wrap_pi(-yaw_ned)
+        elif self.submode not in ("pos", "vel", "takeoff"):
+            t[K.T_ATT + 2] = psi
+        if not yr_ign:
+            t[K.T_YAW_RATE] = -float(m.yaw_rate)      # NED yaw rate -> model psi rate
+            t[K.T_USE_YAW_RATE] = 1.0
+        else:
+            t[K.T_USE_YAW_RATE] = 0.0
+        self.submode = "vel" if pos_ign else "pos"
+        self.vel_timed_out = False
+        self.last_setpoint_us = t_us
+
+    def _reinit_guided(self, t_us: int):
+        """ArduCopter's ``mode_guided.init(true)`` after an invalid setpoint."""
+        if self.mode == GUIDED:
+            self.submode = "pos"
+            self._hold_position()
+        elif self.mode == GUIDED_NOGPS:
+            self._level_climb(0.0)
+
+    # --- periodic update -------------------------------------------------------------------
+    def next_deadline_us(self, t_us: int) -> int | None:
+        """The next sim time at which :meth:`update` must run for exact timeouts."""
+        if self.in_guided() and self.submode in ("angle", "vel") and self.last_setpoint_us is not None \
+                and not (self.angle_timed_out if self.submode == "angle" else self.vel_timed_out):
+            d = self.last_setpoint_us + int(self.params["GUID_TIMEOUT"] * 1e6) + 1
+            return max(d, t_us + 1)
+        return None
+
+    def update(self, t_us: int) -> None:
+        """Slow tasks (called at every event, at least 10 Hz): GUIDED timeouts, takeoff done,
+        landing detection, auto-disarm, RTL stages, GCS failsafe."""
+        x = self.plant.x
+        if self.in_guided() and self.last_setpoint_us is not None:
+            late = t_us - self.last_setpoint_us > self.params["GUID_TIMEOUT"] * 1e6
+            if late and self.submode == "angle" and not self.angle_timed_out:
+                # mode_guided.cpp angle_control_run: level at the yaw target, rates zero,
+                # climb rate zero, thrust mode falls back to climb-rate mode
+                self.angle_timed_out = True
+                self._level_climb(0.0)
+                self.text("GUIDED: setpoint timeout, levelling")
+            elif late and self.submode == "vel" and not self.vel_timed_out:
+                self.vel_timed_out = True
+                self._tgt()[K.T_VEL:K.T_VEL + 3] = 0.0
+                self._tgt()[K.T_USE_YAW_RATE] = 0.0
+        if self.mode in (STABILIZE, ALT_HOLD):
+            self._manual_targets()
+        if self.armed and self.mode == RTL:
+            self._rtl_update()
+        if self.armed and (self.mode == LAND or (self.mode == RTL and self.rtl_stage == "land")):
+            if self.landed():
+                if self.land_since_us is None:
+                    self.land_since_us = t_us
+                elif t_us - self.land_since_us >= 1_000_000:
+                    self.disarm("landed")
+            else:
+                self.land_since_us = None
+        # auto-disarm when landed and idle for DISARM_DELAY s
+        if self.armed:
+            idle = self.landed() and self.plant.cst[K.S_OUT_THR] <= 0.0
+            if idle and self.submode == "takeoff" and self.mode == GUIDED:
+                idle = False
+            if not idle:
+                self.idle_since_us = t_us
+            elif self.params["DISARM_DELAY"] > 0 and \
+                    t_us - (self.idle_since_us or t_us) > self.params["DISARM_DELAY"] * 1e6:
+                self.disarm("auto-disarm")
+        # GCS failsafe
+        fs = int(self.params["FS_GCS_ENABLE"])
+        if fs and self.armed and self.last_gcs_hb_us is not None and not self.failsafe and \
+                t_us - self.last_gcs_hb_us > self.params["FS_GCS_TIMEOUT"] * 1e6 and not self.landed():
+            self.failsafe = True
+            self.text("GCS failsafe")
+            self.set_mode(RTL if fs == 1 else LAND, t_us)
+        if self.failsafe and self.last_gcs_hb_us is not None and \
+                t_us - self.last_gcs_hb_us < self.params["FS_GCS_TIMEOUT"] * 1e6:
+            self.failsafe = False
+
+    def _rtl_update(self):
+        t = self._tgt()
+        x = self.plant.x
+        if self.rtl_stage == "climb" and x[2] >= t[K.T_POS + 2] - 0.2:
+            self.rtl_stage = "return"
+            t[K.T_POS:K.T_POS + 2] = self.home_nwu[0:2]
+        elif self.rtl_stage == "return" and np.hypot(*(x[0:2] - self.home_nwu[0:2])) < 0.5:
+            self.rtl_stage = "land"
+            t[K.T_POS_Z] = 0.0
+            t[K.T_VEL + 2] = -self.params["LAND_SPEED"] / 100.0
+
+    # --- reporting -------------------------------------------------------------------------
+    def base_mode(self) -> int:
+        b = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED \
+            | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        if self.mode in (GUIDED, LOITER, RTL):
+            b |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.armed:
+            b |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        return b
+
+    def system_status(self) -> int:
+        return mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY

@@ -1,0 +1,217 @@
+"""``sim-vehicle``: a software-in-the-loop quadrotor flying the papers' dynamics and speaking
+MAVLink like ArduCopter. Argument parsing only; :func:`main` is called by the tests too."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+
+from mavobs.errors import UserError
+from mavobs.model.disturbances import Gust, InputDisturbance, Wind
+from mavobs.model.params import DEFAULT_VEHICLE, load_vehicle
+from mavobs.mavlink import frames
+
+PROG = "sim-vehicle"
+CHANNELS = {"u1": 0, "thrust": 0, "tx": 1, "tau_x": 1, "ty": 2, "tau_y": 2, "tz": 3, "tau_z": 3}
+
+
+def _floats(s: str, n_min: int, n_max: int, what: str, form: str) -> list[float]:
+    parts = s.split(",")
+    if not n_min <= len(parts) <= n_max:
+        raise UserError(f"{what} '{s}': expected {form}")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise UserError(f"{what} '{s}': expected {form} (numbers)") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise UserError(f"{what} '{s}': values must be finite")
+    return vals
+
+
+def parse_wind(s: str, seed: int) -> Wind:
+    """``SPEED,FROM_DEG[,TURB[,TAU]]``: m/s, compass degrees the wind blows from, turbulence
+    standard deviation m/s, correlation time s."""
+    form = "SPEED,FROM_DEG[,TURBULENCE[,TAU_S]] e.g. 5,270 or 5,270,1.0"
+    v = _floats(s, 2, 4, "--wind", form)
+    if v[0] < 0 or not 0 <= v[1] <= 360 or (len(v) > 2 and v[2] < 0) or (len(v) > 3 and v[3] <= 0):
+        raise UserError(f"--wind '{s}': expected {form}, speed >= 0, 0 <= direction <= 360")
+    return Wind(v[0], v[1], v[2] if len(v) > 2 else 0.0, v[3] if len(v) > 3 else 2.0, seed)
+
+
+def parse_gust(s: str) -> Gust:
+    """``N,E,D,START[,DURATION]``: force in newtons, world NED, from START s (paper 1's gust of
+    6 N along the z-up axis from 10 s: ``0,0,-6,10``)."""
+    form = "N,E,D,START_S[,DURATION_S] (newtons, NED) e.g. 0,0,-6,10"
+    v = _floats(s, 4, 5, "--gust", form)
+    if v[3] < 0 or (len(v) > 4 and v[4] <= 0):
+        raise UserError(f"--gust '{s}': expected {form}, start >= 0, duration > 0")
+    f = frames.vec_ned_to_nwu(v[:3])
+    return Gust(tuple(float(a) for a in f), v[3], v[4] if len(v) > 4 else math.inf)
+
+
+def parse_input_dist(s: str) -> InputDisturbance:
+    """``CHANNEL:SHAPE:AMPLITUDE:PERIOD[:START]`` (paper 4): CHANNEL u1|tx|ty|tz, SHAPE
+    sine|square|sawtooth, amplitude in N (u1) or N m."""
+    form = "CHANNEL:SHAPE:AMPLITUDE:PERIOD_S[:START_S], CHANNEL u1|tx|ty|tz, SHAPE sine|square|sawtooth"
+    parts = s.split(":")
+    if not 4 <= len(parts) <= 5 or parts[0].lower() not in CHANNELS or \
+            parts[1] not in ("sine", "square", "sawtooth"):
+        raise UserError(f"--input-dist '{s}': expected {form}")
+    try:
+        nums = [float(p) for p in parts[2:]]
+    except ValueError:
+        raise UserError(f"--input-dist '{s}': expected {form}") from None
+    if not all(math.isfinite(v) for v in nums) or nums[1] <= 0:
+        raise UserError(f"--input-dist '{s}': expected {form}, period > 0")
+    return InputDisturbance(CHANNELS[parts[0].lower()], parts[1], nums[0], nums[1],
+                            nums[2] if len(nums) > 2 else 0.0)
+
+
+def parse_home(s: str) -> tuple[float, float, float]:
+    form = "LAT,LON,ALT (degrees, degrees, metres AMSL) e.g. -35.363261,149.165230,584"
+    v = _floats(s, 3, 3, "--home", form)
+    if not (-90 <= v[0] <= 90 and -180 <= v[1] <= 180 and -1000 <= v[2] <= 10000):
+        raise UserError(f"--home '{s}': expected {form}, |lat| <= 90, |lon| <= 180")
+    return (v[0], v[1], v[2])
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="Software-in-the-loop quadrotor: the papers' 12-state dynamics (mavobs.model) "
+        "behind an ArduCopter-like MAVLink autopilot. Point a ground station or companion at it "
+        "as at ArduPilot SITL (default: sends to 127.0.0.1:14550; connect with udpin:127.0.0.1:14550).")
+    p.add_argument("--vehicle", default=DEFAULT_VEHICLE,
+                   help="vehicle: a name in configs/vehicles/ (ekbf_smc, ireaco2013, iecon2006, smfo2023) "
+                   "or a .toml file (default %(default)s)")
+    p.add_argument("--out", action="append", default=None, metavar="URL",
+                   help="UDP output like SITL --out: udpout:HOST:PORT or HOST:PORT (send there, answer "
+                   "replies) or udpin:HOST:PORT (bind). Repeatable. Default udpout:127.0.0.1:14550 unless "
+                   "--listen/--serial/--no-out is given")
+    p.add_argument("--no-out", action="store_true", help="no default UDP output")
+    p.add_argument("--listen", action="append", default=[], metavar="URL",
+                   help="bind a fixed local UDP port (udpin:HOST:PORT or HOST:PORT) and answer whoever sends. "
+                   "Repeatable")
+    p.add_argument("--serial", action="store_true",
+                   help="also open a pseudo-terminal; its path (/dev/pts/N) is printed: open it at any baud")
+    p.add_argument("--speedup", type=float, default=1.0, help="real-time factor (default 1)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="run in simulated time as fast as the CPU allows; with a companion streaming "
+                   "setpoints, wait for its answer to each frame (see LOCKSTEP.md)")
+    p.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
+                   help="wall-clock wait for a lock-step answer before dropping the peer (default 1.0)")
+    p.add_argument("--wind", metavar="SPEED,FROM_DEG[,TURB[,TAU]]",
+                   help="wind speed m/s blowing from FROM_DEG (compass), optional turbulence m/s and "
+                   "its correlation time s")
+    p.add_argument("--gust", action="append", default=[], metavar="N,E,D,START[,DUR]",
+                   help="a step force in newtons (world NED) from START s, for DUR s (default for ever); "
+                   "repeatable. Paper 1: 0,0,-6,10")
+    p.add_argument("--input-dist", action="append", default=[], metavar="CH:SHAPE:AMP:PERIOD[:START]",
+                   help="paper 4 input-channel disturbance added to U1 (u1, N) or a torque (tx, ty, tz, N m): "
+                   "sine|square|sawtooth; repeatable")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--noise", dest="noise", action="store_true", default=True,
+                   help="seeded Gaussian sensor noise (default; levels are the SIM_*_RND parameters)")
+    g.add_argument("--no-noise", dest="noise", action="store_false", help="noise-free sensors")
+    p.add_argument("--seed", type=int, default=0, help="random seed for noise and turbulence (default 0)")
+    p.add_argument("--tlog", metavar="PATH", help="write every packet sent and received to a tlog")
+    p.add_argument("--truth", metavar="PATH", help="write the true state, inputs and disturbances to a CSV")
+    p.add_argument("--truth-rate", type=float, default=50.0, metavar="HZ", help="truth CSV rate (default 50)")
+    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id 1..255 (default 1)")
+    p.add_argument("--home", default="-35.363261,149.165230,584", metavar="LAT,LON,ALT",
+                   help="home location (default ArduPilot SITL's CMAC)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
+    p.add_argument("--physics-hz", type=int, default=1000, help="RK4 steps per second (default 1000)")
+    p.add_argument("--loop-hz", type=int, default=400, help="inner attitude/rate loop rate (default 400)")
+    p.add_argument("--stream-rate", type=float, default=4.0, metavar="HZ",
+                   help="default telemetry rate of every stream (default 4; 0 = like a real ArduCopter: "
+                   "HEARTBEAT only until asked with SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM)")
+    p.add_argument("--quiet", action="store_true", help="no status lines on stdout")
+    return p
+
+
+def build(args):
+    """Build the simulator from parsed args (raises UserError with one clear line)."""
+    from sim_vehicle.links import SerialLink, TlogWriter, make_udp_links
+    from sim_vehicle.simulator import SimConfig, Simulator
+    from sim_vehicle.truth import TruthWriter
+
+    if not 1 <= args.sysid <= 255:
+        raise UserError(f"--sysid {args.sysid}: choose 1..255")
+    if not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise UserError(f"--speedup {args.speedup}: must be > 0")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UserError(f"--duration {args.duration}: must be > 0")
+    if not (math.isfinite(args.lockstep_timeout) and args.lockstep_timeout > 0):
+        raise UserError(f"--lockstep-timeout {args.lockstep_timeout}: must be > 0")
+    if not (math.isfinite(args.stream_rate) and 0 <= args.stream_rate <= 400):
+        raise UserError(f"--stream-rate {args.stream_rate}: choose 0..400 Hz")
+    if args.physics_hz < 500 or 1_000_000 % args.physics_hz:
+        raise UserError(f"--physics-hz {args.physics_hz}: choose >= 500 Hz dividing 1000000 (e.g. 1000, 2000)")
+    if not 50 <= args.loop_hz <= args.physics_hz:
+        raise UserError(f"--loop-hz {args.loop_hz}: choose 50..{args.physics_hz}")
+    vehicle = load_vehicle(args.vehicle)
+    wind = parse_wind(args.wind, args.seed) if args.wind else Wind(seed=args.seed)
+    gusts = [parse_gust(s) for s in args.gust]
+    idists = [parse_input_dist(s) for s in args.input_dist]
+    home = parse_home(args.home)
+    outs = args.out
+    if outs is None:
+        outs = [] if (args.no_out or args.listen or args.serial) else ["udpout:127.0.0.1:14550"]
+    links = make_udp_links(outs, args.listen, args.sysid)
+    if args.serial:
+        links.append(SerialLink(args.sysid))
+    tlog = TlogWriter(args.tlog) if args.tlog else None
+    truth = TruthWriter(args.truth, args.truth_rate) if args.truth else None
+    cfg = SimConfig(vehicle=vehicle, sysid=args.sysid, home=home, physics_hz=args.physics_hz,
+                    loop_hz=args.loop_hz, lockstep=args.lockstep, lockstep_timeout_s=args.lockstep_timeout,
+                    speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
+                    wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet)
+    return Simulator(cfg, links=links, tlog=tlog, truth=truth)
+
+
+def _sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    sim = None
+    try:
+        sim = build(args)
+        mode = "lock-step" if args.lockstep else f"real time x{args.speedup:g}"
+        sim.say(f"vehicle {sim.cfg.vehicle.name}, sysid {args.sysid}, {mode}, physics "
+                f"{args.physics_hz} Hz, inner loop {args.loop_hz} Hz")
+        for ln in sim.links:
+            if hasattr(ln, "path"):
+                sim.say(f"serial {ln.path}")
+            else:
+                sim.say(f"link {ln.name} (local port {ln.local_port})")
+        if threading_main():
+            signal.signal(signal.SIGTERM, _sigterm)
+        return sim.run()
+    except UserError as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        if sim is not None:
+            sim.say("interrupted; logs closed")
+        return 130
+    except BrokenPipeError:
+        return 0
+    finally:
+        if sim is not None:
+            sim.close()
+            st = sim.stats
+            sim.say("stats " + " ".join(f"{k}={v}" for k, v in st.items()) + f" t={sim.plant.t_us / 1e6:.3f}s")
+
+
+def threading_main() -> bool:
+    import threading
+    return threading.current_thread() is threading.main_thread()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

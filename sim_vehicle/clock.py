@@ -1,0 +1,96 @@
+"""Time: real time (optionally sped up) or lock-step, per /work/team/LOCKSTEP.md.
+
+Simulated time is integer microseconds from boot. The wall clock is read here only (and for
+link-health timeouts), never by the physics or the autopilot.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+class RealTime:
+    """Simulated time tracks the wall clock times ``speedup``. If the simulation falls more
+    than 0.5 s (wall) behind, the origin is moved instead of bursting to catch up."""
+
+    lockstep = False
+
+    def __init__(self, speedup: float = 1.0):
+        if not speedup > 0:
+            raise ValueError("speedup must be > 0")
+        self.speedup = float(speedup)
+        self.wall0 = None
+        self.t0 = 0
+
+    def start(self, t_us: int) -> None:
+        self.wall0 = time.monotonic()
+        self.t0 = t_us
+
+    def wall_deadline(self, t_us: int) -> float:
+        return self.wall0 + (t_us - self.t0) * 1e-6 / self.speedup
+
+    def sim_now_us(self) -> int:
+        return self.t0 + int((time.monotonic() - self.wall0) * 1e6 * self.speedup)
+
+    def check_behind(self, t_us: int) -> None:
+        if time.monotonic() - self.wall_deadline(t_us) > 0.5:
+            self.start(t_us)
+
+
+class Lockstep:
+    """Lock-step peer tracking (LOCKSTEP.md rules 2-4).
+
+    A peer becomes the lock-step peer when it sends SET_ATTITUDE_TARGET or
+    SET_POSITION_TARGET_LOCAL_NED; its period P is the difference of its last two setpoints'
+    time_boot_ms, clamped to [1, 1000] ms (20 ms until two have arrived). After a telemetry
+    frame carrying ATTITUDE whose time_boot_ms >= t_last + P, the simulation waits (wall
+    clock, ``timeout_s``) for a setpoint from that peer with time_boot_ms >= the frame's.
+    On timeout the peer is dropped until it sends a setpoint again."""
+
+    lockstep = True
+    DEFAULT_PERIOD_MS = 20
+
+    def __init__(self, timeout_s: float = 1.0):
+        self.timeout_s = float(timeout_s)
+        self.peer = None
+        self.sp_ms: list[int] = []
+        self.waiting_ms: int | None = None
+        self.waits = 0
+        self.timeouts = 0
+
+    def start(self, t_us: int) -> None:
+        pass
+
+    def period_ms(self) -> int:
+        if len(self.sp_ms) < 2:
+            return self.DEFAULT_PERIOD_MS
+        return min(max(self.sp_ms[-1] - self.sp_ms[-2], 1), 1000)
+
+    def on_setpoint(self, peer, time_boot_ms: int) -> None:
+        if peer != self.peer:
+            self.peer = peer
+            self.sp_ms = []
+        self.sp_ms.append(int(time_boot_ms))
+        del self.sp_ms[:-2]
+        if self.waiting_ms is not None and time_boot_ms >= self.waiting_ms:
+            self.waiting_ms = None
+
+    def frame_sent(self, frame_ms: int) -> bool:
+        """After a frame with ATTITUDE: True if the simulation must now wait for an answer."""
+        if self.peer is None or not self.sp_ms:
+            return False
+        if frame_ms >= self.sp_ms[-1] + self.period_ms():
+            self.waiting_ms = frame_ms
+            self.waits += 1
+            return True
+        return False
+
+    @property
+    def waiting(self) -> bool:
+        return self.waiting_ms is not None
+
+    def drop(self) -> None:
+        self.peer = None
+        self.sp_ms = []
+        self.waiting_ms = None
+        self.timeouts += 1

@@ -1,0 +1,416 @@
+"""The emulator's loop: events in simulated time -> compiled plant -> autopilot -> telemetry ->
+links; incoming bytes -> links -> dispatcher -> autopilot / parameters / telemetry, never the
+plant directly.
+
+Event times (integer microseconds): the next telemetry message due, the autopilot's slow tick
+(10 Hz) and its exact GUID_TIMEOUT deadline, the truth-CSV sample, the end of --duration.
+Between two events the kernel runs the 1 kHz physics and 400 Hz inner loop without Python.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import sys
+import time
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavobs.model.disturbances import Wind
+from mavobs.model.params import VehicleParams
+from sim_vehicle import autopilot as AP
+from sim_vehicle import kernel as K
+from sim_vehicle.clock import Lockstep, RealTime
+from sim_vehicle.params import ParamError, default_table, vehicle_from_params, VEHICLE_PARAMS
+from sim_vehicle.physics import Plant, Sensors
+from sim_vehicle.telemetry import ID as MSG_ID, NAME as MSG_NAME, ONE_SHOT, STREAMABLE, Telemetry
+
+SLOW_TICK_US = 100_000
+CMD = mavlink
+
+
+@dataclass
+class SimConfig:
+    vehicle: VehicleParams
+    sysid: int = 1
+    home: tuple[float, float, float] = (-35.363261, 149.165230, 584.0)
+    physics_hz: int = 1000
+    loop_hz: int = 400
+    lockstep: bool = False
+    lockstep_timeout_s: float = 1.0
+    speedup: float = 1.0
+    duration_s: float | None = None
+    seed: int = 0
+    noise: bool = True
+    wind: Wind = field(default_factory=Wind)
+    gusts: list = field(default_factory=list)
+    input_dists: list = field(default_factory=list)
+    stream_hz: float = 4.0
+    quiet: bool = False
+
+
+class Simulator:
+    def __init__(self, cfg: SimConfig, links=(), tlog=None, truth=None, out=sys.stdout):
+        self.cfg = cfg
+        self.out = out
+        self.sysid = cfg.sysid
+        self.home = cfg.home
+        self.links = list(links)
+        self.tlog = tlog
+        self.truth = truth
+        w = cfg.wind
+        self.params = default_table(cfg.vehicle, sysid=cfg.sysid, noise=cfg.noise,
+                                    wind_speed=w.speed_m_s, wind_dir=w.from_dir_deg, wind_turb=w.turbulence_m_s)
+        self.plant = Plant(cfg.vehicle, cfg.physics_hz, cfg.loop_hz, cfg.wind, cfg.gusts, cfg.input_dists)
+        self.sensors = Sensors(self.params, seed=cfg.seed)
+        self.ap = AP.Autopilot(self.plant, self.params, log=self._status)
+        self.telem = Telemetry(self, default_hz=cfg.stream_hz)
+        self.clock = Lockstep(cfg.lockstep_timeout_s) if cfg.lockstep else RealTime(cfg.speedup)
+        self.params.on_change(self._on_param)
+        self.stats: dict[str, int] = {"sent": 0, "received": 0, "bad": 0, "other_sysid": 0,
+                                      "bad_setpoint": 0, "bad_command": 0, "unsupported": 0}
+        self._logged: set[str] = set()
+        self.wall_unix0 = time.time()
+        self.next_slow_us = 0
+        self.pending_texts: list[str] = []
+        self.stop = False
+
+    # --- helpers ----------------------------------------------------------------------------
+    def say(self, s: str) -> None:
+        if not self.cfg.quiet:
+            print(f"sim-vehicle: {s}", file=self.out, flush=True)
+
+    def _status(self, s: str) -> None:
+        self.pending_texts.append(s)
+
+    def log_once(self, key: str, s: str) -> None:
+        if key not in self._logged:
+            self._logged.add(key)
+            self.say(s + " (logged once; further ones counted)")
+
+    def unix_time_us(self, t_us: int) -> int:
+        return int(self.wall_unix0 * 1e6) + t_us
+
+    def _on_param(self, name: str, value: float) -> None:
+        if name in VEHICLE_PARAMS:
+            try:
+                v = vehicle_from_params(self.cfg.vehicle, self.params)
+            except ValueError as exc:
+                raise ParamError(str(exc)) from None
+            self.plant.set_vehicle(v)
+        elif name.startswith("SIM_WIND"):
+            P = self.params
+            self.plant.set_wind(Wind(P["SIM_WIND_SPD"], P["SIM_WIND_DIR"], P["SIM_WIND_TURB"],
+                                     P["SIM_WIND_T"], self.cfg.seed))
+        elif name == "SYSID_THISMAV":
+            pass  # takes effect on restart, as in ArduPilot
+
+    # --- sending ----------------------------------------------------------------------------
+    def send(self, msg, link=None) -> None:
+        """Pack and send ``msg`` on ``link`` (or all links); the tlog records it once."""
+        targets = [link] if link is not None else self.links
+        buf = None
+        for ln in targets:
+            ln.mav.send(msg)
+            buf = msg.get_msgbuf()
+        if buf is None and self.tlog is not None:
+            buf = msg.pack(self._tlog_mav)
+        if self.tlog is not None and buf is not None:
+            self.tlog.record(buf, self.unix_time_us(self.plant.t_us))
+        self.stats["sent"] += 1
+
+    @property
+    def _tlog_mav(self):
+        m = getattr(self, "_tm", None)
+        if m is None:
+            m = self._tm = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
+        return m
+
+    def send_frame(self, names, t_us: int) -> None:
+        for n in names:
+            self.send(self.telem.build(n, t_us))
+        while self.pending_texts:
+            s = self.pending_texts.pop(0)
+            self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, s.encode()[:50]))
+
+    # --- receiving --------------------------------------------------------------------------
+    def poll_links(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for input on any link, then process everything waiting.
+        Returns True if any message was processed."""
+        if not self.links:
+            if timeout > 0:
+                time.sleep(min(timeout, 0.05))
+            return False
+        fds = [ln.fileno() for ln in self.links]
+        try:
+            r, _, _ = select.select(fds, [], [], max(0.0, timeout))
+        except InterruptedError:
+            r = []
+        got = False
+        for ln in self.links:
+            if hasattr(ln, "flush"):
+                ln.flush()
+            if ln.fileno() in r:
+                for m, peer in ln.read():
+                    got = True
+                    self.handle(m, ln, peer)
+        return got
+
+    def _drop(self, key: str, s: str) -> None:
+        self.stats[key] = self.stats.get(key, 0) + 1
+        self.log_once(key, s)
+
+    def handle(self, m, link, peer) -> None:
+        t_us = self.plant.t_us
+        mtype = m.get_type()
+        if mtype == "BAD_DATA":
+            self._drop("bad", f"bad data on {link.name}: {getattr(m, 'reason', '?')}")
+            return
+        self.stats["received"] += 1
+        if self.tlog is not None:
+            self.tlog.record(m.get_msgbuf(), self.unix_time_us(t_us))
+        tgt = getattr(m, "target_system", None)
+        if tgt is not None and tgt not in (0, self.sysid):
+            self._drop("other_sysid", f"{mtype} for system {tgt} ignored (this is system {self.sysid})")
+            return
+        if m.get_srcSystem() == self.sysid and mtype == "HEARTBEAT":
+            return
+        fn = getattr(self, "_on_" + mtype.lower(), None)
+        if fn is None:
+            return
+        try:
+            fn(m, link, peer, t_us)
+        except AP.SetpointRejected as exc:
+            self._drop("bad_setpoint", str(exc))
+        except (ValueError, TypeError, OverflowError) as exc:
+            self._drop("bad_command", f"{mtype} dropped: {exc}")
+
+    # message handlers -----------------------------------------------------------------------
+    def _on_heartbeat(self, m, link, peer, t_us):
+        if m.type == mavlink.MAV_TYPE_GCS:
+            self.ap.last_gcs_hb_us = t_us
+
+    def _on_set_attitude_target(self, m, link, peer, t_us):
+        self.ap.set_attitude_target(m, t_us)
+        self._lockstep_setpoint(link, peer, m.time_boot_ms)
+
+    def _on_set_position_target_local_ned(self, m, link, peer, t_us):
+        self.ap.set_position_target_local_ned(m, t_us)
+        self._lockstep_setpoint(link, peer, m.time_boot_ms)
+
+    def _lockstep_setpoint(self, link, peer, tb_ms):
+        if self.clock.lockstep:
+            self.clock.on_setpoint((id(link), peer), int(tb_ms))
+
+    def _on_set_mode(self, m, link, peer, t_us):
+        res = AP.FAILED
+        if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            res = self.ap.set_mode(int(m.custom_mode), t_us)
+        self.send(mavlink.MAVLink_command_ack_message(mavlink.MAVLINK_MSG_ID_SET_MODE, res), link)
+
+    def _on_command_long(self, m, link, peer, t_us):
+        p = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
+        res = self.command(int(m.command), p, link, t_us)
+        self.send(mavlink.MAVLink_command_ack_message(m.command, res, 0, 0,
+                                                      m.get_srcSystem(), m.get_srcComponent()), link)
+
+    def _on_command_int(self, m, link, peer, t_us):
+        p = [m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z]
+        res = self.command(int(m.command), p, link, t_us)
+        self.send(mavlink.MAVLink_command_ack_message(m.command, res, 0, 0,
+                                                      m.get_srcSystem(), m.get_srcComponent()), link)
+
+    def command(self, cmd: int, p, link, t_us: int) -> int:
+        """MAV_CMD_* -> MAV_RESULT; unknown commands are UNSUPPORTED."""
+        C = CMD
+        if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not all(math.isfinite(v) for v in p[:2]):
+                return AP.DENIED
+            return self.ap.arm(p[0] > 0.5, int(round(p[1])) == AP.FORCE_CODE, t_us)
+        if cmd == C.MAV_CMD_DO_SET_MODE:
+            if not math.isfinite(p[1]):
+                return AP.DENIED
+            return self.ap.set_mode(int(p[1]), t_us)
+        if cmd == C.MAV_CMD_NAV_TAKEOFF:
+            return self.ap.takeoff(float(p[6]), t_us)
+        if cmd == C.MAV_CMD_NAV_LAND:
+            return self.ap.set_mode(AP.LAND, t_us)
+        if cmd == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self.ap.set_mode(AP.RTL, t_us)
+        if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self.telem.handle_set_message_interval(p[0], p[1], t_us)
+        if cmd == C.MAV_CMD_GET_MESSAGE_INTERVAL:
+            if not math.isfinite(p[0]):
+                return AP.DENIED
+            self.send(mavlink.MAVLink_message_interval_message(int(p[0]), self.telem.interval_of(int(p[0]))), link)
+            return AP.ACCEPTED
+        if cmd == C.MAV_CMD_REQUEST_MESSAGE:
+            if not math.isfinite(p[0]):
+                return AP.DENIED
+            return self.request_message(int(p[0]), link, t_us)
+        if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return self.request_message(MSG_ID["AUTOPILOT_VERSION"], link, t_us)
+        self.stats["unsupported"] += 1
+        self.log_once(f"cmd{cmd}", f"command {cmd} unsupported (COMMAND_ACK UNSUPPORTED)")
+        return AP.UNSUPPORTED
+
+    def request_message(self, msgid: int, link, t_us: int) -> int:
+        name = MSG_NAME.get(msgid)
+        if name is None or (name not in STREAMABLE and name not in ONE_SHOT):
+            return AP.UNSUPPORTED
+        self.send(self.telem.build(name, t_us), link)
+        return AP.ACCEPTED
+
+    def _on_request_data_stream(self, m, link, peer, t_us):
+        self.telem.handle_request_data_stream(int(m.req_stream_id), int(m.req_message_rate),
+                                              int(m.start_stop), t_us)
+
+    def _on_timesync(self, m, link, peer, t_us):
+        if m.tc1 == 0:
+            self.send(mavlink.MAVLink_timesync_message(t_us * 1000, m.ts1), link)
+
+    def _on_rc_channels_override(self, m, link, peer, t_us):
+        chans = {i + 1: getattr(m, f"chan{i + 1}_raw") for i in range(8)}
+        self.ap.set_rc_override(chans, t_us)
+
+    def _on_mission_request_list(self, m, link, peer, t_us):
+        self.send(mavlink.MAVLink_mission_count_message(m.get_srcSystem(), m.get_srcComponent(), 0,
+                                                        getattr(m, "mission_type", 0)), link)
+
+    # parameters ---------------------------------------------------------------------------
+    def _param_value(self, name: str):
+        p = self.params.param(name)
+        return mavlink.MAVLink_param_value_message(name.encode(), float(p.value), p.ptype,
+                                                   len(self.params), self.params.index(name))
+
+    def _on_param_request_list(self, m, link, peer, t_us):
+        for n in self.params.names():
+            self.send(self._param_value(n), link)
+
+    def _on_param_request_read(self, m, link, peer, t_us):
+        name = m.param_id.rstrip("\x00") if isinstance(m.param_id, str) else m.param_id
+        if m.param_index >= 0:
+            if m.param_index >= len(self.params):
+                raise ValueError(f"param index {m.param_index} out of range")
+            name = self.params.by_index(m.param_index).name
+        if name not in self.params:
+            self._drop("bad_param", f"PARAM_REQUEST_READ of unknown '{name}'")
+            return
+        self.send(self._param_value(name), link)
+
+    def _on_param_set(self, m, link, peer, t_us):
+        name = m.param_id
+        if name not in self.params:
+            self._drop("bad_param", f"PARAM_SET of unknown '{name}' ignored")
+            return
+        try:
+            self.params.set(name, m.param_value)
+        except ParamError as exc:
+            self._drop("bad_param", f"PARAM_SET refused: {exc}")
+        # ArduPilot answers with the (possibly unchanged) value
+        self.send(self._param_value(name), link)
+
+    # --- the loop --------------------------------------------------------------------------
+    def next_event_us(self, t_us: int) -> int:
+        cands = [self.next_slow_us]
+        d = self.telem.next_due_us()
+        if d is not None:
+            cands.append(d)
+        d = self.ap.next_deadline_us(t_us)
+        if d is not None:
+            cands.append(d)
+        if self.truth is not None:
+            cands.append(self.truth.next_us)
+        if self.cfg.duration_s is not None:
+            cands.append(int(self.cfg.duration_s * 1e6))
+        return max(min(cands), t_us + 1)
+
+    def events(self, t_us: int) -> bool:
+        """Run what is due at ``t_us``; returns True if a frame with ATTITUDE was sent."""
+        if t_us >= self.next_slow_us:
+            self.next_slow_us = (t_us // SLOW_TICK_US + 1) * SLOW_TICK_US
+        self.ap.update(t_us)
+        due = self.telem.due(t_us)
+        if due or self.pending_texts:
+            self.send_frame(due, t_us)
+        if self.truth is not None and t_us >= self.truth.next_us:
+            self.truth.write(t_us, self)
+        return "ATTITUDE" in due
+
+    def run(self) -> int:
+        """Run until --duration or stopped; returns 0."""
+        end_us = None if self.cfg.duration_s is None else int(self.cfg.duration_s * 1e6)
+        clock = self.clock
+        clock.start(self.plant.t_us)
+        self.events(self.plant.t_us)
+        while not self.stop:
+            t = self.plant.t_us
+            if end_us is not None and t >= end_us:
+                break
+            t_next = self.next_event_us(t)
+            if not clock.lockstep:
+                # real time: wait for the wall clock; input arriving meanwhile is applied at
+                # the simulated time it arrives
+                deadline = clock.wall_deadline(t_next)
+                remaining = deadline - time.monotonic()
+                if remaining > 0:
+                    if self._wait_input(remaining):
+                        now = min(clock.sim_now_us(), t_next - 1)
+                        if now > t:
+                            self.plant.advance_to(now)
+                        self._process_input()
+                        continue
+                else:
+                    clock.check_behind(t_next)
+            self.plant.advance_to(t_next)
+            att = self.events(self.plant.t_us)
+            if clock.lockstep:
+                self.poll_links(0.0)
+                if att and clock.frame_sent(self.plant.t_us // 1000):
+                    self._lockstep_wait()
+        self.close()
+        return 0
+
+    def _wait_input(self, timeout: float) -> bool:
+        if not self.links:
+            time.sleep(timeout)
+            return False
+        try:
+            r, _, _ = select.select([ln.fileno() for ln in self.links], [], [], timeout)
+        except InterruptedError:
+            return False
+        self._ready = r
+        return bool(r)
+
+    def _process_input(self) -> None:
+        self.poll_links(0.0)
+
+    def _lockstep_wait(self) -> None:
+        clock = self.clock
+        t_end = time.monotonic() + clock.timeout_s
+        while clock.waiting and not self.stop:
+            rem = t_end - time.monotonic()
+            if rem <= 0:
+                clock.drop()
+                self.log_once("lockstep_timeout", "lock-step peer silent for "
+                              f"{clock.timeout_s:g} s: dropped, free-running")
+                return
+            self.poll_links(rem)
+            # a command may have produced output (acks) or status texts
+            if self.pending_texts:
+                self.send_frame([], self.plant.t_us)
+
+    def close(self) -> None:
+        if getattr(self, "_closed", False):
+            return
+        self._closed = True
+        if self.tlog is not None:
+            self.tlog.close()
+        if self.truth is not None:
+            self.truth.close()
+        for ln in self.links:
+            try:
+                ln.close()
+            except OSError:
+                pass

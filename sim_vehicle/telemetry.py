@@ -1,0 +1,323 @@
+"""What is streamed at which interval, and how each message is built from the truth + sensors.
+
+Streams as ArduCopter groups them (GCS_MAVLink_Copter.cpp STREAM_*_msgs), so that
+REQUEST_DATA_STREAM sets the interval of every message of a group, overriding earlier
+MAV_CMD_SET_MESSAGE_INTERVAL values for those messages, as ArduPilot does. Divergences, on
+purpose: ATTITUDE_QUATERNION and ATTITUDE_TARGET ride in EXTRA1 with ATTITUDE, HIGHRES_IMU in
+RAW_SENSORS (ArduCopter streams them only on SET_MESSAGE_INTERVAL).
+
+By default every group streams at ``default_hz`` (4 Hz, what ArduCopter does once a ground
+station asks); ``default_hz = 0`` behaves like a real ArduCopter: HEARTBEAT only until asked.
+Intervals are integer microseconds of simulated time; message schedules are aligned to
+multiples of their interval from boot, so messages of commensurate rates share frames.
+
+All values leave in MAVLink's NED / FRD through :mod:`mavobs.mavlink.frames`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavobs.mavlink import frames
+from sim_vehicle import kernel as K
+
+M = mavlink
+ID = {
+    "HEARTBEAT": M.MAVLINK_MSG_ID_HEARTBEAT,
+    "SYS_STATUS": M.MAVLINK_MSG_ID_SYS_STATUS,
+    "SYSTEM_TIME": M.MAVLINK_MSG_ID_SYSTEM_TIME,
+    "GPS_RAW_INT": M.MAVLINK_MSG_ID_GPS_RAW_INT,
+    "RAW_IMU": M.MAVLINK_MSG_ID_RAW_IMU,
+    "SCALED_IMU": M.MAVLINK_MSG_ID_SCALED_IMU,
+    "SCALED_PRESSURE": M.MAVLINK_MSG_ID_SCALED_PRESSURE,
+    "HIGHRES_IMU": M.MAVLINK_MSG_ID_HIGHRES_IMU,
+    "ATTITUDE": M.MAVLINK_MSG_ID_ATTITUDE,
+    "ATTITUDE_QUATERNION": M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    "LOCAL_POSITION_NED": M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "GLOBAL_POSITION_INT": M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "SERVO_OUTPUT_RAW": M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
+    "RC_CHANNELS": M.MAVLINK_MSG_ID_RC_CHANNELS,
+    "ATTITUDE_TARGET": M.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+    "SIMSTATE": M.MAVLINK_MSG_ID_SIMSTATE,
+    "VFR_HUD": M.MAVLINK_MSG_ID_VFR_HUD,
+    "EXTENDED_SYS_STATE": M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    "HOME_POSITION": M.MAVLINK_MSG_ID_HOME_POSITION,
+    "GPS_GLOBAL_ORIGIN": M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
+    "AUTOPILOT_VERSION": M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+}
+NAME = {v: k for k, v in ID.items()}
+
+STREAMS = {
+    M.MAV_DATA_STREAM_RAW_SENSORS: ("RAW_IMU", "SCALED_IMU", "SCALED_PRESSURE", "HIGHRES_IMU"),
+    M.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "GPS_RAW_INT", "EXTENDED_SYS_STATE"),
+    M.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW", "RC_CHANNELS"),
+    M.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
+    M.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "SIMSTATE", "ATTITUDE_QUATERNION", "ATTITUDE_TARGET"),
+    M.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
+    M.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME",),
+}
+STREAMABLE = {n for g in STREAMS.values() for n in g} | {"HEARTBEAT"}
+ONE_SHOT = {"HOME_POSITION", "GPS_GLOBAL_ORIGIN", "AUTOPILOT_VERSION"}
+MIN_INTERVAL_US = 1000   # up to 1 kHz (>= 200 Hz required)
+
+EARTH_R = 6378137.0
+
+
+class Telemetry:
+    """Message intervals and builders. ``veh`` is the :class:`sim_vehicle.simulator.Simulator`
+    (plant, sensors, autopilot, params, home)."""
+
+    def __init__(self, veh, default_hz: float = 4.0):
+        self.veh = veh
+        self.interval_us: dict[str, int] = {"HEARTBEAT": 1_000_000}
+        self.default_hz = default_hz
+        if default_hz > 0:
+            for names in STREAMS.values():
+                for n in names:
+                    self.interval_us[n] = int(round(1e6 / default_hz))
+        self.next_us: dict[str, int] = {n: 0 for n in self.interval_us}
+        self.sent = 0
+
+    # --- intervals -------------------------------------------------------------------------
+    def set_interval(self, name: str, interval_us: int, t_us: int) -> None:
+        """interval_us > 0: period; 0: off."""
+        if interval_us <= 0:
+            self.interval_us.pop(name, None)
+            self.next_us.pop(name, None)
+            return
+        iv = max(int(interval_us), MIN_INTERVAL_US)
+        self.interval_us[name] = iv
+        self.next_us[name] = (t_us // iv + 1) * iv
+
+    def default_interval_us(self, name: str) -> int:
+        if name == "HEARTBEAT":
+            return 1_000_000
+        return int(round(1e6 / self.default_hz)) if self.default_hz > 0 else 0
+
+    def handle_set_message_interval(self, msgid: float, interval: float, t_us: int) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 us (-1 off, 0 default)."""
+        if not (math.isfinite(msgid) and math.isfinite(interval)):
+            return M.MAV_RESULT_DENIED
+        name = NAME.get(int(msgid))
+        if name is None or name not in STREAMABLE:
+            return M.MAV_RESULT_UNSUPPORTED if name is None else M.MAV_RESULT_DENIED
+        if interval < 0:
+            self.set_interval(name, 0, t_us)
+        elif interval == 0:
+            self.set_interval(name, self.default_interval_us(name), t_us)
+        else:
+            if interval < MIN_INTERVAL_US:
+                return M.MAV_RESULT_DENIED
+            self.set_interval(name, int(interval), t_us)
+        return M.MAV_RESULT_ACCEPTED
+
+    def handle_request_data_stream(self, stream_id: int, rate_hz: int, start: int, t_us: int) -> None:
+        ids = list(STREAMS) if stream_id == M.MAV_DATA_STREAM_ALL else [stream_id]
+        for sid in ids:
+            for n in STREAMS.get(sid, ()):
+                if not start or rate_hz <= 0:
+                    self.set_interval(n, 0, t_us)
+                else:
+                    self.set_interval(n, int(round(1e6 / min(rate_hz, 400))), t_us)
+
+    def interval_of(self, msgid: int) -> int:
+        """For MESSAGE_INTERVAL replies: us, -1 off, 0 unknown message."""
+        name = NAME.get(int(msgid))
+        if name is None:
+            return 0
+        return self.interval_us.get(name, -1)
+
+    # --- scheduling ------------------------------------------------------------------------
+    def next_due_us(self) -> int | None:
+        return min(self.next_us.values()) if self.next_us else None
+
+    def due(self, t_us: int) -> list[str]:
+        out = []
+        for n, nx in self.next_us.items():
+            if nx <= t_us:
+                out.append(n)
+                iv = self.interval_us[n]
+                nx += iv
+                if nx <= t_us:
+                    nx = (t_us // iv + 1) * iv
+                self.next_us[n] = nx
+        if "ATTITUDE" in out and out[-1] != "ATTITUDE":
+            out.remove("ATTITUDE")
+            out.append("ATTITUDE")     # last: a frame's other messages precede its trigger
+        return out
+
+    # --- builders --------------------------------------------------------------------------
+    def build(self, name: str, t_us: int):
+        return getattr(self, "_" + name.lower())(t_us)
+
+    def _ned(self, t_us):
+        """Cached noisy NED readings for one frame (all messages of a frame agree)."""
+        c = getattr(self, "_cache", None)
+        if c is not None and c[0] == t_us:
+            return c[1]
+        v = self.veh
+        x = v.plant.x
+        s = v.sensors
+        pos = frames.vec_nwu_to_ned(s.position(x))
+        vel = frames.vec_nwu_to_ned(s.velocity(x))
+        att_model = s.attitude(x)
+        rpy = frames.euler_model_to_ned(*att_model)
+        pqr = s.gyro(frames.model_euler_rates_to_body_rates_frd(x[6:9], x[9:12]))
+        acc = s.accel(frames.vec_flu_to_frd(v.plant.specific_force_body_flu()))
+        d = {"pos": pos, "vel": vel, "rpy": rpy, "pqr": pqr, "acc": acc}
+        self._cache = (t_us, d)
+        return d
+
+    def latlon(self, pos_ned):
+        lat0, lon0, alt0 = self.veh.home
+        lat = lat0 + math.degrees(pos_ned[0] / EARTH_R)
+        lon = lon0 + math.degrees(pos_ned[1] / (EARTH_R * math.cos(math.radians(lat0))))
+        return int(round(lat * 1e7)), int(round(lon * 1e7)), alt0 - pos_ned[2]
+
+    def _heartbeat(self, t_us):
+        ap = self.veh.ap
+        return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                           ap.base_mode(), ap.mode, ap.system_status(), 3)
+
+    def _attitude(self, t_us):
+        d = self._ned(t_us)
+        r, p, y = d["rpy"]
+        return M.MAVLink_attitude_message(t_us // 1000, r, p, y, *d["pqr"])
+
+    def _attitude_quaternion(self, t_us):
+        d = self._ned(t_us)
+        q = frames.quat_from_euler(*d["rpy"])
+        return M.MAVLink_attitude_quaternion_message(t_us // 1000, *q, *d["pqr"], [0.0, 0.0, 0.0, 0.0])
+
+    def _local_position_ned(self, t_us):
+        d = self._ned(t_us)
+        return M.MAVLink_local_position_ned_message(t_us // 1000, *d["pos"], *d["vel"])
+
+    def _global_position_int(self, t_us):
+        d = self._ned(t_us)
+        lat, lon, alt = self.latlon(d["pos"])
+        vx, vy, vz = (int(max(-32767, min(32767, round(v * 100)))) for v in d["vel"])
+        hdg = int(round(math.degrees(d["rpy"][2]) * 100)) % 36000
+        return M.MAVLink_global_position_int_message(t_us // 1000, lat, lon, int(round(alt * 1000)),
+                                                     int(round(-d["pos"][2] * 1000)), vx, vy, vz, hdg)
+
+    def _gps_raw_int(self, t_us):
+        d = self._ned(t_us)
+        lat, lon, alt = self.latlon(d["pos"])
+        gs = math.hypot(d["vel"][0], d["vel"][1])
+        cog = int(round(math.degrees(math.atan2(d["vel"][1], d["vel"][0])) * 100)) % 36000
+        return M.MAVLink_gps_raw_int_message(t_us, 3, lat, lon, int(round(alt * 1000)), 70, 120,
+                                             int(round(gs * 100)), cog, 12)
+
+    def _imu_values(self, t_us):
+        d = self._ned(t_us)
+        return d["acc"], d["pqr"]
+
+    def _raw_imu(self, t_us):
+        acc, pqr = self._imu_values(t_us)
+        a = [int(round(v / 9.80665 * 1000)) for v in acc]
+        g = [int(round(v * 1000)) for v in pqr]
+        return M.MAVLink_raw_imu_message(t_us, *a, *g, 200, 0, -400, 0, 4500)
+
+    def _scaled_imu(self, t_us):
+        acc, pqr = self._imu_values(t_us)
+        a = [int(round(v / 9.80665 * 1000)) for v in acc]
+        g = [int(round(v * 1000)) for v in pqr]
+        return M.MAVLink_scaled_imu_message(t_us // 1000, *a, *g, 200, 0, -400, 4500)
+
+    def _highres_imu(self, t_us):
+        acc, pqr = self._imu_values(t_us)
+        alt = -self._ned(t_us)["pos"][2] + self.veh.home[2]
+        press = 1013.25 * (1 - 2.25577e-5 * alt) ** 5.25588
+        return M.MAVLink_highres_imu_message(t_us, *acc, *pqr, 0.2, 0.0, -0.4, press, 0.0, alt, 25.0, 0x1FFF)
+
+    def _scaled_pressure(self, t_us):
+        alt = -self._ned(t_us)["pos"][2] + self.veh.home[2]
+        press = 1013.25 * (1 - 2.25577e-5 * alt) ** 5.25588
+        return M.MAVLink_scaled_pressure_message(t_us // 1000, press, 0.0, 2500)
+
+    def servo_pwm(self) -> list[int]:
+        """SERVO1..4 from the rotor commands in ArduCopter's "+" order: motor1 right, motor2
+        left, motor3 front, motor4 back = the papers' rotors 2, 4, 1, 3; PWM = MOT_PWM_MIN +
+        (w_cmd / w_max) (MOT_PWM_MAX - MOT_PWM_MIN) (see sim_vehicle.kernel: thrust model)."""
+        v = self.veh
+        wc = v.plant.cst[K.S_WCMD:K.S_WCMD + 4]
+        wmax = v.plant.lim[1]
+        lo, hi = v.params["MOT_PWM_MIN"], v.params["MOT_PWM_MAX"]
+        pw = [int(round(lo + (wc[i] / wmax) * (hi - lo))) for i in SERVO_FROM_ROTOR]
+        return pw
+
+    def _servo_output_raw(self, t_us):
+        pw = self.servo_pwm()
+        return M.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *pw, 0, 0, 0, 0)
+
+    def _rc_channels(self, t_us):
+        rc = self.veh.ap.rc
+        ch = [rc.get(i, 1000 if i == 3 else 1500) for i in range(1, 19)]
+        return M.MAVLink_rc_channels_message(t_us // 1000, 16, *ch, 255)
+
+    def _sys_status(self, t_us):
+        sensors = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                   | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                   | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                   | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+        st = self.veh.stats
+        return M.MAVLink_sys_status_message(sensors, sensors, sensors, 100, 12600, -1, -1,
+                                            0, min(st.get("bad", 0), 65535), 0, 0, 0, 0)
+
+    def _system_time(self, t_us):
+        return M.MAVLink_system_time_message(int(self.veh.unix_time_us(t_us)), t_us // 1000)
+
+    def _attitude_target(self, t_us):
+        c = self.veh.plant.cst
+        q = frames.quat_ned_frd_from_model_euler(*c[K.S_OUT_ATT:K.S_OUT_ATT + 3])
+        rates = frames.vec_flu_to_frd(c[K.S_OUT_RATE:K.S_OUT_RATE + 3])
+        return M.MAVLink_attitude_target_message(t_us // 1000, 0, q, *rates, float(c[K.S_OUT_THR]))
+
+    def _simstate(self, t_us):
+        """SITL's true state: attitude NED, specific force and rates FRD, position."""
+        p = self.veh.plant
+        x = p.x
+        r, pi, y = frames.euler_model_to_ned(*x[6:9])
+        acc = frames.vec_flu_to_frd(p.specific_force_body_flu())
+        pqr = frames.model_euler_rates_to_body_rates_frd(x[6:9], x[9:12])
+        lat, lon, _ = self.latlon(frames.vec_nwu_to_ned(x[0:3]))
+        return M.MAVLink_simstate_message(r, pi, y, *acc, *pqr, lat, lon)
+
+    def _vfr_hud(self, t_us):
+        d = self._ned(t_us)
+        gs = math.hypot(d["vel"][0], d["vel"][1])
+        hdg = int(round(math.degrees(d["rpy"][2]))) % 360
+        thr = int(round(100 * self.veh.plant.cst[K.S_OUT_THR]))
+        return M.MAVLink_vfr_hud_message(gs, gs, hdg, thr, self.veh.home[2] - d["pos"][2], -d["vel"][2])
+
+    def _extended_sys_state(self, t_us):
+        landed = M.MAV_LANDED_STATE_ON_GROUND if self.veh.plant.on_ground else M.MAV_LANDED_STATE_IN_AIR
+        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
+
+    def _home_position(self, t_us):
+        lat, lon, alt = self.veh.home
+        return M.MAVLink_home_position_message(int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
+                                               0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)
+
+    def _gps_global_origin(self, t_us):
+        lat, lon, alt = self.veh.home
+        return M.MAVLink_gps_global_origin_message(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), t_us)
+
+    def _autopilot_version(self, t_us):
+        caps = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
+        ver = (4 << 24) | (5 << 16) | (0 << 8) | 255   # reports as ArduCopter 4.5.0 official
+        return M.MAVLink_autopilot_version_message(caps, ver, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                   0, 0, self.veh.sysid)
+
+
+#: SERVO1..4 <- papers' rotor index (0-based): motor1 right = rotor 2, motor2 left = rotor 4,
+#: motor3 front = rotor 1, motor4 back = rotor 3 (ArduCopter "+" frame numbering). Spin
+#: directions differ: ArduCopter's front/back motors spin CW, the papers' rotors 1, 3 CCW, so
+#: the papers' yaw torque sign is the mirror of ArduCopter's for the same motor outputs.
+SERVO_FROM_ROTOR = (1, 3, 0, 2)

@@ -1,0 +1,142 @@
+"""Test helpers: sim-vehicle as a bounded subprocess, a pymavlink client on real UDP loopback
+(or the pty), and a lock-step driver that answers each ATTITUDE frame as LOCKSTEP.md says."""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavobs.mavlink import frames
+
+GUIDED = 4
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class SimProc:
+    """``python -m sim_vehicle ARGS`` with stdout captured; killed in :meth:`stop`."""
+
+    def __init__(self, args, env=None):
+        self.args = [sys.executable, "-m", "sim_vehicle", *args]
+        self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=env)
+        self.lines: list[str] = []
+
+    def read_line_with(self, needle: str, timeout: float = 30.0) -> str:
+        import select
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            r, _, _ = select.select([self.proc.stdout], [], [], 0.2)
+            if r:
+                line = self.proc.stdout.readline()
+                if not line:
+                    break
+                self.lines.append(line)
+                if needle in line:
+                    return line
+        raise AssertionError(f"sim-vehicle never printed '{needle}': {self.lines}")
+
+    def wait(self, timeout: float) -> int:
+        return self.proc.wait(timeout=timeout)
+
+    def stop(self) -> tuple[str, str]:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        out, err = self.proc.communicate(timeout=5)
+        return "".join(self.lines) + (out or ""), err or ""
+
+
+def connect(url: str, **kw):
+    return mavutil.mavlink_connection(url, source_system=255, source_component=190, **kw)
+
+
+def wait_msg(conn, mtype, timeout=10.0, cond=None):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        m = conn.recv_match(type=mtype, blocking=True, timeout=0.2)
+        if m is not None and (cond is None or cond(m)):
+            return m
+    raise AssertionError(f"no {mtype} within {timeout} s")
+
+
+def command(conn, cmd, *params, timeout=10.0):
+    p = list(params) + [0.0] * (7 - len(params))
+    conn.mav.command_long_send(conn.target_system or 1, 1, cmd, 0, *p)
+    ack = wait_msg(conn, "COMMAND_ACK", timeout, cond=lambda m: m.command == cmd)
+    return ack.result
+
+
+def set_interval(conn, name: str, hz: float):
+    msgid = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+    return command(conn, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, 1e6 / hz if hz > 0 else -1)
+
+
+def set_mode(conn, mode: int):
+    return command(conn, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+
+
+def level_quat(yaw_ned=0.0, pitch_ned=0.0, roll_ned=0.0):
+    return [float(v) for v in frames.quat_from_euler(roll_ned, pitch_ned, yaw_ned)]
+
+
+def send_att(conn, tb_ms, q, thrust, type_mask=mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+             | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+             | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE, rates=(0.0, 0.0, 0.0)):
+    conn.mav.set_attitude_target_send(int(tb_ms), 1, 1, type_mask, q, *rates, thrust)
+
+
+class LockstepDriver:
+    """Answers ATTITUDE frames every ``period_ms`` of time_boot_ms with ``setpoint(state)``,
+    where state holds the newest ATTITUDE / LOCAL_POSITION_NED. ``run(until)`` returns when
+    until(state) is true or the simulated time budget / wall timeout runs out."""
+
+    def __init__(self, conn, period_ms: int = 20):
+        self.conn = conn
+        self.period_ms = period_ms
+        self.next_ms = None
+        self.state: dict = {}
+        self.log: list = []
+        self.sent = 0
+
+    def run(self, setpoint, until, sim_budget_s: float, wall_timeout: float = 60.0):
+        t_end = time.monotonic() + wall_timeout
+        start_ms = None
+        while time.monotonic() < t_end:
+            m = self.conn.recv_match(blocking=True, timeout=0.5)
+            if m is None:
+                continue
+            typ = m.get_type()
+            self.state[typ] = m
+            if typ != "ATTITUDE":
+                continue
+            tb = m.time_boot_ms
+            if start_ms is None:
+                start_ms = tb
+            self.log.append((tb, dict(self.state)))
+            if until(self.state):
+                return True
+            if tb - start_ms > sim_budget_s * 1000:
+                return False
+            if self.next_ms is None or tb >= self.next_ms:
+                setpoint(self.state, tb)
+                self.sent += 1
+                self.next_ms = tb + self.period_ms
+        raise AssertionError("lock-step run exceeded its wall-clock timeout")
