@@ -17,6 +17,7 @@ from mavobs.config import ConfigError
 from mavobs.controllers.backstepping import Backstepping, BacksteppingConfig
 from mavobs.controllers.base import Command, Reference
 from mavobs.controllers.common import ControllerInputError, Limits
+from mavobs.controllers.iecon2006 import Iecon2006, Iecon2006Config
 from mavobs.controllers.smc import Smc, SmcConfig
 from mavobs.model.params import VehicleParams, load_vehicle
 
@@ -24,17 +25,10 @@ from mavobs.model.params import VehicleParams, load_vehicle
 CONTROLLERS: dict[str, tuple[type, type]] = {
     "backstepping": (Backstepping, BacksteppingConfig),
     "smc": (Smc, SmcConfig),
+    "iecon2006": (Iecon2006, Iecon2006Config),
 }
 #: the vehicle each controller's shipped gains were chosen for (its paper's)
 PAPER_VEHICLE = {"backstepping": "ireaco2013", "smc": "ekbf_smc", "iecon2006": "iecon2006"}
-
-try:  # paper 3's controller (its own module)
-    from mavobs.controllers.iecon2006 import Iecon2006, Iecon2006Config
-
-    CONTROLLERS["iecon2006"] = (Iecon2006, Iecon2006Config)
-except ImportError:  # pragma: no cover - while it is being written
-    pass
-
 
 def _check_name(name: str) -> tuple[type, type]:
     if name not in CONTROLLERS:
@@ -72,5 +66,5 @@ def make_controller(name: str, vehicle: VehicleParams | str | Path, config=None)
 __all__ = [
     "CONTROLLERS", "PAPER_VEHICLE", "make_controller", "load_controller_config", "Command",
     "Reference", "ControllerInputError", "Limits", "Backstepping", "BacksteppingConfig", "Smc",
-    "SmcConfig",
+    "SmcConfig", "Iecon2006", "Iecon2006Config",
 ]
