@@ -23,6 +23,7 @@ computes its moments differently, see mavobs.metrics).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,6 +68,7 @@ class Scenario:
     conv_frac: float = 0.1
     jump_guard_s: float = 0.25
     conv_limit_s: float = 6.0
+    substep_check_s: float = 0.001
 
 
 def load(path=None) -> Scenario:
@@ -109,11 +111,9 @@ def settle_time(t, e, xi, sc: Scenario) -> float:
     return float(t[bad[-1] + 1] - t[0])
 
 
-def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
-    sc = load(config)
-    out = Outcome(NAME)
-    veh = load_vehicle(sc.vehicle)
-    T = sc.quick_duration_s if quick else sc.duration_s
+def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, substep=None) -> dict:
+    """Run every (disturbance, observer) pair; indices per shape and observer name (or the
+    reason it could not run). ``substep``: the observers' max_substep_s replaced."""
     x0 = hover_state(sc.start_pos_m)
     x_hat0 = x0 + np.asarray(sc.estimate_offset, dtype=float)
     ch = sc.channel
@@ -125,7 +125,10 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
         for name in sc.observers:
             try:
                 obs = common.observer(name, veh, mask=MASK_FULL)
-            except common.Missing as exc:
+                if substep is not None:
+                    cfg = dataclasses.replace(obs.config, max_substep_s=substep)
+                    obs = common.observer(name, veh, mask=MASK_FULL, cfg=cfg)
+            except (common.Missing, AttributeError, TypeError) as exc:
                 idx[shape][name] = str(exc)
                 continue
             res = simulate(veh, obs, None, None, x0, x_hat0, T, physics_dt=sc.physics_dt_s,
@@ -135,13 +138,28 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
                 continue
             xh = reconstruction(res, obs, veh)[:, ch]
             e = xh - res.xi[:, ch]
-            out.runs[f"{shape}_{name}"] = (res, xh)
+            if out is not None:
+                out.runs[f"{shape}_{name}"] = (res, xh)
             idx[shape][name] = {
                 "mse": float(metrics.mse(e)), "fpm": float(metrics.fpm(e)),
                 "spm": float(metrics.spm(e)), "settle_s": settle_time(res.t, e, res.xi[:, ch], sc),
                 "mse_after_5s": float(metrics.mse(e[res.after(5.0)])) if T > 5.0 else float("nan"),
                 "mse_zero_estimate": float(metrics.mse(res.xi[:, ch])),
             }
+        r = idx[shape]
+        if all(isinstance(r.get(n), dict) for n in ("smco", "smfo")):
+            r["bqr"] = metrics.bqr({"SMCO": (r["smco"]["mse"], r["smco"]["spm"]),
+                                    "SMFO": (r["smfo"]["mse"], r["smfo"]["spm"])})
+    return idx
+
+
+def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
+    sc = load(config)
+    out = Outcome(NAME)
+    veh = load_vehicle(sc.vehicle)
+    T = sc.quick_duration_s if quick else sc.duration_s
+    ch = sc.channel
+    idx = _indices(sc, veh, T, seed, out)
     out.numbers["indices"] = idx
     for i, shape in enumerate(SHAPES, start=1):
         r = idx[shape]
@@ -155,8 +173,7 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
             out.blocked(f"xi_{i}: reconstruction converges in about 5 s", "about 5 s", why)
             continue
         c, f = r["smco"], r["smfo"]
-        best = metrics.bqr({"SMCO": (c["mse"], c["spm"]), "SMFO": (f["mse"], f["spm"])})
-        r["bqr"] = best
+        best = r["bqr"]
         out.add(claim, paper, f"MSE {c['mse']:.4g}/{f['mse']:.4g}, SPM {c['spm']:.4g}/"
                 f"{f['spm']:.4g}: BQR = {best}", best == "SMFO")
         worst = max(c["settle_s"], f["settle_s"])
@@ -165,13 +182,21 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
                 f"{sc.conv_frac:.0%} of the amplitude)",
                 f"SMCO {c['settle_s']:.2f} s, SMFO {f['settle_s']:.2f} s", worst <= sc.conv_limit_s)
     out.tables.append(table3(idx, sc, T))
+    if sc.substep_check_s > 0 and not quick:
+        # sensitivity, not a claim: the same runs with the observers integrated in sub-steps
+        # of substep_check_s between the 25 ms samples (does the ranking depend on Euler at Ts?)
+        fine = _indices(sc, veh, T, seed, None, substep=sc.substep_check_s)
+        out.numbers["indices_substep"] = fine
+        out.tables.append(table3(fine, sc, T, note=f"observers sub-stepped at "
+                                 f"{sc.substep_check_s * 1e3:g} ms (sensitivity check, not a claim)"))
     return out
 
 
-def table3(idx, sc: Scenario, T: float) -> str:
+def table3(idx, sc: Scenario, T: float, note: str = "") -> str:
     """The paper's Table 3 beside ours (SMCO / SMFO per index)."""
     head = (f"Table 3, paper vs ours ({CHANNEL_NAMES[sc.channel]} disturbance, amplitude "
-            f"{sc.amplitude:g}, period {sc.period_s:g} s, indices over 0..{T:g} s)")
+            f"{sc.amplitude:g}, period {sc.period_s:g} s, indices over 0..{T:g} s"
+            + (f"; {note}" if note else "") + ")")
     lines = [head, f"{'':10s} {'':6s} {'MSE SMCO/SMFO':>22s} {'FPM SMCO/SMFO':>22s} "
              f"{'SPM SMCO/SMFO':>22s}  BQR"]
     for i, shape in enumerate(SHAPES, start=1):
