@@ -68,3 +68,16 @@ def test_converges_from_offset_start_on_nominal_plant(mask):
     t, xs, es = run(obs, P, X0, xh, 4.0, jitter=0.3, seed=2)
     err = np.abs(es - xs).max(axis=1)
     assert err[t > 3.0].max() < 0.02 * np.abs(xh - X0).max()
+
+
+@pytest.mark.parametrize("name", ["ekf", "ukf"])
+def test_filterpy_comparators_converge_like_the_ekbf(name):
+    xh = offset_start(X0)
+    errs = {}
+    for n in (name, "ekbf"):
+        obs = make_observer(n, P)
+        t, xs, es = run(obs, P, X0, xh, 3.0, jitter=0.3, seed=2)
+        errs[n] = np.abs(es - xs).max(axis=1)[t > 2.0].max()
+    assert errs[name] < 0.02 * np.abs(xh - X0).max()
+    # (the EKBF, with its first-order-hold measurement, ends about 1e-5 here; the discrete
+    # filters use the end-of-interval sample and end near 1e-3)

@@ -1,0 +1,150 @@
+"""Discrete extended Kalman filter (filterpy's ExtendedKalmanFilter) beside the EKBF, for
+comparison: the same model, true Jacobian, Q, R and P0 as :mod:`mavobs.observers.ekbf`.
+
+Per step of dt (predict then update, filterpy):
+
+    x^- = RK4 of f over dt (sub-steps <= max_substep_s), F_d = I + F dt + F^2 dt^2 / 2
+    P^- = F_d P F_d' + Q_d,  update with z = H y, R_d
+
+With ``continuous_equivalent`` (default) Q_d = Q dt and R_d = R / dt, the discretisation of
+the EKBF's spectral densities, so the two filters estimate the same thing; set it false to
+use q_diag, r_diag as per-sample covariances. Innovation residuals of the angles are wrapped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from mavobs.model import state as S
+from mavobs.model.kernels import deriv_into, jac_x_into
+from mavobs.observers._common import (ANGLE_IDX, mask_or_default, n_substeps, resolve_config,
+                                      resolve_vehicle, wrap_angle)
+from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
+from mavobs.observers.ekbf import EKBFConfig, check_p0, default_p0
+
+
+@dataclass(frozen=True)
+class DiscreteKFConfig(EKBFConfig):
+    """EKBF's Q, R (same fields, same paper order) plus how they are discretised; UKF sigma
+    point parameters (Merwe scaled: alpha, beta, kappa; ignored by the EKF)."""
+
+    continuous_equivalent: bool = True
+    sigma_alpha: float = 0.1
+    sigma_beta: float = 2.0
+    sigma_kappa: float = 0.0
+
+
+class ModelPropagator:
+    """RK4 of the vehicle model with u held, in sub-steps; 1-D arrays, compiled kernels."""
+
+    def __init__(self, vehicle, max_substep_s: float):
+        self._pv = vehicle.vector()
+        self._h_max = max_substep_s
+        self._z6 = np.zeros(6)
+        self._k = np.zeros((5, S.N_STATE))
+
+    def __call__(self, x, u, dt):
+        k1, k2, k3, k4, tmp = self._k
+        pv, z6 = self._pv, self._z6
+        n = n_substeps(dt, self._h_max)
+        h = dt / n
+        x = np.array(x, dtype=float)
+        for _ in range(n):
+            deriv_into(x, u, pv, z6, k1)
+            deriv_into(x + 0.5 * h * k1, u, pv, z6, k2)
+            deriv_into(x + 0.5 * h * k2, u, pv, z6, k3)
+            deriv_into(x + h * k3, u, pv, z6, k4)
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return x
+
+    def jacobian(self, x, u):
+        out = np.empty((S.N_STATE, S.N_STATE))
+        jac_x_into(x, u, self._pv, out)
+        return out
+
+
+def _residual_fn(meas):
+    ang = np.isin(meas, ANGLE_IDX)
+
+    def residual(a, b):
+        r = np.subtract(a, b)
+        r[ang] = wrap_angle(r[ang])
+        return r
+    return residual
+
+
+class _EKF(ExtendedKalmanFilter):
+    def predict_x(self, u=0):
+        self.x = self._propagate(self.x, u, self._dt)
+
+
+class FilterpyEKF:
+    """Discrete EKF (filterpy) on the papers' model. See module docstring."""
+
+    name = "ekf"
+    default_mask = S.MASK_FULL
+
+    def __init__(self, config: DiscreteKFConfig | None = None, vehicle="ekbf_smc", mask=None):
+        self.config = cfg = resolve_config(DiscreteKFConfig, self.name, config)
+        self.vehicle = resolve_vehicle(vehicle)
+        self.mask = mask_or_default(mask, self.default_mask)
+        self.Q, r_full = cfg.matrices()
+        self._meas = np.flatnonzero(self.mask)
+        self.R = r_full[np.ix_(self._meas, self._meas)]
+        self._H = np.eye(S.N_STATE)[self._meas]
+        self._prop = ModelPropagator(self.vehicle, cfg.max_substep_s)
+        self._residual = _residual_fn(self._meas)
+        self.reset(np.zeros(S.N_STATE))
+
+    def _discrete_qr(self, dt):
+        if self.config.continuous_equivalent:
+            return self.Q * dt, self.R / dt
+        return self.Q, self.R
+
+    def reset(self, x0, P0=None) -> None:
+        x0 = check_x0(x0)
+        f = _EKF(dim_x=S.N_STATE, dim_z=len(self._meas))
+        f._propagate = self._prop
+        f.x = x0
+        f.P = default_p0(x0) if P0 is None else check_p0(P0)
+        self._f = f
+
+    @property
+    def x(self) -> np.ndarray:
+        return np.array(self._f.x, dtype=float)
+
+    @property
+    def P(self) -> np.ndarray:
+        return np.array(self._f.P, dtype=float)
+
+    def step(self, y, u, dt) -> Estimate:
+        y, u, dt = check_step_args(y, u, dt, self.mask)
+        f = self._f
+        saved = (f.x.copy(), f.P.copy())
+        qd, rd = self._discrete_qr(dt)
+        try:
+            F = self._prop.jacobian(f.x, u)
+            f.F = np.eye(S.N_STATE) + F * dt + (F @ F) * (0.5 * dt * dt)
+            f.Q = qd
+            f._dt = dt
+            f.predict(u=u)
+            prior = np.array(f.x, dtype=float)
+            H = self._H
+            f.update(y[self._meas], HJacobian=lambda x: H, Hx=lambda x: x[self._meas], R=rd,
+                     residual=self._residual)
+            d = np.diag(f.P)
+            if np.any(d < self.config.p_floor):       # paper 2's lower bound on P
+                f.P = f.P + np.diag(np.maximum(self.config.p_floor - d, 0.0))
+            x = np.array(f.x, dtype=float)
+            if not np.all(np.isfinite(x)) or not np.all(np.isfinite(f.P)):
+                raise FloatingPointError
+        except (FloatingPointError, np.linalg.LinAlgError):
+            f.x, f.P = saved
+            raise ObserverInputError(f"{self.name}: filter diverged; state left unchanged, "
+                                     "call reset()") from None
+        innov = np.zeros(S.N_STATE)
+        innov[self._meas] = self._residual(y[self._meas], prior[self._meas])
+        return Estimate(x=x, P=np.array(f.P, dtype=float), innovation=innov, disturbance=None)
