@@ -1,0 +1,122 @@
+"""``mavobs bench sim``: lock-step emulator speed, in simulated seconds per wall second.
+
+Three figures, measured side by side in one run:
+
+1. in-process: the Simulator in lock-step, 1 kHz physics, 400 Hz inner loop, default telemetry
+   (every stream at 4 Hz + HEARTBEAT) packed by pymavlink and sent over a real UDP socket to a
+   local sink; the vehicle flies (GUIDED, armed, position hold at 5 m);
+2. kernel only: the compiled physics + inner loop without telemetry (the ceiling);
+3. start-up included: ``sim-vehicle --lockstep --duration S`` as a subprocess, wall time.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+
+GOAL_X = 100.0
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--sim-seconds", type=float, default=300.0, help="simulated seconds per run (default 300)")
+    p.add_argument("--repeat", type=int, default=3, help="in-process runs; the best is reported (default 3)")
+    p.add_argument("--no-subprocess", action="store_true", help="skip the start-up-included subprocess run")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+
+
+def _build(duration_s: float, sink_port: int):
+    from mavobs.model.params import load_vehicle
+    from sim_vehicle.links import UdpLink
+    from sim_vehicle.simulator import SimConfig, Simulator
+
+    cfg = SimConfig(vehicle=load_vehicle("ekbf_smc"), lockstep=True, duration_s=duration_s, quiet=True)
+    link = UdpLink(1, out=("127.0.0.1", sink_port))
+    return Simulator(cfg, links=[link])
+
+
+def _fly(sim) -> None:
+    from sim_vehicle import autopilot as AP
+
+    sim.ap.set_mode(AP.GUIDED, 0)
+    sim.ap.arm(True, False, 0)
+    sim.ap.takeoff(5.0, 0)
+
+
+def bench_in_process(sim_seconds: float, repeat: int) -> dict:
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    port = sink.getsockname()[1]
+    warm = _build(1.0, port)   # compile / load the numba cache outside the timing
+    warm.run()
+    best = None
+    for _ in range(max(1, repeat)):
+        sim = _build(sim_seconds, port)
+        _fly(sim)
+        t0 = time.perf_counter()
+        sim.run()
+        wall = time.perf_counter() - t0
+        z = float(sim.plant.x[2])
+        sent = sim.stats["sent"]
+        if best is None or wall < best[0]:
+            best = (wall, z, sent, int(sim.plant.cst[37]))
+    sink.close()
+    wall, z, sent, loops = best
+    return {"sim_s": sim_seconds, "wall_s": wall, "speed_x": sim_seconds / wall, "messages": sent,
+            "inner_loop_hz": loops / sim_seconds, "final_alt_m": z}
+
+
+def bench_kernel(sim_seconds: float) -> dict:
+    from mavobs.model.params import load_vehicle
+    from sim_vehicle.simulator import SimConfig, Simulator
+
+    sim = Simulator(SimConfig(vehicle=load_vehicle("ekbf_smc"), lockstep=True, quiet=True))
+    _fly(sim)
+    sim.plant.advance_to(1000)
+    t0 = time.perf_counter()
+    sim.plant.advance_to(int(sim_seconds * 1e6))
+    wall = time.perf_counter() - t0
+    steps = sim_seconds * 1000
+    return {"sim_s": sim_seconds, "wall_s": wall, "speed_x": sim_seconds / wall,
+            "us_per_physics_step": wall / steps * 1e6}
+
+
+def bench_subprocess(sim_seconds: float) -> dict:
+    cmd = [sys.executable, "-m", "sim_vehicle", "--lockstep", "--duration", f"{sim_seconds:g}", "--quiet"]
+    subprocess.run(cmd[:4] + ["--duration", "1", "--quiet"], capture_output=True, timeout=120)  # warm cache
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, timeout=600)
+    wall = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import sim_vehicle.simulator"], capture_output=True, timeout=120)
+    startup = time.perf_counter() - t1
+    return {"command": "sim-vehicle --lockstep --duration %g" % sim_seconds, "wall_s": wall,
+            "rc": r.returncode, "import_startup_s": startup, "under_3s": wall < 3.0}
+
+
+def run(args) -> int:
+    res = {"in_process": bench_in_process(args.sim_seconds, args.repeat),
+           "kernel_only": bench_kernel(args.sim_seconds)}
+    if not args.no_subprocess:
+        res["subprocess"] = bench_subprocess(args.sim_seconds)
+    res["goal_x"] = GOAL_X
+    res["goal_met"] = res["in_process"]["speed_x"] >= GOAL_X and \
+        (args.no_subprocess or res["subprocess"]["under_3s"])
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    ip, k = res["in_process"], res["kernel_only"]
+    print("mavobs bench sim: lock-step emulator, 1 kHz RK4 physics, 400 Hz inner loop")
+    print(f"  with default telemetry (4 Hz streams over UDP): {ip['speed_x']:8.0f} x real time "
+          f"({ip['sim_s']:g} sim s in {ip['wall_s']:.3f} s wall, {ip['messages']} messages, "
+          f"inner loop {ip['inner_loop_hz']:.0f} Hz)")
+    print(f"  kernel only (physics + inner loop):              {k['speed_x']:8.0f} x real time "
+          f"({k['us_per_physics_step']:.2f} us per physics step incl. controller)")
+    if "subprocess" in res:
+        s = res["subprocess"]
+        print(f"  `{s['command']}` incl. start-up: {s['wall_s']:.2f} s wall "
+              f"({'under' if s['under_3s'] else 'OVER'} 3 s; imports alone {s['import_startup_s']:.2f} s)")
+    print(f"  goal >= {GOAL_X:.0f}x and < 3 s: {'met' if res['goal_met'] else 'NOT met'}")
+    return 0
