@@ -1,0 +1,107 @@
+"""``mavobs replay FILE.tlog [FILE ...] --observer NAME[,NAME...]``: run observers over
+recorded tlogs and compare them with the autopilot's own estimate (issue 5).
+
+Prints, per file, the damage found and how much of the log was usable, the inputs used, and a
+table of RMS, MSE, FPM, SPM per observer with the BQR verdict; optionally a CSV (--out) and a
+PNG (--plot; with several files one PNG per file, named PLOT-<file stem>.png).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mavobs.config import ConfigError
+from mavobs.errors import UserError
+from mavobs.model.params import DEFAULT_VEHICLE, load_vehicle
+from mavobs.replay.run import INPUT_MODES
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "replay", help="run observers over recorded tlogs, against the autopilot's estimate",
+        description="Replay MAVLink telemetry logs (tlogs: MAVLink 1, 2 or mixed) through one or "
+        "more observers. Observer time is the autopilot's time_boot_ms; the reference is the "
+        "autopilot's own estimate (LOCAL_POSITION_NED / GLOBAL_POSITION_INT velocities, "
+        "ATTITUDE rates). Damage is counted and reported, never fatal.")
+    p.add_argument("files", nargs="+", metavar="FILE.tlog")
+    p.add_argument("--observer", required=True, metavar="NAME[,NAME...]",
+                   help="observers side by side (e.g. hgo,smo,ekbf)")
+    p.add_argument("--vehicle", default=DEFAULT_VEHICLE, metavar="NAME|FILE",
+                   help=f"vehicle model (configs/vehicles name or TOML; default {DEFAULT_VEHICLE})")
+    p.add_argument("--sysid", type=int, default=None, metavar="N",
+                   help="the vehicle's MAVLink system id (needed when the log holds several)")
+    p.add_argument("--out", default=None, metavar="FILE.csv", help="write the CSV here")
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="write the PNG plot here")
+    p.add_argument("--from", dest="t_from", type=float, default=None, metavar="S",
+                   help="start at S seconds of autopilot time from the first sample")
+    p.add_argument("--to", dest="t_to", type=float, default=None, metavar="S",
+                   help="stop at S seconds of autopilot time from the first sample")
+    p.add_argument("--inputs", choices=INPUT_MODES, default="auto",
+                   help="observer inputs: SERVO_OUTPUT_RAW, ATTITUDE_TARGET, none (hover input), "
+                   "or auto (default)")
+    p.add_argument("--position", choices=("auto", "local", "global"), default="auto",
+                   help="position source (default auto: local, or global when local is sparse/absent)")
+    p.add_argument("--mask", choices=("pose", "full"), default="pose",
+                   help="measured channels (default pose: positions and angles; velocities and "
+                   "rates are estimated and scored)")
+    p.add_argument("--gap", type=float, default=1.0, metavar="S",
+                   help="time gaps longer than this are reported and restart the observers (default 1 s)")
+    p.add_argument("--progress", action="store_true", default=None,
+                   help="always show the progress bar (default: on long logs, on a terminal)")
+    p.set_defaults(func=run)
+
+
+def _observers(text: str) -> list[str]:
+    from mavobs.observers import OBSERVERS
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise UserError("--observer: give at least one observer name")
+    for n in names:
+        if n not in OBSERVERS:
+            raise UserError(f"unknown observer '{n}': choose one of {', '.join(OBSERVERS)}")
+    if len(set(names)) != len(names):
+        raise UserError("--observer: a name is given twice")
+    return names
+
+
+def _plot_path(plot: str, path: str, several: bool) -> Path:
+    p = Path(plot)
+    return p.with_name(f"{p.stem}-{Path(path).stem}{p.suffix or '.png'}") if several else p
+
+
+def run(args) -> int:
+    from mavobs.model import state as S
+    from mavobs.replay import output
+    from mavobs.replay.session import replay_file, summary_lines
+
+    observers = _observers(args.observer)
+    try:
+        vehicle = load_vehicle(args.vehicle)
+    except ConfigError as exc:
+        raise UserError(f"--vehicle: {exc}") from None
+    if args.t_from is not None and args.t_to is not None and args.t_to <= args.t_from:
+        raise UserError(f"--to {args.t_to} must be after --from {args.t_from}")
+    if args.gap <= 0:
+        raise UserError("--gap must be > 0 seconds")
+    for path in args.files:           # every file checked before the long work starts
+        from mavobs.replay.reader import check_path
+        check_path(path)
+    results = []
+    several = len(args.files) > 1
+    for path in args.files:
+        res = replay_file(path, observers, vehicle, sysid=args.sysid, position_source=args.position,
+                          input_mode=args.inputs, gap_s=args.gap, mask=S.MASKS[args.mask],
+                          t_from=args.t_from, t_to=args.t_to, progress=args.progress)
+        print("\n".join(summary_lines(res)), flush=True)
+        if res.replay.idx.size == 0:
+            print(f"note: {path}: no usable sample in the selected time range")
+        results.append(res)
+        if args.plot:
+            pp = _plot_path(args.plot, path, several)
+            output.plot(pp, res.replay, title=f"{Path(path).name}: {', '.join(observers)} vs autopilot "
+                        f"({res.replay.input_mode} inputs)")
+            print(f"plot: {pp}")
+    if args.out:
+        rows = output.write_csv(args.out, [(Path(r.path).name, r.replay) for r in results])
+        print(f"csv: {args.out} ({rows} rows)")
+    return 0

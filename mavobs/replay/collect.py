@@ -1,0 +1,184 @@
+"""Decoded tlog messages -> one :class:`Track` of measurements per vehicle (system id).
+
+Every vehicle in the log gets its own :class:`~mavobs.mavlink.measurement.MeasurementBuilder`
+(the companion's telemetry -> measurement path: time from ``time_boot_ms``, reboots start a
+segment, gaps flagged, LOCAL_POSITION_NED or GLOBAL_POSITION_INT about the first fix), with
+``unwrap_yaw=True`` so an observer never sees a 2 pi step of psi.
+
+Inputs seen at each measurement (the latest before it, held):
+
+- SERVO_OUTPUT_RAW (port 0, servo1..4) through the vehicle's rotor model
+  (:func:`~mavobs.mavlink.measurement.inputs_from_servo`): u (5,);
+- ATTITUDE_TARGET thrust (:func:`~mavobs.mavlink.measurement.inputs_from_attitude_target`,
+  hover at the vehicle's ``hover_throttle``): thrust only, torques 0.
+
+:func:`select_track` picks the vehicle by system id, or names the candidates when the log
+holds several and none was asked for.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mavobs.mavlink.measurement import (MeasurementBuilder, TelemetryStats, inputs_from_attitude_target,
+                                        inputs_from_servo)
+from mavobs.model import state as S
+from mavobs.model.params import VehicleParams
+from mavobs.replay.reader import ReplayError
+
+#: a system id needs this many accepted ATTITUDE messages to count as a vehicle
+MIN_ATTITUDE = 10
+_GCS_TYPES = (6, 18, 26, 27)       # MAV_TYPE GCS, onboard controller, ADSB, ...
+_MAV_TYPES = {1: "fixed wing", 2: "quadrotor", 3: "coaxial", 4: "helicopter", 13: "hexarotor",
+              14: "octorotor", 15: "tricopter", 6: "GCS"}
+_AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
+_WANTED = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HEARTBEAT",
+                     "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET"))
+_POS_CODES = {"none": 0, "local": 1, "global": 2}
+POS_NAMES = ("none", "local", "global")
+
+
+@dataclass
+class _Acc:
+    builder: MeasurementBuilder
+    t_us: list = field(default_factory=list)
+    segment: list = field(default_factory=list)
+    gap: list = field(default_factory=list)
+    values: list = field(default_factory=list)
+    fresh: list = field(default_factory=list)
+    have: list = field(default_factory=list)
+    pos_src: list = field(default_factory=list)
+    u_servo: list = field(default_factory=list)
+    u_target: list = field(default_factory=list)
+    last_servo: np.ndarray | None = None
+    last_target: np.ndarray | None = None
+    n_servo: int = 0
+    n_target: int = 0
+
+
+@dataclass
+class Track:
+    """One vehicle's measurements, N samples (one per accepted ATTITUDE).
+
+    t_us (N,) int64 autopilot time; segment (N,) int; gap (N,) bool; values/fresh/have (N, 12)
+    as :class:`~mavobs.mavlink.measurement.Measurement`; pos_src (N,) int (POS_NAMES index);
+    u_servo, u_target (N, 5) inputs held from the latest message (NaN before the first).
+    """
+
+    sysid: int
+    t_us: np.ndarray
+    segment: np.ndarray
+    gap: np.ndarray
+    values: np.ndarray
+    fresh: np.ndarray
+    have: np.ndarray
+    pos_src: np.ndarray
+    u_servo: np.ndarray
+    u_target: np.ndarray
+    n_servo: int
+    n_target: int
+    stats: TelemetryStats
+    heartbeat: tuple[int, int] | None = None   # (MAV_TYPE, MAV_AUTOPILOT) of its last HEARTBEAT
+
+    @property
+    def n(self) -> int:
+        return int(self.t_us.size)
+
+    def describe(self) -> str:
+        what = ""
+        if self.heartbeat is not None:
+            t, a = self.heartbeat
+            what = f", {_AUTOPILOTS.get(a, f'autopilot {a}')} {_MAV_TYPES.get(t, f'type {t}')}"
+        return f"sysid {self.sysid}: {self.n} ATTITUDE{what}"
+
+
+class Collector:
+    """Feed it every decoded message (:meth:`feed`); :meth:`tracks` builds the arrays."""
+
+    def __init__(self, vehicle: VehicleParams, position_source: str = "auto", gap_s: float = 1.0):
+        self.vehicle = vehicle
+        self.position_source = position_source
+        self.gap_s = gap_s
+        self._acc: dict[int, _Acc] = {}
+        self._hb: dict[int, tuple[int, int]] = {}
+        self._nan5 = np.full(S.N_INPUT, np.nan)
+
+    def _get(self, sysid: int) -> _Acc:
+        acc = self._acc.get(sysid)
+        if acc is None:
+            b = MeasurementBuilder(sysid=sysid, position_source=self.position_source,
+                                   gap_s=self.gap_s, unwrap_yaw=True)
+            acc = self._acc[sysid] = _Acc(b)
+        return acc
+
+    def feed(self, msg) -> None:
+        t = msg.get_type()
+        if t not in _WANTED:
+            return
+        sysid = msg.get_srcSystem()
+        if t == "HEARTBEAT":
+            self._hb[sysid] = (msg.type, msg.autopilot)
+            return
+        if t == "SERVO_OUTPUT_RAW":
+            if getattr(msg, "port", 0) == 0:
+                acc = self._get(sysid)
+                acc.n_servo += 1
+                u = inputs_from_servo(msg, self.vehicle)
+                acc.last_servo = u
+            return
+        if t == "ATTITUDE_TARGET":
+            acc = self._get(sysid)
+            acc.n_target += 1
+            acc.last_target = inputs_from_attitude_target(msg, self.vehicle, self.vehicle.hover_throttle)
+            return
+        acc = self._get(sysid)
+        m = acc.builder.feed(msg)
+        if m is None:
+            return
+        acc.t_us.append(m.t_us)
+        acc.segment.append(m.segment)
+        acc.gap.append(m.gap)
+        acc.values.append(m.values)
+        acc.fresh.append(m.fresh)
+        acc.have.append(m.have)
+        acc.pos_src.append(_POS_CODES.get(m.position_source, 0))
+        acc.u_servo.append(self._nan5 if acc.last_servo is None else acc.last_servo)
+        acc.u_target.append(self._nan5 if acc.last_target is None else acc.last_target)
+
+    def tracks(self) -> dict[int, Track]:
+        out = {}
+        for sysid, a in self._acc.items():
+            if self._hb.get(sysid, (None,))[0] in _GCS_TYPES:
+                continue
+            n = len(a.t_us)
+            out[sysid] = Track(
+                sysid=sysid, t_us=np.asarray(a.t_us, dtype=np.int64),
+                segment=np.asarray(a.segment, dtype=int), gap=np.asarray(a.gap, dtype=bool),
+                values=np.asarray(a.values, dtype=float).reshape(n, S.N_STATE),
+                fresh=np.asarray(a.fresh, dtype=bool).reshape(n, S.N_STATE),
+                have=np.asarray(a.have, dtype=bool).reshape(n, S.N_STATE),
+                pos_src=np.asarray(a.pos_src, dtype=int),
+                u_servo=np.asarray(a.u_servo, dtype=float).reshape(n, S.N_INPUT),
+                u_target=np.asarray(a.u_target, dtype=float).reshape(n, S.N_INPUT),
+                n_servo=a.n_servo, n_target=a.n_target, stats=a.builder.stats,
+                heartbeat=self._hb.get(sysid),
+            )
+        return out
+
+
+def select_track(tracks: dict[int, Track], path: str, sysid: int | None = None) -> Track:
+    """The vehicle to replay: ``sysid`` if given, else the only vehicle with at least
+    MIN_ATTITUDE ATTITUDE messages; one clear ReplayError naming the candidates otherwise."""
+    cands = {s: t for s, t in tracks.items() if t.n >= MIN_ATTITUDE}
+    listing = "; ".join(t.describe() for _, t in sorted(cands.items())) or "none"
+    if sysid is not None:
+        if sysid in tracks and tracks[sysid].n > 0:
+            return tracks[sysid]
+        raise ReplayError(f"{path}: no ATTITUDE from sysid {sysid}; vehicles in the log: {listing}")
+    if not cands:
+        raise ReplayError(f"{path}: no vehicle sends ATTITUDE (need {MIN_ATTITUDE}): nothing to replay")
+    if len(cands) > 1:
+        raise ReplayError(f"{path}: several vehicles ({listing}): choose one with --sysid N")
+    return next(iter(cands.values()))

@@ -1,0 +1,102 @@
+"""CSV and PNG of a replay.
+
+CSV, one row per selected ATTITUDE sample, columns (units in the names, model frame: world NWU,
+Euler Z-Y-X angles, Euler-angle rates; see mavobs.model.state)::
+
+    file, sysid, segment, time_boot_ms, t_s,
+    meas_<name>_<unit>            each measured channel (positions, angles)
+    u_<input>                     the input handed to the observers (5)
+    <observer>_<name>_<unit>      every observer's 12 estimates (empty where it did not run)
+    ref_<name>_<unit>             the autopilot's own estimate of the estimated channels
+    pos_src                       local | global
+
+PNG: the six estimated channels (vx, vy, vz, dphi, dtheta, dpsi) against time, the reference
+in black and each observer in colour (matplotlib, Agg backend: no display needed).
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from mavobs.model import state as S
+from mavobs.replay.collect import POS_NAMES
+from mavobs.replay.run import Replay
+
+REF_CHANNELS = (S.VX, S.VY, S.VZ, S.DPHI, S.DTHETA, S.DPSI)
+
+
+def _unit(i: int) -> str:
+    return S.STATE_UNITS[i].replace("/", "_")
+
+
+def col(prefix: str, i: int) -> str:
+    return f"{prefix}_{S.STATE_NAMES[i]}_{_unit(i)}"
+
+
+def header(rep: Replay) -> list[str]:
+    h = ["file", "sysid", "segment", "time_boot_ms", "t_s"]
+    h += [col("meas", i) for i in np.flatnonzero(rep.mask)]
+    h += [f"u_{n}" for n in S.INPUT_NAMES]
+    for r in rep.runs:
+        h += [col(r.name, i) for i in range(S.N_STATE)]
+    h += [col("ref", i) for i in REF_CHANNELS]
+    h += ["pos_src"]
+    return h
+
+
+def _fmt(v: float) -> str:
+    return "" if not np.isfinite(v) else f"{v + 0.0:.9g}"   # + 0.0: no "-0"
+
+
+def write_csv(path: str | Path, replays: list[tuple[str, Replay]]) -> int:
+    """Write the replays (label, replay) to one CSV (they must share the observer list);
+    returns the number of data rows."""
+    rows = 0
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        if not replays:
+            return 0
+        w.writerow(header(replays[0][1]))
+        meas_idx = np.flatnonzero(replays[0][1].mask)
+        for label, rep in replays:
+            tr = rep.track
+            seg = tr.segment[rep.idx]
+            tb = tr.t_us[rep.idx] // 1000
+            src = tr.pos_src[rep.idx]
+            for k in range(rep.idx.size):
+                row = [label, tr.sysid, int(seg[k]), int(tb[k]), f"{rep.t_s[k]:.3f}"]
+                row += [_fmt(v) for v in rep.y[k, meas_idx]]
+                row += [_fmt(v) for v in rep.u[k]]
+                for r in rep.runs:
+                    row += [_fmt(v) for v in r.x[k]]
+                row += [_fmt(rep.reference[k, i]) for i in REF_CHANNELS]
+                row.append(POS_NAMES[src[k]])
+                w.writerow(row)
+                rows += 1
+    return rows
+
+
+def plot(path: str | Path, rep: Replay, title: str = "") -> None:
+    """PNG of the six estimated channels: reference and every observer against t_s."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 2, figsize=(12, 9), sharex=True)
+    for j, c in enumerate(REF_CHANNELS):
+        ax = axes[j % 3, j // 3]
+        ax.plot(rep.t_s, rep.reference[:, c], color="black", lw=1.2, label="autopilot")
+        for r in rep.runs:
+            ax.plot(rep.t_s, r.x[:, c], lw=0.8, label=r.name)
+        ax.set_ylabel(f"{S.STATE_NAMES[c]} ({S.STATE_UNITS[c]})")
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("autopilot time (s)")
+    axes[-1, 1].set_xlabel("autopilot time (s)")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(title or "replay", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

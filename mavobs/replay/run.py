@@ -1,0 +1,233 @@
+"""Several observers side by side on the same measurements of one :class:`Track`.
+
+Time: ``t_s`` is the autopilot's clock (``time_boot_ms``) in seconds from the first sample,
+continued across reboots (a new segment starts where the previous one ended), so it never
+goes back; ``--from/--to`` select on it. ``dt`` of each step is the real time_boot_ms step.
+
+Each observer is reset (``reset(x0)``: measured channels from the sample, the others 0) at
+the first usable sample, at each new segment (reboot), after each gap over the threshold and
+after an observer error (ObserverInputError, counted as ``errors``) or divergence (an
+estimate non-finite or beyond the measurement path's physical bounds MAX_VEL_M_S,
+MAX_RATE_RAD_S, counted as ``diverged``; the sample is not scored). A sample is
+usable once every measured channel has been received (positions need a first fix).
+
+Inputs (``input_mode``):
+
+- ``servo``: SERVO_OUTPUT_RAW through the vehicle's rotor model. The papers' model has no
+  ground contact: while the servo thrust is under GROUND_THRUST of the hover thrust (disarmed,
+  on the ground) the hover input is used instead (counted, ``ground_samples``).
+- ``target``: ATTITUDE_TARGET thrust (normalised, hover at the vehicle's hover throttle),
+  torques 0.
+- ``none`` (input-free): every step gets the hover input u = (m g, 0, 0, 0, 0). For a
+  model-based observer that means its prediction assumes thrust balancing weight along the
+  body z axis and no torque: tilt still predicts horizontal acceleration, but climbs, brakes
+  and rate changes are unmodelled and left to the measurement correction, so velocity and rate
+  estimates lag and carry a bias where the vehicle manoeuvres.
+- ``auto``: servo if the log has SERVO_OUTPUT_RAW *and* its in-flight thrust through the rotor
+  model is within SERVO_FIT of the model's hover thrust (the model fits the airframe; a wrong
+  airframe turns PWM into large false thrusts and torques), else target if ATTITUDE_TARGET,
+  else none; the reason is added to the notes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mavobs.mavlink.measurement import MAX_RATE_RAD_S, MAX_VEL_M_S
+from mavobs.model import state as S
+from mavobs.model.dynamics import hover_input
+from mavobs.model.params import VehicleParams
+from mavobs.observers import ObserverInputError, make_observer
+from mavobs.replay.collect import Track
+
+GROUND_THRUST = 0.1
+SERVO_FIT = (0.7, 1.3)
+INPUT_MODES = ("auto", "servo", "target", "none")
+
+INPUT_TEXT = {
+    "servo": "SERVO_OUTPUT_RAW through the vehicle's rotor model",
+    "target": "ATTITUDE_TARGET thrust only (torques 0)",
+    "none": "input-free: every observer gets the hover input u = (m g, 0, 0, 0, 0) (thrust "
+            "balancing weight, no torque); velocity and rate estimates rest on the pose measurements",
+}
+
+
+@dataclass
+class ObserverRun:
+    """One observer over the selected samples: x (n, 12) estimates (NaN where it did not run),
+    scored (n,) bool samples that count (ran, not a reset sample)."""
+
+    name: str
+    x: np.ndarray
+    scored: np.ndarray
+    resets: int = 0
+    errors: int = 0
+    diverged: int = 0
+    cpu_s: float = 0.0
+    first_error: str = ""
+
+
+@dataclass
+class Replay:
+    """The result of replaying one track: the selected samples and every observer's run."""
+
+    track: Track
+    idx: np.ndarray              # indices into the track of the selected samples
+    t_s: np.ndarray              # (n,) autopilot time from the first sample, s
+    y: np.ndarray                # (n, 12) measurements (= the track's values)
+    u: np.ndarray                # (n, 5) inputs handed to the observers
+    mask: np.ndarray             # (12,) measured channels
+    input_mode: str
+    ground_samples: int
+    skipped_no_fix: int
+    runs: list[ObserverRun] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def reference(self) -> np.ndarray:
+        """(n, 12) the autopilot's own estimate (velocities, Euler rates, ...)."""
+        return self.y
+
+
+def time_axis(track: Track) -> np.ndarray:
+    """t_s (N,): autopilot seconds from the first sample, continued across segments."""
+    n = track.n
+    t = np.zeros(n)
+    if n == 0:
+        return t
+    dt = np.diff(track.t_us).astype(float) * 1e-6
+    new_seg = np.diff(track.segment) != 0
+    dt[new_seg | (dt < 0)] = 0.0
+    t[1:] = np.cumsum(dt)
+    return t
+
+
+def servo_fit(track: Track, vehicle: VehicleParams) -> float | None:
+    """Median in-flight (above GROUND_THRUST) servo thrust / the model's hover thrust."""
+    if not track.n_servo:
+        return None
+    th = track.u_servo[:, S.U_THRUST]
+    th = th[np.isfinite(th) & (th >= GROUND_THRUST * vehicle.hover_thrust_n)]
+    return float(np.median(th)) / vehicle.hover_thrust_n if th.size else None
+
+
+def choose_inputs(track: Track, mode: str, vehicle: VehicleParams, notes: list[str] | None = None) -> str:
+    """The input source for ``mode`` (see the module docstring); reasons go to ``notes``."""
+    if mode not in INPUT_MODES:
+        raise ValueError(f"input mode '{mode}': choose {', '.join(INPUT_MODES)}")
+    notes = [] if notes is None else notes
+    fit = servo_fit(track, vehicle)
+    if fit is not None and not SERVO_FIT[0] < fit < SERVO_FIT[1]:
+        notes.append(f"servo thrust in flight is {fit:.2f} x the hover thrust of vehicle "
+                     f"'{vehicle.name}': the log's airframe differs from the model"
+                     + (" (servo inputs not used; --inputs servo forces them, --vehicle picks "
+                        "another model)" if mode == "auto" else ""))
+    if mode == "auto":
+        if fit is not None and SERVO_FIT[0] < fit < SERVO_FIT[1]:
+            return "servo"
+        if track.n_target and np.isfinite(track.u_target).all(axis=1).any():
+            return "target"
+        return "none"
+    return mode
+
+
+def build_inputs(track: Track, idx: np.ndarray, mode: str, vehicle: VehicleParams) -> tuple[np.ndarray, int]:
+    """u (n, 5) for the selected samples and the number of hover substitutions on the ground."""
+    hover = hover_input(vehicle)
+    n = idx.size
+    if mode == "none":
+        return np.tile(hover, (n, 1)), 0
+    src = track.u_servo if mode == "servo" else track.u_target
+    u = src[idx].copy()
+    bad = ~np.isfinite(u).all(axis=1)
+    ground = np.zeros(n, dtype=bool)
+    if mode == "servo":
+        ground = ~bad & (u[:, S.U_THRUST] < GROUND_THRUST * vehicle.hover_thrust_n)
+    u[bad | ground] = hover
+    return u, int(ground.sum())
+
+
+def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
+                 input_mode: str = "auto", mask=None, t_from: float | None = None,
+                 t_to: float | None = None, progress=None) -> Replay:
+    """Run every observer in ``observers`` over the track's samples. ``progress(k)`` is
+    called with the number of steps after each observer."""
+    mask = np.asarray(S.MASK_POSE if mask is None else mask, dtype=bool)
+    t_all = time_axis(track)
+    usable = track.have[:, mask].all(axis=1) if track.n else np.zeros(0, dtype=bool)
+    sel = usable.copy()
+    if t_from is not None:
+        sel &= t_all >= t_from
+    if t_to is not None:
+        sel &= t_all <= t_to
+    idx = np.flatnonzero(sel)
+    notes: list[str] = []
+    mode = choose_inputs(track, input_mode, vehicle, notes)
+    u, ground = build_inputs(track, idx, mode, vehicle)
+    rep = Replay(track=track, idx=idx, t_s=t_all[idx], y=track.values[idx], u=u, mask=mask,
+                 input_mode=mode, ground_samples=ground,
+                 skipped_no_fix=int((~usable).sum()), notes=notes)
+    seg = track.segment[idx]
+    gap = track.gap[idx]
+    restart = np.ones(idx.size, dtype=bool)
+    if idx.size > 1:
+        contiguous = np.diff(idx) == 1      # a dropped sample in between (no fix, --from) restarts
+        restart[1:] = (seg[1:] != seg[:-1]) | gap[1:] | ~contiguous
+    dts = np.zeros(idx.size)
+    dts[1:] = np.diff(track.t_us[idx]).astype(float) * 1e-6
+    for name in observers:
+        rep.runs.append(_run_one(name, vehicle, mask, rep.y, u, dts, restart, progress))
+    return rep
+
+
+def _x0(y: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    x0 = np.zeros(S.N_STATE)
+    x0[mask] = y[mask]
+    return x0
+
+
+def _run_one(name, vehicle, mask, y, u, dts, restart, progress) -> ObserverRun:
+    obs = make_observer(name, vehicle, mask=mask)
+    n = y.shape[0]
+    x = np.full((n, S.N_STATE), np.nan)
+    scored = np.zeros(n, dtype=bool)
+    run = ObserverRun(name=name, x=x, scored=scored)
+    need_reset = True
+    t0 = time.process_time()
+    for k in range(n):
+        if need_reset or restart[k] or not dts[k] > 0:
+            x0 = _x0(y[k], mask)
+            obs.reset(x0)
+            x[k] = x0
+            run.resets += 1
+            need_reset = False
+            continue
+        try:
+            est = obs.step(y[k], u[k], dts[k])
+        except ObserverInputError as exc:
+            run.errors += 1
+            run.first_error = run.first_error or str(exc)
+            need_reset = True
+            continue
+        if not (np.all(np.isfinite(est.x)) and np.all(np.abs(est.x[S.VEL]) <= MAX_VEL_M_S)
+                and np.all(np.abs(est.x[S.RATE]) <= MAX_RATE_RAD_S)):
+            run.diverged += 1
+            need_reset = True
+            continue
+        x[k] = est.x
+        scored[k] = True
+    run.cpu_s = time.process_time() - t0
+    if progress is not None:
+        progress(n)
+    return run
+
+
+def describe_inputs(rep: Replay) -> str:
+    text = f"inputs: {INPUT_TEXT[rep.input_mode]}"
+    if rep.input_mode == "servo" and rep.ground_samples:
+        text += f" (hover input on {rep.ground_samples} samples with thrust < {GROUND_THRUST:.0%} of hover: on the ground)"
+    return text
+

@@ -1,0 +1,111 @@
+"""One file end to end: read (damage counted) -> per-vehicle tracks -> observers -> scores.
+
+The text summary (:func:`summary_lines`) says what was used and how much of the log was
+usable, with every kind of damage found.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from mavobs.model.params import VehicleParams
+from mavobs.replay.collect import POS_NAMES, Collector, Track, select_track
+from mavobs.replay.damage import Damage
+from mavobs.replay.reader import read_tlog
+from mavobs.replay.run import Replay, describe_inputs, replay_track
+from mavobs.replay.score import Score, score, table_lines
+
+#: show a progress bar for files larger than this (and only on a terminal: tqdm decides)
+PROGRESS_BYTES = 2_000_000
+
+
+@dataclass
+class FileResult:
+    path: str
+    damage: Damage
+    track: Track
+    replay: Replay
+    scores: list[Score]
+    verdict: dict[str, str]
+    messages: int              # decoded + corrupt records read
+
+
+def _progress_bar(path: str, total: int, enabled: bool | None):
+    if enabled is False or (enabled is None and total < PROGRESS_BYTES):
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, unit="B", unit_scale=True, desc=os.path.basename(path),
+                leave=False, disable=None if enabled is None else False)
+
+
+def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysid: int | None = None,
+                position_source: str = "auto", input_mode: str = "auto", gap_s: float = 1.0,
+                mask=None, t_from: float | None = None, t_to: float | None = None,
+                progress: bool | None = None) -> FileResult:
+    """Replay one tlog. ``progress`` None: a bar on long logs when on a terminal."""
+    path = str(path)
+    dmg = Damage(path, gap_s=gap_s)
+    size = os.path.getsize(path) if os.path.exists(path) else 0
+    bar = _progress_bar(path, size, progress)
+    done = [0]
+
+    def tick(pos: int) -> None:
+        bar.update(pos - done[0])
+        done[0] = pos
+
+    col = Collector(vehicle, position_source=position_source, gap_s=gap_s)
+    feed = col.feed
+    try:
+        for msg in read_tlog(path, dmg, progress=tick if bar is not None else None):
+            feed(msg)
+    finally:
+        if bar is not None:
+            bar.close()
+    track = select_track(col.tracks(), path, sysid)
+    rep = replay_track(track, observers, vehicle, input_mode=input_mode, mask=mask,
+                       t_from=t_from, t_to=t_to)
+    scores, verdict = score(rep)
+    return FileResult(path, dmg, track, rep, scores, verdict, dmg.records)
+
+
+def summary_lines(res: FileResult) -> list[str]:
+    """What was replayed, the damage, how much was usable, the inputs, and the table."""
+    tr, rep, st = res.track, res.replay, res.track.stats
+    out = [f"== {res.path}", f"vehicle {tr.describe()}"]
+    out += ["damage: " + line for line in res.damage.lines()]
+    drops = {k: v for k, v in st.dropped.items()}
+    if st.resets:
+        out.append(f"damage: time_boot_ms reset {st.resets} times (reboot): {st.resets + 1} segments")
+    if st.gaps:
+        out.append(f"damage: autopilot time gaps > {res.damage.gap_s:g} s: {st.gaps} "
+                   f"(longest {st.max_gap_s:.2f} s; observers restart after each)")
+    if st.out_of_order or st.duplicates:
+        out.append(f"damage: ATTITUDE out of order {st.out_of_order}, duplicates {st.duplicates}")
+    if st.datum_jumps:
+        out.append(f"damage: GLOBAL_POSITION_INT altitude datum changed {st.datum_jumps} times "
+                   f"(origin re-anchored)")
+    if st.source_switches:
+        out.append(f"damage: position source switched {st.source_switches} times (local <-> global)")
+    if drops:
+        out.append("damage: dropped by the measurement path: " +
+                   ", ".join(f"{k} {v}" for k, v in sorted(drops.items())))
+    n_sel = rep.idx.size
+    pos = {POS_NAMES[c]: int((tr.pos_src[rep.idx] == c).sum()) for c in range(3)}
+    pos_txt = ", ".join(f"{k} {v}" for k, v in pos.items() if v)
+    span = float(rep.t_s[-1] - rep.t_s[0]) if n_sel > 1 else 0.0
+    out.append(f"usable: {n_sel} of {tr.n} ATTITUDE samples ({100 * n_sel / max(tr.n, 1):.1f} %), "
+               f"{span:.1f} s of autopilot time; {res.damage.decoded} of {res.damage.records} "
+               f"records decoded ({100 * res.damage.usable_fraction:.1f} % of the bytes); "
+               f"waiting for a position fix: {rep.skipped_no_fix} samples; position from {pos_txt or 'none'}")
+    out.append(describe_inputs(rep))
+    out += ["note: " + n for n in rep.notes]
+    for r in rep.runs:
+        extra = ""
+        if r.errors or r.diverged:
+            extra = f", {r.errors} input errors, {r.diverged} diverged steps"
+            if r.first_error:
+                extra += f" (first: {r.first_error})"
+        out.append(f"observer {r.name}: {r.resets} resets{extra}, {r.cpu_s:.2f} s CPU")
+    out += table_lines(res.scores, res.verdict)
+    return out
