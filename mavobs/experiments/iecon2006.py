@@ -53,6 +53,7 @@ class Scenario:
     track_from_frac: float = 0.5
     track_tol_m: float = 0.02
     noisy_track_tol_m: float = 0.05
+    matched_start_check: bool = True
 
 
 def load(path=None) -> Scenario:
@@ -68,11 +69,12 @@ def initial_estimate(sc: Scenario) -> np.ndarray:
     return x
 
 
-def _run(sc, veh, T, noise_rel, seed):
+def _run(sc, veh, T, noise_rel, seed, x_hat0=None):
     obs = common.observer(sc.observer, veh, mask=MASK_POSE)
     ctl = common.controller(sc.controller, veh)
     traj = common.trajectory(sc.mission)
-    return simulate(veh, obs, ctl, traj, zero_state(), initial_estimate(sc), T,
+    x_hat0 = initial_estimate(sc) if x_hat0 is None else x_hat0
+    return simulate(veh, obs, ctl, traj, zero_state(), x_hat0, T,
                     physics_dt=sc.ts_s / sc.physics_substeps, observer_dt=sc.ts_s,
                     control_dt=sc.ts_s, noise_rel=noise_rel, seed=seed)
 
@@ -102,14 +104,26 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
     t_trk = metrics.convergence_time(clean.t, e_trk, sc.conv_frac * e_trk[0])
     out.numbers.update(t_est_s=t_est, t_track_s=t_trk)
     out.add(c_fast, f"observer reacts before the controller (Fig. 3); we compare the times to "
-            f"{sc.conv_frac:.0%} of the initial error",
+            f"{sc.conv_frac:.0%} of the initial error (both must converge)",
             f"estimation {t_est:.2f} s ({t_est / sc.ts_s:.0f} samples), tracking {t_trk:.2f} s "
-            f"({t_trk / sc.ts_s:.0f} samples)", t_est < t_trk)
+            f"({t_trk / sc.ts_s:.0f} samples)", math.isfinite(t_trk) and t_est < t_trk)
     late = clean.after(sc.track_from_frac * T)
     rms_c = float(np.sqrt(np.mean(e_trk[late] ** 2)))
     out.numbers["rms_track_clean_m"] = rms_c
     out.add(c_track, f"good tracking (Fig. 3); we test RMS over t >= {sc.track_from_frac * T:g} s"
             f" < {sc.track_tol_m:g} m", f"RMS position error {rms_c * 100:.2f} cm", rms_c < sc.track_tol_m)
+    if sc.matched_start_check and not quick:
+        # not a paper claim: the same loop with the observer started on the truth, to tell the
+        # effect of the paper's initial estimation error from the loop's steady behaviour
+        m = _run(sc, veh, T, 0.0, seed, x_hat0=zero_state())
+        out.runs["matched"] = m
+        e_m = np.linalg.norm(m.pos_error, axis=1)
+        rms_m = float(np.sqrt(np.mean(e_m[m.after(sc.track_from_frac * T)] ** 2)))
+        out.numbers["rms_track_matched_m"] = rms_m
+        out.numbers["max_track_matched_m"] = float(np.max(e_m[m.after(sc.track_from_frac * T)]))
+        out.add("(extra) helix tracked with the observer started on the truth",
+                f"not in the paper; same tolerance {sc.track_tol_m:g} m",
+                f"RMS position error {rms_m * 100:.2f} cm", (not m.diverged) and rms_m < sc.track_tol_m)
     noisy = _run(sc, veh, T, sc.noise_rel, seed)
     out.runs["noisy"] = noisy
     if noisy.diverged:
