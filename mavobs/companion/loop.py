@@ -209,6 +209,8 @@ class CompanionLoop:
         self.est = None
 
     def _pause(self, m: Measurement, why: str) -> None:
+        if not self.controlling:
+            return  # counted in the builder's / loop's stats; reported only while flying
         self.on_event(why)
         if self.controlling:
             self.paused_until_us = m.t_us + int(self.config.resume_after_s * 1e6)
@@ -243,7 +245,8 @@ class CompanionLoop:
             self._observer_fault(m, f"observer {bad}")
             return None
         self.est = est
-        self._score(est.x, y)
+        if self.controlling or self.controller is None:
+            self._score(est.x, y)   # control mode: scored while flying the mission only
         sp = None
         if self.controlling:
             sp = self._control(m, est)
@@ -276,9 +279,10 @@ class CompanionLoop:
             self.gave_up = True
             self.on_event(f"{why} at t={m.t_us * 1e-6:.2f} s: {self.stats.observer_faults} "
                           "observer faults, control given up")
+        elif ctrl:
+            self._pause(m, f"{why} at t={m.t_us * 1e-6:.2f} s: setpoints stopped, observer reset")
         else:
-            self._pause(m, f"{why} at t={m.t_us * 1e-6:.2f} s: "
-                        + ("setpoints stopped, observer reset" if ctrl else "observer reset"))
+            self.on_event(f"{why} at t={m.t_us * 1e-6:.2f} s: observer reset")
         self._reset_observer(m, "fault")
 
     def _score(self, x: np.ndarray, y: np.ndarray) -> None:

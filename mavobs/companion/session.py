@@ -33,6 +33,8 @@ from mavobs.model import state as S
 
 #: parameters a sim_vehicle offers for a gust force along world z (N, z up); first found is used
 GUST_PARAMS = ("SIM_GUST_FZ",)
+#: telemetry rate while setting up, taking off and landing in control mode
+SETUP_HZ = 10.0
 
 
 @dataclass
@@ -243,7 +245,7 @@ class Session:
             self.event(f"autopilot {self.link.target_system}/{self.link.target_component} on "
                        f"{opts.url} (type {hb.type}, autopilot {hb.autopilot}, mode "
                        f"{rq.mode_name(hb)}, {'armed' if rq.is_armed(hb) else 'disarmed'})")
-            self._request_telemetry()
+            self._request_telemetry(SETUP_HZ if opts.control else None)
             self._wait_position()
             if opts.control:
                 self._control()
@@ -263,14 +265,19 @@ class Session:
                                   config=self.loop_cfg, log=self.log, on_event=self.event,
                                   on_phase=self.on_phase)
 
-    def _request_telemetry(self) -> None:
-        hz = self.telemetry_hz
-        rates = {"ATTITUDE": hz, "LOCAL_POSITION_NED": hz, "SERVO_OUTPUT_RAW": hz,
-                 "GLOBAL_POSITION_INT": min(hz, 10.0), "ATTITUDE_TARGET": 10.0}
+    def _request_telemetry(self, hz: float | None = None, quiet: bool = False) -> None:
+        """Ask for the measured messages at ``hz`` (default the full telemetry rate). In
+        control mode the set-up, take-off and landing run at SETUP_HZ: an autopilot that is
+        not yet lock-stepped to our setpoints (sim_vehicle free-running) would otherwise flood
+        the link faster than it can be read."""
+        hz = self.telemetry_hz if hz is None else hz
+        rates = {"LOCAL_POSITION_NED": hz, "ATTITUDE": hz, "SERVO_OUTPUT_RAW": hz,
+                 "GLOBAL_POSITION_INT": min(hz, 10.0), "ATTITUDE_TARGET": min(hz, 10.0)}
         how = rq.request_telemetry(self.link, rates, on_other=self.dispatch)
-        self.event(f"telemetry requested at {hz:g} Hz ("
-                   + ("SET_MESSAGE_INTERVAL" if how == "interval" else
-                      "REQUEST_DATA_STREAM: SET_MESSAGE_INTERVAL was refused") + ")")
+        if not quiet:
+            self.event(f"telemetry requested at {hz:g} Hz ("
+                       + ("SET_MESSAGE_INTERVAL" if how == "interval" else
+                          "REQUEST_DATA_STREAM: SET_MESSAGE_INTERVAL was refused") + ")")
 
     def _wait_position(self) -> None:
         """Wait for every measured channel (a real ArduCopter sends no position until its
@@ -383,6 +390,7 @@ class Session:
 
     def _fly(self) -> None:
         opts = self.opts
+        self._request_telemetry(quiet=True)
         self.loop.start_control()
         self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
         total = self.loop.mission.total_duration_s()
@@ -401,6 +409,7 @@ class Session:
             self.pump_once()
         self.loop.stop_control()
         self.event(f"mission done at t={self.loop.last_meas.t_us * 1e-6:.2f} s")
+        self._request_telemetry(SETUP_HZ, quiet=True)
 
     def _land(self) -> None:
         self.phase_name = "land"
