@@ -1,0 +1,229 @@
+"""In-process tests of the emulator's compiled kernel and ArduCopter personality (no sockets)."""
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavobs.mavlink import frames
+from mavobs.model import mixing
+from mavobs.model.disturbances import Gust, Wind, wind_force_n
+from mavobs.model.params import load_vehicle
+from sim_vehicle import autopilot as AP
+from sim_vehicle import kernel as K
+from sim_vehicle.simulator import SimConfig, Simulator
+from sim_vehicle.telemetry import SERVO_FROM_ROTOR
+
+RATES_IGNORE = AP.RATE_BITS
+
+
+def make_sim(**kw):
+    kw.setdefault("noise", False)
+    return Simulator(SimConfig(vehicle=load_vehicle(kw.pop("vehicle", "ekbf_smc")), lockstep=True,
+                               quiet=True, **kw))
+
+
+def airborne(sim, alt=5.0, settle_s=8.0):
+    sim.ap.set_mode(AP.GUIDED, 0)
+    assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+    assert sim.ap.takeoff(alt, 0) == AP.ACCEPTED
+    sim.plant.advance_to(int(settle_s * 1e6))
+    assert sim.plant.x[2] == pytest.approx(alt, abs=0.05)
+    return sim
+
+
+def att_msg(q=(1.0, 0.0, 0.0, 0.0), thrust=0.5, mask=RATES_IGNORE, rates=(0.0, 0.0, 0.0), tb=0):
+    return mavlink.MAVLink_set_attitude_target_message(tb, 1, 1, mask, list(q), *rates, thrust)
+
+
+def run_for(sim, seconds):
+    t = sim.plant.t_us
+    end = t + int(seconds * 1e6)
+    while sim.plant.t_us < end:
+        sim.plant.advance_to(min(end, sim.plant.t_us + 100_000))
+        sim.ap.update(sim.plant.t_us)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_mixer_realises_the_wrench_of_the_papers_mixing(seed):
+    v = load_vehicle("ekbf_smc")
+    rng = np.random.default_rng(seed)
+    wrench = np.array([v.hover_thrust_n * rng.uniform(0.5, 1.5), *rng.uniform(-0.05, 0.05, 2),
+                       rng.uniform(-0.005, 0.005)])
+    wc = np.empty(4)
+    K.mix(*wrench, v.vector(), v.rotor_speed_min_rad_s, v.rotor_speed_max_rad_s, wc)
+    u = mixing.inputs_from_rotor_speeds(wc, v)
+    np.testing.assert_allclose(u[:4], wrench, rtol=1e-9, atol=1e-12)
+
+
+def test_mixer_gives_up_yaw_before_roll_when_saturated():
+    v = load_vehicle("ekbf_smc")
+    wc = np.empty(4)
+    tx = 0.9 * v.hover_thrust_n * v.arm_m / 2
+    K.mix(v.hover_thrust_n * 1.8, tx, 0.0, 0.5, v.vector(), 0.0, v.rotor_speed_max_rad_s, wc)
+    u = mixing.inputs_from_rotor_speeds(wc, v)
+    assert u[1] == pytest.approx(tx, rel=1e-6)            # roll kept
+    assert 0 <= u[3] < 0.5                                 # yaw reduced
+    assert np.all(wc <= v.rotor_speed_max_rad_s + 1e-9)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_kernel_euler_rate_kinematics_equal_the_frames_module(seed):
+    rng = np.random.default_rng(seed)
+    phi, th = rng.uniform(-1, 1, 2)
+    pqr = rng.normal(size=3)
+    out = np.empty(3)
+    K.euler_rates_from_body_rates(phi, th, *pqr, out)
+    np.testing.assert_allclose(out, frames.euler_rates_from_body_rates([phi, th, 0.0], pqr), atol=1e-12)
+
+
+def test_wind_and_gust_forces_are_the_model_disturbances():
+    wind = Wind(speed_m_s=6.0, from_dir_deg=90.0)
+    gust = Gust(force_n=(0.0, 0.0, 6.0), start_s=0.0)
+    sim = make_sim(wind=wind, gusts=[gust])
+    p = sim.plant
+    p.x[:] = 0.0
+    p.x[2] = 10.0
+    p.x[3:6] = (1.0, -2.0, 0.5)
+    v0 = p.x[3:6].copy()
+    p.advance_to(1000)
+    expect = wind_force_n(v0, wind.mean_velocity_nwu(), sim.cfg.vehicle) + np.array(gust.force_n)
+    np.testing.assert_allclose(p.disturbance()[:3], expect, rtol=1e-12)
+
+
+def test_takeoff_climbs_to_5_m_and_holds_position():
+    sim = airborne(make_sim())
+    np.testing.assert_allclose(sim.plant.x[0:2], 0.0, atol=1e-6)
+    assert sim.plant.cst[K.S_LOOPS] == pytest.approx(8.0 * 400, abs=2)   # 400 Hz inner loop
+
+
+def test_climb_rate_mode_maps_thrust_to_climb_rate_like_arducopter():
+    sim = airborne(make_sim())
+    sim.ap.set_attitude_target(att_msg(thrust=1.0), sim.plant.t_us)
+    run_for(sim, 2.0)
+    assert sim.plant.x[5] == pytest.approx(sim.params["WPNAV_SPEED_UP"] / 100, abs=0.05)
+    sim.ap.set_attitude_target(att_msg(thrust=0.0), sim.plant.t_us)
+    run_for(sim, 3.0)
+    assert sim.plant.x[5] == pytest.approx(-sim.params["WPNAV_SPEED_DN"] / 100, abs=0.05)
+    sim.ap.set_attitude_target(att_msg(thrust=0.5), sim.plant.t_us)
+    run_for(sim, 2.0)
+    assert sim.plant.x[5] == pytest.approx(0.0, abs=0.02)
+
+
+@pytest.mark.parametrize("vehicle", ["ekbf_smc", "smfo2023", "iecon2006", "ireaco2013"])
+def test_thrust_as_thrust_hover_throttle_holds_and_maps_to_newtons(vehicle):
+    sim = airborne(make_sim(vehicle=vehicle))
+    sim.params.set("GUID_OPTIONS", 8)
+    hover = sim.params["MOT_THST_HOVER"]
+    assert hover == pytest.approx(sim.cfg.vehicle.hover_throttle)
+    sim.ap.set_attitude_target(att_msg(thrust=hover), sim.plant.t_us)
+    run_for(sim, 0.5)
+    # normalised thrust 0..1 is a fraction of the maximum collective thrust 4 b w_max^2
+    assert sim.plant.inputs()[0] == pytest.approx(hover * sim.plant.max_thrust_n, rel=1e-3)
+    z0, vz0 = sim.plant.x[2], sim.plant.x[5]
+    run_for(sim, 1.0)
+    assert abs(sim.plant.x[5] - vz0) < 0.05
+    sim.ap.set_attitude_target(att_msg(thrust=1.2 * hover), sim.plant.t_us)
+    v0 = sim.plant.x[5]
+    run_for(sim, 1.0)
+    assert sim.plant.x[5] - v0 == pytest.approx(0.2 * 9.81, rel=0.1)
+
+
+def test_angle_boost_keeps_vertical_thrust_when_tilted_and_can_be_disabled():
+    sim = airborne(make_sim())
+    sim.params.set("GUID_OPTIONS", 8)
+    hover = sim.params["MOT_THST_HOVER"]
+    q = frames.quat_from_euler(math.radians(20), 0.0, 0.0)
+    sim.ap.set_attitude_target(att_msg(q=q, thrust=hover), sim.plant.t_us)
+    run_for(sim, 1.5)
+    assert abs(sim.plant.accel_world()[2]) < 0.1
+    sim.params.set("ATC_ANGLE_BOOST", 0)
+    sim.ap.set_attitude_target(att_msg(q=q, thrust=hover), sim.plant.t_us)
+    run_for(sim, 0.5)
+    assert sim.plant.accel_world()[2] == pytest.approx(9.81 * (math.cos(math.radians(20)) - 1), abs=0.1)
+
+
+def test_set_attitude_target_type_mask_rules_are_arducopters():
+    sim = airborne(make_sim())
+    t = sim.plant.t_us
+    with pytest.raises(AP.SetpointRejected, match="THROTTLE_IGNORE"):
+        sim.ap.set_attitude_target(att_msg(mask=RATES_IGNORE | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE), t)
+    with pytest.raises(AP.SetpointRejected, match="unit"):
+        sim.ap.set_attitude_target(att_msg(q=(0.9, 0.0, 0.0, 0.0)), t)
+    with pytest.raises(AP.SetpointRejected, match="all set or all clear"):
+        sim.ap.set_attitude_target(att_msg(mask=mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE), t)
+    with pytest.raises(AP.SetpointRejected, match="NaN"):
+        sim.ap.set_attitude_target(att_msg(thrust=float("nan")), t)
+    # a rejected setpoint re-initialises GUIDED (position hold), as mode_guided.init(true)
+    assert sim.plant.tgt[K.T_MODE] == K.M_POSVEL
+    # ATTITUDE_IGNORE: body rates only; a yaw rate of 0.5 rad/s (FRD, clockwise from above)
+    sim.ap.set_attitude_target(att_msg(mask=mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE,
+                                       rates=(0.0, 0.0, 0.5)), t)
+    psi0 = sim.plant.x[8]
+    run_for(sim, 1.0)
+    yaw_ned = frames.euler_model_to_ned(*sim.plant.x[6:9])[2]
+    assert frames.wrap_pi(yaw_ned - (-psi0)) == pytest.approx(0.5, abs=0.06)
+
+
+def test_set_attitude_target_ignored_outside_guided():
+    sim = airborne(make_sim())
+    sim.ap.set_mode(AP.LOITER, sim.plant.t_us)
+    with pytest.raises(AP.SetpointRejected, match="LOITER"):
+        sim.ap.set_attitude_target(att_msg(), sim.plant.t_us)
+
+
+def test_guid_timeout_levels_and_holds_climb_rate_zero():
+    sim = airborne(make_sim())
+    sim.params.set("GUID_TIMEOUT", 2.0)
+    q = frames.quat_from_euler(0.0, math.radians(-10), 0.0)
+    t0 = sim.plant.t_us
+    sim.ap.set_attitude_target(att_msg(q=q, thrust=0.7), t0)
+    run_for(sim, 1.9)
+    assert sim.plant.tgt[K.T_ATT + 1] == pytest.approx(math.radians(10))     # model pitch = -NED
+    assert sim.plant.tgt[K.T_CLIMB] > 0
+    run_for(sim, 0.2)
+    assert sim.ap.angle_timed_out
+    assert sim.plant.tgt[K.T_ATT] == 0.0 and sim.plant.tgt[K.T_ATT + 1] == 0.0
+    assert sim.plant.tgt[K.T_CLIMB] == 0.0
+    run_for(sim, 2.0)
+    assert abs(sim.plant.x[7]) < 0.01 and abs(sim.plant.x[5]) < 0.05
+
+
+def test_servo_outputs_follow_arducopter_plus_order():
+    sim = make_sim()
+    sim.plant.cst[K.S_WCMD:K.S_WCMD + 4] = np.array([0.1, 0.2, 0.3, 0.4]) * sim.plant.lim[1]
+    pwm = sim.telem.servo_pwm()
+    # motor1 right = papers' rotor 2, motor2 left = rotor 4, motor3 front = rotor 1, motor4 back = rotor 3
+    assert pwm == [1200, 1400, 1100, 1300]
+    assert SERVO_FROM_ROTOR == (1, 3, 0, 2)
+
+
+def test_arming_rules_and_force_code():
+    sim = make_sim()
+    sim.ap.set_mode(AP.LAND, 0)
+    assert sim.ap.arm(True, False, 0) == AP.FAILED
+    assert sim.ap.arm(True, True, 0) == AP.ACCEPTED
+    sim = airborne(make_sim())
+    assert sim.ap.arm(False, False, sim.plant.t_us) == AP.FAILED      # flying: needs force
+    assert sim.ap.arm(False, True, sim.plant.t_us) == AP.ACCEPTED
+    assert not sim.ap.armed
+
+
+def test_land_descends_and_disarms():
+    sim = airborne(make_sim(), alt=3.0, settle_s=6.0)
+    sim.ap.set_mode(AP.LAND, sim.plant.t_us)
+    run_for(sim, 12.0)
+    assert sim.plant.on_ground and not sim.ap.armed
+
+
+def test_live_vehicle_parameter_change_reaches_the_plant():
+    sim = airborne(make_sim())
+    m0 = sim.plant.pv[0]
+    sim.params.set("SIM_MASS", m0 * 1.2)
+    assert sim.plant.pv[0] == pytest.approx(m0 * 1.2)
+    run_for(sim, 6.0)            # the climb-rate integrator absorbs the heavier vehicle
+    assert sim.plant.x[2] == pytest.approx(5.0, abs=0.1)
+    with pytest.raises(ValueError):
+        sim.params.set("SIM_WMAX", 10.0)    # cannot hover: refused, old value kept
+    assert sim.plant.lim[1] == pytest.approx(sim.cfg.vehicle.rotor_speed_max_rad_s)
