@@ -1,0 +1,78 @@
+"""``mavobs tune smc``: GA tuning of paper 2's 12 SMC parameters on its experiment (see
+:mod:`mavobs.tune`); writes a gains file that ``make_controller("smc", vehicle, FILE)``, and so
+``mavobs experiment`` and the companion's ``--gains``, accept."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from mavobs.config import ConfigError
+
+TUNABLE = ("smc",)
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "tune", help="GA-tune controller gains (paper 2's SMC) and write a gains file",
+        description="Genetic algorithm (PyGAD) over the 12 SMC parameters (alpha, K per channel) "
+        "minimising paper 2's J = sum(x'Rx + u'Qu) over simulated runs of its experiment "
+        "(rotational states at pi/4 to the target (2, 2, 2)), the whole population simulated "
+        "at once in numpy.")
+    p.add_argument("controller", metavar="CONTROLLER", help="controller to tune: smc")
+    p.add_argument("--generations", type=int, default=50, help="GA generations (default 50)")
+    p.add_argument("--population", type=int, default=50, help="solutions per generation (50)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes evaluating the population (default 1)")
+    p.add_argument("--out", default="smc_tuned.toml", help="gains file to write (smc_tuned.toml)")
+    p.add_argument("--vehicle", default="ekbf_smc", help="vehicle name or TOML (ekbf_smc)")
+    p.add_argument("--base", default=None,
+                   help="gains the search starts from and whose switching/limits it keeps "
+                   "(default configs/controllers/smc.toml, Table 2)")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds per run (6)")
+    p.add_argument("--dt", type=float, default=None, help="simulation step, s (0.005)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mavobs.controllers import load_controller_config
+    from mavobs.model.params import load_vehicle
+    from mavobs.tune import Scenario, gains_toml, tune_smc
+
+    if args.controller not in TUNABLE:
+        raise ConfigError(f"cannot tune controller '{args.controller}': choose one of "
+                          f"{', '.join(TUNABLE)}")
+    if args.generations < 1 or args.population < 2 or args.workers < 1:
+        raise ConfigError("need --generations >= 1, --population >= 2, --workers >= 1")
+    vehicle = load_vehicle(args.vehicle)
+    base = load_controller_config("smc", args.base)
+    kw = {}
+    if args.duration is not None:
+        kw["duration_s"] = args.duration
+    if args.dt is not None:
+        kw["dt_s"] = args.dt
+    try:
+        scenario = Scenario(**kw)
+    except ValueError as exc:
+        raise ConfigError(f"tune: {exc}") from None
+    out = Path(args.out)
+    if out.is_dir() or not out.parent.exists():
+        raise ConfigError(f"--out {out}: not a writable file path")
+    res = tune_smc(base, vehicle, scenario, args.generations, args.population, args.seed,
+                   args.workers, progress=not args.no_progress)
+    text = gains_toml(base, res, vehicle, scenario, args.generations, args.population, args.seed)
+    out.write_text(text)
+    # the file must load back as a controller config
+    load_controller_config("smc", out)
+    print(f"tune smc: {args.generations} generations x {args.population}, seed {args.seed}, "
+          f"{res.evaluations} evaluations in {res.wall_s:.1f} s")
+    print(f"J best {res.cost:.6g}  (base gains {res.base_cost:.6g})")
+    names = ("roll", "pitch", "yaw", "z", "x", "y")
+    print("alpha " + "  ".join(f"{n}={v:.3f}" for n, v in zip(names, res.params[:6])))
+    print("K     " + "  ".join(f"{n}={v:.3f}" for n, v in zip(names, res.params[6:])))
+    print(f"wrote {out}")
+    sys.stdout.flush()
+    return 0
