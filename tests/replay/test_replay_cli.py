@@ -1,0 +1,137 @@
+"""``mavobs replay`` end to end through cli.main: the two real fixtures, vehicle selection,
+segments, time windows, CSV/PNG, the golden CSV, and one-line errors."""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mavobs import cli
+from mavobs.model import state as S
+from mavobs.model.params import load_vehicle
+from mavobs.replay import golden
+from mavobs.replay.reader import ReplayError
+from mavobs.replay.session import replay_file
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+SIM20 = DATA / "sim-guided-20hz.tlog"
+SIM4 = DATA / "sim-guided-4hz-sysid7.tlog"
+VEHICLE = load_vehicle("ekbf_smc")
+
+
+def _one_error_line(capsys):
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mavobs: ") and "\n" not in err and "Traceback" not in err
+    return err
+
+
+def test_2015_fixture_replays_with_sensible_estimates(real_2015, tmp_path, capsys):
+    out, png = tmp_path / "r.csv", tmp_path / "r.png"
+    rc = cli.main(["replay", str(real_2015), "--observer", "hgo,smo", "--out", str(out),
+                   "--plot", str(png)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "CRC failures: 1314 over 1 message ids (id:count 142:1314)" in text
+    assert "reboot" in text and "truncated last record: 19 bytes" in text
+    assert "input-free" in text and "BQR" in text
+    assert png.stat().st_size > 10_000
+    with open(out, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) > 2500 and {r["segment"] for r in rows} == {"0", "1"}
+    t = np.array([float(r["t_s"]) for r in rows])
+    assert np.all(np.diff(t) >= 0)                 # continued across the reboot
+    # the vehicle climbs to about 13 m (README): local altitude from the first fix, datum fixed
+    z = np.array([float(r["meas_z_m"]) for r in rows])
+    assert 8 < z.max() < 25 and z.min() > -3
+    # sensible: horizontal velocity within 0.6 m/s RMS of the autopilot's at 3.5 Hz
+    for name in ("hgo", "smo"):
+        e = np.array([[float(r[f"{name}_v{a}_m_s"]) - float(r[f"ref_v{a}_m_s"]) for a in "xy"]
+                      for r in rows if r[f"{name}_vx_m_s"]])
+        assert np.all(np.sqrt(np.mean(e ** 2, axis=0)) < 0.6)
+
+
+def test_sitl_fixture_replays_through_its_damage(sitl_corrupt, capsys):
+    rc = cli.main(["replay", str(sitl_corrupt), "--observer", "hgo"])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "over 27 message ids" in text and "'Bad prefix'" in text
+    assert "autopilot time gaps > 1 s: 2" in text and "backwards" in text
+    res = replay_file(sitl_corrupt, ["hgo"], VEHICLE, progress=False)
+    assert res.track.n == 365 and res.scores[0].n > 300
+    assert np.all(res.scores[0].rms[:3] < 1.5) and np.all(res.scores[0].rms[3:] < 0.1)
+
+
+def test_several_vehicles_are_listed_then_chosen_by_sysid(tmp_path, capsys):
+    both = tmp_path / "two.tlog"
+    both.write_bytes(SIM20.read_bytes() + SIM4.read_bytes())   # tlogs concatenate
+    assert cli.main(["replay", str(both), "--observer", "hgo"]) == 2
+    err = _one_error_line(capsys)
+    assert "several vehicles" in err and "sysid 1: 601 ATTITUDE" in err and "sysid 7" in err
+    res = replay_file(both, ["hgo"], VEHICLE, sysid=7, progress=False)
+    assert res.track.sysid == 7 and res.replay.idx.size > 70
+    with pytest.raises(ReplayError, match="no ATTITUDE from sysid 9"):
+        replay_file(both, ["hgo"], VEHICLE, sysid=9, progress=False)
+
+
+def test_a_reboot_starts_a_new_segment_and_resets_the_observers(tmp_path):
+    twice = tmp_path / "twice.tlog"
+    twice.write_bytes(SIM20.read_bytes() * 2)    # time_boot_ms starts again from 0
+    res = replay_file(twice, ["hgo"], VEHICLE, progress=False)
+    assert res.track.stats.resets == 1 and set(res.track.segment) == {0, 1}
+    assert res.replay.runs[0].resets == 2
+    assert np.all(np.diff(res.replay.t_s) >= 0)
+
+
+def test_from_to_select_autopilot_time(tmp_path):
+    res = replay_file(SIM20, ["hgo"], VEHICLE, t_from=5.0, t_to=10.0, progress=False)
+    t = res.replay.t_s
+    assert t.min() >= 5.0 and t.max() <= 10.0 and 95 <= t.size <= 101
+
+
+def test_input_modes_are_honoured():
+    none = replay_file(SIM20, ["hgo"], VEHICLE, input_mode="none", t_to=5, progress=False)
+    assert none.replay.input_mode == "none"
+    assert np.all(none.replay.u == [VEHICLE.hover_thrust_n, 0, 0, 0, 0])
+    servo = replay_file(SIM20, ["hgo"], VEHICLE, input_mode="servo", t_to=5, progress=False)
+    assert servo.replay.input_mode == "servo" and servo.replay.u[:, S.U_THRUST].max() > 10
+
+
+def test_golden_replay_csv_is_unchanged(tmp_path):
+    new = tmp_path / "golden.csv"
+    rows = golden.generate(new)
+    assert rows > 200
+    diffs = golden.compare(new)
+    assert not diffs, "golden replay changed (if on purpose: python -m mavobs.replay.golden " \
+                      "--regenerate):\n" + "\n".join(diffs)
+
+
+def test_golden_compare_catches_a_change(tmp_path):
+    new = tmp_path / "g.csv"
+    lines = golden.GOLDEN_CSV.read_text().splitlines()
+    head = lines[0].split(",")
+    j = head.index("hgo_vx_m_s")
+    row = lines[50].split(",")
+    row[j] = str(float(row[j]) + 1e-3)
+    lines[50] = ",".join(row)
+    new.write_text("\n".join(lines) + "\n")
+    assert any("hgo_vx_m_s" in d for d in golden.compare(new))
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["replay", "nope.tlog", "--observer", "hgo"], "no such file"),
+    (["replay", str(SIM20), "--observer", "hgo,nosuch"], "unknown observer 'nosuch'"),
+    (["replay", str(SIM20), "--observer", "hgo", "--vehicle", "nosuch"], "unknown vehicle"),
+    (["replay", str(SIM20), "--observer", "hgo", "--from", "5", "--to", "2"], "must be after"),
+    (["replay", str(SIM20), "--observer", "hgo", "--sysid", "3"], "no ATTITUDE from sysid 3"),
+])
+def test_user_mistakes_are_one_line(argv, needle, capsys):
+    assert cli.main(argv) == 2
+    assert needle in _one_error_line(capsys)
+
+
+def test_not_a_tlog_is_one_line(tmp_path, capsys):
+    p = tmp_path / "notes.tlog"
+    p.write_text("this is not a log\n" * 100)
+    assert cli.main(["replay", str(p), "--observer", "hgo"]) == 2
+    assert "not a tlog" in _one_error_line(capsys)
