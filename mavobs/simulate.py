@@ -136,7 +136,8 @@ def simulate(
     observer_input: str = "commanded",
 ) -> SimResult:
     """Run one closed loop (see module docstring). ``observer`` must already be built (it is
-    reset here with ``x_hat0``); ``controller`` is reset too. ``noise_std`` scalar or (12,) in
+    reset here with ``x_hat0``), or None to feed the measurement y straight to the controller
+    (state feedback, e.g. for gain tuning); ``controller`` is reset too. ``noise_std`` scalar or (12,) in
     state units. ``observer_input="applied"`` hands the observer the disturbed input instead of
     the commanded one (a perfect-knowledge baseline). Returns a :class:`SimResult`."""
     if feedback not in ("estimate", "truth"):
@@ -155,8 +156,9 @@ def simulate(
     noise_std = np.broadcast_to(np.asarray(noise_std, dtype=float), (N_STATE,)).copy()
 
     x = np.array(x0, dtype=float).copy()
-    observer.reset(np.array(x_hat0, dtype=float))
     x_hat = np.array(x_hat0, dtype=float).copy()
+    if observer is not None:
+        observer.reset(x_hat.copy())
     if controller is not None:
         controller.reset()
     u_cmd = np.array(hover_input(vehicle) if u_open is None else u_open, dtype=float)
@@ -180,6 +182,9 @@ def simulate(
     DH: list = []
 
     k1, k2, k3, k4, tmp = (np.empty(N_STATE) for _ in range(5))
+    m_inv = np.linalg.inv(mixing.mixer_matrix(vehicle))
+    w2_min, w2_max = vehicle.rotor_speed_min_rad_s**2, vehicle.rotor_speed_max_rad_s**2
+    xi0 = np.zeros(4)
     dist = np.zeros(6)
     u_plant = np.empty(N_INPUT)
     u_obs = u_cmd.copy()
@@ -189,7 +194,9 @@ def simulate(
         t = i * physics_dt
         if i % k_obs == 0:
             y = x + rng.standard_normal(N_STATE) * (noise_std + noise_rel * np.abs(x))
-            if i > 0:
+            if observer is None:        # no observer: feed the measurement through
+                x_hat, dh = y.copy(), None
+            elif i > 0:
                 try:
                     est = observer.step(y, u_obs, observer_dt)
                 except UserError as exc:  # ObserverInputError: NaN/inf reached the observer
@@ -199,7 +206,7 @@ def simulate(
                 dh = est.disturbance
             else:
                 dh = None
-            if not np.all(np.isfinite(x_hat)) or np.max(np.abs(x_hat)) > DIVERGED_ABS:
+            if not float(np.max(np.abs(x_hat))) <= DIVERGED_ABS:   # False for NaN too
                 diverged, reason = True, f"estimate diverged at t={t:.3f}s"
                 break
         if i % k_ctl == 0:
@@ -216,11 +223,12 @@ def simulate(
                 if not np.all(np.isfinite(wrench)):
                     diverged, reason = True, f"controller output non-finite at t={t:.3f}s"
                     break
-                w_cmd = mixing.rotor_speeds_from_inputs(wrench, vehicle)
+                # rotor speeds of the wrench (clipped to the rotor limits): the gyroscopic Om
+                w_cmd = np.sqrt(np.clip(m_inv @ wrench[:4], w2_min, w2_max))
                 u_cmd = np.empty(N_INPUT)
                 u_cmd[:4] = wrench
                 u_cmd[U_OMEGA_R] = mixing.rotor_residual(w_cmd)
-        xi = input_disturbance_vector(input_disturbances, t)
+        xi = input_disturbance_vector(input_disturbances, t) if input_disturbances else xi0
         if i % k_obs == 0:
             T[row] = t
             X[row] = x
@@ -233,10 +241,8 @@ def simulate(
             XI[row] = xi
             AT[row] = att_t
             DH.append(None if dh is None else np.asarray(dh, dtype=float).copy())
-            dist[:] = 0.0
-            for g in gusts:
-                dist[:3] += g.force(t)
-            D[row] = dist
+            D[row, :3] = sum(g.force(t) for g in gusts) if gusts else 0.0
+            D[row, 3:] = 0.0
             row += 1
             # the observer's next step sees the input held over the coming interval
             u_obs = u_cmd.copy()
@@ -244,9 +250,8 @@ def simulate(
                 u_obs[:4] += xi
         if i == n_phys:
             break
-        dist[:] = 0.0
-        for g in gusts:
-            dist[:3] += g.force(t)
+        if gusts:
+            dist[:3] = sum(g.force(t) for g in gusts)
         if actuator == "rotors":
             w_rot = mixing.motor_lag_step(w_rot, w_cmd, physics_dt, vehicle.motor_tau_s)
             u_plant[:] = mixing.inputs_from_rotor_speeds(w_rot, vehicle)
@@ -254,7 +259,7 @@ def simulate(
             u_plant[:] = u_cmd
         u_plant[:4] += xi
         kernels.rk4_into(x, u_plant, pv, dist, physics_dt, k1, k2, k3, k4, tmp, x)
-        if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > DIVERGED_ABS:
+        if not float(np.max(np.abs(x))) <= DIVERGED_ABS:
             diverged, reason = True, f"plant diverged at t={t:.3f}s"
             break
 

@@ -116,3 +116,12 @@ def test_divergence_is_reported_not_raised():
     res = simulate(P, Bad(), None, None, x0, x0, 1.0, observer_dt=0.01)
     assert res.diverged and "diverged" in res.reason
     assert res.t.size == 1
+
+
+def test_no_observer_feeds_the_measurement_through():
+    x0 = hover_state()
+    res = simulate(P, None, AltitudePD(P), hold_reference((0.0, 0.0, 0.5)), x0, x0, 3.0,
+                   observer_dt=0.01, noise_std=0.001, seed=3)
+    np.testing.assert_array_equal(res.x_hat[1:], res.y[1:])
+    assert res.d_hat is None
+    assert abs(res.x[-1, Z] - 0.5) < 0.02
