@@ -165,8 +165,9 @@ def ekbf_step(x, P, ya, y, u, pv, meas, is_angle, Q, R, p_floor, dt, nsub, innov
     by Lie splitting per sub-step (first order in h, unconditionally stable even while
     K = P H' R^-1 is huge right after P0 = diag(x0^2 + 1)):
 
-      1. prediction flow  dx = f, dP = F P + P F' + Q:  x by RK4 of the model; P by
-         P <- Phi P Phi' + Q h with Phi = I + F h + F^2 h^2 / 2 (F the true Jacobian at x^);
+      1. prediction flow  dx = f, dP = F P + P F' + Q:  P by P <- Phi P Phi' + Q h with
+         Phi = I + F h (F the true Jacobian at x^, products over its ~30 nonzeros; keeps P
+         positive semi-definite), then x by RK4 of the model;
       2. measurement flow dx = P H'R^-1 (y - Hx), dP = -P H'R^-1 H P with y held: solved
          EXACTLY. In information form d(P^-1)/dt = H'R^-1H and d(P^-1 x)/dt = H'R^-1 y, so
          over h it is a Kalman update with covariance R/h:  S = H P H' + R/h,
@@ -197,20 +198,47 @@ def ekbf_step(x, P, ya, y, u, pv, meas, is_angle, Q, R, p_floor, dt, nsub, innov
     dist0 = work[3, 5]
     for i in range(6):
         dist0[i] = 0.0
+    nzi = np.empty(144, dtype=np.int64)
+    nzj = np.empty(144, dtype=np.int64)
     S = mwork[0]          # (12, 12), top-left m x m used
     PHt = mwork[1]        # (12, 12): rows = state, cols = measured (first m)
     Kt = mwork[2]         # K transposed: (m, 12)
     for sub in range(nsub):
         # ---- 1. prediction ------------------------------------------------------------
         jac_x_into(x, u, pv, F)
-        # Phi = I + h F + h^2/2 F F
+        # sparse F (about 30 of 144 entries): T = F P over the nonzeros only
+        nnz = 0
         for i in range(12):
             for j in range(12):
-                s = 0.0
-                for k in range(12):
-                    s += F[i, k] * F[k, j]
-                Phi[i, j] = h * F[i, j] + 0.5 * h * h * s
-            Phi[i, i] += 1.0
+                if F[i, j] != 0.0:
+                    nzi[nnz] = i
+                    nzj[nnz] = j
+                    nnz += 1
+        for i in range(12):
+            for j in range(12):
+                T[i, j] = 0.0
+        for k in range(nnz):
+            i = nzi[k]
+            j = nzj[k]
+            fij = F[i, j]
+            for c in range(12):
+                T[i, c] += fij * P[j, c]
+        # Phi2 = T F' = F P F'
+        for i in range(12):
+            for j in range(12):
+                Phi[i, j] = 0.0
+        for k in range(nnz):
+            i = nzi[k]
+            j = nzj[k]
+            fij = F[i, j]
+            for r in range(12):
+                Phi[r, i] += T[r, j] * fij
+        # P <- (I + hF) P (I + hF)' + Q h = P + h (F P + P F') + h^2 F P F' + Q h
+        for i in range(12):
+            for j in range(i, 12):
+                v = P[i, j] + h * (T[i, j] + T[j, i]) + h * h * Phi[i, j] + Q[i, j] * h
+                P[i, j] = v
+                P[j, i] = v
         deriv_into(x, u, pv, dist0[:6], k1)
         for i in range(12):
             tmp[i] = x[i] + 0.5 * h * k1[i]
@@ -223,21 +251,6 @@ def ekbf_step(x, P, ya, y, u, pv, meas, is_angle, Q, R, p_floor, dt, nsub, innov
         deriv_into(tmp, u, pv, dist0[:6], k4)
         for i in range(12):
             x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        # T = Phi P ; P = T Phi' + Q h
-        for i in range(12):
-            for j in range(12):
-                s = 0.0
-                for k in range(12):
-                    s += Phi[i, k] * P[k, j]
-                T[i, j] = s
-        for i in range(12):
-            for j in range(i, 12):
-                s = 0.0
-                for k in range(12):
-                    s += T[i, k] * Phi[j, k]
-                s += Q[i, j] * h
-                P[i, j] = s
-                P[j, i] = s
         # ---- 2. measurement flow, exact over h ----------------------------------------
         frac = (sub + 1.0) / nsub
         for a in range(m):
@@ -302,3 +315,69 @@ def ring_weighted_sum(buf, head, count, weights, out):
         idx -= 1
         if idx < 0:
             idx = L - 1
+
+
+# --- SMCO / SMFO (paper 4 eq. 19-24, 38-40) -------------------------------------------------
+@numba.njit(cache=True)
+def sliding_observer_step(x, xi, ya, yb, du, A, B, Gl, Q2, is_angle, rho, d2n, a_f, h, nsub,
+                          buf, weights, ring, alpha, work):
+    """``nsub`` sub-steps of h of the sliding-mode observer of paper 4 (eq. 19/38):
+
+        g = A x^ + B du - Gl e + d2n v,   e = x^ - y_s,   v = -rho d2n Q2 e / ||Q2 e||
+        x^ += h^alpha sum_k weights[k] g_{n-k}     (ring buffer ``buf`` of past g)
+        xi += a_f (v - xi)                         (eq. 24, exact per sub-step)
+
+    y_s interpolated linearly from ``ya`` to ``yb`` (angle increments wrapped) at the start
+    of each sub-step, so e pairs x^ and y at the same instant. SMCO is the case L = 1,
+    weights = [1], alpha = 1 (forward Euler). ``ring`` int64[2] = [head, count] updated in
+    place; ``x``, ``xi`` (12,) updated in place. ``work`` (5, 12) scratch."""
+    n = 12
+    L = buf.shape[0]
+    ys = work[0]
+    e = work[1]
+    qe = work[2]
+    v = work[3]
+    acc = work[4]
+    m_in = du.shape[0]
+    for sub in range(nsub):
+        frac = sub / nsub
+        for i in range(n):
+            dy = yb[i] - ya[i]
+            if is_angle[i]:
+                dy = _wrap(dy)
+            ys[i] = ya[i] + frac * dy
+            ei = x[i] - ys[i]
+            if is_angle[i]:
+                ei = _wrap(ei)
+            e[i] = ei
+        nq2 = 0.0
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += Q2[i, j] * e[j]
+            qe[i] = s
+            nq2 += s * s
+        nq = math.sqrt(nq2)
+        for i in range(n):
+            v[i] = (-rho * d2n / nq) * qe[i] if nq > 0.0 else 0.0
+        head = (ring[0] + 1) % L
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += A[i, j] * x[j] - Gl[i, j] * e[j]
+            for j in range(m_in):
+                s += B[i, j] * du[j]
+            buf[head, i] = s + d2n * v[i]
+        ring[0] = head
+        if ring[1] < L:
+            ring[1] += 1
+        ring_weighted_sum(buf, head, ring[1], weights, acc)
+        if alpha == 1.0:
+            for i in range(n):
+                x[i] += h * acc[i]
+        else:
+            ha = h**alpha
+            for i in range(n):
+                x[i] += ha * acc[i]
+        for i in range(n):
+            xi[i] += a_f * (v[i] - xi[i])

@@ -36,6 +36,7 @@ z, dz]; Q2 defaults to the Lyapunov solution (scipy), or the printed values if g
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,7 +44,8 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from mavobs import config as _config
 from mavobs.model import dynamics, state as S
-from mavobs.observers._common import (ANGLE_IDX, mask_or_default, n_substeps, positive,
+from mavobs.observers import _kernels
+from mavobs.observers._common import (ANGLE_IDX, mask_or_default, positive,
                                       resolve_config, resolve_vehicle, wrap_angle)
 from mavobs.observers.base import (Estimate, ObserverInputError, check_step_args, check_x0)
 from mavobs.observers.linear_hover import hover_linear_model
@@ -108,6 +110,10 @@ class SMCO:
         self._Ac = np.ascontiguousarray(self.A)
         self._Glc = np.ascontiguousarray(self.Gl)
         self._Q2c = np.ascontiguousarray(self.Q2)
+        self._Bc = np.ascontiguousarray(self.input_matrix)
+        self._is_angle = np.zeros(S.N_STATE, dtype=np.bool_)
+        self._is_angle[ANGLE_IDX] = True
+        self._work = np.zeros((5, S.N_STATE))
         self.reset(np.zeros(S.N_STATE))
 
     @staticmethod
@@ -122,54 +128,42 @@ class SMCO:
         self._reset_memory()
 
     def _reset_memory(self) -> None:
-        pass
+        # SMCO: a one-sample "memory" with weight 1 and alpha = 1 is forward Euler
+        self._alpha = 1.0
+        self._buf = np.zeros((1, S.N_STATE))
+        self._weights = np.ones(1)
+        self._ring = np.array([-1, 0], dtype=np.int64)
 
     @property
     def x(self) -> np.ndarray:
         return self._x.copy()
 
-    def _rhs(self, x, ys, du):
-        """(g, v): the right-hand side of eq. 19 at x^ = x, y = ys, and the injection v."""
-        e = x - ys
-        e[ANGLE_IDX] = wrap_angle(e[ANGLE_IDX])
-        qe = self._Q2c @ e
-        nq = float(np.sqrt(qe @ qe))
-        v = (-self.config.rho * self.config.d2_norm / nq) * qe if nq > 0.0 else np.zeros(12)
-        g = self._Ac @ x + self.input_matrix @ du - self._Glc @ e + self.config.d2_norm * v
-        return g, v
-
-    def _advance(self, x, g, h):
-        return x + h * g                                    # forward Euler
-
     def step(self, y, u, dt) -> Estimate:
         y, u, dt = check_step_args(y, u, dt, self.mask)
         ya = y if self._y_prev is None else self._y_prev
-        dy = y - ya
-        dy[ANGLE_IDX] = wrap_angle(dy[ANGLE_IDX])
         du = u - self.u_e
-        n = n_substeps(dt, self.config.max_substep_s)
+        n = max(1, math.ceil(dt / self.config.max_substep_s - 1e-9))
         h = dt / n
-        a_f = 1.0 - np.exp(-h / self.config.tau_s)          # exact ZOH of eq. 24
+        a_f = 1.0 - math.exp(-h / self.config.tau_s)        # exact ZOH of eq. 24
         x, xi = self._x.copy(), self._xi.copy()
-        snap = self._snapshot(n)
-        try:
-            for k in range(n):
-                g, v = self._rhs(x, ya + (k / n) * dy, du)
-                x = self._advance(x, g, h)
-                xi = xi + a_f * (v - xi)
-        except Exception:
-            self._restore(snap)
-            raise
-        if not np.all(np.isfinite(x)):
-            self._restore(snap)
+        L = self._buf.shape[0]
+        head0, count0 = int(self._ring[0]), int(self._ring[1])
+        if n == 1:                                          # the rows this step overwrites
+            slot = (head0 + 1) % L
+            saved = self._buf[slot].copy()
+        else:
+            slot = [(head0 + 1 + k) % L for k in range(min(n, L))]
+            saved = self._buf[slot]
+        cfg = self.config
+        _kernels.sliding_observer_step(
+            x, xi, ya, y, du, self._Ac, self._Bc, self._Glc, self._Q2c, self._is_angle,
+            cfg.rho, cfg.d2_norm, a_f, h, n, self._buf, self._weights, self._ring,
+            self._alpha, self._work)
+        if not (math.isfinite(x.sum()) and math.isfinite(xi.sum())):
+            self._ring[0], self._ring[1] = head0, count0
+            self._buf[slot] = saved
             raise ObserverInputError(f"{self.name}: estimate diverged; state left unchanged")
         innov = y - self._x
         innov[ANGLE_IDX] = wrap_angle(innov[ANGLE_IDX])
         self._x, self._xi, self._y_prev = x, xi, y
         return Estimate(x=x.copy(), P=None, innovation=innov, disturbance=xi.copy())
-
-    def _snapshot(self, n_push: int):
-        return None
-
-    def _restore(self, snap) -> None:
-        pass

@@ -16,9 +16,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from mavobs import config as _config
 from mavobs.model import state as S
-from mavobs.observers.fractional import GLIntegral, truncation_bound
+
+from mavobs.observers.fractional import gl_derivative_weights, truncation_bound
 from mavobs.observers.smco import SMCO, SMCOConfig
 
 
@@ -48,23 +51,13 @@ class SMFO(SMCO):
         return SMFOConfig
 
     def _reset_memory(self) -> None:
-        if not hasattr(self, "_gl"):
-            self._gl = GLIntegral(self.config.alpha, self.config.memory, S.N_STATE)
-        self._gl.reset()
-
-    def _advance(self, x, g, h):
-        return x + self._gl.increment(g, h)
-
-    def _snapshot(self, n_push: int):
-        # only the (usually one) ring slots this step will overwrite, not the history
-        gl = self._gl
-        idx = [(gl._head + 1 + k) % gl.memory for k in range(min(n_push, gl.memory))]
-        return gl._head, gl._count, idx, gl._buf[idx].copy()
-
-    def _restore(self, snap) -> None:
-        head, count, idx, rows = snap
-        self._gl._head, self._gl._count = head, count
-        self._gl._buf[idx] = rows
+        # the ring buffer of past right-hand sides and the GL weights (fractional.py)
+        cfg = self.config
+        self._alpha = float(cfg.alpha)
+        if getattr(self, "_buf", None) is None or self._buf.shape[0] != cfg.memory:
+            self._buf = np.zeros((cfg.memory, S.N_STATE))
+        self._weights = gl_derivative_weights(1.0 - self._alpha, cfg.memory)
+        self._ring = np.array([-1, 0], dtype=np.int64)
 
     def truncation_bound(self, h: float, g_max: float = 1.0) -> float:
         """Per-step truncation error bound of the memory (see fractional.truncation_bound)."""
