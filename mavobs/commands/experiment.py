@@ -1,4 +1,4 @@
-"""``mavobs experiment NAME [--plot DIR] [--seed N] [--json] [--quick]``: reproduce a paper's
+"""``mavobs experiment NAME [--plot DIR] [--seed N] [--json] [--quick] [--config F] [--gains F]``: reproduce a paper's
 experiment in-process and print its claims table (one row per claim: the paper's claim, our
 measured number, whether it holds). Exit 0 when the experiment ran, whatever the claims say;
 non-zero only on errors (unknown name: one line, exit 2)."""
@@ -25,13 +25,17 @@ def add_parser(sub) -> None:
     )
     p.add_argument("name", metavar="NAME", help="one of " + ", ".join(NAMES))
     p.add_argument("--plot", metavar="DIR", help="write PNG figures like the paper's into DIR")
-    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0; ireaco2013 and smfo2023 are "
+                   "noise-free as in their papers)")
     p.add_argument("--json", action="store_true",
                    help="print the claims as a JSON list (experiment, claim, paper, measured, holds)")
     p.add_argument("--quick", action="store_true",
                    help="shortened runs (a smoke test; claims are then indicative only)")
     p.add_argument("--config", metavar="FILE",
                    help="a scenario TOML replacing configs/experiments/NAME.toml (single NAME only)")
+    p.add_argument("--gains", metavar="FILE",
+                   help="controller gains TOML (e.g. written by `mavobs tune smc`) replacing the "
+                   "experiment's shipped controller config (single NAME only)")
     p.set_defaults(func=run)
 
 
@@ -42,6 +46,8 @@ def run(args) -> int:
     names = list(EXPERIMENTS) if name == "all" else [name]
     if args.config and len(names) > 1:
         raise UserError("--config applies to a single experiment, not 'all'")
+    if args.gains and len(names) > 1:
+        raise UserError("--gains applies to a single experiment, not 'all'")
     plot_dir = None
     if args.plot:
         plot_dir = Path(args.plot)
@@ -52,7 +58,7 @@ def run(args) -> int:
     all_claims = []
     for n in names:
         mod = get(n)
-        out = mod.run(seed=args.seed, quick=args.quick, config=args.config)
+        out = mod.run(seed=args.seed, quick=args.quick, config=args.config, gains=args.gains)
         all_claims.extend(out.claims)
         figures = mod.plot(out, plot_dir) if plot_dir is not None else []
         if not args.json:

@@ -68,7 +68,9 @@ def initial_state(sc: Scenario) -> np.ndarray:
     return from_paper(xp, NAME)
 
 
-def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
+def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
+    """The experiment; ``gains`` a controller config file (e.g. from ``mavobs tune``)
+    replacing the shipped one."""
     sc = load(config)
     out = Outcome(NAME)
     veh = load_vehicle(sc.vehicle)
@@ -80,7 +82,7 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
     lim = sc.settle_limit_s
     try:
         obs = common.observer(sc.observer, veh, mask=MASK_FULL)
-        ctl = common.controller(sc.controller, veh)
+        ctl = common.controller(sc.controller, veh, gains)
         tx, ty, tz = sc.target_m
         traj = common.trajectory(f"hold:{tx},{ty},{tz},0")
     except common.Missing as exc:

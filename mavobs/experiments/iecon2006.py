@@ -69,9 +69,9 @@ def initial_estimate(sc: Scenario) -> np.ndarray:
     return x
 
 
-def _run(sc, veh, T, noise_rel, seed, x_hat0=None):
+def _run(sc, veh, T, noise_rel, seed, x_hat0=None, gains=None):
     obs = common.observer(sc.observer, veh, mask=MASK_POSE)
-    ctl = common.controller(sc.controller, veh)
+    ctl = common.controller(sc.controller, veh, gains)
     traj = common.trajectory(sc.mission)
     x_hat0 = initial_estimate(sc) if x_hat0 is None else x_hat0
     return simulate(veh, obs, ctl, traj, zero_state(), x_hat0, T,
@@ -79,7 +79,9 @@ def _run(sc, veh, T, noise_rel, seed, x_hat0=None):
                     control_dt=sc.ts_s, noise_rel=noise_rel, seed=seed)
 
 
-def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
+def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
+    """The experiment; ``gains`` a controller config file (e.g. from ``mavobs tune``)
+    replacing the shipped one."""
     sc = load(config)
     out = Outcome(NAME)
     veh = load_vehicle(sc.vehicle)
@@ -88,7 +90,7 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
     c_track = f"helix tracked at Ts = {sc.ts_s:.4g} s"
     c_noise = f"still tracking with {sc.noise_rel:.0%} measurement noise"
     try:
-        clean = _run(sc, veh, T, 0.0, seed)
+        clean = _run(sc, veh, T, 0.0, seed, gains=gains)
     except common.Missing as exc:
         for c, p in ((c_fast, "observer reacts before the controller (Fig. 3)"),
                      (c_track, "good tracking (Fig. 3)"), (c_noise, "good performance")):
@@ -115,7 +117,7 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
     if sc.matched_start_check and not quick:
         # not a paper claim: the same loop with the observer started on the truth, to tell the
         # effect of the paper's initial estimation error from the loop's steady behaviour
-        m = _run(sc, veh, T, 0.0, seed, x_hat0=zero_state())
+        m = _run(sc, veh, T, 0.0, seed, x_hat0=zero_state(), gains=gains)
         out.runs["matched"] = m
         e_m = np.linalg.norm(m.pos_error, axis=1)
         rms_m = float(np.sqrt(np.mean(e_m[m.after(sc.track_from_frac * T)] ** 2)))
@@ -124,7 +126,7 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
         out.add("(extra) helix tracked with the observer started on the truth",
                 f"not in the paper; same tolerance {sc.track_tol_m:g} m",
                 f"RMS position error {rms_m * 100:.2f} cm", (not m.diverged) and rms_m < sc.track_tol_m)
-    noisy = _run(sc, veh, T, sc.noise_rel, seed)
+    noisy = _run(sc, veh, T, sc.noise_rel, seed, gains=gains)
     out.runs["noisy"] = noisy
     if noisy.diverged:
         out.add(c_noise, "good performance and robustness", f"diverged: {noisy.reason}", False)

@@ -79,7 +79,9 @@ def _trans_err(res) -> np.ndarray:
     return np.linalg.norm(np.concatenate([e[:, POS], e[:, VEL]], axis=1), axis=1)
 
 
-def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
+def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
+    """The experiment; ``gains`` a controller config file (e.g. from ``mavobs tune``)
+    replacing the shipped one."""
     sc = load(config)
     out = Outcome(NAME)
     veh = load_vehicle(sc.vehicle)
@@ -93,7 +95,7 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
         label = name.upper()
         try:
             obs = common.observer(name, veh, mask=MASK_POSE)
-            ctl = common.controller(sc.controller, veh)
+            ctl = common.controller(sc.controller, veh, gains)
             traj = common.trajectory(sc.mission)
         except common.Missing as exc:
             out.blocked(f"{label} + backstepping converge", "converge", str(exc))
@@ -138,7 +140,7 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
         rms_run[name] = float(metrics.rms(err))
         rms_after[name] = float(metrics.rms(err[res.after(tg)]))
     if sc.upward_check and not quick and sc.observers:
-        _upward_row(out, sc, veh, x0, x_hat0, T, tg, seed)
+        _upward_row(out, sc, veh, x0, x_hat0, T, tg, seed, gains)
     out.numbers["rms_run"] = rms_run
     out.numbers["rms_after_gust"] = rms_after
     for key, vals, what in (("run", rms_run, "over the run"),
@@ -156,7 +158,7 @@ def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
     return out
 
 
-def _upward_row(out, sc, veh, x0, x_hat0, T, tg, seed):
+def _upward_row(out, sc, veh, x0, x_hat0, T, tg, seed, gains):
     """The same run with the gust pointing up (+|F_z|): reported, not hidden."""
     name = sc.observers[0]
     fz = abs(sc.gust_force_n[2])
@@ -164,7 +166,7 @@ def _upward_row(out, sc, veh, x0, x_hat0, T, tg, seed):
              f"{veh.hover_thrust_n:.2f} N) a small steady z error remains")
     try:
         obs = common.observer(name, veh, mask=MASK_POSE)
-        ctl = common.controller(sc.controller, veh)
+        ctl = common.controller(sc.controller, veh, gains)
         traj = common.trajectory(sc.mission)
     except common.Missing as exc:
         out.blocked(claim, "small constant z error", str(exc))

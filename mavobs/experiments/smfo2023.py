@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavobs import metrics
+from mavobs.errors import UserError
 from mavobs.experiments import common
 from mavobs.experiments.claims import Outcome
 from mavobs.model.disturbances import InputDisturbance
@@ -153,7 +154,10 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
     return idx
 
 
-def run(seed: int = 0, quick: bool = False, config=None) -> Outcome:
+def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
+    """The experiment (open loop: no controller, so ``gains`` must be None)."""
+    if gains is not None:
+        raise UserError("smfo2023 runs open loop (no controller): --gains does not apply")
     sc = load(config)
     out = Outcome(NAME)
     veh = load_vehicle(sc.vehicle)

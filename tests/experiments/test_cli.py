@@ -40,3 +40,18 @@ def test_format_table_wraps_and_marks():
     text = format_table(rows)
     assert text.splitlines()[0].startswith("claim")
     assert "| NO" in text and "| yes" in text
+
+
+def test_gains_file_replaces_the_controller_config(tmp_path, capsys):
+    from mavobs.config import CONFIG_DIR
+
+    same = tmp_path / "smc_same.toml"
+    same.write_text((CONFIG_DIR / "controllers" / "smc.toml").read_text())
+    assert cli.main(["experiment", "ekbf_smc", "--quick", "--json"]) == 0
+    base = json.loads(capsys.readouterr().out)
+    assert cli.main(["experiment", "ekbf_smc", "--quick", "--json", "--gains", str(same)]) == 0
+    assert json.loads(capsys.readouterr().out) == base       # the shipped gains, same rows
+    assert cli.main(["experiment", "ekbf_smc", "--gains", str(tmp_path / "none.toml")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert cli.main(["experiment", "smfo2023", "--gains", str(same)]) == 2
+    assert "does not apply" in capsys.readouterr().err

@@ -22,18 +22,24 @@ def test_position_reaches_target(out):
 
 
 def test_attitude_settling(out):
-    # The paper: roll, pitch, yaw stabilised in under 2 s. NOT reproduced: with Table 2 gains the
-    # yaw surface decays at alpha6 = 1.68 1/s (2 % of a step needs ln(50)/1.68 = 2.3 s) and
-    # roll/pitch are pulled off zero by the position loop while it flies to (2, 2, 2). We assert
-    # that each angle does settle, within 2x the paper's bound, and that the rows say NO where
-    # the measured time exceeds 2 s.
+    # The paper: roll, pitch, yaw stabilised in under 2 s. NOT reproduced. Yaw, which no other
+    # loop disturbs: its surface starts at |s0| = (1 + alpha) pi/4 (psi = dpsi = pi/4) and the
+    # switching term drives it to zero at K rad/s^2, so it cannot even reach the surface before
+    # |s0| / K = 1.8 s with the shipped reading of Table 2 (yaw alpha 3.40, K 1.89), then decays
+    # at alpha. Roll and pitch are pulled off zero by the position loop while it flies to
+    # (2, 2, 2). We assert each angle settles within 2x the paper's bound, the yaw time is above
+    # its reaching bound (less 20 % for the boundary layer), and the rows say NO past 2 s.
+    from mavobs.controllers import load_controller_config
+
     sc = ekbf_smc.load()
     for a in ("roll", "pitch", "yaw"):
         ts = out.numbers[f"settle_{a}_s"]
         assert ts < 2 * sc.settle_limit_s, (a, ts)
         row = next(c for c in out.claims if c.claim.startswith(a))
         assert row.holds == (ts < sc.settle_limit_s)
-    assert out.numbers["settle_yaw_s"] >= math.log(50) / 1.68 - 0.2
+    g = load_controller_config("smc")
+    reach = (1 + g.alpha[2]) * sc.rotational_start / g.k[2]
+    assert out.numbers["settle_yaw_s"] > 0.8 * reach
 
 
 def test_ekbf_beats_the_noise(out):
