@@ -56,6 +56,9 @@ class Plant:
             d[i] = (di.channel, _SHAPES[di.shape], di.amplitude, di.period_s, di.start_s)
         self.idist = d
         self.env[K.E_WIND:K.E_WIND + 3] = self.wind_state.wind.mean_velocity_nwu()
+        # load (or compile) the kernel now, not at the first event of a real-time run
+        K.advance(0, 0, self.dt_us, self.loop_us, self.x, self.w, self.pv, self.lim, self.cfg,
+                  self.tgt, self.cst, self.env, self.gusts, self.idist)
 
     # --- parameters ---------------------------------------------------------------------
     def set_vehicle(self, vehicle: VehicleParams) -> None:

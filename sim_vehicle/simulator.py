@@ -74,6 +74,7 @@ class Simulator:
         self.wall_unix0 = time.time()
         self.next_slow_us = 0
         self.pending_texts: list[str] = []
+        self._after_ack: list = []
         self.stop = False
 
     # --- helpers ----------------------------------------------------------------------------
@@ -82,7 +83,9 @@ class Simulator:
             print(f"sim-vehicle: {s}", file=self.out, flush=True)
 
     def _status(self, s: str) -> None:
+        """An autopilot message: sent as STATUSTEXT with the next frame and printed."""
         self.pending_texts.append(s)
+        self.say(f"t={self.plant.t_us / 1e6:.3f}s {s}")
 
     def log_once(self, key: str, s: str) -> None:
         if key not in self._logged:
@@ -211,15 +214,23 @@ class Simulator:
 
     def _on_command_long(self, m, link, peer, t_us):
         p = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
+        self._after_ack = []
         res = self.command(int(m.command), p, link, t_us)
         self.send(mavlink.MAVLink_command_ack_message(m.command, res, 0, 0,
                                                       m.get_srcSystem(), m.get_srcComponent()), link)
+        for msg in self._after_ack:        # replies follow the ACK, as ArduPilot queues them
+            self.send(msg, link)
+        self._after_ack = []
 
     def _on_command_int(self, m, link, peer, t_us):
         p = [m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z]
+        self._after_ack = []
         res = self.command(int(m.command), p, link, t_us)
         self.send(mavlink.MAVLink_command_ack_message(m.command, res, 0, 0,
                                                       m.get_srcSystem(), m.get_srcComponent()), link)
+        for msg in self._after_ack:        # replies follow the ACK, as ArduPilot queues them
+            self.send(msg, link)
+        self._after_ack = []
 
     def command(self, cmd: int, p, link, t_us: int) -> int:
         """MAV_CMD_* -> MAV_RESULT; unknown commands are UNSUPPORTED."""
@@ -243,7 +254,8 @@ class Simulator:
         if cmd == C.MAV_CMD_GET_MESSAGE_INTERVAL:
             if not math.isfinite(p[0]):
                 return AP.DENIED
-            self.send(mavlink.MAVLink_message_interval_message(int(p[0]), self.telem.interval_of(int(p[0]))), link)
+            self._after_ack.append(mavlink.MAVLink_message_interval_message(
+                int(p[0]), self.telem.interval_of(int(p[0]))))
             return AP.ACCEPTED
         if cmd == C.MAV_CMD_REQUEST_MESSAGE:
             if not math.isfinite(p[0]):
@@ -259,7 +271,7 @@ class Simulator:
         name = MSG_NAME.get(msgid)
         if name is None or (name not in STREAMABLE and name not in ONE_SHOT):
             return AP.UNSUPPORTED
-        self.send(self.telem.build(name, t_us), link)
+        self._after_ack.append(self.telem.build(name, t_us))
         return AP.ACCEPTED
 
     def _on_request_data_stream(self, m, link, peer, t_us):
