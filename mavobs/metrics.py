@@ -18,8 +18,10 @@ moment and the second central moment of the reconstruction error::
 
 so that MSE = SPM + FPM^2 exactly. The paper's Table 3 does NOT satisfy that identity (e.g.
 xi_1: MSE 2.669, FPM -0.132, SPM 5.052), so the paper must compute its moments on something
-else (its Figures 15-17 show them as running curves); our numbers are comparable with each other,
-not with the paper's absolute values. BQR (the paper's "Best Quality of Reconstruction") names
+else (its Figures 15-17 show them as running curves). Its values fit the moments of the
+reconstructed signal itself (SPM = A^2/2 for a sine of amplitude A = 3.2, A^2 for a square,
+A^2/3 for a sawtooth), but the amplitudes are not printed; the smfo2023 experiment prints that
+reading beside ours. Our numbers are comparable with each other, not with the paper's values. BQR (the paper's "Best Quality of Reconstruction") names
 the observer whose MSE and SPM are both the smaller.
 """
 

@@ -146,6 +146,8 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
                 "spm": float(metrics.spm(e)), "settle_s": settle_time(res.t, e, res.xi[:, ch], sc),
                 "mse_after_5s": float(metrics.mse(e[res.after(5.0)])) if T > 5.0 else float("nan"),
                 "mse_zero_estimate": float(metrics.mse(res.xi[:, ch])),
+                # the other reading of the paper's FPM/SPM: moments of xi_hat itself
+                "fpm_signal": float(metrics.fpm(xh)), "spm_signal": float(metrics.spm(xh)),
             }
         r = idx[shape]
         if all(isinstance(r.get(n), dict) for n in ("smco", "smfo")):
@@ -213,8 +215,12 @@ def table3(idx, sc: Scenario, T: float, note: str = "") -> str:
             lines.append(f"{'':14s}ours  {c['mse']:>10.4g}/{f['mse']:<10.4g} {c['fpm']:>10.4g}/"
                          f"{f['fpm']:<10.4g} {c['spm']:>10.4g}/{f['spm']:<10.4g}  "
                          f"{r.get('bqr', '?')}")
+            lines.append(f"{'':14s}xi^   {'':21s} {c['fpm_signal']:>10.4g}/{f['fpm_signal']:<10.4g} "
+                         f"{c['spm_signal']:>10.4g}/{f['spm_signal']:<10.4g}  (moments of xi_hat)")
         else:
             lines.append(f"{'':14s}ours  (blocked)")
+    lines.append("ours: MSE, FPM, SPM of the error xi_hat - xi (mavobs.metrics); xi^: FPM, SPM of "
+                 "the reconstruction itself (the paper's SPM > MSE suggests this reading)")
     return "\n".join(lines)
 
 
