@@ -89,5 +89,5 @@ class InjectionObserver:
             x, ya, y, u, self._pv, self.mask, self._is_angle, self._src1, self._g1, self._src2,
             self._g2, self._mode, self._bl, dt, n_substeps(dt, self._h_max), self._work, innov)
         self._x = x
-        self._y_prev = y
+        self._y_prev = y.copy()
         return Estimate(x=x.copy(), P=None, innovation=innov, disturbance=None)

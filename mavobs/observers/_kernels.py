@@ -381,3 +381,42 @@ def sliding_observer_step(x, xi, ya, yb, du, A, B, Gl, Q2, is_angle, rho, d2n, a
                 x[i] += ha * acc[i]
         for i in range(n):
             xi[i] += a_f * (v[i] - xi[i])
+
+
+# --- paper 3's discrete observer (iecon2006 eq. 10) -----------------------------------------
+@numba.njit(cache=True)
+def iecon_observer_step(x, y_prev, has_prev, u, pv, p1, p2, ts, qidx, dqidx, mask, is_angle,
+                        dt, work):
+    """x^(k) = x^(k-1) + dt f(x^(k-1), u) + Delta^-1 H(dt) (y(k-1) - C x^(k-1)), in place.
+
+    Per channel c (paper order, state indices qidx[c], dqidx[c]) with r = dt / ts and poles
+    p1^r, p2^r: gain 2 - p1^r - p2^r on q and (1 - p1^r)(1 - p2^r)/dt on dq (see
+    iecon2006.py); a measured rate adds (1 - p1^r) e_dq. ``work`` (2, 12) scratch."""
+    xdot = work[0]
+    e = work[1]
+    for i in range(6):
+        e[i] = 0.0
+    deriv_into(x, u, pv, e[:6], xdot)
+    if has_prev:
+        for i in range(12):
+            if mask[i]:
+                d = y_prev[i] - x[i]
+                if is_angle[i]:
+                    d = _wrap(d)
+                e[i] = d
+            else:
+                e[i] = 0.0
+    for i in range(12):
+        x[i] += dt * xdot[i]
+    if has_prev:
+        r = dt / ts
+        for c in range(qidx.shape[0]):
+            q = qidx[c]
+            dq = dqidx[c]
+            a = p1[c] ** r
+            b = p2[c] ** r
+            if mask[q]:
+                x[q] += (2.0 - a - b) * e[q]
+                x[dq] += (1.0 - a) * (1.0 - b) / dt * e[q]
+            if mask[dq]:
+                x[dq] += (1.0 - a) * e[dq]

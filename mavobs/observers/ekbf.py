@@ -141,5 +141,5 @@ class EKBF:
             raise ObserverInputError("ekbf: innovation covariance lost positive definiteness "
                                      "(diverged); state left unchanged, call reset()")
         self._x, self._P = x, P
-        self._y_prev = y
+        self._y_prev = y.copy()
         return Estimate(x=x.copy(), P=P.copy(), innovation=innov, disturbance=None)

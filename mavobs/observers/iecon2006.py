@@ -44,8 +44,8 @@ import numpy as np
 
 from mavobs import config as _config
 from mavobs.model import state as S
-from mavobs.model.kernels import deriv_into
-from mavobs.observers._common import (innovation, mask_or_default, positive, resolve_config,
+from mavobs.observers import _kernels
+from mavobs.observers._common import (ANGLE_IDX, mask_or_default, positive, resolve_config,
                                       resolve_vehicle)
 from mavobs.observers.base import Estimate, check_step_args, check_x0
 
@@ -110,10 +110,11 @@ class IECON2006Observer:
         self._p2 = np.asarray(cfg.poles2, dtype=float)
         #: H1, H2 diagonals at the design period Ts (paper order)
         self.h1, self.h2 = gain_h(cfg.theta, cfg.ts_s, self._p1, self._p2)
-        self._q_meas = self.mask[Q_ORDER]
-        self._dq_meas = self.mask[DQ_ORDER]
-        self._zero6 = np.zeros(6)
-        self._xdot = np.zeros(S.N_STATE)
+        self._qidx = np.ascontiguousarray(Q_ORDER, dtype=np.int64)
+        self._dqidx = np.ascontiguousarray(DQ_ORDER, dtype=np.int64)
+        self._is_angle = np.zeros(S.N_STATE, dtype=np.bool_)
+        self._is_angle[ANGLE_IDX] = True
+        self._work = np.zeros((2, S.N_STATE))
         self.reset(np.zeros(S.N_STATE))
 
     def reset(self, x0, P0=None) -> None:
@@ -135,19 +136,14 @@ class IECON2006Observer:
 
     def step(self, y, u, dt) -> Estimate:
         y, u, dt = check_step_args(y, u, dt, self.mask)
-        x = self._x
-        deriv_into(x, u, self._pv, self._zero6, self._xdot)
-        x_new = x + dt * self._xdot                      # Euler model, eq. 10
-        if self._y_prev is not None:
-            e = innovation(self._y_prev, x, self.mask)   # y(k-1) - C x^(k-1)
-            gq, gdq = self.correction_gains(dt)
-            eq = e[Q_ORDER]
-            x_new[Q_ORDER] += np.where(self._q_meas, gq * eq, 0.0)
-            x_new[DQ_ORDER] += np.where(self._q_meas, gdq * eq, 0.0)
-            # rate measured too (beyond the paper): first-order correction (1 - p) on dq
-            r = dt / self.config.ts_s
-            x_new[DQ_ORDER] += np.where(self._dq_meas, (1.0 - self._p1**r) * e[DQ_ORDER], 0.0)
-        self._x = x_new
+        x = self._x.copy()
+        has_prev = self._y_prev is not None
+        _kernels.iecon_observer_step(
+            x, self._y_prev if has_prev else y, has_prev, u, self._pv, self._p1, self._p2,
+            self.config.ts_s, self._qidx, self._dqidx, self.mask, self._is_angle, dt,
+            self._work)
+        self._x = x
         self._y_prev = y.copy()
-        return Estimate(x=x_new.copy(), P=None, innovation=innovation(y, x_new, self.mask),
-                        disturbance=None)
+        innov = np.empty(S.N_STATE)
+        _kernels.innovation_into(y, x, self.mask, self._is_angle, innov)
+        return Estimate(x=x.copy(), P=None, innovation=innov, disturbance=None)

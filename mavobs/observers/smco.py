@@ -165,5 +165,5 @@ class SMCO:
             raise ObserverInputError(f"{self.name}: estimate diverged; state left unchanged")
         innov = y - self._x
         innov[ANGLE_IDX] = wrap_angle(innov[ANGLE_IDX])
-        self._x, self._xi, self._y_prev = x, xi, y
+        self._x, self._xi, self._y_prev = x, xi, y.copy()
         return Estimate(x=x.copy(), P=None, innovation=innov, disturbance=xi.copy())

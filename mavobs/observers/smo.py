@@ -7,7 +7,9 @@ OCR garbling of sign): per channel pair (q, dq)
 
 Error (e = x - x^): de_q = e_dq - lambda1 sign(e_q), de_dq = g - lambda2 sign(e_q).
 Step 1 (eq. 32): V1 = e_q^2/2, dV1 = e_q e_dq - lambda1 |e_q| < 0 while lambda1 > |e_dq|,
-so e_q reaches the surface e_q = 0 within t1 <= |e_q(0)| / (lambda1 - max|e_dq|).
+so e_q reaches the surface e_q = 0 within t1 <= |e_q(0)| / (lambda1 - max|e_dq|). (During
+reaching e_dq moves by lambda2 per second; if it arrives with |e_dq| > lambda1 the error
+crosses the surface and reaches it again: it stays once |e_dq| < lambda1, tested.)
 Step 2: on the surface the equivalent injection is sign(e_q)_eq = e_dq / lambda1, so
 de_dq = g - (lambda2/lambda1) e_dq: e_dq decays at the rate lambda2/lambda1, which must
 dominate |g| (the text's condition lambda2/lambda1 > |g1|; it says "finite time", the

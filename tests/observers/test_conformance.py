@@ -90,3 +90,21 @@ def test_shipped_config_loads_and_unknown_keys_fail(name):
     assert config.load(cls, "observers", name) == obs.config
     with pytest.raises(config.ConfigError):
         make_observer(name, VEHICLE, config={"no_such_key": 1})
+
+
+@pytest.mark.parametrize("name", OBSERVERS)
+def test_observer_keeps_no_reference_to_callers_arrays(name):
+    a, b = make_observer(name, VEHICLE), make_observer(name, VEHICLE)
+    x0 = S.hover_state((0.0, 0.0, 1.0))
+    a.reset(x0)
+    b.reset(x0)
+    for k in range(5):
+        y, u = _inputs(k)
+        ya, ua = y.copy(), u.copy()
+        ea = a.step(ya, ua, 0.02)
+        eb = b.step(y, u, 0.02)
+        ya[:] = 99.0                       # the caller reuses its buffers
+        ua[:] = 0.0
+        ea.x[:] = -5.0                     # and scribbles on the estimate
+        np.testing.assert_array_equal(a.x, b.x)
+        assert np.all(np.isfinite(a.x))

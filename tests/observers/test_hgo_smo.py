@@ -70,7 +70,11 @@ def test_smo_reaches_the_sliding_surface_within_its_bound():
         k = int(np.argmax(inside))
         assert inside[k], f"{S.STATE_NAMES[q]} never reached the surface"
         assert t[k] <= bound + dt, (S.STATE_NAMES[q], t[k], bound)
-        assert np.all(np.abs(e[k:, q]) <= band)            # stays on it (sliding)
+        # once on the surface with lambda1 > |e_dq| (eq. 32's condition) it stays there
+        ok = inside & (np.abs(e[:, dq]) < 0.8 * lam1)
+        j = int(np.argmax(ok))
+        assert ok[j] and t[j] < 1.0
+        assert np.all(np.abs(e[j:, q]) <= band)
         # on the surface e_dq decays at lambda2/lambda1 = 10 1/s
         assert abs(e[-1, dq]) < 0.05 * edq0
 
