@@ -50,7 +50,7 @@ def check_update_args(t, x_hat, ref, dt) -> tuple[np.ndarray, float]:
     x = np.asarray(x_hat, dtype=float)
     if x.shape != (S.N_STATE,):
         raise ControllerInputError(f"estimate x_hat must have shape ({S.N_STATE},), got {x.shape}")
-    if not np.all(np.isfinite(x)):
+    if not math.isfinite(float(x.sum())):   # any NaN or inf makes the sum non-finite
         bad = [S.STATE_NAMES[i] for i in np.flatnonzero(~np.isfinite(x))]
         raise ControllerInputError(f"estimate has NaN or inf in {', '.join(bad)}: "
                                    "refusing to compute a command")
@@ -63,8 +63,9 @@ def check_update_args(t, x_hat, ref, dt) -> tuple[np.ndarray, float]:
         raise ControllerInputError(f"t and dt must be numbers, got {t!r}, {dt!r}") from None
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(tf)):
         raise ControllerInputError(f"dt must be finite and > 0 seconds and t finite, got dt={dt}")
-    if not (np.all(np.isfinite(ref.pos_m)) and np.all(np.isfinite(ref.vel_m_s))
-            and np.all(np.isfinite(ref.acc_m_s2)) and math.isfinite(ref.yaw_rad)):
+    total = (float(ref.pos_m.sum()) + float(ref.vel_m_s.sum()) + float(ref.acc_m_s2.sum())
+             + ref.yaw_rad + ref.yaw_rate_rad_s + ref.yaw_acc_rad_s2)
+    if not math.isfinite(total):
         raise ControllerInputError("reference has NaN or inf")
     return x, dt
 
@@ -143,6 +144,8 @@ class Allocator:
         self.thrust_min_n = max(limits.thrust_min_frac * tmax, 4 * self.b * self.w2min)
         self.thrust_max_n = min(limits.thrust_max_frac * tmax, 4 * self.b * self.w2max)
         self.cols = [[float(self.minv[i, j]) for j in range(4)] for i in range(4)]
+        self._lb = vehicle.arm_m * self.b
+        self._d = vehicle.drag_coeff_n_m_s2
 
     def _scale(self, base, delta) -> float:
         s = 1.0
@@ -164,10 +167,12 @@ class Allocator:
         base = [base[i] + s * drp[i] for i in range(4)]
         dy = [c[i][3] * tz for i in range(4)]
         sy = self._scale(base, dy)
-        w2 = [min(max(base[i] + sy * dy[i], self.w2min), self.w2max) for i in range(4)]
-        wrench = self.mixer @ np.array(w2)
-        w = [math.sqrt(v) for v in w2]
-        return wrench, w[1] + w[3] - w[0] - w[2]
+        lo, hi = self.w2min, self.w2max
+        w1, w2, w3, w4 = (min(max(base[i] + sy * dy[i], lo), hi) for i in range(4))
+        # = mixer_matrix(p) @ w^2, written out (paper 2 eq. 7)
+        wrench = np.array([self.b * (w1 + w2 + w3 + w4), self._lb * (w4 - w2),
+                           self._lb * (w3 - w1), self._d * (w2 + w4 - w1 - w3)])
+        return wrench, math.sqrt(w2) + math.sqrt(w4) - math.sqrt(w1) - math.sqrt(w3)
 
 
 def wrap_pi(a: float) -> float:

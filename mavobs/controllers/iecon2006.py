@@ -142,18 +142,25 @@ class Iecon2006:
         return self._law(float(t), x, ref, dt)
 
     # the reference y_ref(k + i) needs the trajectory at future samples: use its Taylor
-    # expansion from the analytic derivatives (exact for polynomials up to degree 4)
+    # expansion from the analytic derivatives (exact for polynomials up to degree 4; for the
+    # helix at k + 4 the remainder is r (w h)^5 / 120 = 4e-5 m)
     @staticmethod
-    def _future(ref: Reference, h: float) -> list[float]:
-        return (ref.pos_m + h * ref.vel_m_s + h * h / 2 * ref.acc_m_s2
-                + h**3 / 6 * ref.jerk_m_s3 + h**4 / 24 * ref.snap_m_s4).tolist()
+    def _future(ref: Reference, T: float, n: int) -> list[list[float]]:
+        p, v, a = ref.pos_m.tolist(), ref.vel_m_s.tolist(), ref.acc_m_s2.tolist()
+        j, s = ref.jerk_m_s3.tolist(), ref.snap_m_s4.tolist()
+        out = []
+        for i in range(n):
+            h = i * T
+            c2, c3, c4 = h * h / 2, h**3 / 6, h**4 / 24
+            out.append([p[k] + h * v[k] + c2 * a[k] + c3 * j[k] + c4 * s[k] for k in range(3)])
+        return out
 
     def _law(self, t: float, x: np.ndarray, ref: Reference, T: float) -> Command:
         L1, L2, L3, L4 = self.gains(T)
         p, pv = self.vehicle, self._pv
         m, g = p.mass_kg, p.g_m_s2
         X, Y, Z, vx, vy, vz, phi, th, psi, dphi, dth, dpsi = x.tolist()
-        fut = [self._future(ref, i * T) for i in range(5)]
+        fut = self._future(ref, T, 5)
         psir = [ref.yaw_rad + i * T * ref.yaw_rate_rad_s + (i * T) ** 2 / 2 * ref.yaw_acc_rad_s2
                 for i in range(3)]
         # --- Z chain (r = 1): z3 = [Z(k), Z(k+1)]

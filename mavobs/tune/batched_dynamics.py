@@ -18,18 +18,24 @@ def deriv_batch(X: np.ndarray, U: np.ndarray, pv: np.ndarray,
     cph, sph = np.cos(X[:, 6]), np.sin(X[:, 6])
     cth, sth = np.cos(X[:, 7]), np.sin(X[:, 7])
     cps, sps = np.cos(X[:, 8]), np.sin(X[:, 8])
-    u1, om = U[:, 0], U[:, 4]
-    d = np.zeros(6) if dist is None else dist
-    d = np.broadcast_to(d, (X.shape[0], 6))
+    um = U[:, 0] / m
+    om = U[:, 4]
+    cs = cph * sth
     out = np.empty_like(X)
     out[:, 0:3] = X[:, 3:6]
-    out[:, 3] = ((cph * sth * cps + sph * sps) * u1 - pv[9] * vx - pv[15] * vx * np.abs(vx) + d[:, 0]) / m
-    out[:, 4] = ((cph * sth * sps - sph * cps) * u1 - pv[10] * vy - pv[16] * vy * np.abs(vy) + d[:, 1]) / m
-    out[:, 5] = (cph * cth * u1 - pv[11] * vz - pv[17] * vz * np.abs(vz) + d[:, 2]) / m - g
+    out[:, 3] = (cs * cps + sph * sps) * um - (pv[9] + pv[15] * np.abs(vx)) / m * vx
+    out[:, 4] = (cs * sps - sph * cps) * um - (pv[10] + pv[16] * np.abs(vy)) / m * vy
+    out[:, 5] = cph * cth * um - (pv[11] + pv[17] * np.abs(vz)) / m * vz - g
     out[:, 6:9] = X[:, 9:12]
-    out[:, 9] = ((iy - iz) * q * r + jr * q * om + U[:, 1] - pv[12] * p + d[:, 3]) / ix
-    out[:, 10] = ((iz - ix) * p * r - jr * p * om + U[:, 2] - pv[13] * q + d[:, 4]) / iy
-    out[:, 11] = ((ix - iy) * p * q + U[:, 3] - pv[14] * r + d[:, 5]) / iz
+    out[:, 9] = ((iy - iz) * q * r + jr * q * om + U[:, 1] - pv[12] * p) / ix
+    out[:, 10] = ((iz - ix) * p * r - jr * p * om + U[:, 2] - pv[13] * q) / iy
+    out[:, 11] = ((ix - iy) * p * q + U[:, 3] - pv[14] * r) / iz
+    if dist is not None:
+        d = np.broadcast_to(dist, (X.shape[0], 6))
+        out[:, 3:6] += d[:, 0:3] / m
+        out[:, 9] += d[:, 3] / ix
+        out[:, 10] += d[:, 4] / iy
+        out[:, 11] += d[:, 5] / iz
     return out
 
 

@@ -17,7 +17,7 @@ from mavobs.model.params import VehicleParams
 def _sw(s: np.ndarray, width: float) -> np.ndarray:
     if width <= 0.0:
         return np.sign(s)
-    return np.clip(s / width, -1.0, 1.0)
+    return np.minimum(np.maximum(s * (1.0 / width), -1.0), 1.0)
 
 
 def _wrap(a):
@@ -36,6 +36,7 @@ class BatchSmc:
         if self.params.ndim != 2 or self.params.shape[1] != 12:
             raise ValueError(f"params must have shape (N, 12), got {self.params.shape}")
         self.n = self.params.shape[0]
+        self._pt = np.ascontiguousarray(self.params.T)   # (12, N): one contiguous row per gain
         a = Allocator(vehicle, config.limits)
         self.minv = a.minv
         self.mixer = a.mixer
@@ -70,16 +71,15 @@ class BatchSmc:
         return self.fp, v, -w * w * e - 2.0 * w * v
 
     def _scale(self, base, delta):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            up = np.where(delta > 0, (self.w2max - base) / delta, np.inf)
-            dn = np.where(delta < 0, (self.w2min - base) / delta, np.inf)
-        return np.clip(np.minimum(up, dn).min(axis=1, initial=1.0), 0.0, 1.0)
+        """Largest s in [0, 1] with w2min <= base + s delta <= w2max in every column."""
+        room = np.where(delta > 0, self.w2max - base, self.w2min - base)
+        pos = delta != 0
+        ratio = np.divide(room, delta, out=np.ones_like(base), where=pos)
+        return np.maximum(np.minimum(ratio.min(axis=1), 1.0), 0.0)
 
     def update(self, t: float, X: np.ndarray, ref: Reference, dt: float):
         """-> (wrench (N, 4) achievable, omega_r (N,)) for states X (N, 12)."""
-        P = self.params
-        ar, ap, ayw, az_, ax_, ayy = (P[:, i] for i in range(6))
-        kr, kp, kyw, kz, kx, kyy = (P[:, 6 + i] for i in range(6))
+        ar, ap, ayw, az_, ax_, ayy, kr, kp, kyw, kz, kx, kyy = self._pt
         w = self.w
         pv = self.pv
         m, g = pv[0], pv[8]
@@ -93,7 +93,7 @@ class BatchSmc:
         ay = ra[1] + ayy * dey + kyy * _sw(sy, w[5]) + (pv[10] * vy + pv[16] * vy * np.abs(vy)) / m
         az = ra[2] + az_ * dez + kz * _sw(sz, w[3]) + (pv[11] * vz + pv[17] * vz * np.abs(vz)) / m
         u1 = m * (g + az) / np.maximum(np.cos(phi) * np.cos(th), MIN_TILT_COS)
-        u1 = np.clip(u1, self.tmin, self.tmax)
+        u1 = np.minimum(np.maximum(u1, self.tmin), self.tmax)
         # thrust direction -> desired roll, pitch (common.tilt_from_thrust_direction)
         ux, uy = m * ax / u1, m * ay / u1
         n = np.hypot(ux, uy)
@@ -101,8 +101,9 @@ class BatchSmc:
         f = np.where(n > lim, lim / np.where(n > 0, n, 1.0), 1.0)
         ux, uy = ux * f, uy * f
         sps, cps = np.sin(psi), np.cos(psi)
-        phi_d = np.arcsin(np.clip(ux * sps - uy * cps, -lim, lim))
-        th_d = np.arcsin(np.clip((ux * cps + uy * sps) / np.cos(phi_d), -lim, lim))
+        phi_d = np.arcsin(np.minimum(np.maximum(ux * sps - uy * cps, -lim), lim))
+        st = (ux * cps + uy * sps) / np.cos(phi_d)
+        th_d = np.arcsin(np.minimum(np.maximum(st, -lim), lim))
         pc, dc, ddc = self._filter(np.stack([phi_d, th_d], axis=1), dt)
         ephi, dephi = pc[:, 0] - phi, dc[:, 0] - dphi
         eth, deth = pc[:, 1] - th, dc[:, 1] - dth
@@ -122,7 +123,8 @@ class BatchSmc:
         drp = tx[:, None] * c[:, 1] + ty[:, None] * c[:, 2]
         base = base + self._scale(base, drp)[:, None] * drp
         dy = tz[:, None] * c[:, 3]
-        w2 = np.clip(base + self._scale(base, dy)[:, None] * dy, self.w2min, self.w2max)
+        w2 = np.minimum(np.maximum(base + self._scale(base, dy)[:, None] * dy, self.w2min),
+                        self.w2max)
         wrench = w2 @ self.mixer.T
         ws = np.sqrt(w2)
         self.om = ws[:, 1] + ws[:, 3] - ws[:, 0] - ws[:, 2]

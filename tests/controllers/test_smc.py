@@ -92,3 +92,14 @@ def test_sign_switching_config_also_reaches_target(simulate):
 def test_eq24_reading_has_slow_roll():
     cfg = load_controller_config("smc", "smc_eq24")
     assert cfg.alpha[0] == 0.60
+
+
+def test_shipped_ga_tuned_gains_settle_all_attitudes_under_2s(simulate):
+    """configs/controllers/smc_ga.toml is the output of `mavobs tune smc` (50 x 50, seed 0)."""
+    ctrl = make_controller("smc", "ekbf_smc", "smc_ga")
+    r = simulate(ctrl, make_trajectory("hold:2,2,2"), _paper2_start(), 8.0, 0.002)
+    band = 0.02 * math.pi / 4
+    err = r["att"] - r["x"][:, S.ATT]
+    assert max(settling_time(r["t"], err[:, j], band) for j in range(3)) < 2.0
+    np.testing.assert_allclose(r["x"][-1, [S.Y, S.Z]], [2, 2], atol=0.02)
+    assert abs(r["x"][-1, S.X] - 2) < 0.15     # its x surface is slow (alpha_x 0.26)
