@@ -8,8 +8,10 @@ All 12 states are measured (H = I12) with white noise of the paper's R = diag(1e
 the zero state ("estimate_start" in configs/experiments/ekbf_smc.toml) with its own P0.
 
 Claims (DIGEST.md, paper 2): roll, pitch and yaw settle (2 % band of the pi/4 step, see
-:func:`mavobs.metrics.settling_time`) in under 2 s; the position reaches the target; the EKBF
-estimate is better than the raw measurement (the paper's Figs. 4-5, "good estimation").
+:func:`mavobs.metrics.settling_time`) in under 2 s -- read two ways: the angle back to level
+(the paper's "desired angles 0"), and the angle's error to the attitude the SMC commands (the
+inner loop, as tests/controllers/test_smc.py reads it); the position reaches the target; the
+EKBF estimate is better than the raw measurement (the paper's Figs. 4-5, "good estimation").
 """
 
 from __future__ import annotations
@@ -104,6 +106,17 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
         out.numbers[f"settle_{a}_s"] = ts
         out.add(f"{a} settles ({sc.settle_band:.0%} band of the pi/4 step) in < {lim:g} s",
                 f"< {lim:g} s (Fig. 2)", f"{ts:.2f} s", ts < lim)
+    # second reading (the controller tests' one): each angle's error to the attitude the SMC
+    # commands (the position loop's desired roll/pitch, the reference yaw), same 2 % band of
+    # pi/4 -- the inner loop's settling, not the vehicle's return to level
+    band = sc.settle_band * abs(sc.rotational_start)
+    for j, (a, k) in enumerate(angles):
+        err = res.att_target[:, j] - res.x[:, k]
+        ts = metrics.settling_time(res.t, err, 0.0, start=sc.rotational_start, band=sc.settle_band)
+        out.numbers[f"settle_cmd_{a}_s"] = ts
+        out.add(f"(inner loop) {a} error to the commanded attitude within {band:.3f} rad in "
+                f"< {lim:g} s", f"< {lim:g} s (Fig. 2, read as attitude tracking)", f"{ts:.2f} s",
+                ts < lim)
     perr = float(np.linalg.norm(res.pos_error[-1]))
     ts_pos = [metrics.settling_time(res.t, res.x[:, i], sc.target_m[i], band=sc.settle_band)
               for i in range(3)]

@@ -44,3 +44,13 @@ def test_attitude_settling(out):
 
 def test_ekbf_beats_the_noise(out):
     assert out.numbers["est_over_meas_rms_max"] < 0.5
+
+
+def test_inner_loop_reading(out):
+    # Read as attitude TRACKING (each angle's error to the attitude the SMC commands), roll and
+    # pitch settle under the paper's 2 s with the EKBF in the loop; yaw is the same as above
+    # (its command is the constant reference), so it stays above 2 s.
+    sc = ekbf_smc.load()
+    assert out.numbers["settle_cmd_roll_s"] < sc.settle_limit_s
+    assert out.numbers["settle_cmd_pitch_s"] < sc.settle_limit_s
+    assert out.numbers["settle_cmd_yaw_s"] == pytest.approx(out.numbers["settle_yaw_s"], abs=0.01)
