@@ -54,6 +54,7 @@ class _Acc:
     u_target: list = field(default_factory=list)
     last_servo: np.ndarray | None = None
     last_target: np.ndarray | None = None
+    servo_msg: object = None            # latest SERVO_OUTPUT_RAW not yet converted
     n_servo: int = 0
     n_target: int = 0
 
@@ -125,8 +126,7 @@ class Collector:
             if getattr(msg, "port", 0) == 0:
                 acc = self._get(sysid)
                 acc.n_servo += 1
-                u = inputs_from_servo(msg, self.vehicle)
-                acc.last_servo = u
+                acc.servo_msg = msg          # converted when a measurement needs it
             return
         if t == "ATTITUDE_TARGET":
             acc = self._get(sysid)
@@ -144,6 +144,10 @@ class Collector:
         acc.fresh.append(m.fresh)
         acc.have.append(m.have)
         acc.pos_src.append(_POS_CODES.get(m.position_source, 0))
+        if acc.servo_msg is not None:
+            u = inputs_from_servo(acc.servo_msg, self.vehicle)
+            acc.last_servo = self._nan5 if u is None else u
+            acc.servo_msg = None
         acc.u_servo.append(self._nan5 if acc.last_servo is None else acc.last_servo)
         acc.u_target.append(self._nan5 if acc.last_target is None else acc.last_target)
 

@@ -71,6 +71,20 @@ class _TlogFile(mavutil.mavlogfile):
         self.record_start = self.f.tell()
         super().pre_message()
 
+    def post_message(self, msg):
+        """What replay needs of ``mavlogfile.post_message``: the tlog stamp on the message and
+        the last message/stamp that ``pre_message``'s garbage-stamp scan reads. The link
+        bookkeeping of ``mavfile.post_message`` (per-system message tables, sequence loss,
+        flight mode) is not needed for a log and is skipped."""
+        t = self._timestamp
+        msg._posted = True
+        msg._timestamp = t
+        msg._link = self._link
+        self.timestamp = t
+        self._last_message = msg
+        if msg._type != "BAD_DATA":
+            self._last_timestamp = t
+
 
 def check_path(path: str) -> None:
     """One clear error for a missing, unreadable, directory or empty path."""
@@ -102,16 +116,20 @@ def read_tlog(path: str, damage: Damage | None = None,
     except OSError as exc:
         raise ReplayError(f"{path}: cannot open ({exc.strerror or exc})") from None
     stamps = dmg._stamps
-    n = 0
+    append = stamps.append
+    recv = tlog.recv_msg
+    n = decoded = decoded_bytes = 0
+    last_err_pos = -1
     try:
         while True:
-            start = tlog.f.tell()
             try:
-                msg = tlog.recv_msg()
+                msg = recv()
             except Exception:                     # pymavlink raised on odd bytes: count, go on
                 dmg.decode_errors += 1
-                if tlog.f.tell() == start:
+                pos = tlog.f.tell()
+                if pos == last_err_pos or pos >= dmg.file_bytes:
                     break
+                last_err_pos = pos
                 continue
             if msg is None:
                 rest = dmg.file_bytes - tlog.record_start
@@ -120,22 +138,24 @@ def read_tlog(path: str, damage: Damage | None = None,
             n += 1
             if progress is not None and n % progress_every == 0:
                 progress(tlog.f.tell())
-            mtype = msg.get_type()
+            mtype = msg._type
             if mtype == "BAD_DATA":
                 dmg.add_bad(msg)
-                if dmg.decoded == 0 and tlog.f.tell() > PROBE_BYTES:
+                if decoded == 0 and tlog.f.tell() > PROBE_BYTES:
                     raise NotATlogError(f"{path}: not a tlog: no MAVLink packet in the first "
                                         f"{PROBE_BYTES // 1024} KiB{_sniff(path)}")
                 continue
-            dmg.records += 1
-            dmg.decoded += 1
-            dmg.decoded_bytes += len(msg.get_msgbuf()) + 8
-            stamps.append(msg._timestamp)
+            decoded += 1
+            decoded_bytes += len(msg._msgbuf) + 8
+            append(msg._timestamp)
             if mtype.startswith("UNKNOWN_"):
                 dmg.unknown_ids[msg.get_msgId()] += 1
             yield msg
     finally:
         tlog.close()
+        dmg.decoded += decoded
+        dmg.records += decoded
+        dmg.decoded_bytes += decoded_bytes
         if progress is not None:
             progress(dmg.file_bytes)
     if dmg.decoded < MIN_DECODED and dmg.decoded < 0.01 * max(dmg.records, 1):
