@@ -4,7 +4,11 @@ throttle that holds hover is refined from the vertical tracking error by a slow 
 
     d(h)/dt = h0 * (k_i * e_z + k_v * e_vz),     e_z = z_ref - z,  e_vz = vz_ref - vz  (NWU, m)
 
-bounded to h0 * [1 - max_dev, 1 + max_dev]. It acts like the integral term a backstepping or
+bounded to h0 * [1 - max_dev, 1 + max_dev]. In acceleration terms the integral gain is
+g * k_i (about 10 m/s^2 per m s with the default), well inside what the backstepping and SMC
+altitude loops (stiffness ~ 60 1/s^2, damping ~ 16 1/s) keep stable, and it settles in a few
+seconds. The speed term is off by default: an observer's velocity estimate is biased under an
+unknown force (the HGO's by a1 d eps / a2), the measured altitude is not. It acts like the integral term a backstepping or
 sliding-mode law lacks, so a constant vertical force (paper 1's 6 N gust) leaves no steady
 altitude error. Time comes from telemetry (dt seconds); pure, no clock.
 """
@@ -17,9 +21,9 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class HoverConfig:
-    k_i: float = 0.08          # 1/(m s): fraction of h0 per metre of altitude error per second
-    k_v: float = 0.04          # 1/m: fraction of h0 per (m/s) of vertical speed error per second
-    max_dev: float = 0.35      # bound on the relative change from the start value
+    k_i: float = 1.0           # 1/(m s): fraction of h0 per metre of altitude error per second
+    k_v: float = 0.0           # 1/m: fraction of h0 per (m/s) of vertical speed error per second
+    max_dev: float = 1.0       # bound on the relative change from the start value
     max_err_m: float = 1.0     # error clipped before integrating (a big step is no hover evidence)
 
 

@@ -51,9 +51,10 @@ class CsvLog:
         vals += [_f(v) for v in np.diag(est.P)] if est.P is not None else [""] * S.N_STATE
         d = [] if est.disturbance is None else list(np.ravel(est.disturbance))[:N_DIST]
         vals += [_f(v) for v in d] + [""] * (N_DIST - len(d))
-        if sp is not None and loop.last_ref is not None:
+        if sp is not None:
             r = loop.last_ref
-            vals += [_f(r.pos_m[0]), _f(r.pos_m[1]), _f(r.pos_m[2]), _f(r.yaw_rad)]
+            vals += ([_f(r.pos_m[0]), _f(r.pos_m[1]), _f(r.pos_m[2]), _f(r.yaw_rad)]
+                     if r is not None else [""] * 4)
             vals += [_f(v) for v in sp.q_ned_frd] + [_f(v) for v in sp.body_rates_frd]
             vals += [_f(sp.thrust_norm), _f(sp.thrust_n)] + [_f(v) for v in sp.att_model_rad]
         else:

@@ -31,6 +31,7 @@ import numpy as np
 
 from mavobs.companion.hover import HoverThrust
 from mavobs.companion.mission import MissionRunner
+from mavobs.controllers.base import Command
 from mavobs.mavlink.measurement import Measurement, MeasurementBuilder, inputs_from_servo
 from mavobs.mavlink.setpoint import Setpoint, SetpointLimits, ThrustModel, build_setpoint
 from mavobs.model import mixing
@@ -45,6 +46,7 @@ class LoopConfig:
     rate_hz: float = 50.0
     inputs: str = "auto"
     resume_after_s: float = 1.0
+    settle_s: float = 0.5
     max_faults: int = 5
     divergence_pos_m: float = 3.0
     divergence_att_rad: float = 0.8
@@ -67,6 +69,7 @@ class LoopStats:
     observer_resets: int = 0
     observer_faults: int = 0
     setpoints: int = 0
+    hover_setpoints: int = 0
     skipped_no_position: int = 0
     controller_errors: int = 0
     # tracking (measured position - reference) and estimate - autopilot, sums of squares
@@ -131,6 +134,7 @@ class CompanionLoop:
         self.last_sp: Setpoint | None = None
         self.last_ref = None
         self.last_cmd = None
+        self._starting = False
         self.att_target = None   # newest ATTITUDE_TARGET seen (thrust actually applied)
         self._phase_index = -1
 
@@ -144,14 +148,16 @@ class CompanionLoop:
             raise RuntimeError("no telemetry yet")
         self._reset_observer(m, "control start")
         self.controller.reset()
-        self.mission.start(0.0, m.values[S.POS], float(m.values[S.PSI]))
         self._phase_index = -1
-        self.t_ctrl0_us = m.t_us
+        # the observer converges for settle_s under level hover setpoints; the mission (and
+        # its clock) starts after that, where the vehicle then is
+        self.paused_until_us = m.t_us + int(self.config.settle_s * 1e6)
+        self.t_ctrl0_us = self.paused_until_us
+        self._starting = True
         self.next_send_us = None       # the first controlled sample sends and anchors the grid
         self.last_ctrl_us = None
         self.controlling = True
         self.gave_up = False
-        self.paused_until_us = None
 
     def stop_control(self) -> None:
         self.controlling = False
@@ -296,13 +302,6 @@ class CompanionLoop:
     def _control(self, m: Measurement, est) -> Setpoint | None:
         if self.gave_up:
             return None
-        if self.paused_until_us is not None:
-            if m.t_us < self.paused_until_us:
-                return None
-            self.paused_until_us = None
-            self.on_event(f"control resumed at t={m.t_us * 1e-6:.2f} s")
-            self.controller.reset()
-            self.last_ctrl_us = None
         if self.next_send_us is None:
             self.next_send_us = m.t_us
         if m.t_us < self.next_send_us:
@@ -310,6 +309,18 @@ class CompanionLoop:
         self.next_send_us += self.period_us
         if self.next_send_us <= m.t_us:
             self.next_send_us = m.t_us + self.period_us
+        if self.paused_until_us is not None:
+            if m.t_us < self.paused_until_us:
+                return self._hover_setpoint(m)
+            self.paused_until_us = None
+            if self._starting:
+                self._starting = False
+                self.t_ctrl0_us = m.t_us
+                self.mission.start(0.0, m.values[S.POS], float(m.values[S.PSI]))
+            else:
+                self.on_event(f"control resumed at t={m.t_us * 1e-6:.2f} s")
+            self.controller.reset()
+            self.last_ctrl_us = None
         t_s = (m.t_us - self.t_ctrl0_us) * 1e-6
         ref = self.mission.reference(t_s)
         if self.mission.index != self._phase_index:
@@ -342,6 +353,22 @@ class CompanionLoop:
         self.stats.track_sq += e * e
         self.stats.track_n += 1
         self.stats.setpoints += 1
+        return sp
+
+    def _hover_setpoint(self, m: Measurement) -> Setpoint:
+        """Level attitude at the measured heading, hover thrust: what is sent while the
+        observer (re)converges (control start, after a gap or an observer fault), instead of
+        leaving the autopilot on the last setpoint until its GUID_TIMEOUT."""
+        mg = self.vehicle.hover_thrust_n
+        psi = float(m.values[S.PSI]) if np.isfinite(m.values[S.PSI]) else 0.0
+        cmd = Command(np.array([mg, 0.0, 0.0, 0.0]), np.array([0.0, 0.0, psi]), np.zeros(3), mg)
+        h = self.hover.value if self.hover is not None else self.thrust.hover_thrust_norm
+        thrust = ThrustModel(h, self.thrust.hover_thrust_n, self.thrust.angle_boost)
+        sp = build_setpoint(cmd, m.t_us // 1000, thrust, self.config.limits, rate_ff=False)
+        self.u_cmd = self.hover_u.copy()
+        self.last_sp, self.last_ref, self.last_cmd = sp, None, cmd
+        self.stats.setpoints += 1
+        self.stats.hover_setpoints += 1
         return sp
 
     def warm_up(self) -> None:

@@ -12,6 +12,7 @@ loop's (:mod:`.loop`); Ctrl-C while flying lands and disarms before returning.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -66,6 +67,10 @@ class SessionOptions:
     hover_refine: bool = True
     source_system: int = 1
     source_component: int = 191
+    #: gusts the autopilot applies on its own clock, (start_s, duration_s) in autopilot time
+    #: (sim_vehicle --gust): 'gust' phases are aligned to the first window they can reach
+    gust_windows: tuple = ()
+    gust_lead_s: float = 2.0
 
 
 @dataclass
@@ -104,11 +109,13 @@ class Session:
         self.telemetry_hz = tel
         self.link = link
         self.result = SessionResult()
+        self._t_wall0 = time.monotonic()
         self.meas_rate = RateMeter()
         self.sp_rate = RateMeter()
         self.phase_name = "connecting"
         self.gust_param: str | None = None
         self.gust_on = False
+        self._gust_window = None
         self._last_att_wall: float | None = None
         self._stale_reported = False
         self._last_pub_us = 0
@@ -121,6 +128,10 @@ class Session:
     # -- events ---------------------------------------------------------------------------
     def event(self, text: str) -> None:
         self.result.events.append(text)
+        if os.environ.get("MAVOBS_DEBUG_TIMES"):
+            m = self.loop.last_meas if self.loop is not None else None
+            text = f"[wall {time.monotonic() - self._t_wall0:6.2f} s, ap " \
+                   f"{m.t_us * 1e-6 if m is not None else float('nan'):7.2f} s] {text}"
         self.console.event(text)
 
     def on_phase(self, phase) -> None:
@@ -136,9 +147,17 @@ class Session:
 
     def _set_gust(self, on: bool) -> None:
         if self.gust_param is None:
+            if on and self._gust_window is not None:
+                g0, gd = self._gust_window
+                self.event(f"gust phase: the autopilot applies its scheduled gust at t={g0:.2f} s "
+                           f"for {gd:g} s")
+                self.gust_on = True
+                return
             if on:
                 self.event("this vehicle offers no gust parameter (looked for "
-                           f"{', '.join(GUST_PARAMS)}): gust phase flown as a plain hold")
+                           f"{', '.join(GUST_PARAMS)}) and no gust was scheduled: gust phase "
+                           "flown as a plain hold")
+            self.gust_on = on
             return
         value = self.opts.gust_n if on else 0.0
         # no wait for the echo: a lock-stepped autopilot must keep getting setpoints
@@ -235,8 +254,9 @@ class Session:
                                       source_component=opts.source_component)
             if opts.tlog:
                 self.link.start_tlog(opts.tlog)
-            self._build_loop()
-            self.loop.warm_up()
+            self.prepare()
+            if self.log is not None:
+                self.log.link = self.link
             self.phase_name = "waiting"
             hb = self.link.wait_heartbeat(timeout_s=opts.heartbeat_timeout_s)
             self.loop.builder = MeasurementBuilder(sysid=self.link.target_system,
@@ -255,6 +275,13 @@ class Session:
         finally:
             self._finish(own_link)
         return self.result
+
+    def prepare(self) -> None:
+        """Build the loop and compile the observer and controller kernels (idempotent); call it
+        before starting a lock-stepped autopilot so nothing waits on a compiler."""
+        if self.loop is None:
+            self._build_loop()
+            self.loop.warm_up()
 
     def _build_loop(self) -> None:
         opts = self.opts
@@ -335,7 +362,7 @@ class Session:
                                   "GUIDED-capable firmware")
         if any(ph.gust for ph in self.phases):
             for name in GUST_PARAMS:
-                if self._param(name) is not None:
+                if rq.param_read(self.link, name, timeout_s=0.3, on_other=self.dispatch, retries=0) is not None:
                     self.gust_param = name
                     break
         self.loop.thrust = ThrustModel(hover0, self.vehicle.hover_thrust_n, bool(boost and boost > 0.5))
@@ -367,7 +394,7 @@ class Session:
             self.event("interrupted: landing and disarming before exit")
         finally:
             self.loop.stop_control()
-            if self.gust_on:
+            if self.gust_on and self.gust_param is not None:
                 self._set_gust(False)
             if flying:
                 self._land()
@@ -388,10 +415,40 @@ class Session:
             return m is not None and m.values[S.Z] - z0 >= 0.95 * alt and abs(m.values[S.VZ]) < 0.2
         self.pump_until(up, 60.0, f"take-off to {alt:g} m")
 
+    def _align_gust(self) -> None:
+        """With gusts scheduled on the autopilot's clock (no runtime gust parameter), hold
+        first for as long as needed so that the first 'gust' phase starts ``gust_lead_s``
+        before the first scheduled window it can reach."""
+        phases = self.loop.mission.phases
+        gi = next((i for i, ph in enumerate(phases) if ph.gust), None)
+        if gi is None or self.gust_param is not None or not self.opts.gust_windows:
+            return
+        if any(ph.duration_s is None for ph in phases[:gi]):
+            return
+        t_c = self.loop.last_meas.t_us * 1e-6 + self.loop.config.settle_s
+        pre = sum(ph.duration_s for ph in phases[:gi])
+        lead = self.opts.gust_lead_s
+        starts = sorted(w[0] for w in self.opts.gust_windows if w[0] >= t_c + pre + lead + 0.1)
+        if not starts:
+            self.event("no scheduled gust left to reach: gust phase flown as a plain hold")
+            return
+        align = starts[0] - lead - (t_c + pre)
+        if align > 0.02:
+            from mavobs.companion.mission import Phase
+            phases = [Phase("hold", "hold", align)] + list(phases)
+            self.event(f"gust scheduled by the autopilot at t={starts[0]:.2f} s: holding {align:.1f} s "
+                       "first so the gust phase meets it")
+        self.loop.mission = MissionRunner(phases)
+        self._gust_window = (starts[0], next(w[1] for w in self.opts.gust_windows if w[0] == starts[0]))
+
     def _fly(self) -> None:
         opts = self.opts
-        self._request_telemetry(quiet=True)
+        self._align_gust()
         self.loop.start_control()
+        # raise the telemetry rate only now: the first setpoints lock a lock-stepped autopilot
+        # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
+        # keep flowing through dispatch)
+        self._request_telemetry(quiet=True)
         self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
         total = self.loop.mission.total_duration_s()
         if opts.duration_s is not None:

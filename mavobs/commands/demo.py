@@ -1,0 +1,150 @@
+"""``mavobs demo``: sim_vehicle in a subprocess, the companion against it over UDP loopback:
+take-off -> paper 3's helix -> hold under paper 1's 6 N gust -> land; summary table and a PNG.
+
+The gust: sim_vehicle applies gusts on its own clock (``--gust N,E,D,START,DUR``) and has no
+parameter to switch one on at run time, while the time at which the companion's mission reaches
+its hold is only known after take-off (a free-running emulator before lock-step begins). So the
+demo schedules a train of identical gusts (every GUST_PERIOD_S from GUST_FIRST_S) and the
+companion holds first for as long as needed to meet the next one (SessionOptions.gust_windows).
+The direction is downward (NED +z), as the team's paper-1 experiment uses: +6 N up exceeds the
+weight of paper 1's vehicle and leaves the default one almost weightless (configs/experiments/
+ireaco2013.toml explains).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+
+import numpy as np
+
+from mavobs.errors import UserError
+
+GUST_FIRST_S = 45.0
+GUST_PERIOD_S = 30.0
+GUST_COUNT = 40
+GUST_DURATION_S = 8.0
+
+DESCRIPTION = """\
+Fly the whole chain on your machine in under a minute: sim_vehicle (an ArduCopter-like
+emulator) in a subprocess, the companion (observer + controller) against it over UDP loopback,
+take-off -> helix (paper 3) -> hold under a 6 N gust (paper 1) -> land. Prints tracking and
+estimation errors against the emulator's truth and writes a PNG plot.
+
+examples:
+  mavobs demo
+  mavobs demo --observer smo --controller smc --plot smo_smc.png
+"""
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("demo", help="sim_vehicle + companion end to end: helix, gust, plot",
+                       description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--observer", default="hgo", help="observer name (default hgo)")
+    p.add_argument("--controller", default="backstepping", help="controller name (default backstepping)")
+    p.add_argument("--vehicle", default="ekbf_smc", help="vehicle for both the emulator and the companion")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
+                   help="emulator in lock-step with the companion (default: deterministic, faster than real time)")
+    g.add_argument("--realtime", dest="lockstep", action="store_false", help="emulator in real time")
+    p.add_argument("--helix", type=float, default=15.0, metavar="S", help="helix duration (default 15 s)")
+    p.add_argument("--hold", type=float, default=14.0, metavar="S",
+                   help="gust hold duration, gust starts 2 s in (default 14 s)")
+    p.add_argument("--gust", type=float, default=6.0, metavar="N", help="gust force, downward (default 6 N)")
+    p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="setpoint rate (default 50)")
+    p.add_argument("--inputs", choices=("auto", "command", "servo"), default="auto",
+                   help="observer inputs: controller commands, SERVO_OUTPUT_RAW, auto (default)")
+    p.add_argument("--seed", type=int, default=1, help="emulator noise seed (default 1)")
+    p.add_argument("--no-noise", action="store_true", help="noise-free emulator sensors")
+    p.add_argument("--out-dir", default="mavobs-demo", metavar="DIR",
+                   help="where truth.csv, companion.csv, sim.log and the plot go (default ./mavobs-demo)")
+    p.add_argument("--plot", metavar="FILE.png", help="plot path (default OUT_DIR/demo.png)")
+    p.add_argument("--tlog", action="store_true", help="also record the link as OUT_DIR/companion.tlog")
+    p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.set_defaults(func=run)
+
+
+def gust_windows(first=GUST_FIRST_S, period=GUST_PERIOD_S, count=GUST_COUNT, dur=GUST_DURATION_S):
+    return tuple((first + k * period, dur) for k in range(count))
+
+
+def run(args) -> int:
+    from mavobs.companion.plot import plot_run
+    from mavobs.companion.report import fmt, summary_table
+    from mavobs.companion.score import read_csv, score_run
+    from mavobs.companion.session import Session, SessionOptions
+    from mavobs.companion.simproc import SimProcess
+    from mavobs.mavlink.link import open_link
+    from mavobs.model import state as S
+
+    for name in ("helix", "hold", "rate"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v > 0):
+            raise UserError(f"--{name} must be > 0, got {v}")
+    if not (math.isfinite(args.gust) and args.gust >= 0):
+        raise UserError(f"--gust must be >= 0 N, got {args.gust}")
+    os.makedirs(args.out_dir, exist_ok=True)
+    truth = os.path.join(args.out_dir, "truth.csv")
+    log = os.path.join(args.out_dir, "companion.csv")
+    simlog = os.path.join(args.out_dir, "sim.log")
+    plot = args.plot or os.path.join(args.out_dir, "demo.png")
+    windows = gust_windows()
+    sim_args = ["--vehicle", args.vehicle, "--truth", truth, "--truth-rate", "100",
+                "--seed", str(args.seed), "--stream-rate", "0"]
+    sim_args += ["--lockstep"] if args.lockstep else []
+    sim_args += ["--no-noise"] if args.no_noise else []
+    for g0, gd in windows:
+        sim_args += ["--gust", f"0,0,{args.gust:g},{g0:g},{gd:g}"]
+    opts = SessionOptions(
+        url="", observer=args.observer, controller=args.controller, vehicle=args.vehicle,
+        mission=f"helix@{args.helix:g}+gust@{args.hold:g}", rate_hz=args.rate, control=True,
+        log=log, tlog=os.path.join(args.out_dir, "companion.tlog") if args.tlog else None,
+        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, gust_windows=windows, heartbeat_timeout_s=20.0)
+    t_wall = time.monotonic()
+    sim = SimProcess(sim_args, log_path=simlog)
+    opts.url = sim.url
+    session = Session(opts)            # unknown names fail here, before anything starts
+    link = open_link(sim.url)
+    try:
+        session.link = link
+        session.prepare()
+        print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, "
+              f"vehicle {args.vehicle}) -> {sim.url}; companion {args.observer} + {args.controller}")
+        sim.start()
+        try:
+            result = session.run()
+        finally:
+            code = sim.stop()
+    finally:
+        link.close()
+    wall = time.monotonic() - t_wall
+    print(session.summary())
+    gw = session._gust_window
+    sc = score_run(log, truth, phases=result.phases, gust_window=gw)
+    rows = [("emulator", f"sim_vehicle exit {code}, log {simlog}"),
+            ("wall time", f"{wall:.1f} s"),
+            ("tracking RMS m", "  ".join(f"{n} {fmt(v).strip()}" for n, v in zip("xyz", sc.track_rms)))]
+    for name, v in sc.phase_track.items():
+        rows.append((f"  {name}", "  ".join(f"{n} {fmt(x).strip()}" for n, x in zip("xyz", v))))
+    rows.append(("estimate - truth RMS", "  ".join(
+        f"{S.STATE_NAMES[i]} {fmt(sc.est_rms[i]).strip()}" for i in range(6))))
+    rows.append(("", "  ".join(f"{S.STATE_NAMES[i]} {fmt(sc.est_rms[i]).strip()}" for i in range(6, 12))))
+    if sc.gust:
+        gd = sc.gust
+        rows.append(("gust", f"{args.gust:g} N down at t={gd['start_s']:.1f} s for {gd['duration_s']:g} s: "
+                     f"z error before {gd['z_err_before_m']:.3f} m RMS, peak {gd['z_err_peak_m']:+.3f} m "
+                     f"({gd['t_peak_s']:.2f} s in), at the end {gd['z_err_end_m']:+.3f} m, "
+                     f"after {gd['z_err_after_m']:.3f} m RMS; xy max {gd['xy_err_during_m']:.3f} m"))
+    else:
+        rows.append(("gust", "not met (see the events above)"))
+    plot_run(plot, sc, read_csv(log), f"mavobs demo: {args.observer} + {args.controller}, vehicle "
+             f"{args.vehicle}", gust_window=gw, phases=result.phases)
+    rows.append(("plot", plot))
+    print(summary_table("mavobs demo (scored against sim_vehicle's truth)", rows))
+    ok = bool(np.all(np.isfinite(sc.track_rms))) and float(np.max(sc.track_rms)) < 1.0
+    if not ok:
+        print("mavobs demo: tracking failed (RMS >= 1 m or no controlled samples)")
+        return 1
+    return result.exit_code

@@ -1,0 +1,101 @@
+"""sim_vehicle as a child process (for ``mavobs demo``, ``mavobs bench link`` and tests): start
+it with a UDP output to a free loopback port, always stop it (SIGINT, then kill)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+from mavobs.errors import UserError
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that was free a moment ago (bind port 0)."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+    finally:
+        s.close()
+
+
+class SimProcess:
+    """``python -m sim_vehicle ARGS`` sending to ``udpout:127.0.0.1:PORT``; a context manager
+    that always stops it. ``url`` is what the companion connects to."""
+
+    def __init__(self, args: list[str], port: int | None = None, log_path: str | None = None,
+                 udp: bool = True):
+        self.port = port or free_udp_port()
+        self.url = f"udpin:127.0.0.1:{self.port}"
+        out = ["--out", f"udpout:127.0.0.1:{self.port}"] if udp else []
+        self.cmd = [sys.executable, "-m", "sim_vehicle", *out, *args]
+        self.log_path = log_path
+        self.proc: subprocess.Popen | None = None
+        self._log = None
+
+    def start(self) -> "SimProcess":
+        self._log = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL
+        env = dict(os.environ)
+        env.setdefault("PYTHONUNBUFFERED", "1")
+        try:
+            self.proc = subprocess.Popen(self.cmd, stdout=self._log, stderr=subprocess.STDOUT,
+                                         stdin=subprocess.DEVNULL, env=env)
+        except OSError as exc:
+            raise UserError(f"cannot start sim_vehicle: {exc}") from None
+        return self
+
+    def check_alive(self) -> None:
+        if self.proc is not None and self.proc.poll() is not None:
+            tail = ""
+            if self.log_path:
+                try:
+                    with open(self.log_path) as f:
+                        lines = [ln.strip() for ln in f if ln.strip()]
+                    tail = f": {lines[-1]}" if lines else ""
+                except OSError:
+                    pass
+            raise UserError(f"sim_vehicle exited with code {self.proc.returncode}{tail}")
+
+    def stop(self, timeout_s: float = 5.0) -> int | None:
+        p = self.proc
+        if p is None:
+            return None
+        if p.poll() is None:
+            try:
+                p.send_signal(signal.SIGINT)   # sim_vehicle closes its tlog / truth CSV cleanly
+                p.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=timeout_s)
+            except OSError:
+                pass
+        if self._log not in (None, subprocess.DEVNULL):
+            self._log.close()
+        return p.returncode
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def wait_for_file_line(path: str, prefix: str, timeout_s: float = 10.0, proc: SimProcess | None = None) -> str:
+    """The first line of ``path`` containing ``prefix`` (e.g. sim_vehicle's ``serial /dev/pts/N``)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with open(path) as f:
+                for ln in f:
+                    if prefix in ln:
+                        return ln.strip()
+        except OSError:
+            pass
+        if proc is not None:
+            proc.check_alive()
+        time.sleep(0.05)
+    raise UserError(f"sim_vehicle printed no '{prefix}' within {timeout_s:g} s")
