@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mavobs.mavlink.measurement import MAX_RATE_RAD_S, MAX_VEL_M_S
+from mavobs.errors import UserError
 from mavobs.model import state as S
 from mavobs.model.dynamics import hover_input
 from mavobs.model.params import VehicleParams
@@ -68,6 +69,8 @@ class ObserverRun:
     diverged: int = 0
     cpu_s: float = 0.0
     first_error: str = ""
+    mask: np.ndarray | None = None     # the channels this observer measured
+    note: str = ""
 
 
 @dataclass
@@ -189,12 +192,26 @@ def _x0(y: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return x0
 
 
+def _make(name, vehicle, mask):
+    """The observer with ``mask``; an observer that cannot run on it (smco, smfo need every
+    state measured) gets its own default mask instead, and the run says so."""
+    try:
+        return make_observer(name, vehicle, mask=mask), mask, ""
+    except UserError as exc:
+        obs = make_observer(name, vehicle, mask=None)
+        own = np.asarray(obs.mask, dtype=bool)
+        return obs, own, (f"{exc}; run with its own mask "
+                          f"({''.join('1' if b else '0' for b in own)}): the channels it measures "
+                          f"beyond the requested ones are the autopilot's estimates, so its score "
+                          f"on them shows filtering, not estimation")
+
+
 def _run_one(name, vehicle, mask, y, u, dts, restart, progress) -> ObserverRun:
-    obs = make_observer(name, vehicle, mask=mask)
+    obs, mask, note = _make(name, vehicle, mask)
     n = y.shape[0]
     x = np.full((n, S.N_STATE), np.nan)
     scored = np.zeros(n, dtype=bool)
-    run = ObserverRun(name=name, x=x, scored=scored)
+    run = ObserverRun(name=name, x=x, scored=scored, mask=mask, note=note)
     need_reset = True
     t0 = time.process_time()
     for k in range(n):

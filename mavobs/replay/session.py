@@ -100,6 +100,7 @@ def summary_lines(res: FileResult) -> list[str]:
                f"waiting for a position fix: {rep.skipped_no_fix} samples; position from {pos_txt or 'none'}")
     out.append(describe_inputs(rep))
     out += ["note: " + n for n in rep.notes]
+    out += ["note: " + r.note for r in rep.runs if r.note]
     for r in rep.runs:
         extra = ""
         if r.errors or r.diverged:

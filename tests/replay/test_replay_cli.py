@@ -135,3 +135,31 @@ def test_not_a_tlog_is_one_line(tmp_path, capsys):
     p.write_text("this is not a log\n" * 100)
     assert cli.main(["replay", str(p), "--observer", "hgo"]) == 2
     assert "not a tlog" in _one_error_line(capsys)
+
+
+def test_several_files_share_one_csv_and_get_a_plot_each(tmp_path, capsys):
+    out, png = tmp_path / "both.csv", tmp_path / "p.png"
+    rc = cli.main(["replay", str(SIM20), str(SIM4), "--observer", "hgo,smco", "--out", str(out),
+                   "--plot", str(png), "--to", "8"])
+    text = capsys.readouterr().out
+    assert rc == 0 and "own mask" in text            # smco needs every state measured
+    with open(out, newline="") as f:
+        files = {r["file"] for r in csv.DictReader(f)}
+    assert files == {SIM20.name, SIM4.name}
+    assert (tmp_path / f"p-{SIM20.stem}.png").exists() and (tmp_path / f"p-{SIM4.stem}.png").exists()
+
+
+def test_progress_bar_on_request(capsys):
+    res = replay_file(SIM4, ["hgo"], VEHICLE, progress=True)
+    assert res.replay.idx.size > 70
+    assert "sim-guided-4hz" in capsys.readouterr().err      # tqdm writes to stderr
+
+
+def test_bench_replay_runs_and_reports_json(capsys):
+    """A smoke run on the short sim log (the goal is checked by the benchmark, not here)."""
+    import json
+    assert cli.main(["bench", "replay", "--file", str(SIM4), "--repeat", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    names = [r["name"] for r in res["rows"]]
+    assert names[0].startswith("replay") and "mavlogdump" in names
+    assert all(r["msgs_per_s"] > 0 for r in res["rows"]) and res["ratio"] > 0

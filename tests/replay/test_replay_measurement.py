@@ -1,0 +1,90 @@
+"""The measurement-path changes replay needed for real logs (mavobs.mavlink.measurement):
+altitude datum changes, the 'auto' density rule, yaw unwrapping. Messages built and decoded by
+pymavlink."""
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavobs.mavlink.measurement import DATUM_JUMP_M, MeasurementBuilder
+from mavobs.model import state as S
+
+
+def _wire(msg, src=1):
+    buf = msg.pack(mavlink.MAVLink(None, srcSystem=src, srcComponent=1))
+    return mavlink.MAVLink(None).decode(bytearray(buf))
+
+
+def att(t_ms, yaw=0.0):
+    return _wire(mavlink.MAVLink_attitude_message(t_ms, 0.0, 0.0, yaw, 0.0, 0.0, 0.0))
+
+
+def gpi(t_ms, alt_mm, lat=-353623300, vz_cm_s=0):
+    return _wire(mavlink.MAVLink_global_position_int_message(
+        t_ms, lat, 1491657500, alt_mm, alt_mm, 0, 0, vz_cm_s, 0))
+
+
+def lpn(t_ms, x=0.0):
+    return _wire(mavlink.MAVLink_local_position_ned_message(t_ms, x, 0.0, 0.0, 0.0, 0.0, 0.0))
+
+
+def test_an_altitude_datum_change_keeps_the_position_continuous():
+    """ArduPilot reports relative altitude as alt until the EKF origin is set, then AMSL (the
+    2015 fixture: 1.78 m -> 589.75 m between two fixes 0.4 s apart)."""
+    b = MeasurementBuilder(sysid=1, position_source="global")
+    b.feed(gpi(1000, 1780))
+    z0 = b.feed(att(1010)).values[S.Z]
+    b.feed(gpi(1400, 589_750))
+    z1 = b.feed(att(1410)).values[S.Z]
+    assert abs(z1 - z0) < 0.1 and b.stats.datum_jumps == 1
+    b.feed(gpi(1800, 589_750 + 3000))         # a real 3 m climb in 0.4 s is kept
+    assert abs(b.feed(att(1810)).values[S.Z] - (z1 + 3.0)) < 1e-6
+    assert b.stats.datum_jumps == 1
+
+
+def test_a_fast_climb_explained_by_vz_is_not_a_datum_change():
+    b = MeasurementBuilder(sysid=1, position_source="global")
+    b.feed(gpi(0, 0))
+    # 60 m in 2 s at a reported 30 m/s climb (vz is down-positive, cm/s)
+    b.feed(gpi(2000, 60_000, vz_cm_s=-3000))
+    assert b.stats.datum_jumps == 0 and DATUM_JUMP_M < 60
+    assert abs(b.feed(att(2010)).values[S.Z] - 60.0) < 1e-6
+
+
+def test_auto_prefers_global_position_once_it_is_clearly_denser():
+    """2015 fixture: LOCAL_POSITION_NED at 1.5 Hz, GLOBAL_POSITION_INT at 3.5 Hz; interleaving
+    the two frames gave position steps of metres at each switch."""
+    b = MeasurementBuilder(sysid=1)
+    srcs = []
+    for k in range(60):
+        t = 1000 + 100 * k
+        b.feed(gpi(t, 0))
+        if k % 3 == 0:
+            b.feed(lpn(t + 1, x=5.0))
+        srcs.append(b.feed(att(t + 2)).position_source)
+    assert srcs[-1] == "global" and srcs[-30:].count("local") == 0
+    assert b.stats.source_switches <= 2
+
+
+def test_equal_rates_keep_local_position():
+    b = MeasurementBuilder(sysid=1)
+    for k in range(40):
+        t = 1000 + 100 * k
+        b.feed(lpn(t))
+        b.feed(gpi(t + 1, 0))
+        m = b.feed(att(t + 2))
+    assert m.position_source == "local"
+
+
+def test_unwrap_yaw_keeps_psi_continuous():
+    yaws = np.linspace(3.0, 3.4, 9)                       # crosses +pi (ATTITUDE wraps it)
+    wrapped = [math.atan2(math.sin(y), math.cos(y)) for y in yaws]
+    plain = MeasurementBuilder(sysid=1)
+    unwrapped = MeasurementBuilder(sysid=1, unwrap_yaw=True)
+    p, u = [], []
+    for k, y in enumerate(wrapped):
+        p.append(plain.feed(att(100 + 10 * k, y)).values[S.PSI])
+        u.append(unwrapped.feed(att(100 + 10 * k, y)).values[S.PSI])
+    assert np.max(np.abs(np.diff(p))) > 6                 # default unchanged: wrapped
+    np.testing.assert_allclose(np.diff(u), -np.diff(yaws), atol=1e-6)   # model psi = -yaw
