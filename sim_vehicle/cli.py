@@ -102,6 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "setpoints, wait for its answer to each frame (see LOCKSTEP.md)")
     p.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
                    help="wall-clock wait for a lock-step answer before dropping the peer (default 1.0)")
+    p.add_argument("--lockstep-start-wait", type=float, default=0.0, metavar="S",
+                   help="lock-step only: hold at boot (t = 0) up to S wall seconds until a companion's first "
+                   "setpoint, servicing commands meanwhile, so a closed loop is deterministic from boot "
+                   "(default 0: free-run until a setpoint arrives)")
     p.add_argument("--wind", metavar="SPEED,FROM_DEG[,TURB[,TAU]]",
                    help="wind speed m/s blowing from FROM_DEG (compass), optional turbulence m/s and "
                    "its correlation time s")
@@ -146,6 +150,8 @@ def build(args):
         raise UserError(f"--duration {args.duration}: must be > 0")
     if not (math.isfinite(args.lockstep_timeout) and args.lockstep_timeout > 0):
         raise UserError(f"--lockstep-timeout {args.lockstep_timeout}: must be > 0")
+    if not (math.isfinite(args.lockstep_start_wait) and args.lockstep_start_wait >= 0):
+        raise UserError(f"--lockstep-start-wait {args.lockstep_start_wait}: must be >= 0")
     if not (math.isfinite(args.stream_rate) and 0 <= args.stream_rate <= 400):
         raise UserError(f"--stream-rate {args.stream_rate}: choose 0..400 Hz")
     if args.physics_hz < 500 or 1_000_000 % args.physics_hz:
@@ -167,6 +173,7 @@ def build(args):
     truth = TruthWriter(args.truth, args.truth_rate) if args.truth else None
     cfg = SimConfig(vehicle=vehicle, sysid=args.sysid, home=home, physics_hz=args.physics_hz,
                     loop_hz=args.loop_hz, lockstep=args.lockstep, lockstep_timeout_s=args.lockstep_timeout,
+                    lockstep_start_wait_s=args.lockstep_start_wait,
                     speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
                     wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet)
     return Simulator(cfg, links=links, tlog=tlog, truth=truth)

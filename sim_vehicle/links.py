@@ -107,6 +107,11 @@ class UdpLink:
         except OSError:
             self.send_errors += 1
 
+    def _new_parser(self, addr):
+        p = _mav(_Writer(lambda b, a=addr: self.send_to(b, a)), self.sysid, self.compid, self.mav1)
+        self.peers[addr] = p
+        return p
+
     def read(self):
         """All datagrams now waiting -> list of (message, peer); BAD_DATA included."""
         out = []
@@ -119,12 +124,16 @@ class UdpLink:
                 continue          # e.g. ECONNREFUSED reported for an earlier send
             p = self.peers.get(addr)
             if p is None:
-                p = _mav(_Writer(lambda b, a=addr: self.send_to(b, a)), self.sysid, self.compid, self.mav1)
-                self.peers[addr] = p
+                p = self._new_parser(addr)
             try:
                 msgs = p.parse_buffer(data) or []
             except Exception as exc:  # pymavlink raises on some malformed input even robust
                 msgs = [mavlink.MAVLink_bad_data(bytearray(data), f"parser error: {exc}")]
+            if p.buf_len() > 0:
+                # a datagram ends every packet it carries: leftover bytes are a truncated
+                # packet; start the next datagram with a fresh parser instead of gluing them
+                msgs.append(mavlink.MAVLink_bad_data(bytearray(), "truncated packet at end of datagram"))
+                self._new_parser(addr)
             out.extend((m, addr) for m in msgs)
         return out
 

@@ -39,6 +39,7 @@ class SimConfig:
     loop_hz: int = 400
     lockstep: bool = False
     lockstep_timeout_s: float = 1.0
+    lockstep_start_wait_s: float = 0.0
     speedup: float = 1.0
     duration_s: float | None = None
     seed: int = 0
@@ -356,6 +357,14 @@ class Simulator:
         clock = self.clock
         clock.start(self.plant.t_us)
         self.events(self.plant.t_us)
+        if clock.lockstep and self.cfg.lockstep_start_wait_s > 0:
+            # extension of LOCKSTEP.md: hold at t = 0 until a lock-step peer's first setpoint
+            # (commands are serviced meanwhile), so a closed-loop run is deterministic from boot
+            t_end = time.monotonic() + self.cfg.lockstep_start_wait_s
+            while clock.peer is None and not self.stop and (rem := t_end - time.monotonic()) > 0:
+                self.poll_links(rem)
+                if self.pending_texts:
+                    self.send_frame([], self.plant.t_us)
         while not self.stop:
             t = self.plant.t_us
             if end_us is not None and t >= end_us:

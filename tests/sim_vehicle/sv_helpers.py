@@ -27,32 +27,38 @@ def free_udp_port() -> int:
 
 
 class SimProc:
-    """``python -m sim_vehicle ARGS`` with stdout captured; killed in :meth:`stop`."""
+    """``python -m sim_vehicle ARGS``; stdout collected by a reader thread; killed in :meth:`stop`."""
 
     def __init__(self, args, env=None):
+        import threading
         self.args = [sys.executable, "-m", "sim_vehicle", *args]
         self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, env=env)
         self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
 
     def read_line_with(self, needle: str, timeout: float = 30.0) -> str:
-        import select
         t_end = time.monotonic() + timeout
         while time.monotonic() < t_end:
-            r, _, _ = select.select([self.proc.stdout], [], [], 0.2)
-            if r:
-                line = self.proc.stdout.readline()
-                if not line:
-                    break
-                self.lines.append(line)
+            for line in list(self.lines):
                 if needle in line:
                     return line
+            if self.proc.poll() is not None and not self._reader.is_alive():
+                break
+            time.sleep(0.02)
         raise AssertionError(f"sim-vehicle never printed '{needle}': {self.lines}")
 
     def wait(self, timeout: float) -> int:
         return self.proc.wait(timeout=timeout)
 
     def stop(self) -> tuple[str, str]:
+        if getattr(self, "_result", None) is not None:
+            return self._result
         if self.proc.poll() is None:
             self.proc.terminate()
             try:
@@ -60,8 +66,12 @@ class SimProc:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(timeout=5)
-        out, err = self.proc.communicate(timeout=5)
-        return "".join(self.lines) + (out or ""), err or ""
+        self._reader.join(timeout=5)
+        err = self.proc.stderr.read() if self.proc.stderr else ""
+        self.proc.stdout.close()
+        self.proc.stderr.close()
+        self._result = ("".join(self.lines), err or "")
+        return self._result
 
 
 def connect(url: str, **kw):
