@@ -68,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
     # the file must load back as a controller config
     load_controller_config("smc", out)
     print(f"tune smc: {args.generations} generations x {args.population}, seed {args.seed}, "
-          f"{res.evaluations} evaluations in {res.wall_s:.1f} s")
+          f"{res.evaluations} evaluations in {res.wall_s:.1f} s wall, {res.cpu_s:.1f} s CPU"
+          + ("" if args.workers == 1 else " (main process)"))
     print(f"J best {res.cost:.6g}  (base gains {res.base_cost:.6g})")
     names = ("roll", "pitch", "yaw", "z", "x", "y")
     print("alpha " + "  ".join(f"{n}={v:.3f}" for n, v in zip(names, res.params[:6])))

@@ -19,7 +19,7 @@ import numpy as np
 from mavobs.controllers.smc import SmcConfig
 from mavobs.model.params import VehicleParams
 from mavobs.trajectories.hold import Hold
-from mavobs.tune.batched_dynamics import rk4_batch
+from mavobs.tune.batched_dynamics import rk4_t
 from mavobs.tune.batched_smc import BatchSmc
 
 Six = tuple[float, float, float, float, float, float]
@@ -77,18 +77,22 @@ def population_cost(params: np.ndarray, base: SmcConfig, vehicle: VehicleParams,
     J = np.zeros(n)
     alive = np.ones(n, dtype=bool)
     ref = traj.sample(0.0)
-    U = np.zeros((n, 5))
+    XT = np.ascontiguousarray(X.T)
+    xtc = xt[:, None]
+    UT = np.zeros((5, n))
+    hov = hover[:, None]
     for k in range(int(round(scenario.duration_s / dt))):
-        W, om = ctrl.update(k * dt, X, ref, dt)
-        U[:, :4] = W
-        U[:, 4] = om
-        X = rk4_batch(X, U, pv, dt)
-        E = X - xt
-        step = ((E * E) @ R + ((W - hover) ** 2) @ Q) * dt
-        bad = alive & ~(np.isfinite(step) & (np.abs(E[:, :3]).max(axis=1) < scenario.diverge_m))
+        WT, om = ctrl.update_t(k * dt, XT, ref, dt)
+        UT[:4] = WT
+        UT[4] = om
+        XT = rk4_t(XT, UT, pv, dt)
+        E = XT - xtc
+        DW = WT - hov
+        step = (R @ (E * E) + Q @ (DW * DW)) * dt
+        bad = alive & ~(np.isfinite(step) & (np.abs(E[:3]).max(axis=0) < scenario.diverge_m))
         if bad.any():
             J[bad] += scenario.fail_cost
             alive &= ~bad
-            X[bad] = xt          # parked: finite, no further cost
+            XT[:, bad] = xtc     # parked: finite, no further cost
         J[alive] += step[alive]
     return J

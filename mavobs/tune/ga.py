@@ -38,6 +38,7 @@ class GaResult:
     base_cost: float            # J of the base gains
     history: tuple[float, ...]  # best J after each generation
     wall_s: float
+    cpu_s: float               # this process's CPU time (wall minus waiting for a core)
     evaluations: int
 
 
@@ -71,6 +72,7 @@ def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, genera
         bar.update(1)
 
     t0 = time.perf_counter()
+    c0 = time.process_time()
     ga = pygad.GA(
         num_generations=generations, num_parents_mating=max(2, population // 2),
         fitness_func=fitness, fitness_batch_size=batch, initial_population=init,
@@ -85,10 +87,11 @@ def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, genera
     finally:
         bar.close()
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     sol, fit, _ = ga.best_solution(pop_fitness=ga.last_generation_fitness)
     base_cost = float(population_cost(base.params[None, :], base, vehicle, scenario)[0])
     return GaResult(params=np.asarray(sol, dtype=float), cost=-float(fit), base_cost=base_cost,
-                    history=tuple(history), wall_s=wall,
+                    history=tuple(history), wall_s=wall, cpu_s=cpu,
                     evaluations=int(ga.num_fitness_evaluations))
 
 
@@ -107,7 +110,7 @@ def gains_toml(cfg: SmcConfig, result: GaResult, vehicle: VehicleParams, scenari
 # channel order (roll, pitch, yaw, z, x, y): {', '.join(PARAM_NAMES)}
 controller = "smc"
 source = "mavobs tune smc --generations {generations} --population {population} --seed {seed} --vehicle {vehicle.name}"
-notes = "J {result.cost:.6g} vs base {result.base_cost:.6g}; wall {result.wall_s:.1f} s; {result.evaluations} evaluations"
+notes = "J {result.cost:.6g} vs base {result.base_cost:.6g}; wall {result.wall_s:.1f} s, CPU {result.cpu_s:.1f} s; {result.evaluations} evaluations"
 alpha = [{a}]
 k = [{k}]
 switching = "{cfg.switching}"

@@ -1,6 +1,7 @@
 """The GA's batched plant and batched SMC equal the scalar originals member by member."""
 
 import numpy as np
+import pytest
 
 from mavobs.controllers import make_controller
 from mavobs.model import dynamics
@@ -46,3 +47,18 @@ def test_batched_smc_equals_scalar_controller_in_closed_loop():
                 c = scalar[i].update(t, X[i], ref, 0.005)
                 np.testing.assert_allclose(W[i], c.wrench, rtol=1e-9, atol=1e-12)
             X = rk4_batch(X, np.c_[W, om], p.vector(), 0.005)
+
+
+def test_batched_allocation_with_zero_torque_components_matches_scalar():
+    """Pure roll torque (tau_y = tau_z = 0) leaves two rotors' deltas exactly zero: they must
+    not constrain the scaling (a zero delta once made the batched allocator drop the torque)."""
+    base = make_controller("smc", "ekbf_smc")
+    p = base.vehicle
+    b = BatchSmc(base.config, p, base.config.params[None, :])
+    for tx in (0.0, 0.05, 5.0):
+        base_w2 = np.full((1, 4), 0.25 * p.hover_thrust_n / p.thrust_coeff_n_s2)
+        drp = tx * b.minv[:, 1][None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = b._scale(base_w2, drp)[0]
+        wrench, _ = base.alloc.allocate(p.hover_thrust_n, tx, 0.0, 0.0)
+        assert wrench[1] == pytest.approx(s * tx, rel=1e-9, abs=1e-12)
