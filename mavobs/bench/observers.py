@@ -4,7 +4,9 @@ microseconds, with filterpy's ExtendedKalmanFilter as the baseline, measured in 
 Each observer steps on its paper's vehicle with its default mask and shipped config, dt =
 20 ms, over a precomputed, slowly varying measurement stream near hover (the inputs are built
 before the clock starts). Each figure is the best of ``--repeat`` runs of ``--steps`` steps
-(after a warm-up that also loads the numba cache), so it is the cost on an idle core.
+(after a warm-up that also loads the numba cache), timed by this process's CPU time by
+default (``--clock wall`` for elapsed time), so it is the cost on one core even while other
+processes load the machine.
 
 Baseline ``filterpy_ekf``: filterpy.kalman.ExtendedKalmanFilter on the same 12-state model,
 one predict (F_d = I + F dt + F^2 dt^2/2 from the compiled true Jacobian, x by one compiled
@@ -31,10 +33,15 @@ DT = 0.02
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--steps", type=int, default=2000, help="steps per timed run (default 2000)")
-    p.add_argument("--repeat", type=int, default=5, help="timed runs; the best is reported (default 5)")
+    p.add_argument("--steps", type=int, default=500, help="steps per timed run (default 500)")
+    p.add_argument("--repeat", type=int, default=15,
+                   help="timed runs; the best is reported (default 15: the minimum filters out "
+                        "other processes' load)")
     p.add_argument("--only", default=None, help="comma-separated row names to run")
     p.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
+    p.add_argument("--clock", choices=sorted(CLOCK), default="cpu",
+                   help="cpu: this process's CPU time (default; robust to other processes' "
+                        "load), wall: elapsed time")
     p.add_argument("--json", action="store_true", help="print rows as JSON")
 
 
@@ -48,13 +55,17 @@ def _stream(vehicle, n: int):
     return y, u
 
 
+CLOCK = {"cpu": time.process_time, "wall": time.perf_counter}
+_clock = CLOCK["cpu"]
+
+
 def _time(fn, n: int, repeat: int) -> float:
     fn(min(n, 300))                                   # warm-up (numba cache, allocations)
     best = float("inf")
     for _ in range(max(1, repeat)):
-        t0 = time.perf_counter()
+        t0 = _clock()
         fn(n)
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (_clock() - t0) / n)
     return best * 1e6
 
 
@@ -177,6 +188,8 @@ def measure(steps: int, repeat: int, only=None) -> list[dict]:
 
 
 def run(args) -> int:
+    global _clock
+    _clock = CLOCK[args.clock]
     pinned = None
     if not args.no_pin and hasattr(os, "sched_setaffinity"):
         cpu = sorted(os.sched_getaffinity(0))[0]
@@ -187,7 +200,8 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(rows))
         return 0
-    print(f"per-step cost, dt = {DT * 1e3:.0f} ms, best of {args.repeat} x {args.steps} steps"
+    print(f"per-step cost ({args.clock} time), dt = {DT * 1e3:.0f} ms, best of {args.repeat} x "
+          f"{args.steps} steps"
           + (f", pinned to CPU {pinned}" if pinned is not None else ""))
     print(f"{'name':<26}{'us/step':>10}  goal")
     for r in rows:

@@ -20,6 +20,8 @@ _TWO_PI = 2.0 * math.pi
 
 @numba.njit(cache=True)
 def _wrap(a):
+    if -math.pi <= a < math.pi:          # the common case, no floating modulo
+        return a
     return (a + math.pi) % _TWO_PI - math.pi
 
 

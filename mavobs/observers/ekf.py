@@ -19,7 +19,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from mavobs.model import state as S
-from mavobs.model.kernels import deriv_into, jac_x_into
+from mavobs.model.kernels import jac_x_into, rk4_into
 from mavobs.observers._common import (ANGLE_IDX, mask_or_default, n_substeps, resolve_config,
                                       resolve_vehicle, wrap_angle)
 from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
@@ -38,31 +38,26 @@ class DiscreteKFConfig(EKBFConfig):
 
 
 class ModelPropagator:
-    """RK4 of the vehicle model with u held, in sub-steps; 1-D arrays, compiled kernels."""
+    """RK4 of the vehicle model with u held, in sub-steps (compiled kernels.rk4_into)."""
 
     def __init__(self, vehicle, max_substep_s: float):
         self._pv = vehicle.vector()
         self._h_max = max_substep_s
         self._z6 = np.zeros(6)
-        self._k = np.zeros((5, S.N_STATE))
+        self._k = [np.zeros(S.N_STATE) for _ in range(5)]
 
     def __call__(self, x, u, dt):
-        k1, k2, k3, k4, tmp = self._k
-        pv, z6 = self._pv, self._z6
         n = n_substeps(dt, self._h_max)
         h = dt / n
         x = np.array(x, dtype=float)
+        u = np.ascontiguousarray(u, dtype=float)
         for _ in range(n):
-            deriv_into(x, u, pv, z6, k1)
-            deriv_into(x + 0.5 * h * k1, u, pv, z6, k2)
-            deriv_into(x + 0.5 * h * k2, u, pv, z6, k3)
-            deriv_into(x + h * k3, u, pv, z6, k4)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            rk4_into(x, u, self._pv, self._z6, h, *self._k, x)
         return x
 
     def jacobian(self, x, u):
         out = np.empty((S.N_STATE, S.N_STATE))
-        jac_x_into(x, u, self._pv, out)
+        jac_x_into(np.ascontiguousarray(x, dtype=float), u, self._pv, out)
         return out
 
 
