@@ -12,7 +12,7 @@ from mavobs.controllers.backstepping import _channel
 from mavobs.model import state as S
 from mavobs.trajectories import make_trajectory
 
-from conftest import settling_time  # noqa: E402  (tests/controllers/conftest.py)
+from ctrl_sim import settling_time  # noqa: E402  (tests/controllers/conftest.py)
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ from mavobs.controllers.smc import TABLE2_ALPHA, TABLE2_K
 from mavobs.model import dynamics, state as S
 from mavobs.trajectories import make_trajectory
 
-from conftest import settling_time  # noqa: E402
+from ctrl_sim import settling_time  # noqa: E402
 
 
 def _paper2_start():
@@ -26,7 +26,7 @@ def _paper2_start():
 @pytest.fixture(scope="module")
 def run(request):
     ctrl = make_controller("smc", "ekbf_smc")
-    from conftest import closed_loop
+    from ctrl_sim import closed_loop
 
     return ctrl, closed_loop(ctrl, make_trajectory("hold:2,2,2"), _paper2_start(), 12.0, 0.002)
 
