@@ -39,21 +39,9 @@ _REGISTRY = {
 }
 
 
-def _available() -> tuple[str, ...]:
-    out = []
-    for name, (mod, _cls) in _REGISTRY.items():
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
-            continue
-        out.append(name)
-    return tuple(out)
-
-
-#: names accepted by :func:`make_observer`
-OBSERVERS: tuple[str, ...] = _available()
+#: names accepted by :func:`make_observer` (modules are imported on first use, so importing
+#: this package stays cheap: filterpy and scipy load only for the observers that need them)
+OBSERVERS: tuple[str, ...] = tuple(_REGISTRY)
 
 
 def observer_class(name: str):
