@@ -45,8 +45,10 @@ class Plant:
         self.env = np.zeros(K.NENV)
         self.set_vehicle(vehicle)
         self.wind_state = WindState(wind or Wind())
-        g = np.zeros((len(gusts), 8))
-        for i, gu in enumerate(gusts):
+        # row 0: the live force of the SIM_GUST_* parameters (always on); then the scheduled gusts
+        g = np.zeros((len(gusts) + 1, 8))
+        g[0, 7] = 1e18
+        for i, gu in enumerate(gusts, start=1):
             g[i, 0:3] = gu.force_n
             g[i, 6] = gu.start_s
             g[i, 7] = gu.duration_s if math.isfinite(gu.duration_s) else 1e18
@@ -66,6 +68,10 @@ class Plant:
         self.vehicle = vehicle
         self.pv[:] = vehicle.vector()
         self.lim[:] = (vehicle.rotor_speed_min_rad_s, vehicle.rotor_speed_max_rad_s, vehicle.motor_tau_s)
+
+    def set_live_force(self, force_nwu) -> None:
+        """The always-on external force (world NWU, N) of the SIM_GUST_* parameters."""
+        self.gusts[0, 0:3] = force_nwu
 
     def set_wind(self, wind: Wind) -> None:
         self.wind_state.wind = wind

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from mavobs.mavlink import frames
 from mavobs.model.disturbances import Wind
 from mavobs.model.params import VehicleParams
 from sim_vehicle import autopilot as AP
@@ -107,6 +108,9 @@ class Simulator:
             P = self.params
             self.plant.set_wind(Wind(P["SIM_WIND_SPD"], P["SIM_WIND_DIR"], P["SIM_WIND_TURB"],
                                      P["SIM_WIND_T"], self.cfg.seed))
+        elif name.startswith("SIM_GUST_"):
+            P = self.params
+            self.plant.set_live_force(frames.vec_ned_to_nwu([P["SIM_GUST_FN"], P["SIM_GUST_FE"], -P["SIM_GUST_FZ"]]))
         elif name == "SYSID_THISMAV":
             pass  # takes effect on restart, as in ArduPilot
 

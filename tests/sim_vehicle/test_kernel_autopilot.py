@@ -227,3 +227,14 @@ def test_live_vehicle_parameter_change_reaches_the_plant():
     with pytest.raises(ValueError):
         sim.params.set("SIM_WMAX", 10.0)    # cannot hover: refused, old value kept
     assert sim.plant.lim[1] == pytest.approx(sim.cfg.vehicle.rotor_speed_max_rad_s)
+
+
+def test_live_gust_parameter_pushes_the_vehicle_up():
+    sim = airborne(make_sim())
+    sim.params.set("SIM_GUST_FZ", 6.0)         # paper 1's gust: 6 N along z (up)
+    sim.plant.advance_to(sim.plant.t_us + 1000)
+    np.testing.assert_allclose(sim.plant.disturbance()[:3], [0.0, 0.0, 6.0], atol=1e-9)
+    sim.params.set("SIM_GUST_FZ", 0.0)
+    sim.params.set("SIM_GUST_FE", 2.0)         # east = -y in NWU
+    sim.plant.advance_to(sim.plant.t_us + 1000)
+    np.testing.assert_allclose(sim.plant.disturbance()[:3], [0.0, -2.0, 0.0], atol=1e-9)
