@@ -136,6 +136,7 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
                 f"x, y -> 0; z constant near 0 (we test |x|,|y| < {sc.xy_tol_m:g} m, "
                 f"|z| <= {sc.z_steady_max_m:g} m, drift < {sc.z_steady_drift_m:g} m)",
                 f"max |x|,|y| err {exy:.2e} m; z err {ez:+.3f} m, drift {ez_drift:.1e} m", ok)
+        out.numbers[f"{name}_vz_bias_after_gust"] = float(np.mean(res.est_error[end, VEL][:, 2]))
         err = _trans_err(res)
         rms_run[name] = float(metrics.rms(err))
         rms_after[name] = float(metrics.rms(err[res.after(tg)]))

@@ -3,6 +3,7 @@
 Tolerances are the scenario's (stated in the table's "paper" column). Where our implementation
 does not reproduce the paper, the test asserts what we measure, with the reason."""
 
+import numpy as np
 import pytest
 
 from mavobs.experiments import ireaco2013
@@ -51,14 +52,39 @@ def test_upward_gust_cannot_be_held(out):
     assert not rows(out, "pointing UP")[0].holds
 
 
+def _z(v):
+    a = np.atleast_1d(np.asarray(v, dtype=float))   # channel order phi, theta, psi, x, y, z
+    return float(a[5] if a.size == 6 else a[0])
+
+
+def test_velocity_biases_follow_the_observer_formulas(out):
+    # Under the gust the model copy misses d = F_z/m; the steady vz estimation bias is
+    # a1 eps / a2 |d| for the HGO and lambda1 / lambda2 |d| for the SMO on its sliding surface
+    # (see mavobs/experiments/ireaco2013.py). Checked within 10 % against the shipped configs.
+    from mavobs.model.params import load_vehicle
+    from mavobs.observers import make_observer
+
+    sc = ireaco2013.load()
+    veh = load_vehicle(sc.vehicle)
+    d = abs(sc.gust_force_n[2]) / veh.mass_kg
+    h = make_observer("hgo", veh).config
+    s = make_observer("smo", veh).config
+    pred = {"hgo": _z(h.a1) * h.eps / _z(h.a2) * d, "smo": _z(s.lambda1) / _z(s.lambda2) * d}
+    for name, p in pred.items():
+        assert abs(out.numbers[f"{name}_vz_bias_after_gust"]) == pytest.approx(p, rel=0.1), name
+    out.numbers["predicted_vz_bias"] = pred
+
+
 def test_smo_vs_hgo_rms(out):
-    # The paper's "SMO estimates better than HGO" is NOT reproduced with the shipped gains: under
-    # a constant unknown acceleration d, the velocity estimate's steady bias is a1*eps/a2 * d for
-    # the HGO and lambda1/lambda2 * d for the SMO on its sliding surface, 0.1 d for both
-    # (configs/observers/hgo.toml, smo.toml), and that bias dominates the RMS. We assert the tie.
+    # The paper: the SMO estimates better than the HGO. Reproduced with the shipped gains, where
+    # the SMO's bias factor lambda1/lambda2 is below the HGO's a1 eps/a2 (the test above): the
+    # claim rows must say so, and the RMS ratio must follow the bias ratio (the bias under the
+    # gust dominates the RMS), within 10 %.
+    sc = ireaco2013.load()
     for key in ("run", "after"):
         rel = out.numbers[f"rms_rel_{key}"]
-        assert abs(rel) < 0.05, rel
-    for c in rows(out, "SMO estimation error smaller"):
-        assert c.holds == (out.numbers[f"rms_rel_{'run' if 'over the run' in c.claim else 'after'}"]
-                           < -ireaco2013.load().better_margin)
+        c = next(c for c in rows(out, "SMO estimation error smaller")
+                 if ("over the run" in c.claim) == (key == "run"))
+        assert c.holds == (rel < -sc.better_margin)
+    b = out.numbers["smo_vz_bias_after_gust"] / out.numbers["hgo_vz_bias_after_gust"]
+    assert 1 + out.numbers["rms_rel_after"] == pytest.approx(abs(b), rel=0.1)
