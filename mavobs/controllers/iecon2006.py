@@ -30,6 +30,12 @@ ddeta(k) = (eta_d(k+2) - eta - 2 Ts deta) / (3/2 Ts^2), moves those poles to 0.4
 0.77 +- 0.07j (all |p| < 0.78). "euler" keeps the paper's form. Z and psi keep the Euler form
 (their chains stay well damped either way: poles 0.85/0.71 and 0.73/0.33).
 
+``max_ang_acc_rad_s2`` (0 = off, the paper) bounds the commanded Euler-angle accelerations.
+The design reaches its attitude target in two samples, so an estimation error of 10 degrees
+asks for about 23 rad/s^2 for a whole sample; a paper-3 observer, itself an Euler model,
+mispredicts by Ts^2/2 ddeta under such torques, and the coupled loop can swing through large
+tilts before settling. The bound keeps the loop where the Euler model holds.
+
 Torques invert the model's rotational dynamics (mavobs.model.dynamics) with the estimated
 rates. Sampling: the gains are per step at ``ts_s``; when the controller is stepped with another
 dt, the closed-loop poles are moved to p^(dt/Ts) (the same continuous-time rates) and L is
@@ -58,6 +64,8 @@ class Iecon2006Config:
 
     L1 (X, 4), L2 (Y, 4), L3 (Z, 2), L4 (psi, 2): v_j = -L_j (z_j - z_jref) + y_jref(k+r_j+1),
     coefficients for [y(k), y(k+1), ...] in that order. ts_s: the design sampling period.
+    attitude_prediction: "zoh" (held torque, default) or "euler" (the paper's form).
+    max_ang_acc_rad_s2: bound on the commanded Euler-angle accelerations (0: none).
     """
 
     L1: tuple[float, float, float, float] = (0.0994, -0.7081, 1.8917, -2.2460)
@@ -67,6 +75,7 @@ class Iecon2006Config:
     ts_s: float = 1.0 / 14.0
     resample_gains: bool = True
     attitude_prediction: str = "zoh"
+    max_ang_acc_rad_s2: float = 0.0
     limits: Limits = field(default_factory=Limits)
     controller: str = "iecon2006"
     source: str = ""
@@ -77,6 +86,8 @@ class Iecon2006Config:
             raise ValueError(f"this gains file is for controller '{self.controller}', not iecon2006")
         if self.attitude_prediction not in ("zoh", "euler"):
             raise ValueError(f"attitude_prediction '{self.attitude_prediction}': choose zoh or euler")
+        if self.max_ang_acc_rad_s2 < 0:
+            raise ValueError("max_ang_acc_rad_s2 must be >= 0 (0: no bound)")
         if not self.ts_s > 0:
             raise ValueError(f"ts_s must be > 0, got {self.ts_s}")
         for k in ("L1", "L2", "L3", "L4"):
@@ -203,6 +214,11 @@ class Iecon2006:
         phi_d, th_d = tilt_from_thrust_direction(m * ax2 / u1, m * ay2 / u1, psi2, self.max_tilt)
         ddphi = (phi_d - phi - 2 * T * dphi) / (self._att_den * T * T)
         ddth = (th_d - th - 2 * T * dth) / (self._att_den * T * T)
+        amax = self.config.max_ang_acc_rad_s2
+        if amax > 0:
+            ddphi = min(max(ddphi, -amax), amax)
+            ddth = min(max(ddth, -amax), amax)
+            ddpsi = min(max(ddpsi, -amax), amax)
         # --- torques from the rotational model (mavobs.model.dynamics)
         ix, iy, iz, jr = pv[2], pv[3], pv[4], pv[5]
         om = self._om

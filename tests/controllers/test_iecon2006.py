@@ -84,3 +84,19 @@ def test_faster_sampling_with_resampled_gains_also_tracks():
     r = sampled_loop(ctrl, make_trajectory("helix"), 12.0, dt=TS / 4, sub=3)
     late = r[r[:, 0] > 6.0]
     assert np.abs(late[:, 1:4]).max() < 0.02
+
+
+def test_angular_acceleration_bound(tmp_path):
+    f = tmp_path / "bounded.toml"
+    f.write_text('controller = "iecon2006"\nmax_ang_acc_rad_s2 = 5.0\n')
+    ctrl = make_controller("iecon2006", "iecon2006", f)
+    x = np.zeros(12)
+    x[S.PHI], x[S.THETA] = 0.3, -0.2          # far from the level target: big ask
+    cmd = ctrl.update(0.0, x, make_trajectory("hold:0,0,0,60").sample(0.0), TS)
+    ix, iy, iz = ctrl.vehicle.inertia_kg_m2
+    assert abs(cmd.wrench[1]) == pytest.approx(ix * 5.0, rel=1e-6)
+    assert abs(cmd.wrench[2]) == pytest.approx(iy * 5.0, rel=1e-6)
+    assert abs(cmd.wrench[3]) <= iz * 5.0 * (1 + 1e-6)
+    free = make_controller("iecon2006", "iecon2006").update(
+        0.0, x, make_trajectory("hold:0,0,0,60").sample(0.0), TS)
+    assert abs(free.wrench[1]) > 3 * ix * 5.0
