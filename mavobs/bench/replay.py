@@ -84,27 +84,33 @@ def run(args) -> int:
             t_start.append(_mavlogdump(str(small), check=False))
     rep_rate = n_rep / min(t_rep)
     dump_rate = n_dump / min(t_dump)
-    net = max(min(t_dump) - min(t_start), 1e-9)
-    dump_net = n_dump / net
-    ratio = rep_rate / dump_net
+    net = min(t_dump) - min(t_start)
+    reliable = net > 0.2 * min(t_dump)      # else the file is too short: start-up dominates
+    dump_net = n_dump / net if reliable else float("nan")
+    ratio = rep_rate / dump_net if reliable else float("nan")
     rows = [
         {"name": f"replay ({args.observer})", "msgs_per_s": round(rep_rate, 1), "messages": n_rep,
          "seconds": round(min(t_rep), 4)},
         {"name": "mavlogdump", "msgs_per_s": round(dump_rate, 1), "messages": n_dump,
          "seconds": round(min(t_dump), 4)},
-        {"name": "mavlogdump_net", "msgs_per_s": round(dump_net, 1), "messages": n_dump,
-         "seconds": round(net, 4), "startup_s": round(min(t_start), 4)},
+        {"name": "mavlogdump_net", "msgs_per_s": round(dump_net, 1) if reliable else None,
+         "messages": n_dump, "seconds": round(net, 4), "startup_s": round(min(t_start), 4)},
     ]
-    result = {"file": path, "rows": rows, "ratio": round(ratio, 3),
+    result = {"file": path, "rows": rows, "ratio": round(ratio, 3) if reliable else None,
               "ratio_incl_startup": round(rep_rate / dump_rate, 3), "goal": GOAL_X,
-              "met": ratio >= GOAL_X}
+              "met": bool(reliable and ratio >= GOAL_X)}
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         print(f"file {path}")
         for r in rows:
-            print(f"{r['name']:<16} {r['msgs_per_s']:>10.0f} msgs/s  ({r['messages']} records in {r['seconds']:.3f} s)")
+            rate = "       n/a" if r["msgs_per_s"] is None else f"{r['msgs_per_s']:>10.0f}"
+            print(f"{r['name']:<16} {rate} msgs/s  ({r['messages']} records in {r['seconds']:.3f} s)")
         print(f"startup of mavlogdump (one-record file): {min(t_start):.3f} s")
-        print(f"ratio replay / mavlogdump_net = {ratio:.2f}x (incl. start-up {rep_rate / dump_rate:.2f}x); "
-              f"goal >= {GOAL_X}x: {'met' if ratio >= GOAL_X else 'NOT met'}")
+        if not reliable:
+            print("file too short for a net figure (mavlogdump's start-up dominates): "
+                  f"ratio incl. start-up {rep_rate / dump_rate:.2f}x")
+        else:
+            print(f"ratio replay / mavlogdump_net = {ratio:.2f}x (incl. start-up {rep_rate / dump_rate:.2f}x); "
+                  f"goal >= {GOAL_X}x: {'met' if ratio >= GOAL_X else 'NOT met'}")
     return 0

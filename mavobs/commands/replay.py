@@ -46,6 +46,9 @@ def add_parser(sub) -> None:
                    "rates are estimated and scored)")
     p.add_argument("--gap", type=float, default=1.0, metavar="S",
                    help="time gaps longer than this are reported and restart the observers (default 1 s)")
+    p.add_argument("--keep-stale", action="store_true",
+                   help="also step the observers on samples whose position is not fresh (held); "
+                   "default: skip them")
     p.add_argument("--progress", action="store_true", default=None,
                    help="always show the progress bar (default: on long logs, on a terminal)")
     p.set_defaults(func=run)
@@ -91,7 +94,8 @@ def run(args) -> int:
     for path in args.files:
         res = replay_file(path, observers, vehicle, sysid=args.sysid, position_source=args.position,
                           input_mode=args.inputs, gap_s=args.gap, mask=S.MASKS[args.mask],
-                          t_from=args.t_from, t_to=args.t_to, progress=args.progress)
+                          t_from=args.t_from, t_to=args.t_to, keep_stale=args.keep_stale,
+                          progress=args.progress)
         print("\n".join(summary_lines(res)), flush=True)
         if res.replay.idx.size == 0:
             print(f"note: {path}: no usable sample in the selected time range")

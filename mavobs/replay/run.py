@@ -88,6 +88,8 @@ class Replay:
     skipped_no_fix: int
     runs: list[ObserverRun] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    stale: int = 0               # usable samples whose measured channels were not all fresh
+    keep_stale: bool = False     # whether they were fed (else skipped)
 
     @property
     def reference(self) -> np.ndarray:
@@ -155,13 +157,24 @@ def build_inputs(track: Track, idx: np.ndarray, mode: str, vehicle: VehicleParam
 
 def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
                  input_mode: str = "auto", mask=None, t_from: float | None = None,
-                 t_to: float | None = None, progress=None) -> Replay:
+                 t_to: float | None = None, keep_stale: bool = False, gap_s: float = 1.0,
+                 progress=None) -> Replay:
     """Run every observer in ``observers`` over the track's samples. ``progress(k)`` is
-    called with the number of steps after each observer."""
+    called with the number of steps after each observer.
+
+    A sample whose measured channels are not all fresh (a position message slower than
+    ATTITUDE, or lost) is skipped unless ``keep_stale``: feeding a held position as if measured
+    at the ATTITUDE time turns its staircase into velocity spikes (SITL fixture: hgo's vx RMS
+    against the autopilot 0.53 m/s with them, 0.19 m/s without). The next step's dt spans the
+    skipped samples; a span over ``gap_s`` restarts the observers."""
     mask = np.asarray(S.MASK_POSE if mask is None else mask, dtype=bool)
     t_all = time_axis(track)
     usable = track.have[:, mask].all(axis=1) if track.n else np.zeros(0, dtype=bool)
     sel = usable.copy()
+    fresh = track.fresh[:, mask].all(axis=1) if track.n else np.zeros(0, dtype=bool)
+    stale = usable & ~fresh
+    if not keep_stale:
+        sel &= fresh
     if t_from is not None:
         sel &= t_all >= t_from
     if t_to is not None:
@@ -172,15 +185,15 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
     u, ground = build_inputs(track, idx, mode, vehicle)
     rep = Replay(track=track, idx=idx, t_s=t_all[idx], y=track.values[idx], u=u, mask=mask,
                  input_mode=mode, ground_samples=ground,
-                 skipped_no_fix=int((~usable).sum()), notes=notes)
+                 skipped_no_fix=int((~usable).sum()), notes=notes,
+                 stale=int(stale.sum()), keep_stale=keep_stale)
     seg = track.segment[idx]
     gap = track.gap[idx]
-    restart = np.ones(idx.size, dtype=bool)
-    if idx.size > 1:
-        contiguous = np.diff(idx) == 1      # a dropped sample in between (no fix, --from) restarts
-        restart[1:] = (seg[1:] != seg[:-1]) | gap[1:] | ~contiguous
     dts = np.zeros(idx.size)
     dts[1:] = np.diff(track.t_us[idx]).astype(float) * 1e-6
+    restart = np.ones(idx.size, dtype=bool)
+    if idx.size > 1:
+        restart[1:] = (seg[1:] != seg[:-1]) | gap[1:] | (dts[1:] > gap_s)
     for name in observers:
         rep.runs.append(_run_one(name, vehicle, mask, rep.y, u, dts, restart, progress))
     return rep

@@ -42,7 +42,7 @@ def _progress_bar(path: str, total: int, enabled: bool | None):
 def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysid: int | None = None,
                 position_source: str = "auto", input_mode: str = "auto", gap_s: float = 1.0,
                 mask=None, t_from: float | None = None, t_to: float | None = None,
-                progress: bool | None = None) -> FileResult:
+                keep_stale: bool = False, progress: bool | None = None) -> FileResult:
     """Replay one tlog. ``progress`` None: a bar on long logs when on a terminal."""
     path = str(path)
     dmg = Damage(path, gap_s=gap_s)
@@ -64,7 +64,7 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
             bar.close()
     track = select_track(col.tracks(), path, sysid)
     rep = replay_track(track, observers, vehicle, input_mode=input_mode, mask=mask,
-                       t_from=t_from, t_to=t_to)
+                       t_from=t_from, t_to=t_to, keep_stale=keep_stale, gap_s=gap_s)
     scores, verdict = score(rep)
     return FileResult(path, dmg, track, rep, scores, verdict, dmg.records)
 
@@ -98,6 +98,10 @@ def summary_lines(res: FileResult) -> list[str]:
                f"{span:.1f} s of autopilot time; {res.damage.decoded} of {res.damage.records} "
                f"records decoded ({100 * res.damage.usable_fraction:.1f} % of the bytes); "
                f"waiting for a position fix: {rep.skipped_no_fix} samples; position from {pos_txt or 'none'}")
+    if rep.stale:
+        out.append(f"stale: {rep.stale} samples without a fresh position (its message slower than "
+                   f"ATTITUDE or lost) " + ("fed with the held position (--keep-stale)" if rep.keep_stale
+                                            else "skipped: observers step over them"))
     out.append(describe_inputs(rep))
     out += ["note: " + n for n in rep.notes]
     out += ["note: " + r.note for r in rep.runs if r.note]

@@ -162,4 +162,6 @@ def test_bench_replay_runs_and_reports_json(capsys):
     res = json.loads(capsys.readouterr().out)
     names = [r["name"] for r in res["rows"]]
     assert names[0].startswith("replay") and "mavlogdump" in names
-    assert all(r["msgs_per_s"] > 0 for r in res["rows"]) and res["ratio"] > 0
+    assert res["rows"][0]["msgs_per_s"] > 0 and res["rows"][1]["msgs_per_s"] > 0
+    assert res["ratio_incl_startup"] > 0
+    assert res["ratio"] is None or res["ratio"] > 0      # None: start-up dominates a short file
