@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
+import numba
 import numpy as np
 
 from mavobs.controllers.base import Reference
@@ -39,6 +40,16 @@ from mavobs.model.state import ATT, N_INPUT, N_STATE, POS, U_OMEGA_R
 from mavobs.errors import UserError
 
 DIVERGED_ABS = 1e6
+
+
+@numba.njit(cache=True)
+def _unusable(v) -> bool:
+    """True if any entry is NaN/inf or above DIVERGED_ABS in magnitude (one compiled pass)."""
+    for i in range(v.shape[0]):
+        a = abs(v[i])
+        if not a <= 1e6:
+            return True
+    return False
 
 
 @dataclass(frozen=True)
@@ -154,6 +165,7 @@ def simulate(
     ref_of = reference_fn(reference) if reference is not None else hold_reference()
     rng = np.random.default_rng(seed)
     noise_std = np.broadcast_to(np.asarray(noise_std, dtype=float), (N_STATE,)).copy()
+    noisy = bool(np.any(noise_std != 0.0) or noise_rel != 0.0)
 
     x = np.array(x0, dtype=float).copy()
     x_hat = np.array(x_hat0, dtype=float).copy()
@@ -193,7 +205,10 @@ def simulate(
     for i in range(n_phys + 1):
         t = i * physics_dt
         if i % k_obs == 0:
-            y = x + rng.standard_normal(N_STATE) * (noise_std + noise_rel * np.abs(x))
+            if noisy:
+                y = x + rng.standard_normal(N_STATE) * (noise_std + noise_rel * np.abs(x))
+            else:
+                y = x.copy()
             if observer is None:        # no observer: feed the measurement through
                 x_hat, dh = y.copy(), None
             elif i > 0:
@@ -206,7 +221,7 @@ def simulate(
                 dh = est.disturbance
             else:
                 dh = None
-            if not float(np.max(np.abs(x_hat))) <= DIVERGED_ABS:   # False for NaN too
+            if _unusable(x_hat):
                 diverged, reason = True, f"estimate diverged at t={t:.3f}s"
                 break
         if i % k_ctl == 0:
@@ -259,7 +274,7 @@ def simulate(
             u_plant[:] = u_cmd
         u_plant[:4] += xi
         kernels.rk4_into(x, u_plant, pv, dist, physics_dt, k1, k2, k3, k4, tmp, x)
-        if not float(np.max(np.abs(x))) <= DIVERGED_ABS:
+        if _unusable(x):
             diverged, reason = True, f"plant diverged at t={t:.3f}s"
             break
 
