@@ -193,6 +193,8 @@ class Simulator:
             self._drop("bad_setpoint", str(exc))
         except (ValueError, TypeError, OverflowError) as exc:
             self._drop("bad_command", f"{mtype} dropped: {exc}")
+        except Exception as exc:  # last resort: a message must never stop the vehicle
+            self._drop("handler_error", f"{mtype} dropped after an internal error: {exc!r}")
 
     # message handlers -----------------------------------------------------------------------
     def _on_heartbeat(self, m, link, peer, t_us):
@@ -384,7 +386,7 @@ class Simulator:
                         now = min(clock.sim_now_us(), t_next - 1)
                         if now > t:
                             self.plant.advance_to(now)
-                        self._process_input()
+                        self.poll_links(0.0)
                         continue
                 else:
                     clock.check_behind(t_next)
@@ -405,11 +407,7 @@ class Simulator:
             r, _, _ = select.select([ln.fileno() for ln in self.links], [], [], timeout)
         except InterruptedError:
             return False
-        self._ready = r
         return bool(r)
-
-    def _process_input(self) -> None:
-        self.poll_links(0.0)
 
     def _lockstep_wait(self) -> None:
         clock = self.clock
