@@ -55,3 +55,11 @@ def test_gains_file_replaces_the_controller_config(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     assert cli.main(["experiment", "smfo2023", "--gains", str(same)]) == 2
     assert "does not apply" in capsys.readouterr().err
+
+
+def test_all_quick_runs_every_experiment(capsys):
+    assert cli.main(["experiment", "all", "--quick", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert {r["experiment"] for r in rows} == {"ireaco2013", "ekbf_smc", "iecon2006", "smfo2023"}
+    # every part has landed: no row may be blocked
+    assert not [r for r in rows if r["measured"].startswith("blocked:")]
