@@ -96,20 +96,30 @@ def reconstruction(res, obs, veh) -> np.ndarray:
     return d @ input_map(obs, veh).T
 
 
-def settle_time(t, e, xi, sc: Scenario) -> float:
-    """Convergence time of the reconstruction: after it, |e| <= conv_frac * amplitude at every
-    sample except within ``jump_guard_s`` after a jump of the disturbance (a square or sawtooth
-    edge no filter follows instantly)."""
-    jumps = np.flatnonzero(np.abs(np.diff(xi)) > 0.5 * sc.amplitude) + 1
-    ok = np.abs(e) <= sc.conv_frac * sc.amplitude
-    for j in jumps:
-        ok[(t >= t[j]) & (t < t[j] + sc.jump_guard_s)] = True
-    bad = np.flatnonzero(~ok)
+def _guarded(t, e, xi, sc: Scenario) -> np.ndarray:
+    """|e| with the samples within ``jump_guard_s`` after a jump of the disturbance (a square
+    or sawtooth edge, which no filter follows instantly) set to NaN."""
+    a = np.abs(np.asarray(e, dtype=float)).copy()
+    for j in np.flatnonzero(np.abs(np.diff(xi)) > 0.5 * sc.amplitude) + 1:
+        a[(t >= t[j]) & (t < t[j] + sc.jump_guard_s)] = np.nan
+    return a
+
+
+def settle_time(t, e, xi, sc: Scenario) -> tuple[float, float]:
+    """(transient time s, steady relative error) of a reconstruction.
+
+    Steady error: RMS of the guarded error (:func:`_guarded`) over the last disturbance period,
+    relative to the amplitude. Transient time: from t[0] until the guarded error stays inside
+    its last-period envelope (max over the last period, plus 10 %) for good -- the time the
+    transient takes to die out, whatever the steady accuracy."""
+    a = _guarded(t, e, xi, sc)
+    last = t >= t[-1] - sc.period_s
+    env = 1.1 * np.nanmax(a[last])
+    rel = float(np.sqrt(np.nanmean(a[last] ** 2)) / sc.amplitude)
+    bad = np.flatnonzero(~(np.isnan(a) | (a <= env)))
     if bad.size == 0:
-        return 0.0
-    if bad[-1] == t.size - 1:
-        return float("inf")
-    return float(t[bad[-1] + 1] - t[0])
+        return 0.0, rel
+    return float(t[min(bad[-1] + 1, t.size - 1)] - t[0]), rel
 
 
 def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, substep=None) -> dict:
@@ -139,11 +149,12 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
                 continue
             xh = reconstruction(res, obs, veh)[:, ch]
             e = xh - res.xi[:, ch]
+            ts, rel = settle_time(res.t, e, res.xi[:, ch], sc)
             if out is not None:
                 out.runs[f"{shape}_{name}"] = (res, xh)
             idx[shape][name] = {
                 "mse": float(metrics.mse(e)), "fpm": float(metrics.fpm(e)),
-                "spm": float(metrics.spm(e)), "settle_s": settle_time(res.t, e, res.xi[:, ch], sc),
+                "spm": float(metrics.spm(e)), "settle_s": ts, "steady_rel": rel,
                 "mse_after_5s": float(metrics.mse(e[res.after(5.0)])) if T > 5.0 else float("nan"),
                 "mse_zero_estimate": float(metrics.mse(res.xi[:, ch])),
                 # the other reading of the paper's FPM/SPM: moments of xi_hat itself
@@ -183,10 +194,13 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
         out.add(claim, paper, f"MSE {c['mse']:.4g}/{f['mse']:.4g}, SPM {c['spm']:.4g}/"
                 f"{f['spm']:.4g}: BQR = {best}", best == "SMFO")
         worst = max(c["settle_s"], f["settle_s"])
+        acc = max(c["steady_rel"], f["steady_rel"])
         out.add(f"xi_{i}: reconstruction converges in about 5 s (both observers)",
-                f"about 5 s (we test <= {sc.conv_limit_s:g} s to |e| <= "
-                f"{sc.conv_frac:.0%} of the amplitude)",
-                f"SMCO {c['settle_s']:.2f} s, SMFO {f['settle_s']:.2f} s", worst <= sc.conv_limit_s)
+                f"about 5 s (we test: transient over within {sc.conv_limit_s:g} s, then RMS "
+                f"error <= {sc.conv_frac:.0%} of the amplitude, edges excluded)",
+                f"transient SMCO {c['settle_s']:.2f} s, SMFO {f['settle_s']:.2f} s; steady "
+                f"RMS error SMCO {c['steady_rel']:.1%}, SMFO {f['steady_rel']:.1%}",
+                worst <= sc.conv_limit_s and acc <= sc.conv_frac)
     out.tables.append(table3(idx, sc, T))
     if sc.substep_check_s > 0 and not quick:
         # sensitivity, not a claim: the same runs with the observers integrated in sub-steps

@@ -51,3 +51,17 @@ def test_bqr_as_measured(out):
 def test_table3_printed_beside_ours(out):
     t = out.tables[0]
     assert "paper" in t and "ours" in t and "2.669" in t and "5.396" in t
+
+
+def test_convergence_as_measured(out):
+    # The transient is far shorter than the paper's "about 5 s" (both observers start from a
+    # 10 cm / 0.05 m/s offset and slide within a few samples), but at Ts = 25 ms the steady
+    # reconstruction stays 8-20 % RMS off the disturbance (it lags the input and misses ~14 % of
+    # its amplitude in the discrete chattering band; 1 ms sub-steps shrink that, see the second
+    # table). Asserted as measured: transients < 1 s, steady errors below 25 %, SMCO's the smaller.
+    for shape in smfo2023.SHAPES:
+        r = out.numbers["indices"][shape]
+        for name in ("smco", "smfo"):
+            assert r[name]["settle_s"] < 1.0
+            assert r[name]["steady_rel"] < 0.25
+        assert r["smco"]["steady_rel"] < r["smfo"]["steady_rel"]
