@@ -18,6 +18,7 @@ holds several and none was asked for.
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,21 +43,31 @@ POS_NAMES = ("none", "local", "global")
 
 @dataclass
 class _Acc:
+    """Growing per-vehicle columns, compact (about 150 bytes a sample, so hour-long 50 Hz logs
+    fit): floats and flags in flat arrays, inputs as indices into the distinct input vectors."""
+
     builder: MeasurementBuilder
-    t_us: list = field(default_factory=list)
-    segment: list = field(default_factory=list)
-    gap: list = field(default_factory=list)
-    values: list = field(default_factory=list)
-    fresh: list = field(default_factory=list)
-    have: list = field(default_factory=list)
-    pos_src: list = field(default_factory=list)
-    u_servo: list = field(default_factory=list)
-    u_target: list = field(default_factory=list)
-    last_servo: np.ndarray | None = None
-    last_target: np.ndarray | None = None
+    t_us: array = field(default_factory=lambda: array("q"))
+    segment: array = field(default_factory=lambda: array("l"))
+    gap: bytearray = field(default_factory=bytearray)
+    values: array = field(default_factory=lambda: array("d"))
+    fresh: bytearray = field(default_factory=bytearray)
+    have: bytearray = field(default_factory=bytearray)
+    pos_src: bytearray = field(default_factory=bytearray)
+    u_servo: array = field(default_factory=lambda: array("l"))    # index into inputs, -1 none
+    u_target: array = field(default_factory=lambda: array("l"))
+    inputs: list = field(default_factory=list)
+    servo_i: int = -1
+    target_i: int = -1
     servo_msg: object = None            # latest SERVO_OUTPUT_RAW not yet converted
     n_servo: int = 0
     n_target: int = 0
+
+    def add_input(self, u) -> int:
+        if u is None:
+            return -1
+        self.inputs.append(np.asarray(u, dtype=float))
+        return len(self.inputs) - 1
 
 
 @dataclass
@@ -104,7 +115,6 @@ class Collector:
         self.gap_s = gap_s
         self._acc: dict[int, _Acc] = {}
         self._hb: dict[int, tuple[int, int]] = {}
-        self._nan5 = np.full(S.N_INPUT, np.nan)
 
     def _get(self, sysid: int) -> _Acc:
         acc = self._acc.get(sysid)
@@ -131,7 +141,8 @@ class Collector:
         if t == "ATTITUDE_TARGET":
             acc = self._get(sysid)
             acc.n_target += 1
-            acc.last_target = inputs_from_attitude_target(msg, self.vehicle, self.vehicle.hover_throttle)
+            acc.target_i = acc.add_input(
+                inputs_from_attitude_target(msg, self.vehicle, self.vehicle.hover_throttle))
             return
         acc = self._get(sysid)
         m = acc.builder.feed(msg)
@@ -140,16 +151,20 @@ class Collector:
         acc.t_us.append(m.t_us)
         acc.segment.append(m.segment)
         acc.gap.append(m.gap)
-        acc.values.append(m.values)
-        acc.fresh.append(m.fresh)
-        acc.have.append(m.have)
+        acc.values.extend(m.values)
+        acc.fresh.extend(m.fresh.tobytes())
+        acc.have.extend(m.have.tobytes())
         acc.pos_src.append(_POS_CODES.get(m.position_source, 0))
         if acc.servo_msg is not None:
-            u = inputs_from_servo(acc.servo_msg, self.vehicle)
-            acc.last_servo = self._nan5 if u is None else u
+            acc.servo_i = acc.add_input(inputs_from_servo(acc.servo_msg, self.vehicle))
             acc.servo_msg = None
-        acc.u_servo.append(self._nan5 if acc.last_servo is None else acc.last_servo)
-        acc.u_target.append(self._nan5 if acc.last_target is None else acc.last_target)
+        acc.u_servo.append(acc.servo_i)
+        acc.u_target.append(acc.target_i)
+
+    @staticmethod
+    def _inputs(a: _Acc, ix: array) -> np.ndarray:
+        table = np.vstack([*a.inputs, np.full(S.N_INPUT, np.nan)])   # index -1: NaN row
+        return table[np.asarray(ix, dtype=np.int64)]
 
     def tracks(self) -> dict[int, Track]:
         out = {}
@@ -158,14 +173,14 @@ class Collector:
                 continue
             n = len(a.t_us)
             out[sysid] = Track(
-                sysid=sysid, t_us=np.asarray(a.t_us, dtype=np.int64),
-                segment=np.asarray(a.segment, dtype=int), gap=np.asarray(a.gap, dtype=bool),
-                values=np.asarray(a.values, dtype=float).reshape(n, S.N_STATE),
-                fresh=np.asarray(a.fresh, dtype=bool).reshape(n, S.N_STATE),
-                have=np.asarray(a.have, dtype=bool).reshape(n, S.N_STATE),
-                pos_src=np.asarray(a.pos_src, dtype=int),
-                u_servo=np.asarray(a.u_servo, dtype=float).reshape(n, S.N_INPUT),
-                u_target=np.asarray(a.u_target, dtype=float).reshape(n, S.N_INPUT),
+                sysid=sysid, t_us=np.frombuffer(a.t_us, dtype=np.int64).copy(),
+                segment=np.asarray(a.segment, dtype=int),
+                gap=np.frombuffer(bytes(a.gap), dtype=bool).copy(),
+                values=np.frombuffer(a.values, dtype=float).reshape(n, S.N_STATE).copy(),
+                fresh=np.frombuffer(bytes(a.fresh), dtype=bool).reshape(n, S.N_STATE).copy(),
+                have=np.frombuffer(bytes(a.have), dtype=bool).reshape(n, S.N_STATE).copy(),
+                pos_src=np.frombuffer(bytes(a.pos_src), dtype=np.uint8).astype(int),
+                u_servo=self._inputs(a, a.u_servo), u_target=self._inputs(a, a.u_target),
                 n_servo=a.n_servo, n_target=a.n_target, stats=a.builder.stats,
                 heartbeat=self._hb.get(sysid),
             )

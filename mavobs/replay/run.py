@@ -25,8 +25,8 @@ Inputs (``input_mode``):
   estimates lag and carry a bias where the vehicle manoeuvres.
 - ``auto``: servo if the log has SERVO_OUTPUT_RAW *and* its in-flight thrust through the rotor
   model is within SERVO_FIT of the model's hover thrust (the model fits the airframe; a wrong
-  airframe turns PWM into large false thrusts and torques), else target if ATTITUDE_TARGET,
-  else none; the reason is added to the notes.
+  airframe turns PWM into large false thrusts and torques), else target under the same check
+  (its hover throttle is the vehicle's), else none; the reasons are added to the notes.
 """
 
 from __future__ import annotations
@@ -110,13 +110,22 @@ def time_axis(track: Track) -> np.ndarray:
     return t
 
 
-def servo_fit(track: Track, vehicle: VehicleParams) -> float | None:
-    """Median in-flight (above GROUND_THRUST) servo thrust / the model's hover thrust."""
-    if not track.n_servo:
+def thrust_fit(u: np.ndarray, count: int, vehicle: VehicleParams) -> float | None:
+    """Median in-flight (above GROUND_THRUST of hover) thrust of ``u`` (N, 5) / the model's
+    hover thrust: about 1 when the model fits the airframe. None without such samples."""
+    if not count:
         return None
-    th = track.u_servo[:, S.U_THRUST]
+    th = u[:, S.U_THRUST]
     th = th[np.isfinite(th) & (th >= GROUND_THRUST * vehicle.hover_thrust_n)]
     return float(np.median(th)) / vehicle.hover_thrust_n if th.size else None
+
+
+def servo_fit(track: Track, vehicle: VehicleParams) -> float | None:
+    return thrust_fit(track.u_servo, track.n_servo, vehicle)
+
+
+def _fits(fit: float | None) -> bool:
+    return fit is not None and SERVO_FIT[0] < fit < SERVO_FIT[1]
 
 
 def choose_inputs(track: Track, mode: str, vehicle: VehicleParams, notes: list[str] | None = None) -> str:
@@ -124,17 +133,20 @@ def choose_inputs(track: Track, mode: str, vehicle: VehicleParams, notes: list[s
     if mode not in INPUT_MODES:
         raise ValueError(f"input mode '{mode}': choose {', '.join(INPUT_MODES)}")
     notes = [] if notes is None else notes
-    fit = servo_fit(track, vehicle)
-    if fit is not None and not SERVO_FIT[0] < fit < SERVO_FIT[1]:
-        notes.append(f"servo thrust in flight is {fit:.2f} x the hover thrust of vehicle "
-                     f"'{vehicle.name}': the log's airframe differs from the model"
-                     + (" (servo inputs not used; --inputs servo forces them, --vehicle picks "
-                        "another model)" if mode == "auto" else ""))
+    fits = {}
+    for src, what, u, count in (("servo", "servo thrust", track.u_servo, track.n_servo),
+                                ("target", "ATTITUDE_TARGET thrust", track.u_target, track.n_target)):
+        fit = thrust_fit(u, count, vehicle)
+        fits[src] = fit
+        if fit is not None and not _fits(fit) and mode in ("auto", src):
+            notes.append(f"{what} in flight is {fit:.2f} x the hover thrust of vehicle "
+                         f"'{vehicle.name}': the log's airframe differs from the model"
+                         + (f" ({src} inputs not used; --inputs {src} forces them, --vehicle "
+                            "picks another model)" if mode == "auto" else ""))
     if mode == "auto":
-        if fit is not None and SERVO_FIT[0] < fit < SERVO_FIT[1]:
-            return "servo"
-        if track.n_target and np.isfinite(track.u_target).all(axis=1).any():
-            return "target"
+        for src in ("servo", "target"):
+            if _fits(fits[src]):
+                return src
         return "none"
     return mode
 
@@ -160,7 +172,7 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
                  t_to: float | None = None, keep_stale: bool = False, gap_s: float = 1.0,
                  progress=None) -> Replay:
     """Run every observer in ``observers`` over the track's samples. ``progress(k)`` is
-    called with the number of steps after each observer.
+    called with the number of steps done since its previous call.
 
     A sample whose measured channels are not all fresh (a position message slower than
     ATTITUDE, or lost) is skipped unless ``keep_stale``: feeding a held position as if measured
@@ -228,6 +240,8 @@ def _run_one(name, vehicle, mask, y, u, dts, restart, progress) -> ObserverRun:
     need_reset = True
     t0 = time.process_time()
     for k in range(n):
+        if progress is not None and k and not k % 1024:
+            progress(1024)
         if need_reset or restart[k] or not dts[k] > 0:
             x0 = _x0(y[k], mask)
             obs.reset(x0)
@@ -251,7 +265,7 @@ def _run_one(name, vehicle, mask, y, u, dts, restart, progress) -> ObserverRun:
         scored[k] = True
     run.cpu_s = time.process_time() - t0
     if progress is not None:
-        progress(n)
+        progress(n % 1024 if n > 1024 else n)
     return run
 
 

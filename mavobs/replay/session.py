@@ -31,12 +31,16 @@ class FileResult:
     messages: int              # decoded + corrupt records read
 
 
-def _progress_bar(path: str, total: int, enabled: bool | None):
-    if enabled is False or (enabled is None and total < PROGRESS_BYTES):
+def _progress_bar(path: str, size: int, enabled: bool | None, total: int | None = None,
+                  unit: str = "B", desc: str | None = None):
+    """A tqdm bar (stderr) for a log of ``size`` bytes: None when disabled or the log is short;
+    enabled=None leaves tqdm to hide it when stderr is not a terminal."""
+    if enabled is False or (enabled is None and size < PROGRESS_BYTES):
         return None
     from tqdm import tqdm
-    return tqdm(total=total, unit="B", unit_scale=True, desc=os.path.basename(path),
-                leave=False, disable=None if enabled is None else False)
+    return tqdm(total=size if total is None else total, unit=unit, unit_scale=unit == "B",
+                desc=desc or os.path.basename(path), leave=False,
+                disable=None if enabled is None else False)
 
 
 def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysid: int | None = None,
@@ -63,8 +67,15 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
         if bar is not None:
             bar.close()
     track = select_track(col.tracks(), path, sysid)
-    rep = replay_track(track, observers, vehicle, input_mode=input_mode, mask=mask,
-                       t_from=t_from, t_to=t_to, keep_stale=keep_stale, gap_s=gap_s)
+    obar = _progress_bar(path, size, progress, total=track.n * len(observers), unit="step",
+                         desc=f"{os.path.basename(path)}: {','.join(observers)}")
+    try:
+        rep = replay_track(track, observers, vehicle, input_mode=input_mode, mask=mask,
+                           t_from=t_from, t_to=t_to, keep_stale=keep_stale, gap_s=gap_s,
+                           progress=obar.update if obar is not None else None)
+    finally:
+        if obar is not None:
+            obar.close()
     scores, verdict = score(rep)
     return FileResult(path, dmg, track, rep, scores, verdict, dmg.records)
 
