@@ -18,7 +18,7 @@ def udp_sim():
         port = free_udp_port()
         conn = connect(f"udpin:127.0.0.1:{port}")
         args = ["--out", f"127.0.0.1:{port}", "--no-noise", "--stream-rate", "0",
-                "--lockstep-timeout", "0.3", *extra]
+                "--lockstep-timeout", "1.0", *extra]
         if lockstep:
             args.insert(0, "--lockstep")
         sim = SimProc(args)

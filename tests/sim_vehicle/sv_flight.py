@@ -28,10 +28,10 @@ def takeoff(conn, alt=5.0):
     return wait_msg(conn, "LOCAL_POSITION_NED", 30, cond=lambda m: m.z < -(alt - 0.1) and abs(m.vz) < 0.05)
 
 
-def hold(conn, thrust_as_thrust: bool, seconds=10.0):
-    """Hold with a level quaternion; returns (start, end, max deviation m) of LOCAL_POSITION_NED."""
+def hold(conn, thrust_as_thrust: bool, seconds=10.0, drv=None):
+    """Hold with a level quaternion (synchronising lock-step first); returns (start, end,
+    max deviation m) of LOCAL_POSITION_NED and the driver."""
     hover = param(conn, "MOT_THST_HOVER") if thrust_as_thrust else None
-    drv = LockstepDriver(conn, period_ms=20)
     rec = {"dev": 0.0}
 
     def thrust(st):
@@ -55,12 +55,14 @@ def hold(conn, thrust_as_thrust: bool, seconds=10.0):
             rec["dev"] = max(rec["dev"], math.dist((lp.x, lp.y, lp.z), r))
         return False
 
+    if drv is None:
+        drv = LockstepDriver(conn, period_ms=20)
+        drv.sync(sp)
     drv.run(sp, until, seconds)
     return rec["ref"], drv.state["LOCAL_POSITION_NED"], rec["dev"], drv
 
 
-def tilt(conn, pitch_ned=0.0, roll_ned=0.0, seconds=2.0):
-    drv = LockstepDriver(conn, period_ms=20)
+def tilt(conn, drv, pitch_ned=0.0, roll_ned=0.0, seconds=2.0):
     start = {}
 
     def until(st):
@@ -73,8 +75,10 @@ def tilt(conn, pitch_ned=0.0, roll_ned=0.0, seconds=2.0):
     return start["lp"], drv.state["LOCAL_POSITION_NED"], drv.state["ATTITUDE"]
 
 
-def stop_and_wait_level(conn, last_setpoint_ms):
-    """After the last setpoint: the first ATTITUDE_TARGET reporting a level target."""
+def stop_and_wait_level(conn, drv):
+    """Stop answering; returns (time of the last setpoint, the first ATTITUDE_TARGET after it
+    reporting a level target)."""
+    last_setpoint_ms = drv.next_ms - drv.period_ms
     m = wait_msg(conn, "ATTITUDE_TARGET", 30,
                  cond=lambda m: m.time_boot_ms > last_setpoint_ms and abs(m.q[1]) < 1e-4 and abs(m.q[2]) < 1e-4)
-    return m
+    return last_setpoint_ms, m

@@ -114,21 +114,64 @@ def send_att(conn, tb_ms, q, thrust, type_mask=mavlink.ATTITUDE_TARGET_TYPEMASK_
 
 
 class LockstepDriver:
-    """Answers ATTITUDE frames every ``period_ms`` of time_boot_ms with ``setpoint(state)``,
-    where state holds the newest ATTITUDE / LOCAL_POSITION_NED. ``run(until)`` returns when
-    until(state) is true or the simulated time budget / wall timeout runs out."""
+    """Answers ATTITUDE frames every ``period_ms`` of time_boot_ms with ``setpoint(state, tb)``,
+    where state holds the newest message of each type. One driver spans consecutive phases:
+    a phase that ends leaves its last frame unanswered and the next :meth:`run` answers it
+    first, so the simulation never waits in vain between phases.
+
+    After a free-running stretch (e.g. a takeoff without setpoints) call :meth:`sync`: it makes
+    this client the lock-step peer, then reads the backlog until the simulation has stopped to
+    wait, so the next phase starts on live frames instead of stale buffered ones."""
 
     def __init__(self, conn, period_ms: int = 20):
         self.conn = conn
         self.period_ms = period_ms
         self.next_ms = None
+        self.pending_tb = None
         self.state: dict = {}
         self.log: list = []
         self.sent = 0
 
+    def _answer(self, setpoint, tb):
+        setpoint(self.state, tb)
+        self.sent += 1
+        self.next_ms = tb + self.period_ms
+
+    def sync(self, setpoint, quiet_s: float = 0.15, timeout: float = 30.0):
+        t_end = time.monotonic() + timeout
+        att = None
+        while time.monotonic() < t_end:           # the newest frame now readable
+            m = self.conn.recv_match(blocking=False)
+            if m is None:
+                break
+            self.state[m.get_type()] = m
+            if m.get_type() == "ATTITUDE":
+                att = m
+        if att is None:
+            att = wait_msg(self.conn, "ATTITUDE", timeout)
+            self.state["ATTITUDE"] = att
+        setpoint(self.state, att.time_boot_ms)    # now the simulation waits for us
+        last = time.monotonic()
+        while time.monotonic() < t_end:
+            m = self.conn.recv_match(blocking=True, timeout=0.02)
+            if m is None:
+                if time.monotonic() - last > quiet_s:
+                    break
+                continue
+            last = time.monotonic()
+            self.state[m.get_type()] = m
+            if m.get_type() == "ATTITUDE":
+                att = m
+        self.pending_tb = att.time_boot_ms
+
     def run(self, setpoint, until, sim_budget_s: float, wall_timeout: float = 60.0):
         t_end = time.monotonic() + wall_timeout
         start_ms = None
+        if self.pending_tb is not None:
+            start_ms = self.pending_tb
+            self._answer(setpoint, self.pending_tb)
+            self.pending_tb = None
+        self.phase_start_ms = start_ms
         while time.monotonic() < t_end:
             m = self.conn.recv_match(blocking=True, timeout=0.5)
             if m is None:
@@ -139,14 +182,12 @@ class LockstepDriver:
                 continue
             tb = m.time_boot_ms
             if start_ms is None:
-                start_ms = tb
+                start_ms = self.phase_start_ms = tb
             self.log.append((tb, dict(self.state)))
-            if until(self.state):
+            due = self.next_ms is None or tb >= self.next_ms
+            if until(self.state) or tb - start_ms >= sim_budget_s * 1000:
+                self.pending_tb = tb if due else None
                 return True
-            if tb - start_ms > sim_budget_s * 1000:
-                return False
-            if self.next_ms is None or tb >= self.next_ms:
-                setpoint(self.state, tb)
-                self.sent += 1
-                self.next_ms = tb + self.period_ms
+            if due:
+                self._answer(setpoint, tb)
         raise AssertionError("lock-step run exceeded its wall-clock timeout")

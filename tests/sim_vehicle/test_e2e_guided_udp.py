@@ -20,22 +20,21 @@ def test_guided_takeoff_hold_tilt_and_guid_timeout(udp_sim, thrust_as_thrust):
     assert top.z == pytest.approx(-5.0, abs=0.1)
 
     ref, end, dev, drv = hold(conn, thrust_as_thrust, seconds=10.0)
-    assert end.time_boot_ms - drv.log[0][0] >= 10_000
+    assert end.time_boot_ms - drv.phase_start_ms >= 10_000
     assert dev < 0.5, f"held within {dev:.3f} m"
     assert drv.sent >= 10_000 / 20 * 0.9          # a setpoint per 20 ms of telemetry time
 
     # nose down 10 deg (NED pitch < 0): accelerates north; right roll 10 deg: east
-    p0, p1, att = tilt(conn, pitch_ned=math.radians(-10), seconds=2.0)
+    p0, p1, att = tilt(conn, drv, pitch_ned=math.radians(-10), seconds=2.0)
     assert att.pitch == pytest.approx(math.radians(-10), abs=0.02)
     assert p1.vx > 1.0 and p1.x - p0.x > 0.8 and abs(p1.vy) < 0.1
-    p0, p1, att = tilt(conn, roll_ned=math.radians(10), seconds=2.0)
+    p0, p1, att = tilt(conn, drv, roll_ned=math.radians(10), seconds=2.0)
     assert att.roll == pytest.approx(math.radians(10), abs=0.02)
     assert p1.vy - p0.vy > 1.0
 
     # stop the setpoints: level (target quaternion level, climb rate 0) after GUID_TIMEOUT
-    last = p1.time_boot_ms
     timeout_s = param(conn, "GUID_TIMEOUT")
-    lv = stop_and_wait_level(conn, last)
+    last, lv = stop_and_wait_level(conn, drv)
     assert (lv.time_boot_ms - last) / 1000 == pytest.approx(timeout_s, abs=0.2)
     out, err = sim.stop()
     assert "Traceback" not in err

@@ -12,7 +12,7 @@ pytestmark = pytest.mark.e2e
 
 
 def test_guided_flight_over_pty_serial():
-    sim = SimProc(["--lockstep", "--serial", "--no-noise", "--stream-rate", "0", "--lockstep-timeout", "0.3"])
+    sim = SimProc(["--lockstep", "--serial", "--no-noise", "--stream-rate", "0", "--lockstep-timeout", "1.0"])
     conn = None
     try:
         line = sim.read_line_with("serial /dev/")
@@ -24,7 +24,7 @@ def test_guided_flight_over_pty_serial():
         takeoff(conn, 5.0)
         ref, end, dev, drv = hold(conn, False, seconds=10.0)
         assert dev < 0.5
-        p0, p1, att = tilt(conn, pitch_ned=math.radians(-10), seconds=2.0)
+        p0, p1, att = tilt(conn, drv, pitch_ned=math.radians(-10), seconds=2.0)
         assert p1.vx > 1.0
     finally:
         out, err = sim.stop()
