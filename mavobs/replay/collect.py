@@ -116,12 +116,16 @@ class Collector:
         self._acc: dict[int, _Acc] = {}
         self._hb: dict[int, tuple[int, int]] = {}
 
-    def _get(self, sysid: int) -> _Acc:
+    def _get(self, sysid: int, compid: int | None = None) -> _Acc:
         acc = self._acc.get(sysid)
         if acc is None:
-            b = MeasurementBuilder(sysid=sysid, position_source=self.position_source,
+            # locked to the component of the vehicle's first state message (the autopilot;
+            # a gimbal or companion of the same system sending ATTITUDE is not mixed in)
+            b = MeasurementBuilder(sysid=sysid, compid=compid, position_source=self.position_source,
                                    gap_s=self.gap_s, unwrap_yaw=True)
             acc = self._acc[sysid] = _Acc(b)
+        elif acc.builder.compid is None and compid is not None:
+            acc.builder.compid = compid      # created by an input message: lock now
         return acc
 
     def feed(self, msg) -> None:
@@ -144,7 +148,7 @@ class Collector:
             acc.target_i = acc.add_input(
                 inputs_from_attitude_target(msg, self.vehicle, self.vehicle.hover_throttle))
             return
-        acc = self._get(sysid)
+        acc = self._get(sysid, msg.get_srcComponent())
         m = acc.builder.feed(msg)
         if m is None:
             return
