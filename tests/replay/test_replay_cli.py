@@ -165,3 +165,28 @@ def test_bench_replay_runs_and_reports_json(capsys):
     assert res["rows"][0]["msgs_per_s"] > 0 and res["rows"][1]["msgs_per_s"] > 0
     assert res["ratio_incl_startup"] > 0
     assert res["ratio"] is None or res["ratio"] > 0      # None: start-up dominates a short file
+
+
+def test_a_gimbal_sending_attitude_on_the_same_system_is_not_mixed_in(tmp_path):
+    """Rewrite the sim log record by record with sim_vehicle's tlog writer (pymavlink's
+    mavlogfile) and add a gimbal (component 154) ATTITUDE after each of the autopilot's."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+    from sim_vehicle.links import TlogWriter
+
+    from mavobs.replay.reader import read_tlog
+
+    out = tmp_path / "gimbal.tlog"
+    w = TlogWriter(str(out))
+    gimbal = mavlink.MAVLink(None, srcSystem=1, srcComponent=154)
+    for m in read_tlog(SIM20):
+        stamp = int(m._timestamp * 1e6)
+        w.record(m.get_msgbuf(), stamp)
+        if m.get_type() == "ATTITUDE":
+            g = mavlink.MAVLink_attitude_message(m.time_boot_ms + 1, 1.0, -0.5, 2.0, 0.3, 0.2, 0.1)
+            w.record(g.pack(gimbal), stamp + 4)
+    w.close()
+    a = replay_file(SIM20, ["hgo"], VEHICLE, t_to=10, progress=False)
+    b = replay_file(out, ["hgo"], VEHICLE, t_to=10, progress=False)
+    assert b.track.stats.other_system > 100
+    np.testing.assert_array_equal(a.replay.y, b.replay.y)
+    np.testing.assert_allclose(a.replay.runs[0].x, b.replay.runs[0].x)
