@@ -36,9 +36,17 @@ def col(prefix: str, i: int) -> str:
     return f"{prefix}_{S.STATE_NAMES[i]}_{_unit(i)}"
 
 
-def header(rep: Replay) -> list[str]:
+def _meas_idx(replays: list[Replay]) -> np.ndarray:
+    """Measured channels of any of the replays (a log without position measures fewer)."""
+    m = np.zeros(S.N_STATE, dtype=bool)
+    for rep in replays:
+        m |= rep.mask
+    return np.flatnonzero(m)
+
+
+def header(rep: Replay, meas_idx: np.ndarray | None = None) -> list[str]:
     h = ["file", "sysid", "segment", "time_boot_ms", "t_s"]
-    h += [col("meas", i) for i in np.flatnonzero(rep.mask)]
+    h += [col("meas", i) for i in (np.flatnonzero(rep.mask) if meas_idx is None else meas_idx)]
     h += [f"u_{n}" for n in S.INPUT_NAMES]
     for r in rep.runs:
         h += [col(r.name, i) for i in range(S.N_STATE)]
@@ -59,8 +67,8 @@ def write_csv(path: str | Path, replays: list[tuple[str, Replay]]) -> int:
         w = csv.writer(f)
         if not replays:
             return 0
-        w.writerow(header(replays[0][1]))
-        meas_idx = np.flatnonzero(replays[0][1].mask)
+        meas_idx = _meas_idx([r for _, r in replays])
+        w.writerow(header(replays[0][1], meas_idx))
         for label, rep in replays:
             tr = rep.track
             seg = tr.segment[rep.idx]

@@ -179,7 +179,14 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
     at the ATTITUDE time turns its staircase into velocity spikes (SITL fixture: hgo's vx RMS
     against the autopilot 0.53 m/s with them, 0.19 m/s without). The next step's dt spans the
     skipped samples; a span over ``gap_s`` restarts the observers."""
+    notes: list[str] = []
     mask = np.asarray(S.MASK_POSE if mask is None else mask, dtype=bool)
+    if track.n and mask[S.POS].any() and not track.have[:, S.POS].any():
+        mask = mask.copy()
+        mask[S.POS] = mask[S.VEL] = False
+        notes.append("no position in the log (no LOCAL_POSITION_NED, no GLOBAL_POSITION_INT with "
+                     "a fix): observers measure the attitude only; velocities are not estimated "
+                     "against a reference")
     t_all = time_axis(track)
     usable = track.have[:, mask].all(axis=1) if track.n else np.zeros(0, dtype=bool)
     sel = usable.copy()
@@ -192,7 +199,6 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
     if t_to is not None:
         sel &= t_all <= t_to
     idx = np.flatnonzero(sel)
-    notes: list[str] = []
     mode = choose_inputs(track, input_mode, vehicle, notes)
     u, ground = build_inputs(track, idx, mode, vehicle)
     rep = Replay(track=track, idx=idx, t_s=t_all[idx], y=track.values[idx], u=u, mask=mask,

@@ -38,34 +38,50 @@ class Score:
     spm: np.ndarray
 
 
-def common_samples(rep: Replay) -> np.ndarray:
-    ok = np.isfinite(rep.reference[:, list(CHANNELS)]).all(axis=1)
+def scorable(rep: Replay) -> tuple[np.ndarray, list[int]]:
+    """(rows, channels): the samples where every observer ran and the reference is finite on
+    the channels that have a reference on most samples (a log without position has no
+    velocity reference: those channels are left out, NaN in the table)."""
+    ok = np.ones(rep.idx.size, dtype=bool)
     for r in rep.runs:
         ok &= r.scored
-    return ok
+    ref = rep.reference
+    chans = [c for c in CHANNELS if ok.any() and np.isfinite(ref[ok, c]).mean() >= 0.5]
+    if chans:
+        ok &= np.isfinite(ref[:, chans]).all(axis=1)
+    else:
+        ok[:] = False
+    return ok, chans
+
+
+def common_samples(rep: Replay) -> np.ndarray:
+    return scorable(rep)[0]
 
 
 def score(rep: Replay) -> tuple[list[Score], dict[str, str]]:
     """Scores of every run and the BQR verdicts {channel or block name: observer|'none'}."""
-    ok = common_samples(rep)
+    ok, chans = scorable(rep)
     ch = list(CHANNELS)
+    jj_ok = [ch.index(c) for c in chans]
     scores = []
     for r in rep.runs:
-        if not ok.any():
-            nan = np.full(len(ch), np.nan)
-            scores.append(Score(r.name, 0, nan, nan, nan, nan))
-            continue
-        est, ref = r.x[ok][:, ch], rep.reference[ok][:, ch]
-        scores.append(Score(r.name, int(ok.sum()), metrics.rms(est, ref), metrics.mse(est, ref),
-                            metrics.fpm(est, ref), metrics.spm(est, ref)))
+        vals = {k: np.full(len(ch), np.nan) for k in ("rms", "mse", "fpm", "spm")}
+        if ok.any():
+            est, ref = r.x[ok][:, chans], rep.reference[ok][:, chans]
+            for k, f in (("rms", metrics.rms), ("mse", metrics.mse), ("fpm", metrics.fpm),
+                         ("spm", metrics.spm)):
+                vals[k][jj_ok] = f(est, ref)
+        scores.append(Score(r.name, int(ok.sum()), vals["rms"], vals["mse"], vals["fpm"], vals["spm"]))
     verdict: dict[str, str] = {}
     if scores and ok.any():
-        for j, c in enumerate(ch):
+        for c in chans:
+            j = ch.index(c)
             verdict[S.STATE_NAMES[c]] = metrics.bqr({s.name: (s.mse[j], s.spm[j]) for s in scores})
         for block, cols in BLOCKS.items():
-            jj = [ch.index(c) for c in cols]
-            verdict[block] = metrics.bqr({s.name: (float(s.mse[jj].sum()), float(s.spm[jj].sum()))
-                                          for s in scores})
+            if all(c in chans for c in cols):
+                jj = [ch.index(c) for c in cols]
+                verdict[block] = metrics.bqr({s.name: (float(s.mse[jj].sum()), float(s.spm[jj].sum()))
+                                              for s in scores})
     return scores, verdict
 
 

@@ -190,3 +190,22 @@ def test_a_gimbal_sending_attitude_on_the_same_system_is_not_mixed_in(tmp_path):
     assert b.track.stats.other_system > 100
     np.testing.assert_array_equal(a.replay.y, b.replay.y)
     np.testing.assert_allclose(a.replay.runs[0].x, b.replay.runs[0].x)
+
+
+def test_a_log_without_position_scores_the_rates_only(tmp_path):
+    from sim_vehicle.links import TlogWriter
+
+    from mavobs.replay.reader import read_tlog
+
+    out = tmp_path / "nopos.tlog"
+    w = TlogWriter(str(out))
+    for m in read_tlog(SIM20):
+        if m.get_type() not in ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"):
+            w.record(m.get_msgbuf(), int(m._timestamp * 1e6))
+    w.close()
+    res = replay_file(out, ["hgo", "smo"], VEHICLE, progress=False)
+    assert any("no position in the log" in n for n in res.replay.notes)
+    assert not res.replay.mask[S.POS].any() and res.replay.mask[S.ATT].all()
+    s = res.scores[0]
+    assert np.all(np.isnan(s.rms[:3])) and np.all(s.rms[3:] < 0.3) and s.n > 500
+    assert "velocity" not in res.verdict and "rates" in res.verdict
