@@ -110,7 +110,7 @@ class Simulator:
                                      P["SIM_WIND_T"], self.cfg.seed))
         elif name.startswith("SIM_GUST_"):
             P = self.params
-            self.plant.set_live_force(frames.vec_ned_to_nwu([P["SIM_GUST_FN"], P["SIM_GUST_FE"], -P["SIM_GUST_FZ"]]))
+            self.plant.set_live_force(frames.vec_ned_to_nwu([P["SIM_GUST_FN"], P["SIM_GUST_FE"], P["SIM_GUST_FD"]]))
         elif name == "SYSID_THISMAV":
             pass  # takes effect on restart, as in ArduPilot
 

@@ -231,10 +231,10 @@ def test_live_vehicle_parameter_change_reaches_the_plant():
 
 def test_live_gust_parameter_pushes_the_vehicle_up():
     sim = airborne(make_sim())
-    sim.params.set("SIM_GUST_FZ", 6.0)         # paper 1's gust: 6 N along z (up)
+    sim.params.set("SIM_GUST_FD", -6.0)        # paper 1's gust: 6 N along z (up) = -6 N down
     sim.plant.advance_to(sim.plant.t_us + 1000)
     np.testing.assert_allclose(sim.plant.disturbance()[:3], [0.0, 0.0, 6.0], atol=1e-9)
-    sim.params.set("SIM_GUST_FZ", 0.0)
+    sim.params.set("SIM_GUST_FD", 0.0)
     sim.params.set("SIM_GUST_FE", 2.0)         # east = -y in NWU
     sim.plant.advance_to(sim.plant.t_us + 1000)
     np.testing.assert_allclose(sim.plant.disturbance()[:3], [0.0, -2.0, 0.0], atol=1e-9)
