@@ -276,9 +276,7 @@ class Autopilot:
         if rb not in (0, RATE_BITS):
             self._reinit_guided(t_us)
             raise SetpointRejected("SET_ATTITUDE_TARGET rejected: body-rate bits must be all set or all clear")
-        if att_ignore and rb == RATE_BITS:
-            self._reinit_guided(t_us)
-            raise SetpointRejected("SET_ATTITUDE_TARGET rejected: neither attitude nor rates given")
+        # ATTITUDE_IGNORE with every rate bit set: ArduCopter commands zero body rates
         rates_frd = [0.0, 0.0, 0.0] if rb else [m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate]
         if max(abs(r) for r in rates_frd) > 20.0:
             raise SetpointRejected("SET_ATTITUDE_TARGET body rate beyond 20 rad/s dropped")

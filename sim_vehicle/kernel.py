@@ -6,6 +6,10 @@ own schedule in integer microseconds. Everything here is in the model frame of
 :mod:`mavobs.model.state` (world NWU, body FLU, Z-Y-X Euler angles, Euler-angle rates); the
 MAVLink NED/FRD conversion happens outside, in :mod:`mavobs.mavlink.frames`.
 
+The inner loop runs at the first physics step at or after each loop tick (2500 us at 400 Hz
+with 1000 us physics steps: alternately 2 and 3 ms apart, 400 Hz on average; choose
+``--physics-hz 2000`` for an exact 2.5 ms period); it integrates with the nominal period.
+
 Arrays (all float64, preallocated by :class:`sim_vehicle.physics.Plant`):
 
 - ``x`` (12,) true state; ``w`` (4,) true rotor speeds, rad/s, the papers' rotors 1..4
