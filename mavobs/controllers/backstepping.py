@@ -100,11 +100,11 @@ class Backstepping:
         self._om = 0.0
 
     def update(self, t: float, x_hat: np.ndarray, ref: Reference, dt: float) -> Command:
-        x, dt = check_update_args(t, x_hat, ref, dt)
+        x, dt, rp, rv, ra = check_update_args(t, x_hat, ref, dt)
         c, p, pv = self.config, self.vehicle, self._pv
         m, g = p.mass_kg, p.g_m_s2
         px, py, pz, vx, vy, vz, phi, th, psi, dphi, dth, dpsi = x.tolist()
-        rp, rv, ra = ref.pos_m, ref.vel_m_s, ref.acc_m_s2
+        yaw, yaw_rate, yaw_acc = ref.yaw_rad, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2
         # translational loops -> accelerations the thrust must give (drag added back)
         ax, _ = _channel(rp[0], rv[0], ra[0], px, vx, *c.alpha_x)
         ay, _ = _channel(rp[1], rv[1], ra[1], py, vy, *c.alpha_y)
@@ -119,7 +119,7 @@ class Backstepping:
         # attitude loops (eq. 20-21)
         a_phi, r_phi = _channel(phi_c, dphi_c, ddphi_c, phi, dphi, *c.alpha_roll)
         a_th, r_th = _channel(th_c, dth_c, ddth_c, th, dth, *c.alpha_pitch)
-        a_psi, r_psi = _channel(ref.yaw_rad, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2, psi, dpsi,
+        a_psi, r_psi = _channel(yaw, yaw_rate, yaw_acc, psi, dpsi,
                                 *c.alpha_yaw, wrap=True)
         ix, iy, iz, jr = pv[2], pv[3], pv[4], pv[5]
         om = self._om
@@ -129,7 +129,7 @@ class Backstepping:
         wrench, self._om = self.alloc.allocate(u1, tx, ty, tz)
         return Command(
             wrench=wrench,
-            att_target_rad=np.array([phi_c, th_c, ref.yaw_rad]),
+            att_target_rad=np.array([phi_c, th_c, yaw]),
             rate_ff_rad_s=np.array([r_phi, r_th, r_psi]),
             thrust_n=float(wrench[0]),
         )

@@ -45,8 +45,9 @@ class Limits:
             raise ValueError("limits: need 0 <= thrust_min_frac < thrust_max_frac <= 1")
 
 
-def check_update_args(t, x_hat, ref, dt) -> tuple[np.ndarray, float]:
-    """Validate one ``update``'s arguments; returns (x_hat as float (12,), dt)."""
+def check_update_args(t, x_hat, ref, dt):
+    """Validate one ``update``'s arguments. Returns (x (12,) float array, dt, pos, vel, acc)
+    with the reference's pos, vel, acc as Python lists (float arithmetic in the laws)."""
     x = np.asarray(x_hat, dtype=float)
     if x.shape != (S.N_STATE,):
         raise ControllerInputError(f"estimate x_hat must have shape ({S.N_STATE},), got {x.shape}")
@@ -63,11 +64,11 @@ def check_update_args(t, x_hat, ref, dt) -> tuple[np.ndarray, float]:
         raise ControllerInputError(f"t and dt must be numbers, got {t!r}, {dt!r}") from None
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(tf)):
         raise ControllerInputError(f"dt must be finite and > 0 seconds and t finite, got dt={dt}")
-    total = (float(ref.pos_m.sum()) + float(ref.vel_m_s.sum()) + float(ref.acc_m_s2.sum())
-             + ref.yaw_rad + ref.yaw_rate_rad_s + ref.yaw_acc_rad_s2)
-    if not math.isfinite(total):
+    rp, rv, ra = ref.pos_m.tolist(), ref.vel_m_s.tolist(), ref.acc_m_s2.tolist()
+    if not math.isfinite(sum(rp) + sum(rv) + sum(ra) + ref.yaw_rad + ref.yaw_rate_rad_s
+                         + ref.yaw_acc_rad_s2):
         raise ControllerInputError("reference has NaN or inf")
-    return x, dt
+    return x, dt, rp, rv, ra
 
 
 class CommandFilter:

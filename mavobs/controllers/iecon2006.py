@@ -149,7 +149,7 @@ class Iecon2006:
         return self._gain_cache[key]
 
     def update(self, t: float, x_hat: np.ndarray, ref: Reference, dt: float) -> Command:
-        x, dt = check_update_args(t, x_hat, ref, dt)
+        x, dt, _, _, _ = check_update_args(t, x_hat, ref, dt)
         return self._law(float(t), x, ref, dt)
 
     # the reference y_ref(k + i) needs the trajectory at future samples: use its Taylor

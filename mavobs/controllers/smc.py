@@ -123,14 +123,14 @@ class Smc:
         self.surfaces = np.zeros(6)  # last s (roll, pitch, yaw, z, x, y), for diagnostics
 
     def update(self, t: float, x_hat: np.ndarray, ref: Reference, dt: float) -> Command:
-        x, dt = check_update_args(t, x_hat, ref, dt)
+        x, dt, rp, rv, ra = check_update_args(t, x_hat, ref, dt)
         ar, ap, ay_, az_, ax_, ayy = self.config.alpha
         kr, kp, ky, kz, kx, kyy = self.config.k
         w = self._w  # roll, pitch, yaw, z, x, y
         p, pv = self.vehicle, self._pv
         m, g = p.mass_kg, p.g_m_s2
         px, py, pz, vx, vy, vz, phi, th, psi, dphi, dth, dpsi = x.tolist()
-        rp, rv, ra = ref.pos_m, ref.vel_m_s, ref.acc_m_s2
+        yaw, yaw_rate, yaw_acc = ref.yaw_rad, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2
         # translational surfaces (eq. 24) and laws (eq. 27)
         ex, dex = rp[0] - px, rv[0] - vx
         ey, dey = rp[1] - py, rv[1] - vy
@@ -146,7 +146,7 @@ class Smc:
         # rotational surfaces and laws (eq. 25-26)
         ephi, dephi = phi_c - phi, dphi_c - dphi
         eth, deth = th_c - th, dth_c - dth
-        epsi, depsi = wrap_pi(ref.yaw_rad - psi), ref.yaw_rate_rad_s - dpsi
+        epsi, depsi = wrap_pi(yaw - psi), yaw_rate - dpsi
         sphi, sth, spsi = dephi + ar * ephi, deth + ap * eth, depsi + ay_ * epsi
         ix, iy, iz, jr = pv[2], pv[3], pv[4], pv[5]
         om = self._om
@@ -154,14 +154,14 @@ class Smc:
               - (iy - iz) * dth * dpsi - jr * dth * om + pv[12] * dphi)
         ty = (iy * (ddth_c + ap * deth + kp * sat(sth, w[1]))
               - (iz - ix) * dphi * dpsi + jr * dphi * om + pv[13] * dth)
-        tz = (iz * (ref.yaw_acc_rad_s2 + ay_ * depsi + ky * sat(spsi, w[2]))
+        tz = (iz * (yaw_acc + ay_ * depsi + ky * sat(spsi, w[2]))
               - (ix - iy) * dphi * dth + pv[14] * dpsi)
         wrench, self._om = self.alloc.allocate(u1, tx, ty, tz)
         self.surfaces = np.array([sphi, sth, spsi, sz, sx, sy])
         return Command(
             wrench=wrench,
-            att_target_rad=np.array([phi_c, th_c, ref.yaw_rad]),
+            att_target_rad=np.array([phi_c, th_c, yaw]),
             rate_ff_rad_s=np.array([dphi_c + ar * ephi, dth_c + ap * eth,
-                                    ref.yaw_rate_rad_s + ay_ * epsi]),
+                                    yaw_rate + ay_ * epsi]),
             thrust_n=float(wrench[0]),
         )
