@@ -5,7 +5,9 @@
     p2p:X,Y,Z[,SECONDS]   minimum-jerk move from the start position (default 2 m/s peak)
     helix[:k=v,...]       paper 3's helix; keys radius_m, rad_per_sample, climb_m_per_sample,
                           z0_m, yaw_deg, ts_s
-    waypoints:FILE        a mission TOML (a path, or a name in configs/missions/)
+    waypoints:FILE        a mission TOML (a path, or a name in configs/missions/); it starts
+                          at its first waypoint whatever the start position (so its duration
+                          is the file's)
 
 Errors are :class:`mavobs.config.ConfigError` (one line naming the accepted forms).
 """
@@ -36,14 +38,17 @@ def _numbers(text: str, spec: str, counts: tuple[int, ...]) -> list[float]:
     return vals
 
 
-def make_trajectory(spec: str, start_m=(0.0, 0.0, 0.0), start_yaw_rad: float = 0.0):
-    """A trajectory from a mission spec (see module docstring); ``start_m`` is where the
-    vehicle is (world NWU) for ``hold`` and ``p2p``."""
+def make_trajectory(spec: str, start_m=None, start_yaw_rad: float = 0.0):
+    """A trajectory from a mission spec (see module docstring); ``start_m`` (3,) is where the
+    vehicle is (world NWU; None: the origin) for ``hold`` and ``p2p``."""
     if not isinstance(spec, str) or not spec.strip():
         raise ConfigError(f"empty mission: choose one of {FORMS}")
     kind, _, arg = spec.strip().partition(":")
     kind = kind.lower()
-    start = tuple(float(v) for v in start_m)
+    given = start_m is not None
+    start = tuple(float(v) for v in start_m) if given else (0.0, 0.0, 0.0)
+    if len(start) != 3 or not all(math.isfinite(v) for v in start):
+        raise ConfigError(f"mission '{spec}': start position must be 3 finite numbers")
     try:
         if kind == "hold":
             if not arg:
@@ -63,7 +68,7 @@ def make_trajectory(spec: str, start_m=(0.0, 0.0, 0.0), start_yaw_rad: float = 0
         if kind == "waypoints":
             if not arg:
                 raise ConfigError(f"mission '{spec}': give a file, e.g. waypoints:square")
-            return Waypoints(load_mission(arg), start_m=None)
+            return Waypoints(load_mission(arg))
     except ValueError as exc:
         if isinstance(exc, ConfigError):
             raise

@@ -121,3 +121,16 @@ def test_bad_mission_file_is_config_error(tmp_path):
 def test_non_finite_time_is_refused():
     with pytest.raises(ValueError):
         Helix().sample(float("nan"))
+
+
+
+def test_waypoints_ignore_the_start_position_and_keep_their_duration():
+    a = make_trajectory("waypoints:square")
+    b = make_trajectory("waypoints:square", start_m=(5.0, -1.0, 0.5), start_yaw_rad=0.3)
+    assert a.duration_s == b.duration_s
+    np.testing.assert_allclose(b.sample(0.0).pos_m, load_mission("square").waypoints[0].pos_m)
+
+
+def test_bad_start_position_is_config_error():
+    with pytest.raises(ConfigError):
+        make_trajectory("hold", start_m=(0.0, float("nan"), 1.0))
