@@ -86,9 +86,16 @@ def run(args) -> int:
         raise UserError(f"--to {args.t_to} must be after --from {args.t_from}")
     if args.gap <= 0:
         raise UserError("--gap must be > 0 seconds")
-    for path in args.files:           # every file checked before the long work starts
-        from mavobs.replay.reader import check_path
+    from mavobs.replay.reader import check_path
+    for path in args.files:           # every input and output checked before the long work
         check_path(path)
+    for opt, out in (("--out", args.out), ("--plot", args.plot)):
+        if out is not None:
+            parent = Path(out).resolve().parent
+            if not parent.is_dir():
+                raise UserError(f"{opt} {out}: directory {parent} does not exist")
+            if Path(out).is_dir():
+                raise UserError(f"{opt} {out}: is a directory")
     results = []
     several = len(args.files) > 1
     for path in args.files:
@@ -102,10 +109,16 @@ def run(args) -> int:
         results.append(res)
         if args.plot:
             pp = _plot_path(args.plot, path, several)
-            output.plot(pp, res.replay, title=f"{Path(path).name}: {', '.join(observers)} vs autopilot "
-                        f"({res.replay.input_mode} inputs)")
+            try:
+                output.plot(pp, res.replay, title=f"{Path(path).name}: {', '.join(observers)} vs "
+                            f"autopilot ({res.replay.input_mode} inputs)")
+            except OSError as exc:
+                raise UserError(f"--plot {pp}: cannot write ({exc.strerror or exc})") from None
             print(f"plot: {pp}")
     if args.out:
-        rows = output.write_csv(args.out, [(Path(r.path).name, r.replay) for r in results])
+        try:
+            rows = output.write_csv(args.out, [(Path(r.path).name, r.replay) for r in results])
+        except OSError as exc:
+            raise UserError(f"--out {args.out}: cannot write ({exc.strerror or exc})") from None
         print(f"csv: {args.out} ({rows} rows)")
     return 0

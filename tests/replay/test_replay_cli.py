@@ -124,6 +124,8 @@ def test_golden_compare_catches_a_change(tmp_path):
     (["replay", str(SIM20), "--observer", "hgo", "--vehicle", "nosuch"], "unknown vehicle"),
     (["replay", str(SIM20), "--observer", "hgo", "--from", "5", "--to", "2"], "must be after"),
     (["replay", str(SIM20), "--observer", "hgo", "--sysid", "3"], "no ATTITUDE from sysid 3"),
+    (["replay", str(SIM20), "--observer", "hgo", "--out", "/nonexistent-dir/x.csv"], "does not exist"),
+    (["replay", str(SIM20), "--observer", "hgo", "--plot", "/tmp"], "is a directory"),
 ])
 def test_user_mistakes_are_one_line(argv, needle, capsys):
     assert cli.main(argv) == 2
