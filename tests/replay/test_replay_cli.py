@@ -211,3 +211,18 @@ def test_a_log_without_position_scores_the_rates_only(tmp_path):
     s = res.scores[0]
     assert np.all(np.isnan(s.rms[:3])) and np.all(s.rms[3:] < 0.3) and s.n > 500
     assert "velocity" not in res.verdict and "rates" in res.verdict
+
+
+def test_a_log_without_attitude_is_one_clear_error(tmp_path, capsys):
+    from sim_vehicle.links import TlogWriter
+
+    from mavobs.replay.reader import read_tlog
+
+    out = tmp_path / "noatt.tlog"
+    w = TlogWriter(str(out))
+    for m in read_tlog(SIM4):
+        if m.get_type() != "ATTITUDE":
+            w.record(m.get_msgbuf(), int(m._timestamp * 1e6))
+    w.close()
+    assert cli.main(["replay", str(out), "--observer", "hgo"]) == 2
+    assert "no vehicle sends ATTITUDE" in _one_error_line(capsys)
