@@ -1,6 +1,7 @@
 """Record the replay tests' own short logs from sim_vehicle, where the true state is known.
 
     python tests/data/record_sim.py            # rewrites tests/data/sim-*.tlog and *-truth.csv
+    python -m mavobs.replay.golden --regenerate   # then the golden CSV made from the 20 Hz log
 
 sim_vehicle runs in a subprocess in lock-step (``--lockstep``): this script is its ground
 station over UDP loopback (pymavlink), answering every ATTITUDE frame with a GUIDED
