@@ -74,9 +74,8 @@ def run(args) -> int:
     from mavobs.companion.plot import plot_run
     from mavobs.companion.report import fmt, summary_table
     from mavobs.companion.score import read_csv, score_run
-    from mavobs.companion.session import Session, SessionOptions
-    from mavobs.companion.simproc import SimProcess
-    from mavobs.mavlink.link import open_link
+    from mavobs.companion.session import SessionOptions
+    from mavobs.companion.simproc import SIM_VEHICLE_THRUST_EXPO, run_session_against_sim
     from mavobs.model import state as S
 
     for name in ("helix", "hold", "rate"):
@@ -101,24 +100,11 @@ def run(args) -> int:
         url="", observer=args.observer, controller=args.controller, vehicle=args.vehicle,
         mission=f"helix@{args.helix:g}+gust@{args.hold:g}", rate_hz=args.rate, control=True,
         log=log, tlog=os.path.join(args.out_dir, "companion.tlog") if args.tlog else None,
-        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, gust_windows=windows, heartbeat_timeout_s=20.0)
+        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, thrust_expo=SIM_VEHICLE_THRUST_EXPO, gust_windows=windows, heartbeat_timeout_s=20.0)
     t_wall = time.monotonic()
-    sim = SimProcess(sim_args, log_path=simlog)
-    opts.url = sim.url
-    session = Session(opts)            # unknown names fail here, before anything starts
-    link = open_link(sim.url)
-    try:
-        session.link = link
-        session.prepare()
-        print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, "
-              f"vehicle {args.vehicle}) -> {sim.url}; companion {args.observer} + {args.controller}")
-        sim.start()
-        try:
-            result = session.run()
-        finally:
-            code = sim.stop()
-    finally:
-        link.close()
+    print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
+          f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")
+    session, result, code = run_session_against_sim(opts, sim_args, sim_log=simlog)
     wall = time.monotonic() - t_wall
     print(session.summary())
     gw = session._gust_window

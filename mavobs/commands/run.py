@@ -54,6 +54,9 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--takeoff-alt", type=float, default=2.0, metavar="M", help="take-off altitude (default 2 m)")
     p.add_argument("--inputs", choices=("auto", "command", "servo"), default="auto",
                    help="observer inputs: controller commands, SERVO_OUTPUT_RAW, or auto (default)")
+    p.add_argument("--thrust-expo", type=float, metavar="E",
+                   help="MOT_THST_EXPO of the autopilot for SERVO_OUTPUT_RAW inputs (default: read "
+                   "it in control mode, else 0; sim_vehicle's outputs follow 1)")
     p.add_argument("--publish", choices=("none", "named", "debug"), default="none",
                    help="publish estimates as NAMED_VALUE_FLOAT or DEBUG_VECT (default none)")
     p.add_argument("--log", metavar="FILE.csv", help="CSV log of measurements, estimates, setpoints")
@@ -78,6 +81,8 @@ def options_from_args(args):
         v = getattr(args, name, None)
         if v is not None and not v > 0:
             raise UserError(f"--{name.replace('_', '-')} must be > 0, got {v}")
+    if args.thrust_expo is not None and not 0.0 <= args.thrust_expo <= 1.0:
+        raise UserError(f"--thrust-expo must be in 0..1, got {args.thrust_expo}")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration must be > 0, got {args.duration}")
     return SessionOptions(
@@ -88,7 +93,7 @@ def options_from_args(args):
         takeoff_alt_m=args.takeoff_alt, nogps=args.nogps, inputs=args.inputs,
         publish=args.publish, heartbeat_timeout_s=args.heartbeat_timeout,
         stale_s=args.stale_timeout, link_timeout_s=args.link_timeout, quiet=args.quiet,
-        gust_n=args.gust, hover_refine=not args.no_hover_refine,
+        gust_n=args.gust, hover_refine=not args.no_hover_refine, thrust_expo=args.thrust_expo,
     )
 
 

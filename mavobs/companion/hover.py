@@ -1,16 +1,22 @@
 """Online hover-thrust refinement. MOT_THST_HOVER is only a start (on a real ArduCopter it is
-often 10-20 % off, and a payload, a battery sag or a steady vertical force move it): the
-throttle that holds hover is refined from the vertical tracking error by a slow integral,
+often 10-20 % off, and a payload, a battery sag or a steady vertical force move it).
 
-    d(h)/dt = h0 * (k_i * e_z + k_v * e_vz),     e_z = z_ref - z,  e_vz = vz_ref - vz  (NWU, m)
+The refinement is a vertical-force balance, not an integral on the altitude error (which would
+have to be tuned against each controller's altitude loop: paper 2's GA-tuned SMC altitude
+gains are an order of magnitude softer than backstepping's). With the throttle h in use, the
+controller's thrust U1 (N) stands for the acceleration it expects,
 
-bounded to h0 * [1 - max_dev, 1 + max_dev]. In acceleration terms the integral gain is
-g * k_i (about 10 m/s^2 per m s with the default), well inside what the backstepping and SMC
-altitude loops (stiffness ~ 60 1/s^2, damping ~ 16 1/s) keep stable, and it settles in a few
-seconds. The speed term is off by default: an observer's velocity estimate is biased under an
-unknown force (the HGO's by a1 d eps / a2), the measured altitude is not. It acts like the integral term a backstepping or
-sliding-mode law lacks, so a constant vertical force (paper 1's 6 N gust) leaves no steady
-altitude error. Time comes from telemetry (dt seconds); pure, no clock.
+    a_pred = U1 cos(phi) cos(theta) / m - g          (z up, paper 1 eq. 13 without drag)
+
+while the autopilot reports a_meas (its vertical velocity, differentiated and low-passed). The
+throttle that would have produced the expected acceleration is
+
+    h_target = h (g + a_pred) / (g + a_meas)
+
+and h follows h_target through a first-order filter of time constant ``tau_s``, bounded to
+[min_ratio, max_ratio] times the start. A steady vertical force (paper 1's gust) shows up as a
+thrust shortfall and is compensated, so the altitude error vanishes without an integral term;
+once hovering, h is the throttle that hovers. Pure, no clock: dt comes from telemetry.
 """
 
 from __future__ import annotations
@@ -21,10 +27,11 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class HoverConfig:
-    k_i: float = 1.0           # 1/(m s): fraction of h0 per metre of altitude error per second
-    k_v: float = 0.0           # 1/m: fraction of h0 per (m/s) of vertical speed error per second
-    max_dev: float = 1.0       # bound on the relative change from the start value
-    max_err_m: float = 1.0     # error clipped before integrating (a big step is no hover evidence)
+    tau_s: float = 1.0         # time constant of the refinement, s
+    accel_tau_s: float = 0.1   # low-pass of the differentiated vertical velocity, s
+    min_ratio: float = 0.5     # bounds on value / start (a 6 N gust on the default vehicle
+    max_ratio: float = 2.0     # needs 1.85; MOT_THST_HOVER itself is rarely 20 % off)
+    g_m_s2: float = 9.81
 
 
 class HoverThrust:
@@ -36,17 +43,31 @@ class HoverThrust:
         self.start = float(start)
         self.config = config
         self.value = float(start)
-        self.frozen = False
+        self._vz = None
+        self.a_meas = 0.0
 
-    def update(self, dt: float, e_z_m: float, e_vz_m_s: float = 0.0) -> float:
-        """One step of ``dt`` seconds with altitude error ``e_z_m`` (reference minus measured,
-        z up) and vertical speed error; returns the refined hover throttle."""
+    def reset_accel(self) -> None:
+        """Forget the velocity history (after a gap: no derivative across it)."""
+        self._vz = None
+
+    def update(self, dt: float, a_pred_m_s2: float, vz_meas_m_s: float) -> float:
+        """One step of ``dt`` s: ``a_pred_m_s2`` the vertical acceleration the thrust sent
+        ``dt`` ago stood for, ``vz_meas_m_s`` the autopilot's vertical velocity (z up) now."""
         c = self.config
-        if self.frozen or not (dt > 0 and math.isfinite(e_z_m) and math.isfinite(e_vz_m_s)):
+        if not (dt > 0 and math.isfinite(a_pred_m_s2) and math.isfinite(vz_meas_m_s)):
             return self.value
-        ez = max(-c.max_err_m, min(c.max_err_m, e_z_m))
-        evz = max(-c.max_err_m, min(c.max_err_m, e_vz_m_s))
-        self.value += self.start * (c.k_i * ez + c.k_v * evz) * dt
-        lo, hi = self.start * (1 - c.max_dev), self.start * (1 + c.max_dev)
-        self.value = min(hi, max(lo, self.value))
+        if self._vz is None:
+            self._vz = vz_meas_m_s
+            return self.value
+        a_raw = (vz_meas_m_s - self._vz) / dt
+        self._vz = vz_meas_m_s
+        k = dt / (c.accel_tau_s + dt)
+        self.a_meas += k * (a_raw - self.a_meas)
+        den = c.g_m_s2 + self.a_meas
+        if den < 0.2 * c.g_m_s2:          # free fall or a bad sample: no evidence
+            return self.value
+        target = self.value * (c.g_m_s2 + a_pred_m_s2) / den
+        lo, hi = self.start * c.min_ratio, self.start * c.max_ratio
+        target = min(hi, max(lo, target))
+        self.value += dt / (c.tau_s + dt) * (target - self.value)
         return self.value

@@ -4,7 +4,7 @@ Columns: ``t_s`` (autopilot time), ``segment``, measured channels ``y_<state>`` 
 mask only), estimates ``x_<state>``, covariance diagonal ``P_<state>`` (empty for deterministic
 observers), disturbance estimate ``d0..d11`` (empty where the observer has none), reference
 ``ref_x, ref_y, ref_z, ref_yaw`` and the setpoint sent on this row (``sp_*``; empty when none),
-hover throttle in use, and link statistics (messages received, out-of-order, duplicates, gaps).
+the input u handed to the observer (``u_<input>``), hover throttle in use, and link statistics (messages received, out-of-order, duplicates, gaps).
 Numbers are plain decimals, model frame (NWU, z up), SI.
 """
 
@@ -40,6 +40,7 @@ class CsvLog:
         cols += ["ref_x", "ref_y", "ref_z", "ref_yaw"]
         cols += ["sp_qw", "sp_qx", "sp_qy", "sp_qz", "sp_p", "sp_q", "sp_r", "sp_thrust_norm",
                  "sp_thrust_n", "sp_roll_model", "sp_pitch_model", "sp_yaw_model"]
+        cols += [f"u_{n}" for n in S.INPUT_NAMES]
         cols += ["hover_norm", "rx", "out_of_order", "duplicates", "gaps"]
         self.f.write(",".join(cols) + "\n")
         self.rows = 0
@@ -59,6 +60,8 @@ class CsvLog:
             vals += [_f(sp.thrust_norm), _f(sp.thrust_n)] + [_f(v) for v in sp.att_model_rad]
         else:
             vals += [""] * 16
+        u = loop.last_u
+        vals += [_f(v) for v in u] if u is not None else [""] * S.N_INPUT
         vals.append(_f(loop.hover.value) if loop.hover is not None else "")
         st = loop.builder.stats
         rx = self.link.stats.rx if self.link is not None else ""

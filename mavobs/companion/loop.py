@@ -17,9 +17,11 @@ Faults handled here (reported through ``on_event``, never raised):
   and control resumes after ``resume_after_s`` of telemetry time; after ``max_faults`` the
   loop gives up controlling for good (``gave_up``), and the session lands.
 
-Inputs u (5,) for the observer: ``command`` (the controller's own wrench, thrust as sent),
-``servo`` (SERVO_OUTPUT_RAW through the vehicle's rotor model) or ``auto`` (command while
-controlling, servo otherwise, hover thrust when neither is known).
+Inputs u (5,) for the observer: ``servo`` (SERVO_OUTPUT_RAW through the vehicle's rotor model
+and the autopilot's thrust curve MOT_THST_EXPO: what the motors are really told, including the
+autopilot's own inner-loop torques), ``command`` (the controller's own wrench, thrust as sent:
+the autopilot's inner loop realises different torques, so model-based observers drift) or
+``auto`` (servo while fresh, else command while controlling, else hover thrust).
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ from mavobs.model import state as S
 from mavobs.model.params import VehicleParams
 
 INPUT_SOURCES = ("auto", "command", "servo")
+#: SERVO_OUTPUT_RAW older than this (telemetry time) is not used as the observer's input
+SERVO_FRESH_US = 100_000
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,7 @@ class LoopConfig:
     divergence_vel_m_s: float = 30.0
     divergence_rate_rad_s: float = 30.0
     rate_ff: bool = True
+    thrust_expo: float = 0.0
     limits: SetpointLimits = field(default_factory=SetpointLimits)
 
     def __post_init__(self):
@@ -68,6 +73,7 @@ class LoopStats:
     observer_steps: int = 0
     observer_resets: int = 0
     observer_faults: int = 0
+    control_faults: int = 0          # observer faults while controlling
     setpoints: int = 0
     hover_setpoints: int = 0
     skipped_no_position: int = 0
@@ -135,6 +141,7 @@ class CompanionLoop:
         self.last_ref = None
         self.last_cmd = None
         self._starting = False
+        self.last_u = None
         self.att_target = None   # newest ATTITUDE_TARGET seen (thrust actually applied)
         self._phase_index = -1
 
@@ -178,9 +185,10 @@ class CompanionLoop:
         t = msg.get_type()
         if t == "SERVO_OUTPUT_RAW":
             if self.builder.sysid is None or msg.get_srcSystem() == self.builder.sysid:
-                u = inputs_from_servo(msg, self.vehicle)
+                u = inputs_from_servo(msg, self.vehicle, self.config.thrust_expo)
                 if u is not None:
                     self.u_servo = u
+                    self.u_servo_t_us = self.last_meas.t_us if self.last_meas is not None else None
             return None
         if t == "ATTITUDE_TARGET":
             self.att_target = msg
@@ -190,13 +198,17 @@ class CompanionLoop:
             return None
         return self.on_measurement(meas)
 
+    def _servo_fresh(self) -> bool:
+        if self.u_servo is None or self.u_servo_t_us is None or self.last_meas is None:
+            return False
+        return self.last_meas.t_us - self.u_servo_t_us <= SERVO_FRESH_US
+
     def _input(self) -> np.ndarray:
         src = self.config.inputs
-        if src == "servo" or (src == "auto" and not self.controlling):
-            if self.u_servo is not None:
-                return self.u_servo
-            if src == "servo":
-                return self.u_cmd if self.u_cmd is not None else self.hover_u
+        if src in ("servo", "auto") and self._servo_fresh():
+            return self.u_servo
+        if src == "servo" and self.u_servo is not None:
+            return self.u_servo
         if self.controlling and self.u_cmd is not None:
             return self.u_cmd
         return self.u_servo if self.u_servo is not None else self.hover_u
@@ -228,6 +240,8 @@ class CompanionLoop:
         if not np.all(m.have[self.mask]):
             self.stats.skipped_no_position += 1
             return None
+        if self.controller is not None and not self.controlling:
+            return None   # control mode before/after the mission: the observer starts with it
         if not self.initialised or m.segment != self.segment:
             if self.initialised:
                 self._pause(m, f"autopilot rebooted (time_boot_ms went back): observer reset at "
@@ -240,6 +254,7 @@ class CompanionLoop:
             self._reset_observer(m, "gap")
             return None
         u = self._input()
+        self.last_u = u
         try:
             est = self.observer.step(y, u, m.dt_s)
         except ValueError as exc:  # ObserverInputError is a ValueError
@@ -269,9 +284,12 @@ class CompanionLoop:
             return f"diverged: position off the measurement by more than {c.divergence_pos_m:g} m"
         ma = self.mask[S.ATT]
         if ma.any():
-            d = np.abs((x[S.ATT][ma] - y[S.ATT][ma] + math.pi) % (2 * math.pi) - math.pi)
+            d = np.abs((x[S.ATT] - y[S.ATT] + math.pi) % (2 * math.pi) - math.pi)
+            d[~ma] = 0.0
             if np.max(d) > c.divergence_att_rad:
-                return f"diverged: attitude off the measurement by more than {c.divergence_att_rad:g} rad"
+                k = int(np.argmax(d))
+                return (f"diverged: {S.STATE_NAMES[S.PHI + k]} {d[k]:.2f} rad off the measurement "
+                        f"(limit {c.divergence_att_rad:g})")
         if np.max(np.abs(x[S.VEL])) > c.divergence_vel_m_s:
             return f"diverged: velocity estimate beyond {c.divergence_vel_m_s:g} m/s"
         if np.max(np.abs(x[S.RATE])) > c.divergence_rate_rad_s:
@@ -280,10 +298,12 @@ class CompanionLoop:
 
     def _observer_fault(self, m: Measurement, why: str) -> None:
         self.stats.observer_faults += 1
+        if self.controlling:
+            self.stats.control_faults += 1
         ctrl = self.controlling and not self.gave_up
-        if ctrl and self.stats.observer_faults >= self.config.max_faults:
+        if ctrl and self.stats.control_faults >= self.config.max_faults:
             self.gave_up = True
-            self.on_event(f"{why} at t={m.t_us * 1e-6:.2f} s: {self.stats.observer_faults} "
+            self.on_event(f"{why} at t={m.t_us * 1e-6:.2f} s: {self.stats.control_faults} "
                           "observer faults, control given up")
         elif ctrl:
             self._pause(m, f"{why} at t={m.t_us * 1e-6:.2f} s: setpoints stopped, observer reset")
@@ -331,7 +351,14 @@ class CompanionLoop:
         dt = self.period_us * 1e-6 if self.last_ctrl_us is None else (m.t_us - self.last_ctrl_us) * 1e-6
         self.last_ctrl_us = m.t_us
         if self.hover is not None:
-            self.hover.update(dt, ref.pos_m[2] - m.values[S.Z], ref.vel_m_s[2] - est.x[S.VZ])
+            prev = self.last_sp if self.last_ref is not None else None
+            if prev is not None:
+                c = math.cos(m.values[S.PHI]) * math.cos(m.values[S.THETA])
+                a_pred = prev.thrust_n * c / self.vehicle.mass_kg - self.vehicle.g_m_s2
+                self.hover.update(dt, a_pred, float(m.values[S.VZ]))
+            else:
+                self.hover.reset_accel()
+                self.hover.update(dt, 0.0, float(m.values[S.VZ]))
             thrust = ThrustModel(self.hover.value, self.thrust.hover_thrust_n, self.thrust.angle_boost)
         else:
             thrust = self.thrust

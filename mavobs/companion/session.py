@@ -11,6 +11,7 @@ loop's (:mod:`.loop`); Ctrl-C while flying lands and disarms before returning.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -71,6 +72,8 @@ class SessionOptions:
     #: (sim_vehicle --gust): 'gust' phases are aligned to the first window they can reach
     gust_windows: tuple = ()
     gust_lead_s: float = 2.0
+    #: MOT_THST_EXPO for SERVO_OUTPUT_RAW inputs (None: read it in control mode, else 0)
+    thrust_expo: float | None = None
 
 
 @dataclass
@@ -102,6 +105,7 @@ class Session:
         self.phases = parse_mission(opts.mission) if opts.control else []
         try:
             self.loop_cfg = LoopConfig(rate_hz=opts.rate_hz, inputs=opts.inputs,
+                                       thrust_expo=opts.thrust_expo or 0.0,
                                        limits=SetpointLimits())
         except ValueError as exc:
             raise UserError(str(exc)) from None
@@ -365,6 +369,10 @@ class Session:
                 if rq.param_read(self.link, name, timeout_s=0.3, on_other=self.dispatch, retries=0) is not None:
                     self.gust_param = name
                     break
+        if opts.thrust_expo is None:
+            expo = rq.param_read(self.link, "MOT_THST_EXPO", timeout_s=0.3, on_other=self.dispatch, retries=0)
+            if expo is not None and 0.0 <= expo <= 1.0:
+                self.loop.config = dataclasses.replace(self.loop.config, thrust_expo=float(expo))
         self.loop.thrust = ThrustModel(hover0, self.vehicle.hover_thrust_n, bool(boost and boost > 0.5))
         self.loop.hover = HoverThrust(hover0) if opts.hover_refine else None
         self.result.hover_start = hover0

@@ -12,6 +12,11 @@ import time
 
 from mavobs.errors import UserError
 
+#: sim_vehicle's SERVO_OUTPUT_RAW is linear in rotor speed (sim_vehicle/telemetry.py servo_pwm),
+#: i.e. ArduCopter's thrust curve with MOT_THST_EXPO = 1, and it has no MOT_THST_EXPO parameter
+#: (mavobs.model.mixing documents thrust linear in PWM, expo 0: the two disagree)
+SIM_VEHICLE_THRUST_EXPO = 1.0
+
 
 def free_udp_port() -> int:
     """A UDP port on 127.0.0.1 that was free a moment ago (bind port 0)."""
@@ -99,3 +104,28 @@ def wait_for_file_line(path: str, prefix: str, timeout_s: float = 10.0, proc: Si
             proc.check_alive()
         time.sleep(0.05)
     raise UserError(f"sim_vehicle printed no '{prefix}' within {timeout_s:g} s")
+
+
+def run_session_against_sim(opts, sim_args: list[str], sim_log: str | None = None, console=None):
+    """Fly ``opts`` (a SessionOptions; its url is replaced) against a fresh sim_vehicle child:
+    the companion's socket is bound and its kernels compiled before the emulator starts, and
+    the emulator is always stopped. Returns (session, result, sim exit code)."""
+    from mavobs.companion.session import Session
+    from mavobs.mavlink.link import open_link
+
+    sim = SimProcess(sim_args, log_path=sim_log)
+    opts.url = sim.url
+    session = Session(opts, console=console)   # unknown names fail here, before anything starts
+    link = open_link(sim.url)
+    code = None
+    try:
+        session.link = link
+        session.prepare()
+        sim.start()
+        try:
+            result = session.run()
+        finally:
+            code = sim.stop()
+    finally:
+        link.close()
+    return session, result, code

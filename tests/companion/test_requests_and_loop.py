@@ -125,22 +125,27 @@ def test_gap_and_divergence_stop_control_then_resume():
             loop.feed(m)
         t += 10
     loop.start_control()
-    for _ in range(20):
+    for _ in range(60):                     # past the 0.5 s settle: the mission runs
         for m in frame(t):
             loop.feed(m)
         t += 10
+    assert loop.stats.hover_setpoints == 25 and loop.stats.setpoints == 30
     t += 3000                               # 3 s without telemetry
+    t_gap_end = t
     sent_after = []
     for k in range(200):
         for m in frame(t):
             sp = loop.feed(m)
             if sp is not None:
-                sent_after.append(t)
+                sent_after.append((t, sp.type_mask))
         t += 10
     assert any("telemetry gap" in e for e in events)
     assert any("control resumed" in e for e in events)
-    t_gap_end = 1000 + 250 + 3000
-    assert sent_after and sent_after[0] >= t_gap_end + 1000   # paused for resume_after_s
+    # level hover setpoints (no rate feed-forward) while the observer re-converges for
+    # resume_after_s, then the controller's again
+    hover = [tt for tt, mask in sent_after if mask == 7]
+    ctrl = [tt for tt, mask in sent_after if mask == 0]
+    assert hover[0] == t_gap_end + 10 and hover[-1] < t_gap_end + 1000 <= ctrl[0]
     # an attitude jump the observer cannot follow: divergence -> fault, reset, no crash
     n0 = loop.stats.observer_faults
     for m in frame(t, roll=2.5):
