@@ -13,11 +13,12 @@ usable once every measured channel has been received (positions need a first fix
 
 Inputs (``input_mode``):
 
-- ``servo``: SERVO_OUTPUT_RAW through the vehicle's rotor model. The papers' model has no
-  ground contact: while the servo thrust is under GROUND_THRUST of the hover thrust (disarmed,
-  on the ground) the hover input is used instead (counted, ``ground_samples``).
+- ``servo``: SERVO_OUTPUT_RAW through the vehicle's rotor model.
 - ``target``: ATTITUDE_TARGET thrust (normalised, hover at the vehicle's hover throttle),
   torques 0.
+- For both: the papers' model has no ground contact, so while the thrust is under
+  GROUND_THRUST of the hover thrust (disarmed, on the ground) the hover input is used instead
+  (counted, ``ground_samples``); so are samples before the first input message.
 - ``none`` (input-free): every step gets the hover input u = (m g, 0, 0, 0, 0). For a
   model-based observer that means its prediction assumes thrust balancing weight along the
   body z axis and no torque: tilt still predicts horizontal acceleration, but climbs, brakes
@@ -160,9 +161,7 @@ def build_inputs(track: Track, idx: np.ndarray, mode: str, vehicle: VehicleParam
     src = track.u_servo if mode == "servo" else track.u_target
     u = src[idx].copy()
     bad = ~np.isfinite(u).all(axis=1)
-    ground = np.zeros(n, dtype=bool)
-    if mode == "servo":
-        ground = ~bad & (u[:, S.U_THRUST] < GROUND_THRUST * vehicle.hover_thrust_n)
+    ground = ~bad & (u[:, S.U_THRUST] < GROUND_THRUST * vehicle.hover_thrust_n)
     u[bad | ground] = hover
     return u, int(ground.sum())
 
@@ -277,7 +276,7 @@ def _run_one(name, vehicle, mask, y, u, dts, restart, progress) -> ObserverRun:
 
 def describe_inputs(rep: Replay) -> str:
     text = f"inputs: {INPUT_TEXT[rep.input_mode]}"
-    if rep.input_mode == "servo" and rep.ground_samples:
+    if rep.input_mode in ("servo", "target") and rep.ground_samples:
         text += f" (hover input on {rep.ground_samples} samples with thrust < {GROUND_THRUST:.0%} of hover: on the ground)"
     return text
 
