@@ -6,7 +6,9 @@ Three figures, measured side by side in one run:
    (every stream at 4 Hz + HEARTBEAT) packed by pymavlink and sent over a real UDP socket to a
    local sink; the vehicle flies (GUIDED, armed, position hold at 5 m);
 2. kernel only: the compiled physics + inner loop without telemetry (the ceiling);
-3. start-up included: ``sim-vehicle --lockstep --duration S`` as a subprocess, wall time.
+3. start-up included: ``sim-vehicle --lockstep --duration S`` as a subprocess, wall time;
+4. closed loop: sim-vehicle in a subprocess, a pymavlink client answering every 20 ms frame
+   with SET_ATTITUDE_TARGET (ATTITUDE + LOCAL_POSITION_NED at 50 Hz) over UDP, per LOCKSTEP.md.
 """
 
 from __future__ import annotations
@@ -96,11 +98,53 @@ def bench_subprocess(sim_seconds: float) -> dict:
             "rc": r.returncode, "import_startup_s": startup, "under_3s": wall < 3.0}
 
 
+def bench_closed_loop(sim_seconds: float) -> dict:
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    cmd = [sys.executable, "-m", "sim_vehicle", "--lockstep", "--lockstep-start-wait", "30", "--quiet",
+           "--out", f"127.0.0.1:{port}", "--stream-rate", "0", "--duration", f"{sim_seconds + 5:g}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        if conn.recv_match(type="HEARTBEAT", blocking=True, timeout=60) is None:
+            raise RuntimeError("sim-vehicle sent no HEARTBEAT")
+        for mid in (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+            conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mid, 20000, 0, 0, 0, 0, 0)
+            conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=10)
+        conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 20, 0, 0, 0, 0, 0)
+        conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=10)
+        mask = 7  # body rates ignored
+        conn.mav.set_attitude_target_send(0, 1, 1, mask, [1, 0, 0, 0], 0, 0, 0, 0.5)
+        t0 = time.perf_counter()
+        nxt, frames, tb = 20, 0, 0
+        while tb < sim_seconds * 1000:
+            m = conn.recv_match(type="ATTITUDE", blocking=True, timeout=5)
+            if m is None:
+                raise RuntimeError("lock-step stalled")
+            tb = m.time_boot_ms
+            if tb >= nxt:
+                conn.mav.set_attitude_target_send(tb, 1, 1, mask, [1, 0, 0, 0], 0, 0, 0, 0.5)
+                frames += 1
+                nxt = tb + 20
+        wall = time.perf_counter() - t0
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+        conn.close()
+    return {"sim_s": sim_seconds, "wall_s": wall, "speed_x": sim_seconds / wall, "setpoints": frames}
+
+
 def run(args) -> int:
     res = {"in_process": bench_in_process(args.sim_seconds, args.repeat),
            "kernel_only": bench_kernel(args.sim_seconds)}
     if not args.no_subprocess:
         res["subprocess"] = bench_subprocess(args.sim_seconds)
+        res["closed_loop"] = bench_closed_loop(min(args.sim_seconds, 60.0))
     res["goal_x"] = GOAL_X
     res["goal_met"] = res["in_process"]["speed_x"] >= GOAL_X and \
         (args.no_subprocess or res["subprocess"]["under_3s"])
@@ -118,5 +162,9 @@ def run(args) -> int:
         s = res["subprocess"]
         print(f"  `{s['command']}` incl. start-up: {s['wall_s']:.2f} s wall "
               f"({'under' if s['under_3s'] else 'OVER'} 3 s; imports alone {s['import_startup_s']:.2f} s)")
+    if "closed_loop" in res:
+        c = res["closed_loop"]
+        print(f"  closed loop, pymavlink client answering every 20 ms frame: {c['speed_x']:6.1f} x real time "
+              f"({c['sim_s']:g} sim s in {c['wall_s']:.2f} s wall, {c['setpoints']} setpoints)")
     print(f"  goal >= {GOAL_X:.0f}x and < 3 s: {'met' if res['goal_met'] else 'NOT met'}")
     return 0
