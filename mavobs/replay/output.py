@@ -10,8 +10,9 @@ Euler Z-Y-X angles, Euler-angle rates; see mavobs.model.state)::
     ref_<name>_<unit>             the autopilot's own estimate of the estimated channels
     pos_src                       local | global
 
-PNG: the six estimated channels (vx, vy, vz, dphi, dtheta, dpsi) against time, the reference
-in black and each observer in colour (matplotlib, Agg backend: no display needed).
+PNG: the measured positions and angles, then the six estimated channels (vx, vy, vz, dphi,
+dtheta, dpsi) against time, the reference in black and each observer in colour (matplotlib,
+Agg backend: no display needed).
 """
 
 from __future__ import annotations
@@ -88,14 +89,21 @@ def write_csv(path: str | Path, replays: list[tuple[str, Replay]]) -> int:
 
 
 def plot(path: str | Path, rep: Replay, title: str = "") -> None:
-    """PNG of the six estimated channels: reference and every observer against t_s."""
+    """PNG: the measurements (positions, angles) on the top row, then the six estimated
+    channels, the autopilot's estimate in black and every observer in colour, against t_s."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 2, figsize=(12, 9), sharex=True)
+    fig, axes = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
+    for ax, block, unit in ((axes[0, 0], S.POS, "m"), (axes[0, 1], S.ATT, "rad")):
+        for i in range(block.start, block.stop):
+            ax.plot(rep.t_s, rep.y[:, i], lw=0.9, label=S.STATE_NAMES[i])
+        ax.set_ylabel(f"measured ({unit})")
+        ax.legend(loc="upper right", fontsize=8, ncol=3)
+        ax.grid(True, alpha=0.3)
     for j, c in enumerate(REF_CHANNELS):
-        ax = axes[j % 3, j // 3]
+        ax = axes[1 + j % 3, j // 3]
         ax.plot(rep.t_s, rep.reference[:, c], color="black", lw=1.2, label="autopilot")
         for r in rep.runs:
             ax.plot(rep.t_s, r.x[:, c], lw=0.8, label=r.name)
@@ -103,7 +111,7 @@ def plot(path: str | Path, rep: Replay, title: str = "") -> None:
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("autopilot time (s)")
     axes[-1, 1].set_xlabel("autopilot time (s)")
-    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[1, 0].legend(loc="upper right", fontsize=8)
     fig.suptitle(title or "replay", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
