@@ -242,16 +242,19 @@ class CompanionLoop:
             return None
         if self.controller is not None and not self.controlling:
             return None   # control mode before/after the mission: the observer starts with it
-        if not self.initialised or m.segment != self.segment:
-            if self.initialised:
-                self._pause(m, f"autopilot rebooted (time_boot_ms went back): observer reset at "
-                            f"t={m.t_us * 1e-6:.2f} s")
-            self._reset_observer(m, "start")
-            return None
-        if m.gap or m.dt_s is None:
+        if self.initialised and m.segment != self.segment:
+            self._pause(m, f"autopilot rebooted (time_boot_ms went back): observer reset at "
+                        f"t={m.t_us * 1e-6:.2f} s")
+            self.initialised = False
+        elif self.initialised and (m.gap or m.dt_s is None):
             self._pause(m, f"telemetry gap before t={m.t_us * 1e-6:.2f} s "
                         f"(telemetry time): observer reset")
-            self._reset_observer(m, "gap")
+            self.initialised = False
+        if not self.initialised:
+            # (re)start from a sample whose measured channels are all fresh: after a gap the
+            # ATTITUDE that ends it may still carry the position from before
+            if np.all(m.fresh[self.mask]) or self.stats.observer_resets == 0:
+                self._reset_observer(m, "start")
             return None
         u = self._input()
         self.last_u = u

@@ -145,6 +145,8 @@ class Link:
                     continue
                 self.stats.count_rx(t)
                 self.last_rx_wall = self.clock()
+                if self._tlog is not None:
+                    self._write_tlog(msg)
                 if t == "HEARTBEAT" and self.is_autopilot(msg):
                     self.last_hb_wall = self.last_rx_wall
                     if self.target_system is not None and msg.get_srcSystem() == self.target_system:
@@ -188,6 +190,9 @@ class Link:
             self.target_system = msg.get_srcSystem()
             self.target_component = msg.get_srcComponent()
             self.autopilot_heartbeat = msg
+            # a udpin link learns the peer's address only now: introduce ourselves at once
+            self._next_hb = 0.0
+            self.tick()
             try:
                 self.conn.target_system = self.target_system
                 self.conn.target_component = self.target_component
@@ -201,14 +206,14 @@ class Link:
 
     # -- tlog ---------------------------------------------------------------------------
     def start_tlog(self, path: str) -> None:
-        """Record both directions to ``path`` in the tlog format pymavlink reads: received
-        messages by pymavlink's own ``setup_logfile``; sent ones are appended to the same file
-        in the same framing (timestamp + the packed message) from the send callback."""
+        """Record both directions to ``path`` in the tlog format pymavlink reads (a
+        ``mavutil.mavlogfile`` opened for writing; each packet after its big-endian uint64
+        time in microseconds, as ``mavfile.recv_msg`` logs). pymavlink's own ``setup_logfile``
+        is not used: its UDP and TCP links never call it and it skips sent packets."""
         try:
-            self.conn.setup_logfile(path)
+            self._tlog = mavutil.mavlogfile(path, write=True)
         except OSError as exc:
-            raise UserError(f"cannot write tlog {path}: {exc}") from None
-        self._tlog = self.conn.logfile
+            raise UserError(f"cannot write tlog {path}: {exc.strerror or exc}") from None
 
     def _write_tlog(self, msg) -> None:
         usec = int(time.time() * 1.0e6) & ~3
@@ -224,10 +229,8 @@ class Link:
         self._closed = True
         try:
             if self._tlog is not None:
-                self._tlog.flush()
                 self._tlog.close()
                 self._tlog = None
-                self.conn.logfile = None
         except (OSError, ValueError):
             pass
         try:
