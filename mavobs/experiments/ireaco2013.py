@@ -99,8 +99,9 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
             traj = common.trajectory(sc.mission)
         except common.Missing as exc:
             out.blocked(f"{label} + backstepping converge", "converge", str(exc))
-            out.blocked(f"{label}: under the gust x, y errors vanish, small steady z error",
-                        "small constant z error", str(exc))
+            out.blocked(f"{label}: under the gust x, y errors vanish, z error constant",
+                        "x, y -> 0, z constant", str(exc))
+            out.blocked(f"{label}: that steady z error is small", "near zero", str(exc))
             continue
         res = simulate(veh, obs, ctl, traj, x0, x_hat0, T, physics_dt=sc.physics_dt_s,
                        observer_dt=sc.observer_dt_s, control_dt=sc.control_dt_s,
@@ -128,14 +129,14 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
         out.numbers[f"{name}_xy_after_gust"] = exy
         out.numbers[f"{name}_z_after_gust"] = ez
         out.numbers[f"{name}_z_drift_after_gust"] = ez_drift
-        ok = (exy < sc.xy_tol_m and 0 < abs(ez) <= sc.z_steady_max_m
-              and ez_drift < sc.z_steady_drift_m)
         out.add(f"{label}: under the {sc.gust_force_n[2]:g} N z gust from t = {tg:g} s the x, y "
-                "errors vanish, a small steady z error remains (last "
-                f"{sc.window_s:g} s)",
-                f"x, y -> 0; z constant near 0 (we test |x|,|y| < {sc.xy_tol_m:g} m, "
-                f"|z| <= {sc.z_steady_max_m:g} m, drift < {sc.z_steady_drift_m:g} m)",
-                f"max |x|,|y| err {exy:.2e} m; z err {ez:+.3f} m, drift {ez_drift:.1e} m", ok)
+                f"errors vanish and the z error is constant (last {sc.window_s:g} s)",
+                f"x, y -> 0, z constant (we test |x|,|y| < {sc.xy_tol_m:g} m, z drift < "
+                f"{sc.z_steady_drift_m:g} m)",
+                f"max |x|,|y| err {exy:.2e} m; z err drift {ez_drift:.1e} m",
+                exy < sc.xy_tol_m and ez_drift < sc.z_steady_drift_m and ez != 0.0)
+        out.add(f"{label}: that steady z error is small", f"near zero (we test |z| <= "
+                f"{sc.z_steady_max_m:g} m)", f"z err {ez:+.3f} m", 0 < abs(ez) <= sc.z_steady_max_m)
         out.numbers[f"{name}_vz_bias_after_gust"] = float(np.mean(res.est_error[end, VEL][:, 2]))
         err = _trans_err(res)
         rms_run[name] = float(metrics.rms(err))

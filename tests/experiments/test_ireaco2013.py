@@ -44,6 +44,10 @@ def test_gust_xy_vanish_z_steady(out):
         # our 0.25 m "small" tolerance: that row reports NO, and we assert the measured range.
         ez = out.numbers[f"{name}_z_after_gust"]
         assert 0.0 < ez < 1.0
+    for c in rows(out, "errors vanish and the z error is constant"):
+        assert c.holds, c
+    for c in rows(out, "that steady z error is small"):
+        assert c.holds == (0 < abs(float(c.measured.split()[2])) <= sc.z_steady_max_m)
 
 
 def test_upward_gust_cannot_be_held(out):
