@@ -239,24 +239,22 @@ class TlogWriter:
 
 
 def make_udp_links(outs, listens, sysid, mav1=False):
+    """UdpLinks for ``--out`` URLs (udpout:HOST:PORT or bare HOST:PORT: send there;
+    udpin:/udp:HOST:PORT: bind) and ``--listen`` URLs (always bind)."""
     links = []
     for o in outs:
-        s = o
-        for pre in ("udpout:", "udp:", "udpin:"):
-            if o.startswith(pre):
-                s = o[len(pre):]
-                if pre in ("udp:", "udpin:"):
-                    links.append(UdpLink(sysid, listen=parse_hostport(s, "--out"), mav1=mav1, name=o))
-                    break
+        scheme, _, rest = o.partition(":")
+        if scheme == "udpout":
+            links.append(UdpLink(sysid, out=parse_hostport(rest, "--out"), mav1=mav1, name=o))
+        elif scheme in ("udpin", "udp"):
+            links.append(UdpLink(sysid, listen=parse_hostport(rest, "--out"), mav1=mav1, name=o))
+        elif scheme in ("tcp", "tcpin", "serial", "file"):
+            raise LinkError(f"--out '{o}': only udpout:HOST:PORT, udpin:HOST:PORT or HOST:PORT are accepted "
+                            "(use --serial for a serial port)")
         else:
-            if ":" in o and o.split(":")[0] in ("tcp", "tcpin", "serial"):
-                raise LinkError(f"--out '{o}': only udpout:HOST:PORT, udpin:HOST:PORT or HOST:PORT are accepted")
-            links.append(UdpLink(sysid, out=parse_hostport(s, "--out"), mav1=mav1, name=o))
-            continue
+            links.append(UdpLink(sysid, out=parse_hostport(o, "--out"), mav1=mav1, name=o))
     for li in listens:
-        s = li
-        for pre in ("udpin:", "udp:"):
-            if li.startswith(pre):
-                s = li[len(pre):]
-        links.append(UdpLink(sysid, listen=parse_hostport(s, "--listen"), mav1=mav1, name=f"udpin:{s}"))
+        scheme, _, rest = li.partition(":")
+        hp = rest if scheme in ("udpin", "udp") else li
+        links.append(UdpLink(sysid, listen=parse_hostport(hp, "--listen"), mav1=mav1, name=f"udpin:{hp}"))
     return links

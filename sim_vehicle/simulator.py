@@ -201,13 +201,19 @@ class Simulator:
         if m.type == mavlink.MAV_TYPE_GCS:
             self.ap.last_gcs_hb_us = t_us
 
+    # A setpoint paces lock-step even when the autopilot refuses it (wrong mode, bad field):
+    # the peer is answering frames either way (LOCKSTEP.md rule 2).
     def _on_set_attitude_target(self, m, link, peer, t_us):
-        self.ap.set_attitude_target(m, t_us)
-        self._lockstep_setpoint(link, peer, m.time_boot_ms)
+        try:
+            self.ap.set_attitude_target(m, t_us)
+        finally:
+            self._lockstep_setpoint(link, peer, m.time_boot_ms)
 
     def _on_set_position_target_local_ned(self, m, link, peer, t_us):
-        self.ap.set_position_target_local_ned(m, t_us)
-        self._lockstep_setpoint(link, peer, m.time_boot_ms)
+        try:
+            self.ap.set_position_target_local_ned(m, t_us)
+        finally:
+            self._lockstep_setpoint(link, peer, m.time_boot_ms)
 
     def _lockstep_setpoint(self, link, peer, tb_ms):
         if self.clock.lockstep:
@@ -383,7 +389,8 @@ class Simulator:
                 remaining = deadline - time.monotonic()
                 if remaining > 0:
                     if self._wait_input(remaining):
-                        now = min(clock.sim_now_us(), t_next - 1)
+                        # stop short of the event so it still runs at its own time
+                        now = min(clock.sim_now_us(), t_next - self.plant.dt_us)
                         if now > t:
                             self.plant.advance_to(now)
                         self.poll_links(0.0)
