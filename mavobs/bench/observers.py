@@ -131,9 +131,10 @@ def bench_filterpy_ekf(steps: int, repeat: int) -> float:
 
 def bench_controller(name: str, steps: int, repeat: int) -> float:
     from mavobs.controllers import PAPER_VEHICLE as CV, Reference, make_controller
-    from mavobs.model import state as S
-    ctrl = make_controller(name, CV[name])
-    y, _ = _stream(ctrl_vehicle(CV[name]), steps)
+    from mavobs.model.params import load_vehicle
+    veh = load_vehicle(CV[name])
+    ctrl = make_controller(name, veh)
+    y, _ = _stream(veh, steps)
     z3 = np.zeros(3)
     ref = Reference(pos_m=np.array([0.0, 0.0, 1.0]), vel_m_s=z3, acc_m_s2=z3, jerk_m_s3=z3,
                     snap_m_s4=z3)
@@ -143,13 +144,7 @@ def bench_controller(name: str, steps: int, repeat: int) -> float:
         up = ctrl.update
         for i in range(n):
             up(i * DT, y[i], ref, DT)
-    del S
     return _time(run, steps, repeat)
-
-
-def ctrl_vehicle(name):
-    from mavobs.model.params import load_vehicle
-    return load_vehicle(name)
 
 
 def _controller_names() -> list[str]:
