@@ -13,7 +13,6 @@ import errno
 import os
 import socket
 import struct
-import time
 import tty
 
 from pymavlink import mavutil

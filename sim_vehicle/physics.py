@@ -14,7 +14,7 @@ import numpy as np
 
 from mavobs.model.disturbances import Gust, InputDisturbance, Wind, WindState
 from mavobs.model.params import VehicleParams
-from mavobs.model.state import N_STATE, hover_state
+from mavobs.model.state import hover_state
 from sim_vehicle import kernel as K
 
 _SHAPES = {"sine": 0, "square": 1, "sawtooth": 2}
@@ -160,4 +160,4 @@ class Sensors:
         return sf_flu + self._n(self.params["SIM_ACC1_RND"], 3)
 
 
-__all__ = ["Plant", "Sensors", "rotation_nwu_flu", "N_STATE"]
+__all__ = ["Plant", "Sensors", "rotation_nwu_flu"]

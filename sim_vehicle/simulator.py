@@ -21,7 +21,6 @@ from mavobs.mavlink import frames
 from mavobs.model.disturbances import Wind
 from mavobs.model.params import VehicleParams
 from sim_vehicle import autopilot as AP
-from sim_vehicle import kernel as K
 from sim_vehicle.clock import Lockstep, RealTime
 from sim_vehicle.params import ParamError, default_table, vehicle_from_params, VEHICLE_PARAMS
 from sim_vehicle.physics import Plant, Sensors

@@ -10,7 +10,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mavobs.mavlink import frames
 from mavobs.model import mixing
 from sim_vehicle import autopilot as AP
-from sim_vehicle import kernel as K
 from sim_vehicle.telemetry import SERVO_FROM_ROTOR, EARTH_R
 
 from test_kernel_autopilot import airborne, make_sim, run_for
