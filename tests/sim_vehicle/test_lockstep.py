@@ -1,0 +1,61 @@
+"""The lock-step contract (/work/team/LOCKSTEP.md): unit rules of clock.Lockstep, and end to end a
+slow client that the emulator waits for, frame by frame, then drops after the timeout."""
+
+import time
+
+import pytest
+
+from sim_vehicle.clock import Lockstep
+from sv_helpers import level_quat, send_att, set_interval, set_mode, wait_msg
+
+
+def test_period_is_the_difference_of_the_last_two_setpoints_clamped():
+    ls = Lockstep()
+    assert not ls.frame_sent(100)                  # no peer: free-running
+    ls.on_setpoint("a", 100)
+    assert ls.period_ms() == Lockstep.DEFAULT_PERIOD_MS
+    ls.on_setpoint("a", 110)
+    assert ls.period_ms() == 10
+    ls.on_setpoint("a", 110)
+    assert ls.period_ms() == 1                     # clamped to [1, 1000]
+    ls.on_setpoint("a", 5000)
+    assert ls.period_ms() == 1000
+
+
+def test_waits_on_the_first_frame_at_or_after_last_plus_period_until_answered():
+    ls = Lockstep()
+    ls.on_setpoint("a", 0)
+    ls.on_setpoint("a", 20)
+    assert not ls.frame_sent(30)
+    assert ls.frame_sent(40) and ls.waiting
+    ls.on_setpoint("a", 39)                        # answers an older frame: still waiting
+    assert ls.waiting
+    ls.on_setpoint("a", 40)
+    assert not ls.waiting
+    ls.on_setpoint("b", 60)                        # another peer takes over, history restarts
+    assert ls.peer == "b" and ls.sp_ms == [60]
+    assert ls.frame_sent(80)
+    ls.drop()
+    assert ls.peer is None and not ls.waiting and not ls.frame_sent(200)
+
+
+@pytest.mark.e2e
+def test_emulator_waits_for_a_slow_client_then_drops_it(udp_sim):
+    sim, conn = udp_sim("--lockstep-start-wait", "30")
+    assert set_interval(conn, "ATTITUDE", 100) == 0
+    assert set_mode(conn, 20) == 0
+    send_att(conn, 0, level_quat(), 0.5)          # peer from t = 0, period 20 ms by default
+    answered = []
+    for _ in range(6):
+        m = wait_msg(conn, "ATTITUDE", 10, cond=lambda m: m.time_boot_ms >= (answered[-1] + 20 if answered else 20))
+        time.sleep(0.1)                            # a slow companion: 100 ms wall per frame
+        # nothing newer than the frame we are answering may have been sent meanwhile
+        extra = conn.recv_match(type="ATTITUDE", blocking=False)
+        assert extra is None, (m.time_boot_ms, extra.time_boot_ms, answered)
+        send_att(conn, m.time_boot_ms, level_quat(), 0.5)
+        answered.append(m.time_boot_ms)
+    assert answered == [20, 40, 60, 80, 100, 120]   # every 20 ms frame waited for, none skipped
+    # silence: after --lockstep-timeout (1 s wall) the emulator free-runs again
+    t0 = time.monotonic()
+    m = wait_msg(conn, "ATTITUDE", 20, cond=lambda m: m.time_boot_ms > answered[-1] + 5000)
+    assert time.monotonic() - t0 < 10
