@@ -128,6 +128,7 @@ class Session:
         self.loop: CompanionLoop | None = None
         self.ap_armed = False
         self.ap_mode = None
+        self.interrupted = False
 
     # -- events ---------------------------------------------------------------------------
     def event(self, text: str) -> None:
@@ -275,7 +276,7 @@ class Session:
                 self._control()
             else:
                 self._monitor()
-            self.result.exit_code = 0
+            self.result.exit_code = 130 if self.interrupted else 0
         finally:
             self._finish(own_link)
         return self.result
@@ -399,6 +400,7 @@ class Session:
             self._fly()
         except KeyboardInterrupt:
             self.loop.stop_control()
+            self.interrupted = True
             self.event("interrupted: landing and disarming before exit")
         finally:
             self.loop.stop_control()

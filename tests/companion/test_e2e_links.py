@@ -224,3 +224,61 @@ def test_mistakes_in_a_subprocess_show_no_traceback(argv, words, tmp_path):
                        timeout=60)
     assert p.returncode != 0 and words in p.stderr and "Traceback" not in p.stderr + p.stdout, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_ctrl_c_in_control_mode_lands_and_disarms(tmp_path):
+    import signal
+    import time
+    tlog = tmp_path / "sim.tlog"
+    sim = SimProcess(SIM + ["--tlog", str(tlog)], log_path=str(tmp_path / "sim.log"))
+    with sim:
+        p = subprocess.Popen([sys.executable, "-m", "mavobs", "run", "--connect", sim.url, "--arm",
+                              "--mission", "hold@600", "--quiet", "--thrust-expo", "1"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            lines = []
+            deadline = time.monotonic() + 40
+            while time.monotonic() < deadline:
+                ln = p.stdout.readline()
+                lines.append(ln)
+                if "mission phase hold" in ln:
+                    break
+            time.sleep(0.5)
+            p.send_signal(signal.SIGINT)
+            out, err = p.communicate(timeout=60)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    text = "".join(lines) + out
+    assert p.returncode == 130, text + err
+    assert "interrupted: landing and disarming" in text and "landed and disarmed" in text
+    assert "parameters restored" in text and "Traceback" not in text + err
+    msgs = tlog_messages(tlog)
+    sets = [m for m in msgs if m.get_type() == "PARAM_SET" and m.param_id == "GUID_OPTIONS"]
+    assert [s.param_value for s in sets] == [8.0, 0.0]          # set, then restored
+    modes = [m.param2 for m in msgs if m.get_type() == "COMMAND_LONG"
+             and m.command == mavlink2.MAV_CMD_DO_SET_MODE]
+    assert modes[-1] == 9                                         # LAND
+
+
+def test_dead_link_is_a_clear_message_and_exit_code(tmp_path):
+    import time
+    sim = SimProcess(SIM, log_path=str(tmp_path / "sim.log"))
+    with sim:
+        p = subprocess.Popen([sys.executable, "-m", "mavobs", "run", "--connect", sim.url,
+                              "--observer", "hgo", "--link-timeout", "1", "--quiet"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and "monitor mode" not in p.stdout.readline():
+                pass
+            sim.stop()                                   # the autopilot goes away
+            out, err = p.communicate(timeout=30)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert p.returncode == 3, err
+    assert "link lost: nothing received on udpin:127.0.0.1:" in err and "Traceback" not in err + out
+    assert len(err.strip().splitlines()) == 1
