@@ -147,6 +147,9 @@ def default_table(vehicle: VehicleParams, sysid: int = 1, noise: bool = True,
     params = [
         P("SYSID_THISMAV", sysid, INT16, 1, 255, "MAVLink system id"),
         P("FORMAT_VERSION", 120, INT16, 0, 1000, "parameter format version (ArduCopter)"),
+        P("SYSID_MYGCS", 255, INT16, 1, 255, "ground station system id"),
+        P("FRAME_CLASS", 1, INT8, 1, 1, "1: quad (the papers' vehicle)"),
+        P("FRAME_TYPE", 0, INT8, 0, 0, "0: plus (the papers' '+' mixing)"),
         # motors
         P("MOT_THST_HOVER", vehicle.hover_throttle, REAL32, 0.05, 0.95,
           "normalised thrust (0..1 of max thrust) that hovers; default: the vehicle's true value"),
