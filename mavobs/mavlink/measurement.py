@@ -18,6 +18,9 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
   altitude datum changing, e.g. ArduPilot reporting relative altitude as ``alt`` until the
   EKF origin is set, then AMSL) re-anchors the origin's altitude so the position stays
   continuous (counted as ``datum_jumps``).
+- GLOBAL_POSITION_INT.vz is positive down by the spec; a log whose altitude rises while vz
+  is positive (ArduCopter 3.2/3.3 sent it positive up) is detected by a vote over clear climbs
+  and sinks and the sign is flipped from then on (``global_vz_flipped``).
 - ``unwrap_yaw=True`` (optional) keeps psi continuous within a segment instead of wrapped
   to [-pi, pi), for observers that must not see a 2 pi step.
 - ``values`` (12,) holds the autopilot's own estimate of every state in model order (its
@@ -86,6 +89,7 @@ class TelemetryStats:
     max_gap_s: float = 0.0
     datum_jumps: int = 0
     source_switches: int = 0
+    global_vz_flipped: bool = False
 
     def as_dict(self) -> dict:
         return {
@@ -94,6 +98,7 @@ class TelemetryStats:
             "resets": self.resets, "gaps": self.gaps, "other_system": self.other_system,
             "nonfinite": self.nonfinite, "max_gap_s": self.max_gap_s,
             "datum_jumps": self.datum_jumps, "source_switches": self.source_switches,
+            "global_vz_flipped": self.global_vz_flipped,
         }
 
 
@@ -110,6 +115,11 @@ MAX_VEL_M_S = 300.0
 DATUM_JUMP_M = 50.0
 #: in 'auto', GLOBAL_POSITION_INT wins once it has this many samples and this ratio over local
 DENSER_MIN_COUNT = 10
+#: GLOBAL_POSITION_INT.vz sign check: votes while both climb rates exceed VZ_SIGN_MIN_M_S over
+#: fixes at most VZ_SIGN_MAX_DT_S apart; VZ_SIGN_VOTES net disagreements latch the flip
+VZ_SIGN_MIN_M_S = 0.5
+VZ_SIGN_MAX_DT_S = 2.0
+VZ_SIGN_VOTES = 5
 DENSER_RATIO = 1.5
 
 
@@ -151,6 +161,7 @@ class MeasurementBuilder:
         self._n_local = 0   # accepted in the current segment (for the 'auto' density rule)
         self._n_global = 0
         self._last_alt_m: float | None = None
+        self._vz_votes = 0
         self.stats = TelemetryStats()
         self.segment = 0
         self._values = np.full(S.N_STATE, np.nan)
@@ -246,23 +257,28 @@ class MeasurementBuilder:
         prev_ms = self._global_ms
         self._global_ms = m.time_boot_ms
         lat, lon, alt = m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3
+        vz_down = -m.vz * 0.01 if self.stats.global_vz_flipped else m.vz * 0.01
         if self._origin is None:
             self._origin = (lat, lon, alt)
         elif self._last_alt_m is not None:
             dt = 0.0 if prev_ms is None else (m.time_boot_ms - prev_ms) / 1000.0
             # vz explains the step only over a short forward interval (not across a reboot)
-            expected = -m.vz * 0.01 * dt if 0.0 < dt <= self.reset_back_s else 0.0
+            expected = -vz_down * dt if 0.0 < dt <= self.reset_back_s else 0.0
             jump = (alt - self._last_alt_m) - expected
             if abs(jump) > DATUM_JUMP_M:   # datum change, not motion: keep the position continuous
                 self._origin = (self._origin[0], self._origin[1], self._origin[2] + jump)
                 self.stats.datum_jumps += 1
+            elif 0.0 < dt <= VZ_SIGN_MAX_DT_S and not self.stats.global_vz_flipped:
+                self._vote_vz_sign((alt - self._last_alt_m) / dt, -m.vz * 0.01)
+                if self.stats.global_vz_flipped:
+                    vz_down = -vz_down
         self._last_alt_m = alt
         lat0, lon0, alt0 = self._origin
         north = math.radians(lat - lat0) * EARTH_RADIUS_M
         east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
         down = -(alt - alt0)
         pos = frames.vec_ned_to_nwu((north, east, down))
-        vel = frames.vec_ned_to_nwu((m.vx * 0.01, m.vy * 0.01, m.vz * 0.01))
+        vel = frames.vec_ned_to_nwu((m.vx * 0.01, m.vy * 0.01, vz_down))
         pv = np.concatenate([pos, vel])
         self._global_pos = pv
         self.stats.accepted["GLOBAL_POSITION_INT"] += 1
@@ -273,6 +289,17 @@ class MeasurementBuilder:
                 or m.time_boot_ms - self._local_ms > self.local_stale_s * 1000))
         if use_global:
             self._set_pos(pv, "global")
+
+    def _vote_vz_sign(self, climb_alt_m_s: float, climb_spec_m_s: float) -> None:
+        """GLOBAL_POSITION_INT.vz is positive down (MAVLink spec); some autopilots (ArduCopter
+        3.2/3.3 in both fixtures) sent it positive up. While climbing or sinking clearly, vote
+        on whether the altitude's own rate agrees with the spec's sign; VZ_SIGN_VOTES more
+        disagreeing than agreeing votes latch the flip (``global_vz_flipped``)."""
+        if abs(climb_alt_m_s) < VZ_SIGN_MIN_M_S or abs(climb_spec_m_s) < VZ_SIGN_MIN_M_S:
+            return
+        self._vz_votes += 1 if climb_alt_m_s * climb_spec_m_s > 0 else -1
+        if self._vz_votes <= -VZ_SIGN_VOTES:
+            self.stats.global_vz_flipped = True
 
     def _global_denser(self) -> bool:
         return self._n_global >= DENSER_MIN_COUNT and self._n_global > DENSER_RATIO * self._n_local
