@@ -96,6 +96,9 @@ def summary_lines(res: FileResult) -> list[str]:
     if st.datum_jumps:
         out.append(f"damage: GLOBAL_POSITION_INT altitude datum changed {st.datum_jumps} times "
                    f"(origin re-anchored)")
+    if st.global_vz_flipped:
+        out.append("damage: GLOBAL_POSITION_INT.vz is positive up in this log (the spec says "
+                   "positive down; older ArduCopter): sign corrected")
     if st.source_switches:
         out.append(f"damage: position source switched {st.source_switches} times (local <-> global)")
     if drops:

@@ -34,6 +34,7 @@ def test_2015_fixture_replays_with_sensible_estimates(real_2015, tmp_path, capsy
     assert rc == 0
     assert "CRC failures: 1314 over 1 message ids (id:count 142:1314)" in text
     assert "reboot" in text and "truncated last record: 19 bytes" in text
+    assert "vz is positive up" in text                # ArduCopter 3.2's sign, corrected
     assert "input-free" in text and "BQR" in text
     assert png.stat().st_size > 10_000
     with open(out, newline="") as f:
@@ -44,9 +45,10 @@ def test_2015_fixture_replays_with_sensible_estimates(real_2015, tmp_path, capsy
     # the vehicle climbs to about 13 m (README): local altitude from the first fix, datum fixed
     z = np.array([float(r["meas_z_m"]) for r in rows])
     assert 8 < z.max() < 25 and z.min() > -3
-    # sensible: horizontal velocity within 0.6 m/s RMS of the autopilot's at 3.5 Hz
+    # sensible: velocity within 0.6 m/s RMS of the autopilot's at 3.5 Hz (vz needs the
+    # corrected sign of GLOBAL_POSITION_INT.vz: 0.89 m/s RMS without it)
     for name in ("hgo", "smo"):
-        e = np.array([[float(r[f"{name}_v{a}_m_s"]) - float(r[f"ref_v{a}_m_s"]) for a in "xy"]
+        e = np.array([[float(r[f"{name}_v{a}_m_s"]) - float(r[f"ref_v{a}_m_s"]) for a in "xyz"]
                       for r in rows if r[f"{name}_vx_m_s"]])
         assert np.all(np.sqrt(np.mean(e ** 2, axis=0)) < 0.6)
 
@@ -57,9 +59,10 @@ def test_sitl_fixture_replays_through_its_damage(sitl_corrupt, capsys):
     assert rc == 0
     assert "over 27 message ids" in text and "'Bad prefix'" in text
     assert "autopilot time gaps > 1 s: 2" in text and "backwards" in text
+    assert "vz is positive up" in text
     res = replay_file(sitl_corrupt, ["hgo"], VEHICLE, progress=False)
     assert res.track.n == 365 and res.scores[0].n > 300
-    assert np.all(res.scores[0].rms[:3] < 1.5) and np.all(res.scores[0].rms[3:] < 0.1)
+    assert np.all(res.scores[0].rms[:3] < 0.5) and np.all(res.scores[0].rms[3:] < 0.1)
 
 
 def test_several_vehicles_are_listed_then_chosen_by_sysid(tmp_path, capsys):

@@ -88,3 +88,27 @@ def test_unwrap_yaw_keeps_psi_continuous():
         u.append(unwrapped.feed(att(100 + 10 * k, y)).values[S.PSI])
     assert np.max(np.abs(np.diff(p))) > 6                 # default unchanged: wrapped
     np.testing.assert_allclose(np.diff(u), -np.diff(yaws), atol=1e-6)   # model psi = -yaw
+
+
+def _climb(builder, vz_sign):
+    """A 1 m/s climb for 10 s with vz reported with ``vz_sign`` (+1: the spec's positive down)."""
+    for k in range(50):
+        t = 1000 + 200 * k
+        builder.feed(gpi(t, 200 * k, vz_cm_s=vz_sign * -100))
+        m = builder.feed(att(t + 1))
+    return m
+
+
+def test_global_vz_following_the_spec_is_kept():
+    b = MeasurementBuilder(sysid=1, position_source="global")
+    m = _climb(b, +1)
+    assert not b.stats.global_vz_flipped
+    assert abs(m.values[S.VZ] - 1.0) < 1e-9          # NWU: up is positive
+
+
+def test_global_vz_sent_positive_up_is_detected_and_flipped():
+    """Both real fixtures (ArduCopter 3.2, 3.3) report vz > 0 while climbing."""
+    b = MeasurementBuilder(sysid=1, position_source="global")
+    m = _climb(b, -1)
+    assert b.stats.global_vz_flipped
+    assert abs(m.values[S.VZ] - 1.0) < 1e-9
