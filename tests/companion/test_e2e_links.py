@@ -282,3 +282,21 @@ def test_dead_link_is_a_clear_message_and_exit_code(tmp_path):
     assert p.returncode == 3, err
     assert "link lost: nothing received on udpin:127.0.0.1:" in err and "Traceback" not in err + out
     assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("mode, msg_type", [("named", "NAMED_VALUE_FLOAT"), ("debug", "DEBUG_VECT")])
+def test_estimates_are_published_on_the_link(tmp_path, mode, msg_type):
+    tlog = tmp_path / "sim.tlog"
+    sim = SimProcess(SIM + ["--tlog", str(tlog)], log_path=str(tmp_path / "sim.log"))
+    opts = SessionOptions(url=sim.url, observer="hgo", control=False, duration_s=2.0, quiet=True,
+                          publish=mode, log=str(tmp_path / "m.csv"))
+    with sim:
+        res = Session(opts, console=Console(quiet=True)).run()
+    assert res.exit_code == 0
+    pub = [m for m in tlog_messages(tlog) if m.get_type() == msg_type and m.get_srcComponent() == 191]
+    assert len(pub) >= 10
+    names = {m.name for m in pub}
+    assert names == ({"e_vx", "e_vy", "e_vz", "e_dphi", "e_dtheta", "e_dpsi"} if mode == "named"
+                     else {"EST_VEL", "EST_RATE"})
+    log = read_csv(str(tmp_path / "m.csv"))
+    assert np.isfinite(log["x_vx"]).all() and "P_x" in log and np.isnan(log["P_x"]).all()
