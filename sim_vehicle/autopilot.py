@@ -215,7 +215,10 @@ class Autopilot:
                 return FAILED
             self.armed = True
             self.idle_since_us = t_us
-            self._apply_mode_targets(t_us)
+            if self.in_guided() and self.submode == "angle":
+                self._tgt()[K.T_MODE] = K.M_ANGLE     # keep the streamed attitude target
+            else:
+                self._apply_mode_targets(t_us)
             self.text("Arming motors")
             return ACCEPTED
         if not self.armed:

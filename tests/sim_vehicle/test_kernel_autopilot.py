@@ -238,3 +238,14 @@ def test_live_gust_parameter_pushes_the_vehicle_up():
     sim.params.set("SIM_GUST_FE", 2.0)         # east = -y in NWU
     sim.plant.advance_to(sim.plant.t_us + 1000)
     np.testing.assert_allclose(sim.plant.disturbance()[:3], [0.0, -2.0, 0.0], atol=1e-9)
+
+
+def test_arming_keeps_an_attitude_target_streamed_before():
+    sim = make_sim()
+    sim.ap.set_mode(AP.GUIDED_NOGPS, 0)
+    sim.ap.set_attitude_target(att_msg(thrust=1.0), 0)       # climb at WPNAV_SPEED_UP once armed
+    assert sim.plant.tgt[K.T_MODE] == K.M_OFF
+    assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+    assert sim.plant.tgt[K.T_MODE] == K.M_ANGLE and sim.plant.tgt[K.T_CLIMB] > 0
+    run_for(sim, 1.0)
+    assert sim.plant.x[2] > 0.5
