@@ -129,7 +129,7 @@ class Collector:
         return acc
 
     def feed(self, msg) -> None:
-        t = msg.get_type()
+        t = msg._type
         if t not in _WANTED:
             return
         sysid = msg.get_srcSystem()

@@ -56,8 +56,8 @@ def _sniff(path: str) -> str:
 
 
 class _TlogFile(mavutil.mavlogfile):
-    """pymavlink's tlog reader with the dialect fixed to MAVLink 2 ardupilotmega and the start
-    offset of each record remembered (to measure a truncated last record)."""
+    """pymavlink's tlog reader with the dialect fixed to MAVLink 2 ardupilotmega and a lean
+    post_message."""
 
     def __init__(self, path: str):
         super().__init__(path, robust_parsing=True)
@@ -65,11 +65,12 @@ class _TlogFile(mavutil.mavlogfile):
         self.mav.robust_parsing = True
         self.first_byte = False            # no auto-switch of the process-wide dialect
         self.WIRE_PROTOCOL_VERSION = "2.0"
-        self.record_start = 0
 
-    def pre_message(self):
-        self.record_start = self.f.tell()
-        super().pre_message()
+    @property
+    def record_start(self) -> int:
+        """File offset where the current record began: mavlogfile.pre_message keeps it as
+        ``percent = 100 * offset / filesize`` (exact back to the byte for any real file)."""
+        return int(round(self.percent * self.filesize / 100.0))
 
     def post_message(self, msg):
         """What replay needs of ``mavlogfile.post_message``: the tlog stamp on the message and
