@@ -22,8 +22,8 @@ import numpy as np
 
 from mavobs.errors import UserError
 
-GUST_FIRST_S = 45.0
-GUST_PERIOD_S = 30.0
+GUST_FIRST_S = 50.0
+GUST_PERIOD_S = 40.0
 GUST_COUNT = 40
 GUST_DURATION_S = 8.0
 

@@ -36,7 +36,7 @@ from mavobs.model import state as S
 #: parameters a sim_vehicle offers for a gust force along world z (N, z up); first found is used
 GUST_PARAMS = ("SIM_GUST_FZ",)
 #: telemetry rate while setting up, taking off and landing in control mode
-SETUP_HZ = 10.0
+SETUP_HZ = 4.0
 
 
 @dataclass
@@ -365,7 +365,9 @@ class Session:
         if gopt is None:
             raise rq.RequestError(f"autopilot on {opts.url} has no GUID_OPTIONS: not an ArduCopter "
                                   "GUIDED-capable firmware")
-        if any(ph.gust for ph in self.phases):
+        if any(ph.gust for ph in self.phases) and not opts.gust_windows:
+            # (probing an absent parameter costs its whole timeout: skipped when the gusts are
+            # scheduled on the autopilot's clock anyway)
             for name in GUST_PARAMS:
                 if rq.param_read(self.link, name, timeout_s=0.3, on_other=self.dispatch, retries=0) is not None:
                     self.gust_param = name
@@ -448,6 +450,10 @@ class Session:
             phases = [Phase("hold", "hold", align)] + list(phases)
             self.event(f"gust scheduled by the autopilot at t={starts[0]:.2f} s: holding {align:.1f} s "
                        "first so the gust phase meets it")
+        early = [w for w in self.opts.gust_windows if w[0] < starts[0] and w[0] + w[1] > t_c]
+        if early:
+            self.event(f"note: the autopilot's scheduled gust at t={early[-1][0]:.2f} s falls before "
+                       "the gust phase (control started late)")
         self.loop.mission = MissionRunner(phases)
         self._gust_window = (starts[0], next(w[1] for w in self.opts.gust_windows if w[0] == starts[0]))
 
