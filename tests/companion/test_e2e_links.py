@@ -256,7 +256,9 @@ def test_ctrl_c_in_control_mode_lands_and_disarms(tmp_path):
     assert "parameters restored" in text and "Traceback" not in text + err
     msgs = tlog_messages(tlog)
     sets = [m for m in msgs if m.get_type() == "PARAM_SET" and m.param_id == "GUID_OPTIONS"]
-    assert [s.param_value for s in sets] == [8.0, 0.0]          # set, then restored
+    vals = [s.param_value for s in sets]
+    assert vals[0] == 8.0 and len(vals) >= 2 and set(vals[1:]) == {0.0}   # set, then restored
+    # (a restore whose echo is late is sent again: the same value)
     modes = [m.param2 for m in msgs if m.get_type() == "COMMAND_LONG"
              and m.command == mavlink2.MAV_CMD_DO_SET_MODE]
     assert modes[-1] == 9                                         # LAND
