@@ -18,6 +18,11 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
   altitude datum changing, e.g. ArduPilot reporting relative altitude as ``alt`` until the
   EKF origin is set, then AMSL) re-anchors the origin's altitude so the position stays
   continuous (counted as ``datum_jumps``).
+- In 'auto', when LOCAL_POSITION_NED goes stale (or sparse) and GLOBAL_POSITION_INT takes over
+  from it, the global position is shifted by the local - global offset measured last, until
+  local is used again, so the fallback does not step the position by the two frames'
+  difference (counted as ``aligned_fallbacks``). A log that is global from the start is not
+  shifted.
 - GLOBAL_POSITION_INT.vz is positive down by the spec; a log whose altitude rises while vz
   is positive (ArduCopter 3.2/3.3 sent it positive up) is detected by a vote over clear climbs
   and sinks and the sign is flipped from then on (``global_vz_flipped``).
@@ -90,6 +95,7 @@ class TelemetryStats:
     datum_jumps: int = 0
     source_switches: int = 0
     global_vz_flipped: bool = False
+    aligned_fallbacks: int = 0
 
     def as_dict(self) -> dict:
         return {
@@ -98,7 +104,7 @@ class TelemetryStats:
             "resets": self.resets, "gaps": self.gaps, "other_system": self.other_system,
             "nonfinite": self.nonfinite, "max_gap_s": self.max_gap_s,
             "datum_jumps": self.datum_jumps, "source_switches": self.source_switches,
-            "global_vz_flipped": self.global_vz_flipped,
+            "global_vz_flipped": self.global_vz_flipped, "aligned_fallbacks": self.aligned_fallbacks,
         }
 
 
@@ -121,6 +127,8 @@ VZ_SIGN_MIN_M_S = 0.5
 VZ_SIGN_MAX_DT_S = 2.0
 VZ_SIGN_VOTES = 5
 DENSER_RATIO = 1.5
+#: a LOCAL_POSITION_NED within this many ms after a GLOBAL_POSITION_INT measures their offset
+ALIGN_MAX_MS = 500
 
 
 def _within(vals, bound) -> bool:
@@ -162,6 +170,8 @@ class MeasurementBuilder:
         self._n_global = 0
         self._last_alt_m: float | None = None
         self._vz_votes = 0
+        self._g2l: np.ndarray | None = None   # local - global position offset (NWU, m)
+        self._g2l_active: np.ndarray | None = None   # the offset applied during a fallback
         self.stats = TelemetryStats()
         self.segment = 0
         self._values = np.full(S.N_STATE, np.nan)
@@ -232,10 +242,16 @@ class MeasurementBuilder:
         self._local_ms = m.time_boot_ms
         pv = np.concatenate([frames.vec_ned_to_nwu(vals[:3]), frames.vec_ned_to_nwu(vals[3:])])
         self._local_pos = pv
+        if self._global_pos is not None and self._global_ms is not None and \
+                0 <= m.time_boot_ms - self._global_ms <= ALIGN_MAX_MS:
+            # where the local frame puts the latest global fix (its velocity bridges the ms)
+            ahead = self._global_pos[:3] + self._global_pos[3:] * (m.time_boot_ms - self._global_ms) * 1e-3
+            self._g2l = pv[:3] - ahead
         self.stats.accepted["LOCAL_POSITION_NED"] += 1
         self._n_local += 1
         if self.position_source == "local" or (
                 self.position_source == "auto" and not self._global_denser()):
+            self._g2l_active = None
             self._set_pos(pv, "local")
 
     def _on_global(self, m) -> None:
@@ -288,6 +304,12 @@ class MeasurementBuilder:
                 self._local_ms is None or self._global_denser()
                 or m.time_boot_ms - self._local_ms > self.local_stale_s * 1000))
         if use_global:
+            if self.position_source == "auto" and self._src == "local" and self._g2l is not None:
+                self._g2l_active = self._g2l.copy()   # a fallback from local: keep its frame
+            if self._g2l_active is not None:
+                pv = pv.copy()
+                pv[:3] += self._g2l_active
+                self.stats.aligned_fallbacks += 1
             self._set_pos(pv, "global")
 
     def _vote_vz_sign(self, climb_alt_m_s: float, climb_spec_m_s: float) -> None:
@@ -342,6 +364,7 @@ class MeasurementBuilder:
                 self.segment += 1
                 self._local_ms = self._global_ms = None
                 self._n_local = self._n_global = 0
+                self._g2l = self._g2l_active = None
                 self._psi_last = None
             else:
                 self._back_run = 0
