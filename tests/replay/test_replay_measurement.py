@@ -112,3 +112,21 @@ def test_global_vz_sent_positive_up_is_detected_and_flipped():
     m = _climb(b, -1)
     assert b.stats.global_vz_flipped
     assert abs(m.values[S.VZ] - 1.0) < 1e-9
+
+
+def test_a_fallback_to_global_position_keeps_the_local_frame():
+    """LOCAL_POSITION_NED (EKF origin) and GLOBAL_POSITION_INT (about the first fix) differ by
+    a fixed offset; when local goes stale the fallback must not step by that offset."""
+    b = MeasurementBuilder(sysid=1)
+    for k in range(20):
+        t = 1000 + 100 * k
+        b.feed(gpi(t, 0))                       # the first fix is the global origin: x = 0
+        b.feed(lpn(t + 20, x=5.0))              # local frame: the vehicle is 5 m north
+        m = b.feed(att(t + 30))
+    assert m.position_source == "local" and abs(m.values[S.X] - 5.0) < 1e-6
+    for k in range(20, 40):                     # local stops, global goes on
+        t = 1000 + 100 * k
+        b.feed(gpi(t, 0))
+        m = b.feed(att(t + 30))
+    assert m.position_source == "global"
+    assert abs(m.values[S.X] - 5.0) < 1e-3 and b.stats.aligned_fallbacks > 0
