@@ -100,7 +100,9 @@ def summary_lines(res: FileResult) -> list[str]:
         out.append("damage: GLOBAL_POSITION_INT.vz is positive up in this log (the spec says "
                    "positive down; older ArduCopter): sign corrected")
     if st.source_switches:
-        out.append(f"damage: position source switched {st.source_switches} times (local <-> global)")
+        out.append(f"damage: position source switched {st.source_switches} times (local <-> global"
+                   + (f"; {st.aligned_fallbacks} global fixes shifted into the local frame)"
+                      if st.aligned_fallbacks else ")"))
     if drops:
         out.append("damage: dropped by the measurement path: " +
                    ", ".join(f"{k} {v}" for k, v in sorted(drops.items())))
