@@ -398,7 +398,10 @@ class Session:
                 raise rq.RequestError(f"autopilot refused to arm ({why})")
             flying = True
             self.event("armed")
-            self._takeoff()
+            if opts.nogps:
+                self._climb_phase()   # no NAV_TAKEOFF in GUIDED_NOGPS: our controller climbs
+            else:
+                self._takeoff()
             self._fly()
         except KeyboardInterrupt:
             self.loop.stop_control()
@@ -410,6 +413,19 @@ class Session:
                 self._set_gust(False)
             if flying:
                 self._land()
+
+    def _climb_phase(self) -> None:
+        """GUIDED_NOGPS takes no NAV_TAKEOFF (ArduCopter refuses it outside GUIDED): the
+        mission starts with a minimum-jerk climb to the take-off altitude flown by our own
+        controller from where the vehicle stands."""
+        from mavobs.companion.mission import Phase
+        m = self.loop.last_meas
+        x, y, z = (float(v) for v in m.values[S.POS])
+        alt = self.opts.takeoff_alt_m
+        secs = max(2.0, alt / 0.5)
+        spec = f"p2p:{x:.3f},{y:.3f},{z + alt:.3f},{secs:g}"
+        self.loop.mission = MissionRunner([Phase(spec, "p2p", secs + 1.0)] + list(self.loop.mission.phases))
+        self.event(f"GUIDED_NOGPS: climbing to {alt:g} m under our own control ({secs:g} s)")
 
     def _takeoff(self) -> None:
         alt = self.opts.takeoff_alt_m

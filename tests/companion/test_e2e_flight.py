@@ -45,3 +45,14 @@ def test_hold_and_helix(fly, observer, controller):
     est = f.score.est_rms
     assert np.max(est[S.POS]) < EST_POS_M, est
     assert np.max(est[S.VEL]) < EST_VEL_M_S, est
+
+
+def test_guided_nogps_climbs_under_our_control_then_holds(fly):
+    f = fly("hgo", "backstepping", mission="hold@3", nogps=True)
+    assert f.result.exit_code == 0
+    assert any("GUIDED_NOGPS: climbing" in e for e in f.events) and "landed and disarmed" in f.events
+    tr = f.score.phase_track
+    assert set(tr) == {"p2p", "hold"} and np.all(tr["hold"] < 0.05), tr
+    # it did climb: the truth is near 2 m during the hold
+    sel = f.score.controlled & np.isfinite(f.score.ref[:, 2])
+    assert abs(np.median(f.score.truth[sel, 2][-100:]) - 2.0) < 0.1
