@@ -47,7 +47,7 @@ def add_parser(sub) -> None:
     p.add_argument("--vehicle", default="ekbf_smc", help="vehicle for both the emulator and the companion")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
-                   help="emulator in lock-step with the companion (default: deterministic, faster than real time)")
+                   help="emulator in lock-step with the companion, faster than real time (default)")
     g.add_argument("--realtime", dest="lockstep", action="store_false", help="emulator in real time")
     p.add_argument("--helix", type=float, default=15.0, metavar="S", help="helix duration (default 15 s)")
     p.add_argument("--hold", type=float, default=14.0, metavar="S",
