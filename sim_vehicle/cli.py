@@ -99,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speedup", type=float, default=1.0, help="real-time factor (default 1)")
     p.add_argument("--lockstep", action="store_true",
                    help="run in simulated time as fast as the CPU allows; with a companion streaming "
-                   "setpoints, wait for its answer to each frame (see LOCKSTEP.md)")
+                   "setpoints, wait for its answer to each frame (see docs/lockstep.md)")
     p.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
                    help="wall-clock wait for a lock-step answer before dropping the peer (default 1.0)")
     p.add_argument("--lockstep-start-wait", type=float, default=0.0, metavar="S",

@@ -1,4 +1,4 @@
-"""Time: real time (optionally sped up) or lock-step, per /work/team/LOCKSTEP.md.
+"""Time: real time (optionally sped up) or lock-step, per docs/lockstep.md.
 
 Simulated time is integer microseconds from boot. The wall clock is read here only (and for
 link-health timeouts), never by the physics or the autopilot.
@@ -38,7 +38,7 @@ class RealTime:
 
 
 class Lockstep:
-    """Lock-step peer tracking (LOCKSTEP.md rules 2-4).
+    """Lock-step peer tracking (docs/lockstep.md rules 2-4).
 
     A peer becomes the lock-step peer when it sends SET_ATTITUDE_TARGET or
     SET_POSITION_TARGET_LOCAL_NED; its period P is the difference of its last two setpoints'

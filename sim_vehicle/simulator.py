@@ -201,7 +201,7 @@ class Simulator:
             self.ap.last_gcs_hb_us = t_us
 
     # A setpoint paces lock-step even when the autopilot refuses it (wrong mode, bad field):
-    # the peer is answering frames either way (LOCKSTEP.md rule 2).
+    # the peer is answering frames either way (docs/lockstep.md rule 2).
     def _on_set_attitude_target(self, m, link, peer, t_us):
         try:
             self.ap.set_attitude_target(m, t_us)
@@ -369,7 +369,7 @@ class Simulator:
         clock.start(self.plant.t_us)
         self.events(self.plant.t_us)
         if clock.lockstep and self.cfg.lockstep_start_wait_s > 0:
-            # extension of LOCKSTEP.md: hold at t = 0 until a lock-step peer's first setpoint
+            # extension of docs/lockstep.md: hold at t = 0 until a lock-step peer's first setpoint
             # (commands are serviced meanwhile), so a closed-loop run is deterministic from boot
             t_end = time.monotonic() + self.cfg.lockstep_start_wait_s
             while clock.peer is None and not self.stop and (rem := t_end - time.monotonic()) > 0:

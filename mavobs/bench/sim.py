@@ -8,7 +8,7 @@ Three figures, measured side by side in one run:
 2. kernel only: the compiled physics + inner loop without telemetry (the ceiling);
 3. start-up included: ``sim-vehicle --lockstep --duration S`` as a subprocess, wall time;
 4. closed loop: sim-vehicle in a subprocess, a pymavlink client answering every 20 ms frame
-   with SET_ATTITUDE_TARGET (ATTITUDE + LOCAL_POSITION_NED at 50 Hz) over UDP, per LOCKSTEP.md.
+   with SET_ATTITUDE_TARGET (ATTITUDE + LOCAL_POSITION_NED at 50 Hz) over UDP, per docs/lockstep.md.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Test helpers: sim-vehicle as a bounded subprocess, a pymavlink client on real UDP loopback
-(or the pty), and a lock-step driver that answers each ATTITUDE frame as LOCKSTEP.md says."""
+(or the pty), and a lock-step driver that answers each ATTITUDE frame as docs/lockstep.md says."""
 
 from __future__ import annotations
 

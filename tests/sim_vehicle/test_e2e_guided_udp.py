@@ -1,5 +1,5 @@
 """End to end over real UDP loopback: sim-vehicle --lockstep in a subprocess, a pymavlink client
-answering each telemetry frame (LOCKSTEP.md): GUIDED, arm, take off, hold with
+answering each telemetry frame (docs/lockstep.md): GUIDED, arm, take off, hold with
 SET_ATTITUDE_TARGET, tilt, stop and level after GUID_TIMEOUT."""
 
 import math

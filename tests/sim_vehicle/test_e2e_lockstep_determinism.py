@@ -1,4 +1,4 @@
-"""LOCKSTEP.md rule 6: a closed-loop lock-step run is deterministic (same seed -> same
+"""docs/lockstep.md rule 6: a closed-loop lock-step run is deterministic (same seed -> same
 trajectory), with seeded sensor noise on, the client answering every frame."""
 
 import math

@@ -1,4 +1,4 @@
-"""The lock-step contract (/work/team/LOCKSTEP.md): unit rules of clock.Lockstep, and end to end a
+"""The lock-step contract (docs/lockstep.md): unit rules of clock.Lockstep, and end to end a
 slow client that the emulator waits for, frame by frame, then drops after the timeout."""
 
 import time
