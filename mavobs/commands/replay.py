@@ -39,6 +39,9 @@ def add_parser(sub) -> None:
     p.add_argument("--inputs", choices=INPUT_MODES, default="auto",
                    help="observer inputs: SERVO_OUTPUT_RAW, ATTITUDE_TARGET, none (hover input), "
                    "or auto (default)")
+    p.add_argument("--thrust-expo", type=float, default=None, metavar="E",
+                   help="ArduCopter's MOT_THST_EXPO for SERVO_OUTPUT_RAW (0..1; default: from the "
+                   "log's parameters, else 0; sim_vehicle's outputs are linear in rotor speed: 1)")
     p.add_argument("--position", choices=("auto", "local", "global"), default="auto",
                    help="position source (default auto: local, or global when local is sparse/absent)")
     p.add_argument("--mask", choices=("pose", "full"), default="pose",
@@ -84,6 +87,8 @@ def run(args) -> int:
         raise UserError(f"--vehicle: {exc}") from None
     if args.t_from is not None and args.t_to is not None and args.t_to <= args.t_from:
         raise UserError(f"--to {args.t_to} must be after --from {args.t_from}")
+    if args.thrust_expo is not None and not 0.0 <= args.thrust_expo <= 1.0:
+        raise UserError(f"--thrust-expo {args.thrust_expo}: choose 0..1")
     if args.gap <= 0:
         raise UserError("--gap must be > 0 seconds")
     from mavobs.replay.reader import check_path
@@ -102,6 +107,7 @@ def run(args) -> int:
         res = replay_file(path, observers, vehicle, sysid=args.sysid, position_source=args.position,
                           input_mode=args.inputs, gap_s=args.gap, mask=S.MASKS[args.mask],
                           t_from=args.t_from, t_to=args.t_to, keep_stale=args.keep_stale,
+                          thrust_expo=args.thrust_expo,
                           progress=args.progress)
         print("\n".join(summary_lines(res)), flush=True)
         if res.replay.idx.size == 0:

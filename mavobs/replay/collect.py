@@ -8,7 +8,8 @@ segment, gaps flagged, LOCAL_POSITION_NED or GLOBAL_POSITION_INT about the first
 Inputs seen at each measurement (the latest before it, held):
 
 - SERVO_OUTPUT_RAW (port 0, servo1..4) through the vehicle's rotor model
-  (:func:`~mavobs.mavlink.measurement.inputs_from_servo`): u (5,);
+  (:func:`~mavobs.mavlink.measurement.inputs_from_servo`) with ArduCopter's thrust curve
+  MOT_THST_EXPO (given, else from the log's PARAM_VALUE, else 0): u (5,);
 - ATTITUDE_TARGET thrust (:func:`~mavobs.mavlink.measurement.inputs_from_attitude_target`,
   hover at the vehicle's ``hover_throttle``): thrust only, torques 0.
 
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 from array import array
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -36,7 +38,7 @@ _MAV_TYPES = {1: "fixed wing", 2: "quadrotor", 3: "coaxial", 4: "helicopter", 13
               14: "octorotor", 15: "tricopter", 6: "GCS"}
 _AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
 _WANTED = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HEARTBEAT",
-                     "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET"))
+                     "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET", "PARAM_VALUE"))
 _POS_CODES = {"none": 0, "local": 1, "global": 2}
 POS_NAMES = ("none", "local", "global")
 
@@ -54,10 +56,12 @@ class _Acc:
     fresh: bytearray = field(default_factory=bytearray)
     have: bytearray = field(default_factory=bytearray)
     pos_src: bytearray = field(default_factory=bytearray)
-    u_servo: array = field(default_factory=lambda: array("l"))    # index into inputs, -1 none
     u_target: array = field(default_factory=lambda: array("l"))
     inputs: list = field(default_factory=list)
-    servo_i: int = -1
+    servo_i: int = -1                   # index into servo_pwm (4 per entry), -1 none
+    servo_pwm: array = field(default_factory=lambda: array("l"))
+    u_servo_pwm: array = field(default_factory=lambda: array("l"))
+    thrust_expo: float | None = None    # MOT_THST_EXPO from the log's PARAM_VALUE
     target_i: int = -1
     servo_msg: object = None            # latest SERVO_OUTPUT_RAW not yet converted
     n_servo: int = 0
@@ -93,6 +97,8 @@ class Track:
     n_target: int
     stats: TelemetryStats
     heartbeat: tuple[int, int] | None = None   # (MAV_TYPE, MAV_AUTOPILOT) of its last HEARTBEAT
+    thrust_expo: float = 0.0                   # thrust curve used for the servo inputs
+    thrust_expo_source: str = ""
 
     @property
     def n(self) -> int:
@@ -109,8 +115,10 @@ class Track:
 class Collector:
     """Feed it every decoded message (:meth:`feed`); :meth:`tracks` builds the arrays."""
 
-    def __init__(self, vehicle: VehicleParams, position_source: str = "auto", gap_s: float = 1.0):
+    def __init__(self, vehicle: VehicleParams, position_source: str = "auto", gap_s: float = 1.0,
+                 thrust_expo: float | None = None):
         self.vehicle = vehicle
+        self.thrust_expo = thrust_expo      # None: MOT_THST_EXPO from the log, else 0
         self.position_source = position_source
         self.gap_s = gap_s
         self._acc: dict[int, _Acc] = {}
@@ -142,6 +150,10 @@ class Collector:
                 acc.n_servo += 1
                 acc.servo_msg = msg          # converted when a measurement needs it
             return
+        if t == "PARAM_VALUE":
+            if msg.param_id == "MOT_THST_EXPO" and 0.0 <= msg.param_value <= 1.0:
+                self._get(sysid).thrust_expo = float(msg.param_value)
+            return
         if t == "ATTITUDE_TARGET":
             acc = self._get(sysid)
             acc.n_target += 1
@@ -160,10 +172,24 @@ class Collector:
         acc.have.extend(m.have.tobytes())
         acc.pos_src.append(_POS_CODES.get(m.position_source, 0))
         if acc.servo_msg is not None:
-            acc.servo_i = acc.add_input(inputs_from_servo(acc.servo_msg, self.vehicle))
+            sm = acc.servo_msg
+            acc.servo_pwm.extend((sm.servo1_raw, sm.servo2_raw, sm.servo3_raw, sm.servo4_raw))
+            acc.servo_i = len(acc.servo_pwm) // 4 - 1
             acc.servo_msg = None
-        acc.u_servo.append(acc.servo_i)
+        acc.u_servo_pwm.append(acc.servo_i)
         acc.u_target.append(acc.target_i)
+
+    def _servo_inputs(self, a: _Acc, expo: float) -> np.ndarray:
+        """u (N, 5) of each sample's latest SERVO_OUTPUT_RAW through inputs_from_servo with the
+        thrust curve known at the end of the log (its PARAM_VALUE may come after the outputs)."""
+        pwm = np.asarray(a.servo_pwm, dtype=np.int64).reshape(-1, 4)
+        table = np.full((pwm.shape[0] + 1, S.N_INPUT), np.nan)   # last row: none yet
+        for i, (s1, s2, s3, s4) in enumerate(pwm):
+            u = inputs_from_servo(SimpleNamespace(servo1_raw=s1, servo2_raw=s2, servo3_raw=s3,
+                                                  servo4_raw=s4), self.vehicle, expo)
+            if u is not None:
+                table[i] = u
+        return table[np.asarray(a.u_servo_pwm, dtype=np.int64)]
 
     @staticmethod
     def _inputs(a: _Acc, ix: array) -> np.ndarray:
@@ -176,6 +202,12 @@ class Collector:
             if self._hb.get(sysid, (None,))[0] in _GCS_TYPES:
                 continue
             n = len(a.t_us)
+            if self.thrust_expo is not None:
+                expo, expo_src = self.thrust_expo, "given"
+            elif a.thrust_expo is not None:
+                expo, expo_src = a.thrust_expo, "MOT_THST_EXPO in the log"
+            else:
+                expo, expo_src = 0.0, "default (thrust linear in PWM)"
             out[sysid] = Track(
                 sysid=sysid, t_us=np.frombuffer(a.t_us, dtype=np.int64).copy(),
                 segment=np.asarray(a.segment, dtype=int),
@@ -184,8 +216,9 @@ class Collector:
                 fresh=np.frombuffer(bytes(a.fresh), dtype=bool).reshape(n, S.N_STATE).copy(),
                 have=np.frombuffer(bytes(a.have), dtype=bool).reshape(n, S.N_STATE).copy(),
                 pos_src=np.frombuffer(bytes(a.pos_src), dtype=np.uint8).astype(int),
-                u_servo=self._inputs(a, a.u_servo), u_target=self._inputs(a, a.u_target),
+                u_servo=self._servo_inputs(a, expo), u_target=self._inputs(a, a.u_target),
                 n_servo=a.n_servo, n_target=a.n_target, stats=a.builder.stats,
+                thrust_expo=expo, thrust_expo_source=expo_src,
                 heartbeat=self._hb.get(sysid),
             )
         return out

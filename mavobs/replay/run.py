@@ -27,7 +27,12 @@ Inputs (``input_mode``):
 - ``auto``: servo if the log has SERVO_OUTPUT_RAW *and* its in-flight thrust through the rotor
   model is within SERVO_FIT of the model's hover thrust (the model fits the airframe; a wrong
   airframe turns PWM into large false thrusts and torques), else target under the same check
-  (its hover throttle is the vehicle's), else none; the reasons are added to the notes.
+  (its hover throttle is the vehicle's), else none; the reasons are added to the notes. With
+  servo inputs chosen this way, each body torque is kept only if it predicts the angular
+  acceleration seen in the autopilot's rates (regression slope in TORQUE_FIT_K, correlation
+  above TORQUE_FIT_CORR; :func:`gate_torques`), else it is set to 0 and the notes say so. That
+  check reads the reference only to decide which input channels to trust; ``--inputs servo``
+  uses every channel as it is.
 """
 
 from __future__ import annotations
@@ -47,6 +52,8 @@ from mavobs.replay.collect import Track
 
 GROUND_THRUST = 0.1
 SERVO_FIT = (0.7, 1.3)
+TORQUE_FIT_K = (0.3, 3.0)
+TORQUE_FIT_CORR = 0.3
 INPUT_MODES = ("auto", "servo", "target", "none")
 
 INPUT_TEXT = {
@@ -152,6 +159,50 @@ def choose_inputs(track: Track, mode: str, vehicle: VehicleParams, notes: list[s
     return mode
 
 
+TORQUE_AXES = ("tau_x", "tau_y", "tau_z")
+
+
+def torque_fit(t_s: np.ndarray, rates: np.ndarray, u: np.ndarray, vehicle: VehicleParams):
+    """Per body axis, does the servo torque predict the vehicle's angular acceleration?
+
+    Regresses the change of the autopilot's reported rates (a_obs) on the model's tau / I of
+    the held input (a_pred) over the selected samples: returns (slope k, correlation) per axis.
+    Used only to decide which input channels are trusted; observers never see the reference."""
+    dt = np.diff(t_s)
+    ok = (dt > 0) & (dt < 1.0) & np.isfinite(rates[1:]).all(axis=1) & np.isfinite(rates[:-1]).all(axis=1)
+    out = []
+    if ok.sum() < 20:
+        return [(float("nan"), float("nan"))] * 3
+    a_obs = np.diff(rates, axis=0)[ok] / dt[ok, None]
+    a_pred = (u[:-1, S.U_TAU] / np.asarray(vehicle.inertia_kg_m2))[ok]
+    for j in range(3):
+        x, y = a_pred[:, j], a_obs[:, j]
+        xx = float(x @ x)
+        if xx <= 1e-12 * len(x) or float(np.std(y)) == 0.0 or float(np.std(x)) == 0.0:
+            out.append((float("nan"), float("nan")))
+            continue
+        out.append((float(x @ y) / xx, float(np.corrcoef(x, y)[0, 1])))
+    return out
+
+
+def gate_torques(t_s: np.ndarray, rates: np.ndarray, u: np.ndarray, vehicle: VehicleParams,
+                 notes: list[str]) -> np.ndarray:
+    """Zero the torque channels whose fit fails (TORQUE_FIT_K, TORQUE_FIT_CORR): a wrong
+    airframe (inertia, arm, motor order, spin direction) turns PWM differences into torques
+    the vehicle never felt, which a model-based observer integrates into false rates."""
+    fits = torque_fit(t_s, rates, u, vehicle)
+    dropped = []
+    for j, (k, c) in enumerate(fits):
+        if not (np.isfinite(k) and TORQUE_FIT_K[0] < k < TORQUE_FIT_K[1] and c > TORQUE_FIT_CORR):
+            if np.any(u[:, S.U_TAU.start + j] != 0):
+                dropped.append(f"{TORQUE_AXES[j]} (slope {k:.2f}, corr {c:.2f})")
+            u[:, S.U_TAU.start + j] = 0.0
+    if dropped:
+        notes.append("servo torques that do not predict the reported angular acceleration are "
+                     "not used (set to 0): " + ", ".join(dropped) + "; --inputs servo keeps them")
+    return u
+
+
 def build_inputs(track: Track, idx: np.ndarray, mode: str, vehicle: VehicleParams) -> tuple[np.ndarray, int]:
     """u (n, 5) for the selected samples and the number of hover substitutions on the ground."""
     hover = hover_input(vehicle)
@@ -200,6 +251,8 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
     idx = np.flatnonzero(sel)
     mode = choose_inputs(track, input_mode, vehicle, notes)
     u, ground = build_inputs(track, idx, mode, vehicle)
+    if mode == "servo" and input_mode == "auto":
+        u = gate_torques(t_all[idx], track.values[idx][:, S.RATE], u, vehicle, notes)
     rep = Replay(track=track, idx=idx, t_s=t_all[idx], y=track.values[idx], u=u, mask=mask,
                  input_mode=mode, ground_samples=ground,
                  skipped_no_fix=int((~usable).sum()), notes=notes,
@@ -276,6 +329,9 @@ def _run_one(name, vehicle, mask, y, u, dts, restart, progress) -> ObserverRun:
 
 def describe_inputs(rep: Replay) -> str:
     text = f"inputs: {INPUT_TEXT[rep.input_mode]}"
+    if rep.input_mode == "servo" or rep.track.n_servo:
+        text += (f"; servo thrust curve MOT_THST_EXPO {rep.track.thrust_expo:g} "
+                 f"({rep.track.thrust_expo_source})")
     if rep.input_mode in ("servo", "target") and rep.ground_samples:
         text += f" (hover input on {rep.ground_samples} samples with thrust < {GROUND_THRUST:.0%} of hover: on the ground)"
     return text

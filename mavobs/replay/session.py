@@ -46,7 +46,8 @@ def _progress_bar(path: str, size: int, enabled: bool | None, total: int | None 
 def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysid: int | None = None,
                 position_source: str = "auto", input_mode: str = "auto", gap_s: float = 1.0,
                 mask=None, t_from: float | None = None, t_to: float | None = None,
-                keep_stale: bool = False, progress: bool | None = None) -> FileResult:
+                keep_stale: bool = False, thrust_expo: float | None = None,
+                progress: bool | None = None) -> FileResult:
     """Replay one tlog. ``progress`` None: a bar on long logs when on a terminal."""
     path = str(path)
     dmg = Damage(path, gap_s=gap_s)
@@ -58,7 +59,7 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
         bar.update(pos - done[0])
         done[0] = pos
 
-    col = Collector(vehicle, position_source=position_source, gap_s=gap_s)
+    col = Collector(vehicle, position_source=position_source, gap_s=gap_s, thrust_expo=thrust_expo)
     feed = col.feed
     try:
         for msg in read_tlog(path, dmg, progress=tick if bar is not None else None):

@@ -229,3 +229,25 @@ def test_a_log_without_attitude_is_one_clear_error(tmp_path, capsys):
     w.close()
     assert cli.main(["replay", str(out), "--observer", "hgo"]) == 2
     assert "no vehicle sends ATTITUDE" in _one_error_line(capsys)
+
+
+def test_servo_inputs_use_the_logs_thrust_curve_and_only_torques_that_fit(sitl_corrupt):
+    """The SITL fixture logs MOT_THST_EXPO 0.65: its servo thrust then fits the model's hover
+    thrust, but its torques (another airframe, spin directions) do not predict the rates."""
+    res = replay_file(sitl_corrupt, ["hgo"], VEHICLE, progress=False)
+    rep = res.replay
+    assert res.track.thrust_expo == pytest.approx(0.65) and rep.input_mode == "servo"
+    assert np.all(rep.u[:, S.U_TAU] == 0) and any("servo torques" in n for n in rep.notes)
+    forced = replay_file(sitl_corrupt, ["hgo"], VEHICLE, input_mode="servo", progress=False)
+    assert np.any(forced.replay.u[:, S.U_TAU] != 0)      # --inputs servo keeps them
+
+
+def test_sim_servo_outputs_fit_with_their_thrust_curve():
+    """sim_vehicle's PWM is linear in rotor speed (MOT_THST_EXPO 1): roll and pitch torques
+    then predict the rates and are kept."""
+    res = replay_file(SIM20, ["hgo"], VEHICLE, thrust_expo=1.0, progress=False)
+    rep = res.replay
+    assert rep.input_mode == "servo"
+    assert np.any(rep.u[:, S.U_TAU_X] != 0) and np.any(rep.u[:, S.U_TAU_Y] != 0)
+    air = rep.u[:, S.U_THRUST] != VEHICLE.hover_thrust_n
+    assert np.median(rep.u[air, S.U_THRUST]) == pytest.approx(VEHICLE.hover_thrust_n, rel=0.1)
