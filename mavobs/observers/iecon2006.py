@@ -30,8 +30,17 @@ uses p^(dt/Ts) (the same continuous-time decay rate ln(p)/Ts) and recomputes h1,
 dt (closed form above, no matrix solve).
 
 Time indexing: eq. 10 is a one-step PREDICTOR. ``step(y_k, u, dt)`` returns x^(k) computed
-from x^(k-1), u and the previous measurement y(k-1); y_k is kept for the next step (the first
-step after reset is a pure model prediction). ``innovation`` is y_k - C x^(k).
+from x^(k-1), u and the previous measurement y(k-1); y_k is kept for the next step.
+``innovation`` is y_k - C x^(k).
+
+First step after reset. Eq. 10 at k = 0 corrects x^(1) with y(0). A runner (mavobs.simulate,
+the companion) resets the observer with x^(0) and first calls ``step`` with y(1): y(0) never
+reaches the observer. The first step therefore corrects with y(1) in place of y(0) (they
+differ by the motion of one sample, O(Ts |dq|), against an initial estimation error of any
+size). Before (no correction on the first step, so the initial error is carried one sample
+longer), paper 3's coupled loop from its offset start was thrown about 35 m; with the
+correction it tracks the helix from the same start (tests/observers/test_iecon2006.py,
+tests/experiments/test_iecon2006.py).
 Channels whose rate is measured as well (a mask beyond the paper's) get an extra first-order
 correction (1 - p) on dq; channels with q unmeasured get only that, or none.
 """
@@ -118,7 +127,8 @@ class IECON2006Observer:
         self.reset(np.zeros(S.N_STATE))
 
     def reset(self, x0, P0=None) -> None:
-        """Start from ``x0`` (12,) at the time of the next step's previous sample."""
+        """Start from ``x0`` (12,) at the time of the next step's previous sample (the first
+        step corrects with its own measurement, see the module docstring)."""
         self._x = check_x0(x0)
         self._y_prev = None
 
@@ -137,9 +147,10 @@ class IECON2006Observer:
     def step(self, y, u, dt) -> Estimate:
         y, u, dt = check_step_args(y, u, dt, self.mask)
         x = self._x.copy()
-        has_prev = self._y_prev is not None
+        # the first step after reset corrects with y_k standing in for y(k-1) (module docstring)
+        y_prev = y if self._y_prev is None else self._y_prev
         _kernels.iecon_observer_step(
-            x, self._y_prev if has_prev else y, has_prev, u, self._pv, self._p1, self._p2,
+            x, y_prev, True, u, self._pv, self._p1, self._p2,
             self.config.ts_s, self._qidx, self._dqidx, self.mask, self._is_angle, dt,
             self._work)
         self._x = x

@@ -64,3 +64,25 @@ def test_theta_cancels_in_the_correction():
     np.testing.assert_allclose(a, b)
     gq, gdq = a
     assert gq[0] == pytest.approx(2 * (1 - 0.70)) and gdq[0] == pytest.approx(0.3**2 / TS)
+
+
+def test_first_step_after_reset_corrects_like_eq10_at_k0():
+    # eq. 10 at k = 0: x^(1) = x^(0) + Ts f(x^(0), u) - Delta^-1 H (C x^(0) - y(0)); the runner's
+    # first call carries y(1), which for a vehicle at rest equals y(0). Oracle written out here:
+    # gain 2 - 2p on q and (1 - p)^2 / Ts on dq (double pole p per channel, paper order).
+    from mavobs.model.dynamics import f, hover_input
+    from mavobs.observers.iecon2006 import DQ_ORDER, Q_ORDER
+
+    obs = make_observer("iecon2006", P)
+    xh0 = offset_start(X0, pos=0.1, vel=0.08, att=0.15, rate=0.48)
+    u = hover_input(P)
+    obs.reset(xh0)
+    got = obs.step(X0.copy(), u, TS).x
+    want = xh0 + TS * f(0.0, xh0, u, P)
+    p = np.asarray(IECON2006Config().poles1)
+    e = X0[list(Q_ORDER)] - xh0[list(Q_ORDER)]
+    want[list(Q_ORDER)] += (2 - 2 * p) * e
+    want[list(DQ_ORDER)] += (1 - p) ** 2 / TS * e
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    # and not the uncorrected prediction (the old behaviour, which lost y(0))
+    assert np.abs(got - (xh0 + TS * f(0.0, xh0, u, P))).max() > 0.05
