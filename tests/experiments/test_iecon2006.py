@@ -1,11 +1,14 @@
 """Paper 3's claims on the real scenario (configs/experiments/iecon2006.toml: helix, Ts = 1/14 s,
-20 s, the paper's initial observer error, then 5 % noise)."""
+20 s, the paper's initial observer error, then 5 % noise), on the paper's Euler plant (eq. 11)
+and on the continuous plant."""
 
 import math
 
+import numpy as np
 import pytest
 
 from mavobs.experiments import iecon2006
+from mavobs.model.params import load_vehicle
 
 
 @pytest.fixture(scope="module")
@@ -16,33 +19,53 @@ def out():
     return o
 
 
-def row(out, start):
-    return next(c for c in out.claims if c.claim.startswith(start))
+def row(out, start, plant):
+    label = iecon2006.PLANTS[plant][0]
+    return next(c for c in out.claims if c.claim.startswith(start) and label in c.claim)
 
 
-def test_loop_tracks_from_a_matched_start(out):
-    # the coupled controller-observer tracks the helix when the observer starts on the truth:
-    # RMS within 3 cm of the 20 cm-radius helix over the second half (our "tracked" tolerance
-    # is 2 cm; we measure about 2.2 cm, so that row says NO and we assert the measured band)
-    assert out.numbers["rms_track_matched_m"] < 0.03
-    assert out.numbers["max_track_matched_m"] < 0.05
-
-
-def test_paper_start_as_measured(out):
-    # NOT reproduced: from the paper's initial estimation error (10 deg angles, 0.48 rad/s rates)
-    # the loop at Ts = 1/14 s does not converge quickly: the attitude oscillation grows, the
-    # thrust saturates and the vehicle is thrown metres off the helix before it comes back
-    # (the observer's Euler model and its one-sample prediction lag the fast attitude motion).
-    # The claim rows report NO with the numbers; we assert the measured failure.
-    assert out.numbers["rms_track_clean_m"] > 0.2
-    assert not row(out, "helix tracked").holds
-    c = row(out, "estimation error converges faster")
-    t_est, t_trk = out.numbers["t_est_s"], out.numbers["t_track_s"]
-    assert c.holds == (math.isfinite(t_trk) and t_est < t_trk)
-
-
-def test_noise_run_as_measured(out):
+@pytest.mark.parametrize("plant", ["paper", "continuous"])
+def test_rows_agree_with_their_numbers(out, plant):
     sc = iecon2006.load()
-    rms = out.numbers["rms_track_noisy_m"]
-    assert row(out, "still tracking").holds == (rms < sc.noisy_track_tol_m)
-    assert rms < 0.2  # bounded: it follows the helix within the noise's own size
+    n = out.numbers
+    t_est, t_trk = n[f"{plant}_t_est_s"], n[f"{plant}_t_track_s"]
+    assert row(out, "estimation error converges faster", plant).holds == (
+        math.isfinite(t_trk) and t_est < t_trk)
+    assert row(out, "helix tracked", plant).holds == (n[f"{plant}_rms_track_clean_m"] < sc.track_tol_m)
+    assert row(out, "still tracking", plant).holds == (n[f"{plant}_rms_track_noisy_m"] < sc.noisy_track_tol_m)
+
+
+def test_paper_plant_reproduces_fig3(out):
+    # on the system of Theorem 1 (Euler model) the loop from the paper's offset start converges:
+    # estimation (about 1 s) before tracking (about 2 s), then sub-millimetre tracking
+    n = out.numbers
+    assert n["paper_t_est_s"] < 1.5 < n["paper_t_track_s"] < 3.0
+    assert n["paper_rms_track_clean_m"] < 2e-3
+    assert n["paper_max_track_clean_m"] < 0.5      # transient from the 22 cm start, no swing
+
+
+def test_continuous_plant_from_paper_start_is_not_thrown(out):
+    # regression of the lost first measurement (observer's first step was a pure prediction):
+    # the vehicle used to be thrown ~35 m (RMS 11 m); now the start costs nothing in steady state
+    n = out.numbers
+    assert n["continuous_max_track_clean_m"] < 0.6
+    assert n["continuous_rms_track_clean_m"] < 0.03
+    assert abs(n["continuous_rms_track_clean_m"] - n["continuous_rms_track_matched_m"]) < 2e-3
+    assert n["continuous_t_est_s"] < 2.0
+
+
+def test_noise_runs_as_measured(out):
+    # 5 % relative noise: the tracking error stays below the measurement noise's own RMS
+    for plant in ("paper", "continuous"):
+        rms, meas = out.numbers[f"{plant}_rms_track_noisy_m"], out.numbers[f"{plant}_rms_meas_noise_m"]
+        assert rms < meas and rms < 0.1
+
+
+def test_paper_plant_loop_is_the_euler_model():
+    # _run_paper_plant's plant step is x + Ts f(x, u): with the observer started on the truth
+    # and no noise, the observer (the same Euler model, eq. 10) never leaves the truth
+    sc = iecon2006.load()
+    veh = load_vehicle(sc.vehicle)
+    r = iecon2006._run_paper_plant(sc, veh, 2.0, 0.0, 0, x_hat0=np.zeros(12))
+    assert not r.diverged
+    np.testing.assert_allclose(r.x_hat, r.x, atol=1e-9)
