@@ -28,6 +28,9 @@ from mavobs.replay.damage import Damage
 PROBE_BYTES = 64 * 1024
 #: or at the end, when fewer than this many records decoded and under 1 % of records
 MIN_DECODED = 20
+#: pymavlink's scan_timestamp window (3 days) and the run that moves the reference stamp
+SCAN_WINDOW_S = 3 * 24 * 60 * 60
+REFERENCE_RUN = 3
 
 
 class ReplayError(UserError):
@@ -65,6 +68,8 @@ class _TlogFile(mavutil.mavlogfile):
         self.mav.robust_parsing = True
         self.first_byte = False            # no auto-switch of the process-wide dialect
         self.WIRE_PROTOCOL_VERSION = "2.0"
+        self._run = 0          # decoded records in a row agreeing on a new reference stamp
+        self._cand = 0.0
 
     @property
     def record_start(self) -> int:
@@ -76,7 +81,13 @@ class _TlogFile(mavutil.mavlogfile):
         """What replay needs of ``mavlogfile.post_message``: the tlog stamp on the message and
         the last message/stamp that ``pre_message``'s garbage-stamp scan reads. The link
         bookkeeping of ``mavfile.post_message`` (per-system message tables, sequence loss,
-        flight mode) is not needed for a log and is skipped."""
+        flight mode) is not needed for a log and is skipped.
+
+        The scan's reference stamp is only moved to a stamp within SCAN_WINDOW_S of it (or to a
+        new one that REFERENCE_RUN decoded records in a row agree on): a single packet whose
+        stamp bytes were damaged (they carry no CRC) would otherwise become the reference, and
+        after the next corrupt record pymavlink's scan would skip the rest of the file looking
+        for a stamp near that garbage."""
         t = self._timestamp
         msg._posted = True
         msg._timestamp = t
@@ -84,7 +95,18 @@ class _TlogFile(mavutil.mavlogfile):
         self.timestamp = t
         self._last_message = msg
         if msg._type != "BAD_DATA":
-            self._last_timestamp = t
+            ref = self._last_timestamp
+            if ref is None or abs(t - ref) <= SCAN_WINDOW_S:
+                self._last_timestamp = t
+                self._run = 0
+            elif self._run and abs(t - self._cand) <= SCAN_WINDOW_S:
+                self._run += 1
+                self._cand = t
+                if self._run >= REFERENCE_RUN:
+                    self._last_timestamp = t
+                    self._run = 0
+            else:
+                self._run, self._cand = 1, t
 
 
 def check_path(path: str) -> None:

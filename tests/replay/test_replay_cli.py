@@ -251,3 +251,22 @@ def test_sim_servo_outputs_fit_with_their_thrust_curve():
     assert np.any(rep.u[:, S.U_TAU_X] != 0) and np.any(rep.u[:, S.U_TAU_Y] != 0)
     air = rep.u[:, S.U_THRUST] != VEHICLE.hover_thrust_n
     assert np.median(rep.u[air, S.U_THRUST]) == pytest.approx(VEHICLE.hover_thrust_n, rel=0.1)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_corruption_is_counted_never_fatal(tmp_path, seed):
+    """Seeded damage of the sim log: flipped bytes, a dropped chunk, a duplicated chunk."""
+    rng = np.random.default_rng(seed)
+    data = bytearray(SIM4.read_bytes())
+    for i in rng.integers(0, len(data), 300):
+        data[i] ^= int(rng.integers(1, 256))
+    a = int(rng.integers(0, len(data) - 10_000))
+    b = a + int(rng.integers(1, 5000))
+    data = data[:a] + data[b:] + data[a:a + 2000]
+    p = tmp_path / "bad.tlog"
+    p.write_bytes(bytes(data))
+    res = replay_file(p, ["hgo", "smo"], VEHICLE, progress=False)
+    d = res.damage
+    assert d.bad > 50 and d.decoded > 500 and d.crc_fail_total > 0
+    assert res.replay.idx.size > 10
+    assert all(r.errors == 0 for r in res.replay.runs)
