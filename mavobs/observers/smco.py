@@ -30,6 +30,19 @@ the unit-vector injection chatters with amplitude about rho h. With the paper's 
 < Ts the filter hardly averages v: the reconstruction is good on a uniform 25 ms stream but
 noisy when dt jitters (20 % jitter: correlation with the true disturbance drops from 0.99 to
 about 0.8); tau = 0.1 s restores it (tests/observers/test_smco_smfo.py).
+Disturbance estimate in discrete time (``reconstruction``). Eq. 24 filters v because on the
+sliding surface (e = 0, de/dt = 0) the error equation de = F22s e + v - D xi gives v = D xi.
+Stepped by forward Euler at h = 25 ms the error never reaches e = 0: it chatters in a band of
+size rho h, and the error recursion e(k+1) = (I + h F22s) e(k) + h (v(k) - w(k)), w the plant's
+per-step increment not in the model (= D xi), averaged over the chattering with e bounded,
+gives mean(v) = mean(w) - F22s mean(e): the filtered v alone is biased, and the chattering is
+not centred on e = 0 (measured: 86 % of a 2 N sine on U1 recovered, 81 % of a square).
+"error_equation" (default) filters the whole equivalent injection v + F22s e (the error
+equation with its de/dt, zero on average, left to the filter), unbiased for the Euler
+recursion and equal to the paper's v in the continuous-time limit (e -> 0); "v" is the
+paper's eq. 24 literally. Measured on the smfo2023 scenario, sine: recovered gain 0.86 -> 1.00.
+The same formula is used for the SMFO, whose fractional update has no such exact balance.
+
 F22s and Q2 are given in paper 4's order [phi, dphi, theta, dtheta, psi, dpsi, x, dx, y, dy,
 z, dz]; Q2 defaults to the Lyapunov solution (scipy), or the printed values if given.
 """
@@ -65,9 +78,13 @@ class SMCOConfig:
     d2_norm: float = 1.0
     tau_s: float = 0.02
     max_substep_s: float = 0.025
+    reconstruction: str = "error_equation"
     source: str = ""
 
     def __post_init__(self):
+        if self.reconstruction not in ("error_equation", "v"):
+            raise _config.ConfigError(f"reconstruction '{self.reconstruction}': choose "
+                                      "'error_equation' (v + F22s e) or 'v' (eq. 24 literally)")
         f = np.asarray(self.f22s_diag, dtype=float)
         if f.shape != (12,) or not np.all(f < 0):
             raise _config.ConfigError("f22s_diag: need 12 negative (stable) eigenvalues")
@@ -106,6 +123,7 @@ class SMCO:
         q2 = np.diag(cfg.q2_diag) if len(cfg.q2_diag) else lyapunov_q2(cfg.f22s_diag)
         self.Q2 = S.paper_matrix_to_mavobs(q2, order)
         self.Gl = self.A - self.F22s                        # eq. 20 with T = I
+        self._F22s_diag = np.diag(self.F22s).copy()
         self.Gnl = cfg.d2_norm * np.eye(S.N_STATE)          # eq. 21 / 29
         self._Ac = np.ascontiguousarray(self.A)
         self._Glc = np.ascontiguousarray(self.Gl)
@@ -124,6 +142,7 @@ class SMCO:
         """Start from ``x0`` (12,); the disturbance estimate starts at 0."""
         self._x = check_x0(x0)
         self._xi = np.zeros(S.N_STATE)
+        self._xc = np.zeros(S.N_STATE)      # filtered F22s e ("error_equation" reconstruction)
         self._y_prev = None
         self._reset_memory()
 
@@ -155,15 +174,38 @@ class SMCO:
             slot = [(head0 + 1 + k) % L for k in range(min(n, L))]
             saved = self._buf[slot]
         cfg = self.config
-        _kernels.sliding_observer_step(
-            x, xi, ya, y, du, self._Ac, self._Bc, self._Glc, self._Q2c, self._is_angle,
-            cfg.rho, cfg.d2_norm, a_f, h, n, self._buf, self._weights, self._ring,
-            self._alpha, self._work)
-        if not (math.isfinite(x.sum()) and math.isfinite(xi.sum())):
+        xc = self._xc.copy()
+        if cfg.reconstruction == "v":
+            _kernels.sliding_observer_step(
+                x, xi, ya, y, du, self._Ac, self._Bc, self._Glc, self._Q2c, self._is_angle,
+                cfg.rho, cfg.d2_norm, a_f, h, n, self._buf, self._weights, self._ring,
+                self._alpha, self._work)
+        else:
+            # one kernel call per sub-step (same arithmetic: the kernel interpolates y from ya
+            # at the sub-step start), filtering F22s e at that instant beside v (eq. 24 linear)
+            dy = y - ya
+            dy[ANGLE_IDX] = wrap_angle(dy[ANGLE_IDX])
+            for sub in range(n):
+                ys = ya + (sub / n) * dy
+                e = x - ys
+                e[ANGLE_IDX] = wrap_angle(e[ANGLE_IDX])
+                xc += a_f * (self._F22s_diag * e - xc)
+                _kernels.sliding_observer_step(
+                    x, xi, ys, ys, du, self._Ac, self._Bc, self._Glc, self._Q2c,
+                    self._is_angle, cfg.rho, cfg.d2_norm, a_f, h, 1, self._buf, self._weights,
+                    self._ring, self._alpha, self._work)
+        if not (math.isfinite(x.sum()) and math.isfinite(xi.sum()) and math.isfinite(xc.sum())):
             self._ring[0], self._ring[1] = head0, count0
             self._buf[slot] = saved
             raise ObserverInputError(f"{self.name}: estimate diverged; state left unchanged")
         innov = y - self._x
         innov[ANGLE_IDX] = wrap_angle(innov[ANGLE_IDX])
-        self._x, self._xi, self._y_prev = x, xi, y.copy()
-        return Estimate(x=x.copy(), P=None, innovation=innov, disturbance=xi.copy())
+        self._x, self._xi, self._xc, self._y_prev = x, xi, xc, y.copy()
+        return Estimate(x=x.copy(), P=None, innovation=innov, disturbance=self.disturbance)
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """(12,) current disturbance estimate: filtered v (+ filtered F22s e, see docstring)."""
+        if self.config.reconstruction == "v":
+            return self._xi.copy()
+        return self._xi + self._xc

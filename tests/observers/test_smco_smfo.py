@@ -119,3 +119,37 @@ def test_smfo_rejects_partial_masks():
     from mavobs.config import ConfigError
     with pytest.raises(ConfigError):
         make_observer("smfo", P, mask=S.MASK_POSE)
+
+
+def test_error_equation_reconstruction_is_unbiased_for_a_constant_disturbance():
+    # Euler at 25 ms: e(k+1) = (I + h F22s) e(k) + h (v(k) - w(k)). With e bounded, averaging
+    # over the chattering gives mean(v) + F22s mean(e) = mean(w) = D xi exactly: the filtered
+    # v + F22s e is unbiased, the filtered v alone (eq. 24 literally) is not (e is not centred).
+    f_n = 1.0
+    want = f_n / P.mass_kg
+    means = {}
+    for mode in ("error_equation", "v"):
+        obs = make_observer("smco", P, config=dict(SMCOConfig().__dict__, reconstruction=mode))
+        r = _run(obs, 6.0, force_z=lambda t: f_n)
+        means[mode] = r[r[:, 0] > 3.0, 2].mean()
+    assert means["error_equation"] == pytest.approx(want, rel=1e-4)   # measured: 1e-15
+    assert means["v"] < 0.95 * want
+
+
+def test_error_equation_reconstruction_tracks_a_sine_at_unit_gain():
+    # least-squares gain of the estimate on the truth (sine, 25 ms): about 1 for v + F22s e,
+    # clearly below 1 for v alone (the discrete chattering's offset grows with the disturbance)
+    gains = {}
+    for mode in ("error_equation", "v"):
+        obs = make_observer("smco", P, config=dict(SMCOConfig().__dict__, reconstruction=mode))
+        r = _run(obs, 8.0, force_z=lambda t: 2.0 * np.sin(2 * np.pi * t / 4))
+        late = r[r[:, 0] > 2.0]
+        gains[mode] = np.polyfit(late[:, 3], late[:, 2], 1)[0]
+    assert gains["error_equation"] == pytest.approx(1.0, abs=0.03)
+    assert gains["v"] < 0.92
+
+
+def test_reconstruction_mode_is_checked():
+    from mavobs.config import ConfigError
+    with pytest.raises(ConfigError):
+        SMCOConfig(reconstruction="bogus")
