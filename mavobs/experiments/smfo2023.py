@@ -14,6 +14,28 @@ coordinates (paper 4 eq. 24: v -> D2 xi on the sliding surface); it is mapped to
 channels by least squares through the observer's input matrix (``input_matrix`` of the observer
 if it has one, else the continuous hover linearisation's df/du), ``xi_hat = pinv(D) d_hat``.
 
+Disturbance estimate: the filtered equivalent injection of the error equation, v + F22s e
+(configs/observers/smco.toml ``reconstruction``; mavobs/observers/smco.py explains why). Before
+that fix the estimate was the filtered v alone (eq. 24 literally), which for observers stepped
+by Euler at 25 ms is biased by -F22s mean(e): 86 % of the sine's amplitude, 81 % of the square's.
+
+Measured (seed 0, 20 s; MSE SMCO/SMFO). Before the fix: sine 0.0522/0.1164, square
+0.4504/0.5796, sawtooth 0.2009/0.2401; steady RMS error SMCO 11.1/13.8/8.0 %, SMFO
+17.0/19.4/11.6 %; 0 of 6 claims. After: sine 0.0168/0.0570, square 0.4228/0.5007, sawtooth
+0.1982/0.2185; steady RMS error SMCO 5.6/0.0/2.5 %, SMFO 11.7/5.8/5.2 %; the two square and
+sawtooth convergence rows hold, BQR = SMCO for all three (the square's MSE is dominated by the
+25 ms after each edge, which neither observer can follow).
+
+Why BQR = SMCO (genuine, not a defect we found): the SMFO integrates its right-hand side g
+with a Riemann-Liouville integral of order alpha, so sliding (x^_F tracking y) makes g follow
+the fractional derivative D^alpha of the state, not its derivative; for a disturbance at
+frequency w the reconstruction is off by w^(alpha - 1) in gain and (1 - alpha) 90 deg in phase
+(alpha = 0.95: 4.5 deg, about 8 % RMS on the sine), and a step is followed by the power-law
+memory's slow tail (the square's 2.3 s transient). The paper's Table 3 has SMCO and SMFO
+within 0.04-1.4 % of each other, which suggests an alpha much closer to 1; the paper prints
+none and alpha = 0.95 stays our (prior) choice. Our SMCO shows none of the paper's
+oscillations in (5, 7) s and (5, 11) s.
+
 Indices (:mod:`mavobs.metrics`) on the reconstruction error e = xi_hat - xi of the disturbed
 channel, over the whole run: MSE = mean e^2, FPM = mean e, SPM = mean (e - FPM)^2; BQR names the
 observer with both the smaller MSE and SPM. The paper's Table 3 is printed beside ours; the
@@ -156,6 +178,8 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
                 "mse": float(metrics.mse(e)), "fpm": float(metrics.fpm(e)),
                 "spm": float(metrics.spm(e)), "settle_s": ts, "steady_rel": rel,
                 "mse_after_5s": float(metrics.mse(e[res.after(5.0)])) if T > 5.0 else float("nan"),
+                # least-squares gain of xi_hat on xi after 1 s (1 = full amplitude recovered)
+                "gain": float(np.polyfit(res.xi[res.after(1.0), ch], xh[res.after(1.0)], 1)[0]),
                 "mse_zero_estimate": float(metrics.mse(res.xi[:, ch])),
                 # the other reading of the paper's FPM/SPM: moments of xi_hat itself
                 "fpm_signal": float(metrics.fpm(xh)), "spm_signal": float(metrics.spm(xh)),
@@ -191,8 +215,10 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
             continue
         c, f = r["smco"], r["smfo"]
         best = r["bqr"]
+        why = "" if best == "SMFO" else (f" (gain {c['gain']:.3f}/{f['gain']:.3f}; the SMFO's "
+                                         "RL integral lags, see notes)")
         out.add(claim, paper, f"MSE {c['mse']:.4g}/{f['mse']:.4g}, SPM {c['spm']:.4g}/"
-                f"{f['spm']:.4g}: BQR = {best}", best == "SMFO")
+                f"{f['spm']:.4g}: BQR = {best}" + why, best == "SMFO")
         worst = max(c["settle_s"], f["settle_s"])
         acc = max(c["steady_rel"], f["steady_rel"])
         out.add(f"xi_{i}: reconstruction converges in about 5 s (both observers)",

@@ -37,8 +37,9 @@ def test_both_observers_reconstruct_the_disturbance(out):
 
 def test_bqr_as_measured(out):
     # The paper's BQR = SMFO for all three is NOT reproduced: with the shipped configs (SMFO
-    # alpha = 0.95, forward Euler at the 25 ms sample time) the SMFO's reconstruction lags more and
-    # its MSE and SPM are the larger for every disturbance, so BQR = SMCO. Asserted as measured.
+    # alpha = 0.95) the SMFO's RL integral makes its reconstruction follow D^alpha of the state
+    # (lag, gain < 1, slow tail after steps) and its MSE and SPM are the larger for every
+    # disturbance, so BQR = SMCO. Asserted as measured.
     for i, shape in enumerate(smfo2023.SHAPES, start=1):
         r = out.numbers["indices"][shape]
         expect = metrics.bqr({"SMCO": (r["smco"]["mse"], r["smco"]["spm"]),
@@ -54,14 +55,21 @@ def test_table3_printed_beside_ours(out):
 
 
 def test_convergence_as_measured(out):
-    # The transient is far shorter than the paper's "about 5 s" (both observers start from a
-    # 10 cm / 0.05 m/s offset and slide within a few samples), but at Ts = 25 ms the steady
-    # reconstruction stays 8-20 % RMS off the disturbance (it lags the input and misses ~14 % of
-    # its amplitude in the discrete chattering band; 1 ms sub-steps shrink that, see the second
-    # table). Asserted as measured: transients < 1 s, steady errors below 25 %, SMCO's the smaller.
+    # The transient is far shorter than the paper's "about 5 s" (the estimate starts 10 cm /
+    # 0.05 m/s off and slides within a few samples); the SMFO's power-law memory gives the
+    # square a slow tail (about 2.3 s). Steady RMS errors: SMCO 0-6 %, SMFO 5-12 % (its
+    # RL integral reconstructs D^alpha, a 4.5 deg lag on the sine). Asserted as measured.
     for shape in smfo2023.SHAPES:
         r = out.numbers["indices"][shape]
         for name in ("smco", "smfo"):
-            assert r[name]["settle_s"] < 1.0
-            assert r[name]["steady_rel"] < 0.25
+            assert r[name]["settle_s"] < 3.0
+            assert r[name]["steady_rel"] < 0.15
         assert r["smco"]["steady_rel"] < r["smfo"]["steady_rel"]
+
+
+def test_smco_recovers_the_full_sine(out):
+    # regression of the biased estimate (filtered v alone: gain 0.86, steady error 11 %):
+    # the error-equation reconstruction v + F22s e recovers the sine's amplitude
+    r = out.numbers["indices"]["sine"]["smco"]
+    assert r["gain"] == pytest.approx(1.0, abs=0.02)
+    assert r["steady_rel"] < 0.08
