@@ -12,6 +12,7 @@ from mavobs.errors import UserError
 from mavobs.model.disturbances import Gust, InputDisturbance, Wind
 from mavobs.model.params import DEFAULT_VEHICLE, load_vehicle
 from mavobs.mavlink import frames
+from sim_vehicle.link_faults import FaultSpec
 
 PROG = "sim-vehicle"
 CHANNELS = {"u1": 0, "thrust": 0, "tx": 1, "tau_x": 1, "ty": 2, "tau_y": 2, "tz": 3, "tau_z": 3}
@@ -133,12 +134,50 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default telemetry rate of every stream (default 4; 0 = like a real ArduCopter: "
                    "HEARTBEAT only until asked with SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM)")
     p.add_argument("--quiet", action="store_true", help="no status lines on stdout")
+    s = p.add_argument_group("MAVLink 2 signing")
+    s.add_argument("--signing-key", metavar="FILE",
+                   help="sign everything sent and accept only correctly signed, fresh packets (unsigned "
+                   "HEARTBEAT and RADIO_STATUS still accepted). FILE: 32 raw bytes, or a passphrase "
+                   "hashed with SHA-256 as MAVProxy does; the timestamp is kept in FILE.ts")
+    f = p.add_argument_group("link faults (seeded by --seed; simulated time under --lockstep, wall time "
+                             "otherwise; counted and printed at exit)")
+    f.add_argument("--loss", type=float, default=0.0, metavar="P", help="drop each packet with probability P")
+    f.add_argument("--delay", type=float, default=0.0, metavar="MS", help="fixed delay of every packet, ms")
+    f.add_argument("--jitter", type=float, default=0.0, metavar="MS",
+                   help="extra delay uniform in [0, MS] per packet (reorders packets closer than MS)")
+    f.add_argument("--duplicate", type=float, default=0.0, metavar="P", help="send a packet twice with probability P")
+    f.add_argument("--reorder", type=float, default=0.0, metavar="P",
+                   help="hold a packet back behind the next one with probability P")
+    f.add_argument("--corrupt", type=float, default=0.0, metavar="P", help="flip one random bit with probability P")
+    f.add_argument("--blackout", action="append", default=[], metavar="START:LEN",
+                   help="deliver nothing from START s for LEN s of link time; repeatable")
+    f.add_argument("--faults", choices=("out", "in", "both"), default="out",
+                   help="which direction the faults apply to: what the vehicle sends (default), what it "
+                   "receives, or both")
     return p
+
+
+def parse_faults(args):
+    """FaultSpec from the fault options (UserError with one clear line for a bad value)."""
+    for name in ("loss", "delay", "jitter", "duplicate", "reorder", "corrupt"):
+        v = getattr(args, name)
+        if not math.isfinite(v):
+            raise UserError(f"--{name} {v}: must be a finite number")
+    spec = FaultSpec(loss=args.loss, delay_ms=args.delay, jitter_ms=args.jitter, duplicate=args.duplicate,
+                     reorder=args.reorder, corrupt=args.corrupt,
+                     blackout=tuple(FaultSpec.parse_blackout(b) for b in args.blackout))
+    if spec.active and args.lockstep and args.faults in ("in", "both") and \
+            (spec.delay_ms or spec.jitter_ms or spec.reorder):
+        raise UserError("--faults in/both with --lockstep: --delay, --jitter and --reorder apply to what the "
+                        "vehicle sends only (an inbound delay in simulated time would stall the lock-step wait)")
+    return spec
 
 
 def build(args):
     """Build the simulator from parsed args (raises UserError with one clear line)."""
+    from sim_vehicle.fault_path import FaultPath
     from sim_vehicle.links import SerialLink, TlogWriter, make_udp_links
+    from sim_vehicle.signed import SignedLinks
     from sim_vehicle.simulator import SimConfig, Simulator
     from sim_vehicle.truth import TruthWriter
 
@@ -163,12 +202,19 @@ def build(args):
     gusts = [parse_gust(s) for s in args.gust]
     idists = [parse_input_dist(s) for s in args.input_dist]
     home = parse_home(args.home)
+    faults = parse_faults(args)
+    signed = SignedLinks(args.signing_key, args.sysid) if args.signing_key else None
+    signer = signed.signer if signed else None
     outs = args.out
     if outs is None:
         outs = [] if (args.no_out or args.listen or args.serial) else ["udpout:127.0.0.1:14550"]
-    links = make_udp_links(outs, args.listen, args.sysid)
+    links = make_udp_links(outs, args.listen, args.sysid, signer=signer)
     if args.serial:
-        links.append(SerialLink(args.sysid))
+        links.append(SerialLink(args.sysid, signer=signer))
+    if faults.active:
+        for i, ln in enumerate(links):
+            ln.set_faults(out=FaultPath(faults, args.seed, i, 0) if args.faults != "in" else None,
+                          inbound=FaultPath(faults, args.seed, i, 1) if args.faults != "out" else None)
     tlog = TlogWriter(args.tlog) if args.tlog else None
     truth = TruthWriter(args.truth, args.truth_rate) if args.truth else None
     cfg = SimConfig(vehicle=vehicle, sysid=args.sysid, home=home, physics_hz=args.physics_hz,
@@ -176,7 +222,7 @@ def build(args):
                     lockstep_start_wait_s=args.lockstep_start_wait,
                     speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
                     wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet)
-    return Simulator(cfg, links=links, tlog=tlog, truth=truth)
+    return Simulator(cfg, links=links, tlog=tlog, truth=truth, signing=signed)
 
 
 def _sigterm(signum, frame):
@@ -212,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
         if sim is not None:
             sim.close()
             st = sim.stats
+            for line in sim.fault_report():
+                sim.say(line)
             sim.say("stats " + " ".join(f"{k}={v}" for k, v in st.items()) + f" t={sim.plant.t_us / 1e6:.3f}s")
 
 

@@ -165,5 +165,11 @@ class FaultInjector:
         return self.due(t_us)
 
     @property
+    def next_due_us(self) -> int | None:
+        """Delivery time of the earliest queued packet (None if nothing is queued; a held-back
+        packet waits for the next one sent)."""
+        return self._heap[0][0] if self._heap else None
+
+    @property
     def in_flight(self) -> int:
         return len(self._heap) + (self._held is not None)

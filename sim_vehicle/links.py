@@ -25,12 +25,87 @@ class LinkError(UserError):
     pass
 
 
-def _mav(writer, sysid: int, compid: int, mav1: bool = False):
+def _mav(writer, sysid: int, compid: int, mav1: bool = False, signer=None):
     m = mavlink.MAVLink(writer, srcSystem=sysid, srcComponent=compid)
     m.robust_parsing = True
     if mav1:
         m.WIRE_PROTOCOL_VERSION = "1.0"
+    if signer is not None:
+        signer(m)
     return m
+
+
+ATTITUDE_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE
+
+
+class _Faults:
+    """Fault injection and signing hooks shared by the link classes. ``now_us`` is the link's
+    time (simulated under lock-step, wall otherwise), set by the simulator; ``track_attitude``
+    makes the link remember which intact ATTITUDE frames reached which peer (the lock-step
+    trigger when packets can be delayed or lost)."""
+
+    signer = None
+    faults_out = None
+    faults_in = None
+    track_attitude = False
+
+    def now_us(self) -> int:
+        return 0
+
+    def set_faults(self, out=None, inbound=None) -> None:
+        self.faults_out, self.faults_in = out, inbound
+        self.delivered_attitude: list = []
+        self._check = mavlink.MAVLink(None)
+
+    def _emit(self, buf: bytes, dest) -> None:
+        if self.faults_out is None:
+            self._raw_send(buf, dest)
+            return
+        t = self.now_us()
+        self.faults_out.send(t, buf, dest)
+        self.pump(t)
+
+    def pump(self, t_us: int) -> None:
+        """Deliver the packets now due on the faulted output."""
+        if self.faults_out is None:
+            return
+        for dest, pkt in self.faults_out.due(t_us):
+            self._raw_send(pkt, dest)
+            if self.track_attitude:
+                self._note_attitude(pkt, dest)
+
+    def next_due_us(self) -> int | None:
+        ts = [f.next_due_us() for f in (self.faults_out, self.faults_in) if f is not None]
+        ts = [t for t in ts if t is not None]
+        return min(ts) if ts else None
+
+    def _note_attitude(self, pkt: bytes, dest) -> None:
+        if len(pkt) < 10:
+            return
+        msgid = pkt[7] | pkt[8] << 8 | pkt[9] << 16 if pkt[0] == 0xFD else pkt[5]
+        if msgid != ATTITUDE_ID:
+            return
+        try:
+            m = self._check.decode(bytearray(pkt))
+        except Exception:
+            return                    # corrupted: the peer's CRC check drops it too
+        if m.get_type() == "ATTITUDE":
+            self.delivered_attitude.append((dest, int(m.time_boot_ms)))
+
+    def _inbound(self, data: bytes, addr) -> list:
+        """A received chunk through the faulted input -> chunks now due (with their source)."""
+        if self.faults_in is None:
+            return [(addr, data)]
+        t = self.now_us()
+        self.faults_in.send(t, data, addr)
+        return self.faults_in.due(t)
+
+    def fault_counters(self) -> dict:
+        out = {}
+        for name, f in (("out", self.faults_out), ("in", self.faults_in)):
+            if f is not None:
+                out[name] = f.counters()
+        return out
 
 
 def parse_hostport(s: str, what: str) -> tuple[str, int]:
@@ -53,11 +128,14 @@ class _Writer:
         self.write = fn
 
 
-class UdpLink:
+class UdpLink(_Faults):
     """One UDP socket. ``out=(host, port)``: SITL ``--out`` (send there from an ephemeral
     port; replies are answered too). ``listen=(host, port)``: bind there, answer senders."""
 
-    def __init__(self, sysid: int, compid: int = 1, out=None, listen=None, mav1: bool = False, name=""):
+    def __init__(self, sysid: int, compid: int = 1, out=None, listen=None, mav1: bool = False, name="",
+                 signer=None):
+        self.signer = signer
+        self.set_faults()
         self.name = name or (f"udpout:{out[0]}:{out[1]}" if out else f"udpin:{listen[0]}:{listen[1]}")
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -78,7 +156,7 @@ class UdpLink:
                 raise LinkError(f"{self.name}: unknown host '{out[0]}'") from None
         self.peers: dict = {}          # addr -> parser MAVLink
         self.send_errors = 0
-        self.mav = _mav(_Writer(self._send_all), sysid, compid, mav1)
+        self.mav = _mav(_Writer(self._send_all), sysid, compid, mav1, signer)
 
     @property
     def local_port(self) -> int:
@@ -95,24 +173,26 @@ class UdpLink:
 
     def _send_all(self, buf: bytes) -> None:
         for addr in self._targets():
-            try:
-                self.sock.sendto(buf, addr)
-            except OSError:
-                self.send_errors += 1   # nobody listening yet (ICMP refused), buffer full...
+            self._emit(buf, addr)
 
     def send_to(self, buf: bytes, peer) -> None:
+        self._emit(buf, peer)
+
+    def _raw_send(self, buf: bytes, addr) -> None:
         try:
-            self.sock.sendto(buf, peer)
+            self.sock.sendto(buf, addr)
         except OSError:
-            self.send_errors += 1
+            self.send_errors += 1   # nobody listening yet (ICMP refused), buffer full...
 
     def _new_parser(self, addr):
-        p = _mav(_Writer(lambda b, a=addr: self.send_to(b, a)), self.sysid, self.compid, self.mav1)
+        p = _mav(_Writer(lambda b, a=addr: self.send_to(b, a)), self.sysid, self.compid, self.mav1,
+                 self.signer)
         self.peers[addr] = p
         return p
 
     def read(self):
-        """All datagrams now waiting -> list of (message, peer); BAD_DATA included."""
+        """All datagrams now waiting (and, with inbound faults, those now due) -> list of
+        (message, peer); BAD_DATA included."""
         out = []
         for _ in range(1000):
             try:
@@ -121,33 +201,44 @@ class UdpLink:
                 break
             except OSError:
                 continue          # e.g. ECONNREFUSED reported for an earlier send
-            p = self.peers.get(addr)
-            if p is None:
-                p = self._new_parser(addr)
-            try:
-                msgs = p.parse_buffer(data) or []
-            except Exception as exc:  # pymavlink raises on some malformed input even robust
-                msgs = [mavlink.MAVLink_bad_data(bytearray(data), f"parser error: {exc}")]
-            if p.buf_len() > 0:
-                # a datagram ends every packet it carries: leftover bytes are a truncated
-                # packet; start the next datagram with a fresh parser instead of gluing them
-                msgs.append(mavlink.MAVLink_bad_data(bytearray(), "truncated packet at end of datagram"))
-                self._new_parser(addr)
-            out.extend((m, addr) for m in msgs)
+            for a, d in self._inbound(data, addr):
+                out.extend(self.feed(d, a))
+        if self.faults_in is not None:
+            for a, d in self.faults_in.due(self.now_us()):
+                out.extend(self.feed(d, a))
         return out
+
+    def feed(self, data: bytes, addr) -> list:
+        """Parse one datagram from ``addr`` -> list of (message, addr); the byte-level entry
+        of everything this link receives (what the fuzz tests drive)."""
+        p = self.peers.get(addr)
+        if p is None:
+            p = self._new_parser(addr)
+        try:
+            msgs = p.parse_buffer(data) or []
+        except Exception as exc:  # pymavlink raises on some malformed input even robust
+            msgs = [mavlink.MAVLink_bad_data(bytearray(data), f"parser error: {exc}")]
+        if p.buf_len() > 0:
+            # a datagram ends every packet it carries: leftover bytes are a truncated
+            # packet; start the next datagram with a fresh parser instead of gluing them
+            msgs.append(mavlink.MAVLink_bad_data(bytearray(), "truncated packet at end of datagram"))
+            self._new_parser(addr)
+        return [(m, addr) for m in msgs]
 
     def close(self):
         self.sock.close()
 
 
-class SerialLink:
+class SerialLink(_Faults):
     """A pseudo-terminal: the slave path (``/dev/pts/N``) is what a user opens at any baud
     rate. The master side is non-blocking with an output queue; when nobody reads, old output
     is dropped (counted) instead of blocking the simulation."""
 
     MAX_QUEUE = 256 * 1024
 
-    def __init__(self, sysid: int, compid: int = 1, mav1: bool = False):
+    def __init__(self, sysid: int, compid: int = 1, mav1: bool = False, signer=None):
+        self.signer = signer
+        self.set_faults()
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)            # no echo, no line discipline: bytes are bytes
         os.set_blocking(self.master, False)
@@ -156,7 +247,7 @@ class SerialLink:
         self.queue = bytearray()
         self.dropped = 0
         self.send_errors = 0
-        self.mav = _mav(_Writer(self._send), sysid, compid, mav1)
+        self.mav = _mav(_Writer(lambda b: self._emit(b, "serial")), sysid, compid, mav1, signer)
         self.peers = {"serial": self.mav}
 
     def fileno(self) -> int:
@@ -182,6 +273,9 @@ class SerialLink:
             del self.queue[:n]
 
     def send_to(self, buf: bytes, peer) -> None:
+        self._emit(buf, "serial")
+
+    def _raw_send(self, buf: bytes, dest) -> None:
         self._send(buf)
 
     def read(self):
@@ -198,12 +292,20 @@ class SerialLink:
                 raise
             if not data:
                 break
-            try:
-                msgs = self.mav.parse_buffer(data) or []
-            except Exception as exc:
-                msgs = [mavlink.MAVLink_bad_data(bytearray(data), f"parser error: {exc}")]
-            out.extend((m, "serial") for m in msgs)
+            for _, d in self._inbound(data, "serial"):
+                out.extend(self.feed(d, "serial"))
+        if self.faults_in is not None:
+            for _, d in self.faults_in.due(self.now_us()):
+                out.extend(self.feed(d, "serial"))
         return out
+
+    def feed(self, data: bytes, addr="serial") -> list:
+        """Parse a chunk of the serial byte stream -> list of (message, "serial")."""
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception as exc:
+            msgs = [mavlink.MAVLink_bad_data(bytearray(data), f"parser error: {exc}")]
+        return [(m, "serial") for m in msgs]
 
     def close(self):
         for fd in (self.master, self.slave):
@@ -237,23 +339,24 @@ class TlogWriter:
             pass
 
 
-def make_udp_links(outs, listens, sysid, mav1=False):
+def make_udp_links(outs, listens, sysid, mav1=False, signer=None):
     """UdpLinks for ``--out`` URLs (udpout:HOST:PORT or bare HOST:PORT: send there;
     udpin:/udp:HOST:PORT: bind) and ``--listen`` URLs (always bind)."""
     links = []
     for o in outs:
         scheme, _, rest = o.partition(":")
         if scheme == "udpout":
-            links.append(UdpLink(sysid, out=parse_hostport(rest, "--out"), mav1=mav1, name=o))
+            links.append(UdpLink(sysid, out=parse_hostport(rest, "--out"), mav1=mav1, name=o, signer=signer))
         elif scheme in ("udpin", "udp"):
-            links.append(UdpLink(sysid, listen=parse_hostport(rest, "--out"), mav1=mav1, name=o))
+            links.append(UdpLink(sysid, listen=parse_hostport(rest, "--out"), mav1=mav1, name=o, signer=signer))
         elif scheme in ("tcp", "tcpin", "serial", "file"):
             raise LinkError(f"--out '{o}': only udpout:HOST:PORT, udpin:HOST:PORT or HOST:PORT are accepted "
                             "(use --serial for a serial port)")
         else:
-            links.append(UdpLink(sysid, out=parse_hostport(o, "--out"), mav1=mav1, name=o))
+            links.append(UdpLink(sysid, out=parse_hostport(o, "--out"), mav1=mav1, name=o, signer=signer))
     for li in listens:
         scheme, _, rest = li.partition(":")
         hp = rest if scheme in ("udpin", "udp") else li
-        links.append(UdpLink(sysid, listen=parse_hostport(hp, "--listen"), mav1=mav1, name=f"udpin:{hp}"))
+        links.append(UdpLink(sysid, listen=parse_hostport(hp, "--listen"), mav1=mav1, name=f"udpin:{hp}",
+                             signer=signer))
     return links

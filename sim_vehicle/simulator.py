@@ -52,8 +52,9 @@ class SimConfig:
 
 
 class Simulator:
-    def __init__(self, cfg: SimConfig, links=(), tlog=None, truth=None, out=sys.stdout):
+    def __init__(self, cfg: SimConfig, links=(), tlog=None, truth=None, out=sys.stdout, signing=None):
         self.cfg = cfg
+        self.signing = signing          # sim_vehicle.signed.SignedLinks or None
         self.out = out
         self.sysid = cfg.sysid
         self.home = cfg.home
@@ -77,6 +78,12 @@ class Simulator:
         self.pending_texts: list[str] = []
         self._after_ack: list = []
         self.stop = False
+        self._wall_mono0 = time.monotonic()
+        self._next_sign_refresh = 0.0
+        self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
+        for ln in self.links:
+            ln.now_us = self.link_now_us
+            ln.track_attitude = cfg.lockstep and self.faults_out
 
     # --- helpers ----------------------------------------------------------------------------
     def say(self, s: str) -> None:
@@ -92,6 +99,24 @@ class Simulator:
         if key not in self._logged:
             self._logged.add(key)
             self.say(s + " (logged once; further ones counted)")
+
+    def link_now_us(self) -> int:
+        """The time link faults run on: simulated under lock-step, wall since start otherwise."""
+        if self.cfg.lockstep:
+            return self.plant.t_us
+        return int((time.monotonic() - self._wall_mono0) * 1e6)
+
+    def pump_links(self) -> None:
+        """Deliver delayed packets now due (fault injection)."""
+        if self.faults_out:
+            t = self.link_now_us()
+            for ln in self.links:
+                ln.pump(t)
+
+    def _next_link_due_us(self) -> int | None:
+        ts = [t for t in (ln.next_due_us() for ln in self.links if hasattr(ln, "next_due_us"))
+              if t is not None]
+        return min(ts) if ts else None
 
     def unix_time_us(self, t_us: int) -> int:
         return int(self.wall_unix0 * 1e6) + t_us
@@ -155,10 +180,11 @@ class Simulator:
         except InterruptedError:
             r = []
         got = False
+        self.pump_links()
         for ln in self.links:
             if hasattr(ln, "flush"):
                 ln.flush()
-            if ln.fileno() in r:
+            if ln.fileno() in r or getattr(ln, "faults_in", None) is not None:
                 for m, peer in ln.read():
                     got = True
                     self.handle(m, ln, peer)
@@ -171,6 +197,10 @@ class Simulator:
     def handle(self, m, link, peer) -> None:
         t_us = self.plant.t_us
         mtype = m.get_type()
+        if mtype == "BAD_DATA" and self.signing is not None and getattr(m, "reason", "") == "Invalid signature":
+            key, why = self.signing.classify(m.data)
+            self._drop(key, f"{why} on {link.name} rejected")
+            return
         if mtype == "BAD_DATA":
             self._drop("bad", f"bad data on {link.name}: {getattr(m, 'reason', '?')}")
             return
@@ -348,12 +378,19 @@ class Simulator:
             cands.append(self.truth.next_us)
         if self.cfg.duration_s is not None:
             cands.append(int(self.cfg.duration_s * 1e6))
+        if self.cfg.lockstep and self.faults_out:
+            d = self._next_link_due_us()     # a delayed packet is delivered at its own time
+            if d is not None:
+                cands.append(d)
         return max(min(cands), t_us + 1)
 
     def events(self, t_us: int) -> bool:
         """Run what is due at ``t_us``; returns True if a frame with ATTITUDE was sent."""
         if t_us >= self.next_slow_us:
             self.next_slow_us = (t_us // SLOW_TICK_US + 1) * SLOW_TICK_US
+            if self.signing is not None and time.monotonic() >= self._next_sign_refresh:
+                self._next_sign_refresh = time.monotonic() + 1.0
+                self.signing.refresh()
         self.ap.update(t_us)
         due = self.telem.due(t_us)
         if due or self.pending_texts:
@@ -384,7 +421,11 @@ class Simulator:
             if not clock.lockstep:
                 # real time: wait for the wall clock; input arriving meanwhile is applied at
                 # the simulated time it arrives
-                deadline = clock.wall_deadline(t_next)
+                event_deadline = deadline = clock.wall_deadline(t_next)
+                if self.faults_out:
+                    d = self._next_link_due_us()   # a delayed packet may come due first
+                    if d is not None:
+                        deadline = min(deadline, self._wall_mono0 + d * 1e-6)
                 remaining = deadline - time.monotonic()
                 if remaining > 0:
                     if self._wait_input(remaining):
@@ -394,16 +435,44 @@ class Simulator:
                             self.plant.advance_to(now)
                         self.poll_links(0.0)
                         continue
-                else:
+                if self.faults_out and event_deadline > time.monotonic():
+                    self.pump_links()
+                    continue
+                if remaining <= 0:
                     clock.check_behind(t_next)
             self.plant.advance_to(t_next)
             att = self.events(self.plant.t_us)
             if clock.lockstep:
                 self.poll_links(0.0)
-                if att and clock.frame_sent(self.plant.t_us // 1000):
+                if self.faults_out:
+                    att_ms = self._delivered_attitude_ms()
+                    if att_ms is not None and clock.frame_sent(att_ms):
+                        self._lockstep_wait()
+                elif att and clock.frame_sent(self.plant.t_us // 1000):
                     self._lockstep_wait()
+            elif self.faults_out:
+                self.pump_links()
         self.close()
         return 0
+
+    def _delivered_attitude_ms(self) -> int | None:
+        """With faults on the output, lock-step waits after an intact ATTITUDE frame has
+        reached the lock-step peer (a lost or delayed frame cannot be answered yet)."""
+        peer = self.clock.peer
+        best = None
+        for ln in self.links:
+            got, ln.delivered_attitude = ln.delivered_attitude, []
+            for dest, tb in got:
+                if peer == (id(ln), dest) and (best is None or tb > best):
+                    best = tb
+        return best
+
+    def fault_report(self) -> list[str]:
+        lines = []
+        for ln in self.links:
+            for direction, c in ln.fault_counters().items():
+                lines.append(f"faults {direction} {ln.name}: " + " ".join(f"{k}={v}" for k, v in c.items()))
+        return lines
 
     def _wait_input(self, timeout: float) -> bool:
         if not self.links:
@@ -434,6 +503,9 @@ class Simulator:
         if getattr(self, "_closed", False):
             return
         self._closed = True
+        if self.signing is not None:
+            self.signing.refresh()
+            self.stats.update(self.signing.counts())
         if self.tlog is not None:
             self.tlog.close()
         if self.truth is not None:

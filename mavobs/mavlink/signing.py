@@ -93,3 +93,64 @@ def setup(mav, key: bytes, store: TimestampStore | None = None, link_id: int = 0
     mav.signing.allow_unsigned_callback = allow_unsigned_cb
     mav.signing.link_id = link_id
     mav.signing.timestamp = store.initial() if store else now_timestamp()
+    harden(mav)
+
+
+def harden(mav) -> None:
+    """Guard a pymavlink ``MAVLink`` object against a forged-timestamp denial of service.
+
+    pymavlink (2.4.x) ``MAVLink.check_signature`` stores a packet's timestamp as the stream's
+    latest BEFORE checking the signature, so one forged packet (valid CRC, garbage signature,
+    timestamp near 2^48) makes every later genuine packet of that (link id, system, component)
+    stream look "old". This wraps the instance's check so a failed check leaves
+    ``stream_timestamps`` as it was, and records why it failed in ``mav.signing.last_failure``
+    ("replay": timestamp not newer than the stream's, "stale": a new stream over a minute
+    behind, "signature": wrong key or forged)."""
+    mav = getattr(mav, "mav", mav)
+    if getattr(mav, "_mavobs_hardened", False):
+        return
+    original = mav.check_signature
+
+    def check_signature(msgbuf, src_system, src_component):
+        sg = mav.signing
+        key = (msgbuf[-13], src_system, src_component)
+        had = key in sg.stream_timestamps
+        before = sg.stream_timestamps.get(key)
+        ok = original(msgbuf, src_system, src_component)
+        if not ok:
+            tlow, thigh = mav.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+            ts = tlow + (thigh << 32)
+            if had and ts <= before:
+                sg.last_failure = "replay"
+            elif not had and ts + 6000 * 1000 < sg.timestamp:
+                sg.last_failure = "stale"
+            else:
+                sg.last_failure = "signature"
+            if had:
+                sg.stream_timestamps[key] = before
+            else:
+                sg.stream_timestamps.pop(key, None)
+        return ok
+
+    mav.check_signature = check_signature
+    mav._mavobs_hardened = True
+
+
+def share(mav, source) -> None:
+    """Make ``mav`` use ``source``'s signing state (key, outgoing timestamp, stream timestamps,
+    counters), hardened: every parser of one vehicle then rejects a packet replayed from
+    another address or port (pymavlink keeps stream timestamps per ``MAVLink`` object)."""
+    mav = getattr(mav, "mav", mav)
+    mav.signing = getattr(source, "mav", source).signing
+    harden(mav)
+
+
+def refresh(mav, store: TimestampStore | None = None) -> int:
+    """Advance the outgoing timestamp to at least the wall clock (pymavlink only adds 1 per
+    packet, so a long run falls behind real time and a peer joining later would take its
+    stream for a stale one) and persist it. Call about once a second; returns the timestamp."""
+    sg = getattr(mav, "mav", mav).signing
+    sg.timestamp = max(sg.timestamp, now_timestamp())
+    if store is not None:
+        store.save(sg.timestamp)
+    return sg.timestamp
