@@ -22,7 +22,8 @@ RMS tracking error 0.06 cm over the second half. Continuous plant: estimation 1.
 X(k+1) = X + Ts dX ignores Ts^2/2 ddX, which on a held-input continuous plant leaves a
 steady radius/phase error on the helix (0.18 m radius for 0.2, visible in the figure) -- a
 property of the paper's Euler design at Ts = 1/14 s, not of the start; our 2 cm tolerance
-says NO. With 5 % noise both plants give 5.4 cm RMS (the noise itself is 8.5 cm RMS, 9.5 cm
+says NO. Split: the controller fed the truth tracks at 1.19 cm; the observer's Euler
+prediction (eq. 10 misses Ts^2/2 ddq per step on the continuous plant) adds the rest. With 5 % noise both plants give 5.4 cm RMS (the noise itself is 8.5 cm RMS, 9.5 cm
 std at the top of the helix): the tracking error is 64 % of the noise, above our 5 cm
 tolerance, so NO (the paper prints no number for "good performance").
 

@@ -13,6 +13,9 @@ Delta = diag(d1 I6, d2 I6) forces d1/d2 = Theta and d1 = 1/Theta:
 
     Delta_Theta = diag(I6 / Theta, I6 / Theta^2)
 
+(The other reading of the garbled text, Delta = diag(Theta I6, Theta^2 I6) with the proof's
+"Delta A Delta^-1 = Theta^-1 A" and A-bar = I + Theta^-1 (Ts A - H C), gives the same observer:
+H is placed for the poles of A-bar and Theta cancels in Delta^-1 H, see below.)
 Then eps = Delta (x^ - x) obeys eps(k+1) = (I12 + Theta (Ts A - H C)) eps + Delta Ts dphi
 (eq. 14-15). H (12 x 6) = [H1; H2] with diagonal H1, H2 splits this into six 2x2 blocks
 [[1 - Theta h1, Theta Ts], [-Theta h2, 1]] with characteristic polynomial
