@@ -30,9 +30,11 @@ Inputs (``input_mode``):
   (its hover throttle is the vehicle's), else none; the reasons are added to the notes. With
   servo inputs chosen this way, each body torque is kept only if it predicts the angular
   acceleration seen in the autopilot's rates (regression slope in TORQUE_FIT_K, correlation
-  above TORQUE_FIT_CORR; :func:`gate_torques`), else it is set to 0 and the notes say so. That
-  check reads the reference only to decide which input channels to trust; ``--inputs servo``
-  uses every channel as it is.
+  above TORQUE_FIT_CORR; :func:`gate_torques`), else it is set to 0 and the notes say so; and
+  the auto-chosen thrust (servo or target) must predict the vertical acceleration in the
+  autopilot's velocity the same way (:func:`thrust_fit_dynamic`), else the next source is
+  tried (servo -> target -> none). These checks read the reference only to decide which input
+  channels to trust; ``--inputs servo|target`` uses every channel as it is.
 """
 
 from __future__ import annotations
@@ -185,6 +187,24 @@ def torque_fit(t_s: np.ndarray, rates: np.ndarray, u: np.ndarray, vehicle: Vehic
     return out
 
 
+def thrust_fit_dynamic(t_s: np.ndarray, y: np.ndarray, u: np.ndarray, vehicle: VehicleParams):
+    """(slope, correlation) of the change of the autopilot's vertical velocity against the
+    model's vertical acceleration cos(phi) cos(theta) U1 / m - g of the held input (NaN when
+    there are too few samples). Like :func:`torque_fit`, it only decides which inputs to trust."""
+    dt = np.diff(t_s)
+    vz = y[:, S.VZ]
+    ok = (dt > 0) & (dt < 1.0) & np.isfinite(vz[1:]) & np.isfinite(vz[:-1])
+    if ok.sum() < 20:
+        return float("nan"), float("nan")
+    a_obs = np.diff(vz)[ok] / dt[ok]
+    tilt = np.cos(y[:-1, S.PHI]) * np.cos(y[:-1, S.THETA])
+    a_pred = (tilt * u[:-1, S.U_THRUST] / vehicle.mass_kg - vehicle.g_m_s2)[ok]
+    xx = float(a_pred @ a_pred)
+    if xx == 0.0 or float(np.std(a_pred)) == 0.0 or float(np.std(a_obs)) == 0.0:
+        return float("nan"), float("nan")
+    return float(a_pred @ a_obs) / xx, float(np.corrcoef(a_pred, a_obs)[0, 1])
+
+
 def gate_torques(t_s: np.ndarray, rates: np.ndarray, u: np.ndarray, vehicle: VehicleParams,
                  notes: list[str]) -> np.ndarray:
     """Zero the torque channels whose fit fails (TORQUE_FIT_K, TORQUE_FIT_CORR): a wrong
@@ -251,6 +271,15 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
     idx = np.flatnonzero(sel)
     mode = choose_inputs(track, input_mode, vehicle, notes)
     u, ground = build_inputs(track, idx, mode, vehicle)
+    while input_mode == "auto" and mode in ("servo", "target"):
+        k, c = thrust_fit_dynamic(t_all[idx], track.values[idx], u, vehicle)
+        if np.isnan(k) or (TORQUE_FIT_K[0] < k < TORQUE_FIT_K[1] and c > TORQUE_FIT_CORR):
+            break
+        notes.append(f"{mode} thrust does not predict the reported vertical acceleration (slope "
+                     f"{k:.2f}, corr {c:.2f}): {mode} inputs not used")
+        target_ok = _fits(thrust_fit(track.u_target, track.n_target, vehicle))
+        mode = "target" if mode == "servo" and target_ok else "none"
+        u, ground = build_inputs(track, idx, mode, vehicle)
     if mode == "servo" and input_mode == "auto":
         u = gate_torques(t_all[idx], track.values[idx][:, S.RATE], u, vehicle, notes)
     rep = Replay(track=track, idx=idx, t_s=t_all[idx], y=track.values[idx], u=u, mask=mask,

@@ -231,24 +231,26 @@ def test_a_log_without_attitude_is_one_clear_error(tmp_path, capsys):
     assert "no vehicle sends ATTITUDE" in _one_error_line(capsys)
 
 
-def test_servo_inputs_use_the_logs_thrust_curve_and_only_torques_that_fit(sitl_corrupt):
-    """The SITL fixture logs MOT_THST_EXPO 0.65: its servo thrust then fits the model's hover
-    thrust, but its torques (another airframe, spin directions) do not predict the rates."""
+def test_servo_inputs_that_do_not_fit_the_flight_are_refused(sitl_corrupt):
+    """The SITL fixture logs MOT_THST_EXPO 0.65: its servo thrust then matches the model's hover
+    thrust on median, but does not predict the vertical acceleration (another airframe and
+    ArduCopter's spin/expo details), so auto replays input-free and says why."""
     res = replay_file(sitl_corrupt, ["hgo"], VEHICLE, progress=False)
     rep = res.replay
-    assert res.track.thrust_expo == pytest.approx(0.65) and rep.input_mode == "servo"
-    assert np.all(rep.u[:, S.U_TAU] == 0) and any("servo torques" in n for n in rep.notes)
+    assert res.track.thrust_expo == pytest.approx(0.65) and rep.input_mode == "none"
+    assert any("vertical acceleration" in n for n in rep.notes)
     forced = replay_file(sitl_corrupt, ["hgo"], VEHICLE, input_mode="servo", progress=False)
-    assert np.any(forced.replay.u[:, S.U_TAU] != 0)      # --inputs servo keeps them
+    assert forced.replay.input_mode == "servo" and np.any(forced.replay.u[:, S.U_TAU] != 0)
 
 
 def test_sim_servo_outputs_fit_with_their_thrust_curve():
-    """sim_vehicle's PWM is linear in rotor speed (MOT_THST_EXPO 1): roll and pitch torques
-    then predict the rates and are kept."""
+    """sim_vehicle's PWM is linear in rotor speed (MOT_THST_EXPO 1): thrust, roll and pitch
+    torques then predict the motion and are kept; the yaw torque (none in this flight) is not."""
     res = replay_file(SIM20, ["hgo"], VEHICLE, thrust_expo=1.0, progress=False)
     rep = res.replay
     assert rep.input_mode == "servo"
     assert np.any(rep.u[:, S.U_TAU_X] != 0) and np.any(rep.u[:, S.U_TAU_Y] != 0)
+    assert np.all(rep.u[:, S.U_TAU_Z] == 0) and any("tau_z" in n for n in rep.notes)
     air = rep.u[:, S.U_THRUST] != VEHICLE.hover_thrust_n
     assert np.median(rep.u[air, S.U_THRUST]) == pytest.approx(VEHICLE.hover_thrust_n, rel=0.1)
 
