@@ -177,6 +177,7 @@ def build(args):
     """Build the simulator from parsed args (raises UserError with one clear line)."""
     from sim_vehicle.fault_path import FaultPath
     from sim_vehicle.links import SerialLink, TlogWriter, make_udp_links
+    from sim_vehicle.params import check_simulable
     from sim_vehicle.signed import SignedLinks
     from sim_vehicle.simulator import SimConfig, Simulator
     from sim_vehicle.truth import TruthWriter
@@ -198,6 +199,10 @@ def build(args):
     if not 50 <= args.loop_hz <= args.physics_hz:
         raise UserError(f"--loop-hz {args.loop_hz}: choose 50..{args.physics_hz}")
     vehicle = load_vehicle(args.vehicle)
+    try:
+        check_simulable(vehicle, 1.0 / args.physics_hz)
+    except ValueError as exc:
+        raise UserError(f"--vehicle {args.vehicle}: {exc}") from None
     wind = parse_wind(args.wind, args.seed) if args.wind else Wind(seed=args.seed)
     gusts = [parse_gust(s) for s in args.gust]
     idists = [parse_input_dist(s) for s in args.input_dist]

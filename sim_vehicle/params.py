@@ -139,6 +139,29 @@ def vehicle_from_params(base: VehicleParams, table: ParamTable) -> VehicleParams
     return base.replace(**fields)
 
 
+#: the flyable envelope a live SIM_* change must stay in (found by fuzzing: a valid but tiny
+#: SIM_MASS or a huge SIM_THR_COEF / SIM_KDT_* drove the fixed-step plant to NaN)
+MIN_HOVER_THROTTLE = 0.05       # = MOT_THST_HOVER's lower bound: at most 20:1 thrust to weight
+MAX_DECAY_PER_STEP = 1.0        # drag and friction decay rate x physics step (RK4 is stable to 2.78)
+
+
+def check_simulable(v: VehicleParams, dt_s: float) -> None:
+    """Refuse (ValueError, one clear line) a vehicle the fixed-step plant cannot integrate:
+    thrust to weight over 1 / MIN_HOVER_THROTTLE, or a drag / friction time constant shorter
+    than the physics step (decay rate K/m or K/I times dt above MAX_DECAY_PER_STEP)."""
+    if v.hover_throttle < MIN_HOVER_THROTTLE:
+        raise ValueError(f"vehicle hover throttle {v.hover_throttle:.4f} below {MIN_HOVER_THROTTLE} "
+                         f"(thrust to weight over {1 / MIN_HOVER_THROTTLE:g}:1)")
+    for k in v.trans_drag_n_s_m:
+        if k / v.mass_kg * dt_s > MAX_DECAY_PER_STEP:
+            raise ValueError(f"translational drag {k:g} N s/m decays faster than the {dt_s * 1e3:g} ms physics step "
+                             f"allows (max {MAX_DECAY_PER_STEP * v.mass_kg / dt_s:g})")
+    for k, i in zip(v.rot_friction_n_m_s, v.inertia_kg_m2):
+        if k / i * dt_s > MAX_DECAY_PER_STEP:
+            raise ValueError(f"rotational friction {k:g} N m s decays faster than the {dt_s * 1e3:g} ms physics step "
+                             f"allows (max {MAX_DECAY_PER_STEP * i / dt_s:g})")
+
+
 def default_table(vehicle: VehicleParams, sysid: int = 1, noise: bool = True,
                   wind_speed: float = 0.0, wind_dir: float = 0.0, wind_turb: float = 0.0) -> ParamTable:
     """The default parameters for ``vehicle`` (MOT_THST_HOVER = its true hover throttle)."""

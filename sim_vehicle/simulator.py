@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import select
+import struct
 import sys
 import time
 from dataclasses import dataclass, field
@@ -22,7 +23,7 @@ from mavobs.model.disturbances import Wind
 from mavobs.model.params import VehicleParams
 from sim_vehicle import autopilot as AP
 from sim_vehicle.clock import Lockstep, RealTime
-from sim_vehicle.params import ParamError, default_table, vehicle_from_params, VEHICLE_PARAMS
+from sim_vehicle.params import ParamError, check_simulable, default_table, vehicle_from_params, VEHICLE_PARAMS
 from sim_vehicle.physics import Plant, Sensors
 from sim_vehicle.telemetry import ID as MSG_ID, NAME as MSG_NAME, ONE_SHOT, STREAMABLE, Telemetry
 
@@ -125,6 +126,7 @@ class Simulator:
         if name in VEHICLE_PARAMS:
             try:
                 v = vehicle_from_params(self.cfg.vehicle, self.params)
+                check_simulable(v, self.plant.dt_us * 1e-6)
             except ValueError as exc:
                 raise ParamError(str(exc)) from None
             self.plant.set_vehicle(v)
@@ -161,7 +163,13 @@ class Simulator:
 
     def send_frame(self, names, t_us: int) -> None:
         for n in names:
-            self.send(self.telem.build(n, t_us))
+            try:
+                msg = self.telem.build(n, t_us)
+            except (ValueError, OverflowError, struct.error) as exc:
+                # defence in depth: a value no field can hold must not stop the vehicle
+                self._drop("telemetry_error", f"{n} not sent: {exc}")
+                continue
+            self.send(msg)
         while self.pending_texts:
             s = self.pending_texts.pop(0)
             self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, s.encode()[:50]))
