@@ -14,7 +14,8 @@ from mavobs.mavlink import signing
 NAME = {v: k[len("MAVLINK_MSG_ID_"):] for k, v in vars(mavlink).items() if k.startswith("MAVLINK_MSG_ID_")}
 
 #: stats key for each failure (see signing.harden)
-FAILURE_KEYS = {"replay": "sig_replayed", "stale": "sig_stale", "signature": "sig_bad"}
+FAILURE_KEYS = {"replay": "sig_replayed", "stale": "sig_stale", "signature": "sig_bad",
+                "unsigned": "unsigned_rejected"}
 
 
 class SignedLinks:
@@ -34,10 +35,13 @@ class SignedLinks:
     def state(self):
         return self.master.signing
 
-    def classify(self, data) -> tuple[str, str]:
-        """A packet pymavlink refused for its signature -> (stats key, log text)."""
+    def classify(self, reason: str, data) -> tuple[str, str] | None:
+        """A BAD_DATA's reason and bytes -> (stats key, log text) if it was refused for its
+        signature, else None."""
+        why = signing.rejection_kind(reason)
+        if why is None:
+            return None
         b = bytes(data)
-        signed = len(b) >= 10 and b[0] == 0xFD and b[2] & mavlink.MAVLINK_IFLAG_SIGNED
         if len(b) >= 10 and b[0] == 0xFD:
             msgid = b[7] | b[8] << 8 | b[9] << 16
         elif len(b) >= 6:
@@ -45,11 +49,8 @@ class SignedLinks:
         else:
             msgid = -1
         name = NAME.get(msgid, f"message {msgid}")
-        if not signed:
-            return "unsigned_rejected", f"unsigned {name}"
-        why = getattr(self.state, "last_failure", "signature")
         text = {"replay": "replayed (old timestamp)", "stale": "stale (new stream over a minute old)",
-                "signature": "badly signed"}[why]
+                "signature": "badly signed", "unsigned": "unsigned"}[why]
         return FAILURE_KEYS[why], f"{text} {name}"
 
     def refresh(self) -> None:

@@ -205,10 +205,11 @@ class Simulator:
     def handle(self, m, link, peer) -> None:
         t_us = self.plant.t_us
         mtype = m.get_type()
-        if mtype == "BAD_DATA" and self.signing is not None and getattr(m, "reason", "") == "Invalid signature":
-            key, why = self.signing.classify(m.data)
-            self._drop(key, f"{why} on {link.name} rejected")
-            return
+        if mtype == "BAD_DATA" and self.signing is not None:
+            refused = self.signing.classify(str(getattr(m, "reason", "")), m.data)
+            if refused is not None:
+                self._drop(refused[0], f"{refused[1]} on {link.name} rejected")
+                return
         if mtype == "BAD_DATA":
             self._drop("bad", f"bad data on {link.name}: {getattr(m, 'reason', '?')}")
             return

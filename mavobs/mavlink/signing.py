@@ -86,8 +86,24 @@ def allow_unsigned(_mav, msg_id: int) -> bool:
 
 def setup(mav, key: bytes, store: TimestampStore | None = None, link_id: int = 0,
           sign_outgoing: bool = True, allow_unsigned_cb=allow_unsigned) -> None:
-    """Enable signing on a pymavlink ``MAVLink`` object (or a mavutil connection's ``.mav``)."""
+    """Enable signing on a pymavlink ``MAVLink`` object (or a mavutil connection's ``.mav``).
+
+    A mavutil connection that has not seen a MAVLink 2 packet yet replaces its ``.mav`` with a
+    new one on the first (``mavfile.auto_mavlink_version``), which would silently drop the
+    key; given the connection itself, the signing state is carried over to the new object."""
+    conn = mav if hasattr(mav, "mav") else None
     mav = getattr(mav, "mav", mav)
+    if conn is not None and hasattr(conn, "auto_mavlink_version") and \
+            not getattr(conn, "_mavobs_keeps_signing", False):
+        switch = conn.auto_mavlink_version
+
+        def auto_mavlink_version(buf):
+            before = conn.mav
+            switch(buf)
+            if conn.mav is not before:
+                share(conn.mav, before)
+        conn.auto_mavlink_version = auto_mavlink_version
+        conn._mavobs_keeps_signing = True
     mav.signing.secret_key = key
     mav.signing.sign_outgoing = sign_outgoing
     mav.signing.allow_unsigned_callback = allow_unsigned_cb
@@ -105,7 +121,8 @@ def harden(mav) -> None:
     stream look "old". This wraps the instance's check so a failed check leaves
     ``stream_timestamps`` as it was, and records why it failed in ``mav.signing.last_failure``
     ("replay": timestamp not newer than the stream's, "stale": a new stream over a minute
-    behind, "signature": wrong key or forged)."""
+    behind, "signature": wrong key or forged); the BAD_DATA reason of a refused packet names
+    the kind (see :func:`rejection_kind`)."""
     mav = getattr(mav, "mav", mav)
     if getattr(mav, "_mavobs_hardened", False):
         return
@@ -132,8 +149,31 @@ def harden(mav) -> None:
                 sg.stream_timestamps.pop(key, None)
         return ok
 
+    decode = mav.decode
+
+    def decode_annotated(msgbuf):
+        """pymavlink's decode; a refused signature names why in the error (and so in the
+        BAD_DATA reason): 'Invalid signature (replay|stale|signature|unsigned)'."""
+        mav.signing.last_failure = None
+        try:
+            return decode(msgbuf)
+        except Exception as exc:
+            if str(getattr(exc, "message", exc)) == "Invalid signature":
+                why = mav.signing.last_failure or "unsigned"
+                raise type(exc)(f"Invalid signature ({why})") from None
+            raise
+
     mav.check_signature = check_signature
+    mav.decode = decode_annotated
     mav._mavobs_hardened = True
+
+
+def rejection_kind(reason: str) -> str | None:
+    """'replay', 'stale', 'signature' or 'unsigned' from a hardened parser's BAD_DATA reason;
+    None if the packet was not refused for its signature."""
+    if not reason.startswith("Invalid signature"):
+        return None
+    return reason[len("Invalid signature ("):-1] if reason.endswith(")") else "unsigned"
 
 
 def share(mav, source) -> None:

@@ -31,16 +31,22 @@ SETTINGS = settings(max_examples=_N or 150, deadline=None, derandomize=not _N,
 _SIM = {}
 
 
-def flying() -> InProcSim:
-    """One flying vehicle for all examples of a test (hypothesis reuses it; state carries
-    over between examples, which only widens what is explored). Re-flown if an example
-    landed or disarmed it."""
-    s = _SIM.get("s")
-    if s is None:
-        s = _SIM["s"] = InProcSim()
-    if not (s.sim.ap.armed and s.sim.ap.mode == 4 and s.sim.plant.x[2] > 1.0):
-        s.fly()
+def flying(slot: str = "fuzz") -> InProcSim:
+    """A flying vehicle shared by the examples of the fuzz tests (state carries over between
+    examples, which widens what is explored). When an example left it landed, disarmed or in
+    another mode (or with fuzzed parameters it cannot climb with), a fresh one is flown."""
+    s = _SIM.get(slot)
+    if s is not None and s.sim.ap.armed and s.sim.ap.mode == 4 and s.sim.plant.x[2] > 1.0:
+        return s
+    if s is not None:
+        _TOTALS.update({k: _TOTALS.get(k, 0) + v for k, v in s.sim.stats.items()})
+        s.close()
+    s = _SIM[slot] = InProcSim()
+    s.fly()
     return s
+
+
+_TOTALS: dict = {}
 
 
 def check(s: InProcSim) -> None:
@@ -110,8 +116,7 @@ def _frame(msgid: int, payload: bytes, seq: int = 0) -> bytes:
 @pytest.fixture(scope="module", autouse=True)
 def _close():
     yield
-    s = _SIM.pop("s", None)
-    if s is not None:
+    for s in _SIM.values():
         s.close()
 
 
@@ -161,9 +166,9 @@ def test_concatenated_and_truncated_streams(msgs, cut, glue):
 def test_the_fuzzed_vehicle_counted_what_it_dropped():
     """After the runs above, the drops were counted (not silently ignored)."""
     s = flying()
-    st_ = s.sim.stats
-    assert st_["bad"] > 0 and st_["bad_setpoint"] > 0 and st_["other_sysid"] > 0, st_
-    assert np.isfinite(s.sim.plant.x).all()
+    tot = {k: _TOTALS.get(k, 0) + s.sim.stats.get(k, 0) for k in set(_TOTALS) | set(s.sim.stats)}
+    assert tot["bad"] > 0 and tot["bad_setpoint"] > 0 and tot["other_sysid"] > 0, tot
+    assert tot.get("handler_error", 0) == 0 and tot.get("telemetry_error", 0) == 0, tot
 
 
 LEVEL = [1.0, 0.0, 0.0, 0.0]
@@ -192,7 +197,7 @@ def test_hostile_setpoints_dropped_or_bounded(name, msg, dropped):
     outside 0..1 is a climb-rate demand) are clamped: 1 s later the vehicle is finite, level
     within ANGLE_MAX and climbs no faster than WPNAV_SPEED_UP / sinks no faster than
     WPNAV_SPEED_DN."""
-    s = flying()
+    s = flying("named")
     before = {k: v for k, v in s.sim.stats.items()}
     for _ in range(20):
         s.feed(_pack(msg))
