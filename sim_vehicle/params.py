@@ -18,6 +18,7 @@ from typing import Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavobs.model.params import VehicleParams
+from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT8 = mavlink.MAV_PARAM_TYPE_INT8
@@ -179,6 +180,9 @@ def default_table(vehicle: VehicleParams, sysid: int = 1, noise: bool = True,
         P("MOT_SPIN_ARM", 0.10, REAL32, 0.0, 0.3, "actuator output when armed on the ground (0..1)"),
         P("MOT_PWM_MIN", 1000, INT16, 800, 1500, "PWM of a stopped motor, us"),
         P("MOT_PWM_MAX", 2000, INT16, 1500, 2200, "PWM of a motor at SIM_WMAX, us"),
+        P("MOT_THST_EXPO", ARDUCOPTER_THST_EXPO, REAL32, 0.0, 1.0,
+          "thrust curve of the motor outputs (ArduCopter's default 0.65): SERVO_OUTPUT_RAW PWM "
+          "maps to rotor thrust by mavobs.model.mixing.thrust_fraction_from_actuator"),
         # guided
         P("GUID_OPTIONS", 0, INT32, 0, 65535,
           "bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust, else a climb rate (0.5 holds)"),

@@ -18,9 +18,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavobs.mavlink import frames
+from mavobs.model import mixing
 from sim_vehicle import kernel as K
 
 M = mavlink
@@ -240,14 +243,16 @@ class Telemetry:
 
     def servo_pwm(self) -> list[int]:
         """SERVO1..4 from the rotor commands in ArduCopter's "+" order: motor1 right, motor2
-        left, motor3 front, motor4 back = the papers' rotors 2, 4, 1, 3; PWM = MOT_PWM_MIN +
-        (w_cmd / w_max) (MOT_PWM_MAX - MOT_PWM_MIN) (see sim_vehicle.kernel: thrust model)."""
+        left, motor3 front, motor4 back = the papers' rotors 2, 4, 1, 3. Each rotor's thrust
+        fraction (w_cmd / w_max)^2 goes through ArduPilot's thrust curve (MOT_THST_EXPO) to the
+        actuator output, PWM = MOT_PWM_MIN + a (MOT_PWM_MAX - MOT_PWM_MIN): the one law of
+        mavobs.model.mixing.servo_pwm_from_rotor_speeds, which companions invert."""
         v = self.veh
         wc = v.plant.cst[K.S_WCMD:K.S_WCMD + 4]
-        wmax = v.plant.lim[1]
-        lo, hi = v.params["MOT_PWM_MIN"], v.params["MOT_PWM_MAX"]
-        pw = [int(round(lo + (wc[i] / wmax) * (hi - lo))) for i in SERVO_FROM_ROTOR]
-        return pw
+        lo, hi = float(v.params["MOT_PWM_MIN"]), float(v.params["MOT_PWM_MAX"])
+        frac = (np.asarray(wc, dtype=float) / float(v.plant.lim[1])) ** 2   # SIM_WMAX may change live
+        a = mixing.actuator_from_thrust_fraction(frac, float(v.params["MOT_THST_EXPO"]))
+        return [int(round(lo + a[r] * (hi - lo))) for r in SERVO_FROM_ROTOR]
 
     def _servo_output_raw(self, t_us):
         pw = self.servo_pwm()
@@ -319,4 +324,4 @@ class Telemetry:
 #: motor3 front = rotor 1, motor4 back = rotor 3 (ArduCopter "+" frame numbering). Spin
 #: directions differ: ArduCopter's front/back motors spin CW, the papers' rotors 1, 3 CCW, so
 #: the papers' yaw torque sign is the mirror of ArduCopter's for the same motor outputs.
-SERVO_FROM_ROTOR = (1, 3, 0, 2)
+SERVO_FROM_ROTOR = mixing.SERVO_TO_ROTOR

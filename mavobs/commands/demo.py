@@ -75,7 +75,7 @@ def run(args) -> int:
     from mavobs.companion.report import fmt, summary_table
     from mavobs.companion.score import read_csv, score_run
     from mavobs.companion.session import SessionOptions
-    from mavobs.companion.simproc import SIM_VEHICLE_THRUST_EXPO, run_session_against_sim
+    from mavobs.companion.simproc import run_session_against_sim
     from mavobs.model import state as S
 
     for name in ("helix", "hold", "rate"):
@@ -100,7 +100,7 @@ def run(args) -> int:
         url="", observer=args.observer, controller=args.controller, vehicle=args.vehicle,
         mission=f"helix@{args.helix:g}+gust@{args.hold:g}", rate_hz=args.rate, control=True,
         log=log, tlog=os.path.join(args.out_dir, "companion.tlog") if args.tlog else None,
-        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, thrust_expo=SIM_VEHICLE_THRUST_EXPO, gust_windows=windows, heartbeat_timeout_s=20.0)
+        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, gust_windows=windows, heartbeat_timeout_s=20.0)
     t_wall = time.monotonic()
     print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
           f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")

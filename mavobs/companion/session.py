@@ -32,9 +32,12 @@ from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link
 from mavobs.mavlink.measurement import MeasurementBuilder
 from mavobs.mavlink.setpoint import GUID_OPTIONS_THRUST_AS_THRUST, SetpointLimits, ThrustModel, send_setpoint
 from mavobs.model import state as S
+from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
 
-#: parameters a sim_vehicle offers for a gust force along world z (N, z up); first found is used
-GUST_PARAMS = ("SIM_GUST_FZ",)
+#: parameters a sim_vehicle offers for a live gust force: name -> sign turning the gust's
+#: downward magnitude (SessionOptions.gust_n, N) into the parameter's value (SIM_GUST_FD is NED
+#: down, positive downwards)
+GUST_PARAMS = {"SIM_GUST_FD": 1.0}
 #: telemetry rate while setting up, taking off and landing in control mode
 SETUP_HZ = 4.0
 
@@ -72,7 +75,8 @@ class SessionOptions:
     #: (sim_vehicle --gust): 'gust' phases are aligned to the first window they can reach
     gust_windows: tuple = ()
     gust_lead_s: float = 2.0
-    #: MOT_THST_EXPO for SERVO_OUTPUT_RAW inputs (None: read it in control mode, else 0)
+    #: MOT_THST_EXPO for SERVO_OUTPUT_RAW inputs (None: read it in control mode; in monitor mode,
+    #: which reads no parameter, ArduCopter's default 0.65)
     thrust_expo: float | None = None
 
 
@@ -105,7 +109,8 @@ class Session:
         self.phases = parse_mission(opts.mission) if opts.control else []
         try:
             self.loop_cfg = LoopConfig(rate_hz=opts.rate_hz, inputs=opts.inputs,
-                                       thrust_expo=opts.thrust_expo or 0.0,
+                                       thrust_expo=(ARDUCOPTER_THST_EXPO if opts.thrust_expo is None
+                                                    else opts.thrust_expo),
                                        limits=SetpointLimits())
         except ValueError as exc:
             raise UserError(str(exc)) from None
@@ -164,7 +169,7 @@ class Session:
                            "flown as a plain hold")
             self.gust_on = on
             return
-        value = self.opts.gust_n if on else 0.0
+        value = GUST_PARAMS[self.gust_param] * self.opts.gust_n if on else 0.0
         # no wait for the echo: a lock-stepped autopilot must keep getting setpoints
         self.link.mav.param_set_send(self.link.target_system, self.link.target_component,
                                      self.gust_param.encode(), float(value), mavlink2.MAV_PARAM_TYPE_REAL32)

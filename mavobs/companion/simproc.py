@@ -12,10 +12,6 @@ import time
 
 from mavobs.errors import UserError
 
-#: sim_vehicle's SERVO_OUTPUT_RAW is linear in rotor speed (sim_vehicle/telemetry.py servo_pwm),
-#: i.e. ArduCopter's thrust curve with MOT_THST_EXPO = 1, and it has no MOT_THST_EXPO parameter
-#: (mavobs.model.mixing documents thrust linear in PWM, expo 0: the two disagree)
-SIM_VEHICLE_THRUST_EXPO = 1.0
 
 
 def free_udp_port() -> int:

@@ -394,26 +394,16 @@ class MeasurementBuilder:
         return meas
 
 
-def inputs_from_servo(msg, vehicle: VehicleParams, thrust_expo: float = 0.0) -> np.ndarray | None:
+def inputs_from_servo(msg, vehicle: VehicleParams, thrust_expo: float = 0.0,
+                      pwm_min: float = mixing.PWM_MIN_US, pwm_max: float = mixing.PWM_MAX_US) -> np.ndarray | None:
     """u (5,) [U1, tau_x, tau_y, tau_z, Om] from SERVO_OUTPUT_RAW servo1..4 through the rotor
-    model (mixing.rotor_speeds_from_servo_pwm). None when the outputs are absent (0) or not finite.
-
-    ``thrust_expo``: ArduCopter's MOT_THST_EXPO thrust curve, thrust fraction
-    f = (1 - e) t + e t^2 of the PWM throttle t (AP_MotorsMulticopter's curve inverted);
-    0 (the default) is mixing's thrust-linear-in-PWM law, 1 a PWM linear in rotor speed."""
+    model and the autopilot's thrust curve (mixing.rotor_speeds_from_servo_pwm; ``thrust_expo``
+    is MOT_THST_EXPO, ``pwm_min``/``pwm_max`` MOT_PWM_MIN/MAX). None when the outputs are
+    absent (0) or not finite."""
     pwm = np.array([msg.servo1_raw, msg.servo2_raw, msg.servo3_raw, msg.servo4_raw], dtype=float)
     if not np.all(np.isfinite(pwm)) or np.any(pwm <= 0):
         return None
-    if thrust_expo:
-        e = float(thrust_expo)
-        t = mixing.throttle_from_pwm(pwm)
-        f = np.clip((1.0 - e) * t + e * t * t, 0.0, 1.0)
-        ws = vehicle.rotor_speed_max_rad_s * np.sqrt(f)
-        w = np.empty(4)
-        for k, r in enumerate(mixing.SERVO_TO_ROTOR):
-            w[r] = ws[k]
-        return mixing.inputs_from_rotor_speeds(w, vehicle)
-    w = mixing.rotor_speeds_from_servo_pwm(pwm, vehicle)
+    w = mixing.rotor_speeds_from_servo_pwm(pwm, vehicle, thrust_expo, pwm_min, pwm_max)
     return mixing.inputs_from_rotor_speeds(w, vehicle)
 
 

@@ -53,12 +53,12 @@ def motor_lag_step(w: np.ndarray, w_cmd: np.ndarray, dt: float, tau_s: float) ->
 
 
 def throttle_from_rotor_speed(w: np.ndarray, p: VehicleParams) -> np.ndarray:
-    """Normalised motor command 0..1, thrust linear in throttle: t = (w / w_max)^2."""
+    """A rotor's thrust fraction 0..1 of its maximum: t = (w / w_max)^2 (thrust = b w^2)."""
     return (np.asarray(w, dtype=float) / p.rotor_speed_max_rad_s) ** 2
 
 
 def rotor_speed_from_throttle(t: np.ndarray, p: VehicleParams) -> np.ndarray:
-    """Inverse of :func:`throttle_from_rotor_speed` (throttle clipped to 0..1)."""
+    """Inverse of :func:`throttle_from_rotor_speed` (thrust fraction clipped to 0..1)."""
     return p.rotor_speed_max_rad_s * np.sqrt(np.clip(np.asarray(t, dtype=float), 0.0, 1.0))
 
 
@@ -69,29 +69,42 @@ def rotor_speed_from_throttle(t: np.ndarray, p: VehicleParams) -> np.ndarray:
 SERVO_TO_ROTOR = (1, 3, 0, 2)
 PWM_MIN_US = 1000.0
 PWM_MAX_US = 2000.0
+#: ArduCopter's default MOT_THST_EXPO (thrust curve of its motor library)
+ARDUCOPTER_THST_EXPO = 0.65
 
 
-def pwm_from_throttle(t: np.ndarray) -> np.ndarray:
-    """Motor PWM (us) from normalised throttle 0..1 (linear, as MOT_PWM_MIN/MAX 1000/2000)."""
-    return PWM_MIN_US + (PWM_MAX_US - PWM_MIN_US) * np.clip(np.asarray(t, dtype=float), 0.0, 1.0)
+def thrust_fraction_from_actuator(a, expo: float = 0.0) -> np.ndarray:
+    """ArduPilot's motor thrust curve (AP_MotorsMulticopter, MOT_THST_EXPO = ``expo``): the
+    fraction of a rotor's maximum thrust, f = (1 - expo) a + expo a^2, of the actuator output
+    a in 0..1 (a = (PWM - MOT_PWM_MIN) / (MOT_PWM_MAX - MOT_PWM_MIN)). expo 0: thrust linear in
+    PWM; expo 1: PWM linear in rotor speed (thrust = b w^2)."""
+    a = np.clip(np.asarray(a, dtype=float), 0.0, 1.0)
+    return (1.0 - expo) * a + expo * a * a
 
 
-def throttle_from_pwm(pwm_us: np.ndarray) -> np.ndarray:
-    """Normalised throttle 0..1 from motor PWM (us), clipped."""
-    t = (np.asarray(pwm_us, dtype=float) - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US)
-    return np.clip(t, 0.0, 1.0)
+def actuator_from_thrust_fraction(f, expo: float = 0.0) -> np.ndarray:
+    """Inverse of :func:`thrust_fraction_from_actuator` (ArduPilot's thrust linearisation)."""
+    f = np.clip(np.asarray(f, dtype=float), 0.0, 1.0)
+    if expo <= 0.0:
+        return f
+    return ((expo - 1.0) + np.sqrt((1.0 - expo) ** 2 + 4.0 * expo * f)) / (2.0 * expo)
 
 
-def servo_pwm_from_rotor_speeds(w: np.ndarray, p: VehicleParams) -> np.ndarray:
-    """SERVO1..4 PWM (us) for the papers' rotor speeds ``w`` (4,) rad/s."""
-    pwm_rotor = pwm_from_throttle(throttle_from_rotor_speed(w, p))
+def servo_pwm_from_rotor_speeds(w: np.ndarray, p: VehicleParams, thrust_expo: float = 0.0,
+                                pwm_min: float = PWM_MIN_US, pwm_max: float = PWM_MAX_US) -> np.ndarray:
+    """SERVO1..4 PWM (us) for the papers' rotor speeds ``w`` (4,) rad/s: rotor thrust fraction
+    (w / w_max)^2 through the motors' thrust curve ``thrust_expo`` (MOT_THST_EXPO)."""
+    a = actuator_from_thrust_fraction(throttle_from_rotor_speed(w, p), thrust_expo)
+    pwm_rotor = pwm_min + (pwm_max - pwm_min) * a
     return np.array([pwm_rotor[r] for r in SERVO_TO_ROTOR])
 
 
-def rotor_speeds_from_servo_pwm(pwm_us: np.ndarray, p: VehicleParams) -> np.ndarray:
-    """The papers' rotor speeds (4,) rad/s from SERVO1..4 PWM (us), via the vehicle's rotor
-    model (thrust linear in throttle, see :func:`throttle_from_rotor_speed`)."""
-    w_servo = rotor_speed_from_throttle(throttle_from_pwm(pwm_us), p)
+def rotor_speeds_from_servo_pwm(pwm_us: np.ndarray, p: VehicleParams, thrust_expo: float = 0.0,
+                                pwm_min: float = PWM_MIN_US, pwm_max: float = PWM_MAX_US) -> np.ndarray:
+    """The papers' rotor speeds (4,) rad/s from SERVO1..4 PWM (us): the inverse of
+    :func:`servo_pwm_from_rotor_speeds` (the vehicle's rotor model and MOT_THST_EXPO)."""
+    a = (np.asarray(pwm_us, dtype=float) - pwm_min) / (pwm_max - pwm_min)
+    w_servo = rotor_speed_from_throttle(thrust_fraction_from_actuator(a, thrust_expo), p)
     w = np.empty(4)
     for k, r in enumerate(SERVO_TO_ROTOR):
         w[r] = w_servo[k]

@@ -6,7 +6,7 @@ import pytest
 from mavobs.companion.report import Console
 from mavobs.companion.score import score_run
 from mavobs.companion.session import SessionOptions
-from mavobs.companion.simproc import SIM_VEHICLE_THRUST_EXPO, run_session_against_sim
+from mavobs.companion.simproc import run_session_against_sim
 
 
 class Flight:
@@ -23,7 +23,7 @@ def fly(tmp_path):
         log = tmp_path / f"log_{observer}_{controller}.csv"
         opts = SessionOptions(url="", observer=observer, controller=controller, mission=mission,
                               control=True, log=str(log), quiet=True, heartbeat_timeout_s=20.0,
-                              **{"thrust_expo": SIM_VEHICLE_THRUST_EXPO, **kw})
+                              **kw)
         args = ["--lockstep", "--seed", str(seed), "--truth", str(truth), "--truth-rate", "100",
                 "--stream-rate", "0", "--lockstep-timeout", "0.3", *sim_args]
         console = Console(quiet=True)

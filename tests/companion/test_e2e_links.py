@@ -18,7 +18,7 @@ from mavobs.cli import main
 from mavobs.companion.report import Console
 from mavobs.companion.score import read_csv, score_run
 from mavobs.companion.session import Session, SessionOptions
-from mavobs.companion.simproc import (SIM_VEHICLE_THRUST_EXPO, SimProcess, free_udp_port,
+from mavobs.companion.simproc import (SimProcess, free_udp_port,
                                       wait_for_file_line)
 from mavobs.model import state as S
 
@@ -68,7 +68,7 @@ def test_flight_over_the_pty_serial_link(tmp_path):
         pty = line.split("serial ", 1)[1].split()[0]
         opts = SessionOptions(url=pty, baud=115200, observer="hgo", controller="backstepping",
                               mission="hold@3", control=True, log=str(tmp_path / "c.csv"),
-                              quiet=True, thrust_expo=SIM_VEHICLE_THRUST_EXPO)
+                              quiet=True)
         console = Console(quiet=True)
         res = Session(opts, console=console).run()
     assert res.exit_code == 0 and "landed and disarmed" in console.events
@@ -170,8 +170,7 @@ def test_telemetry_loss_mid_flight_stops_setpoints_sim_levels_link_picked_up(tmp
                                 "--truth", str(truth), "--truth-rate", "100"],
                          log_path=str(tmp_path / "sim.log"), udp=False)
         opts = SessionOptions(url=f"udpin:127.0.0.1:{cport}", observer="hgo", controller="backstepping",
-                              mission="hold@16", control=True, quiet=True,
-                              thrust_expo=SIM_VEHICLE_THRUST_EXPO)
+                              mission="hold@16", control=True, quiet=True)
         console = Console(quiet=True)
         with sim:
             res = Session(opts, console=console).run()

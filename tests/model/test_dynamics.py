@@ -161,3 +161,20 @@ def test_vehicle_file_with_unknown_key_is_rejected(tmp_path):
     f.write_text(src.replace("mass_kg = 0.723", "mass_kg = -1"))
     with pytest.raises(config.ConfigError, match="mass_kg must be > 0"):
         load_vehicle(f)
+
+
+@pytest.mark.parametrize("expo", [0.0, 0.65, 1.0])
+def test_servo_pwm_roundtrip_through_the_thrust_curve(expo):
+    p = load_vehicle("ekbf_smc")
+    w = np.array([100.0, 180.0, 250.0, 320.0])
+    pwm = mixing.servo_pwm_from_rotor_speeds(w, p, expo)
+    np.testing.assert_allclose(mixing.rotor_speeds_from_servo_pwm(pwm, p, expo), w, rtol=1e-12)
+    # servo1 is ArduCopter's motor 1 (right) = the papers' rotor 2
+    assert pwm[0] == pytest.approx(mixing.servo_pwm_from_rotor_speeds(np.full(4, 180.0), p, expo)[0])
+
+
+def test_thrust_curve_extremes():
+    a = np.linspace(0, 1, 11)
+    np.testing.assert_allclose(mixing.thrust_fraction_from_actuator(a, 0.0), a)
+    np.testing.assert_allclose(mixing.thrust_fraction_from_actuator(a, 1.0), a * a)
+    np.testing.assert_allclose(mixing.actuator_from_thrust_fraction(mixing.thrust_fraction_from_actuator(a, 0.65), 0.65), a, atol=1e-12)

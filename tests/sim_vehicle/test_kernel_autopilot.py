@@ -192,6 +192,7 @@ def test_guid_timeout_levels_and_holds_climb_rate_zero():
 
 def test_servo_outputs_follow_arducopter_plus_order():
     sim = make_sim()
+    sim.params.set("MOT_THST_EXPO", 1.0)   # PWM linear in rotor speed: the order is plain to read
     sim.plant.cst[K.S_WCMD:K.S_WCMD + 4] = np.array([0.1, 0.2, 0.3, 0.4]) * sim.plant.lim[1]
     pwm = sim.telem.servo_pwm()
     # motor1 right = papers' rotor 2, motor2 left = rotor 4, motor3 front = rotor 1, motor4 back = rotor 3

@@ -112,16 +112,14 @@ def test_global_position_is_about_home():
 
 
 def test_servo_outputs_rebuild_the_thrust_of_the_plant():
-    """A companion rebuilds U1 from SERVO_OUTPUT_RAW: w_i = w_max (pwm - 1000) / 1000."""
+    """A companion rebuilds U1 from SERVO_OUTPUT_RAW through mixing's law and MOT_THST_EXPO."""
     sim = airborne(make_sim())
     sim.ap.set_attitude_target(mavlink.MAVLink_set_attitude_target_message(
         0, 1, 1, AP.RATE_BITS, list(frames.quat_from_euler(0.1, 0.0, 0.0)), 0, 0, 0, 0.5), sim.plant.t_us)
     run_for(sim, 1.0)
     so = sim.telem.build("SERVO_OUTPUT_RAW", sim.plant.t_us)
     pwm = [so.servo1_raw, so.servo2_raw, so.servo3_raw, so.servo4_raw]
-    w = np.empty(4)
-    for servo, rotor in enumerate(SERVO_FROM_ROTOR):
-        w[rotor] = sim.plant.lim[1] * (pwm[servo] - 1000) / 1000
+    w = mixing.rotor_speeds_from_servo_pwm(pwm, sim.cfg.vehicle, sim.params["MOT_THST_EXPO"])
     u = mixing.inputs_from_rotor_speeds(w, sim.cfg.vehicle)
     assert u[0] == pytest.approx(sim.plant.inputs()[0], rel=0.02)
     assert frames.euler_model_to_ned(*sim.plant.x[6:9])[0] == pytest.approx(0.1, abs=0.01)
