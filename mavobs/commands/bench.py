@@ -11,6 +11,7 @@ GROUPS = {
     "observers": "per-step cost of every observer and controller (us), filterpy EKF baseline",
     "link": "telemetry-to-setpoint latency over UDP loopback and companion CPU",
     "replay": "tlog replay throughput vs pymavlink's mavlogdump",
+    "soak": "long lock-step flight with faults: memory, queues and logs over simulated hours",
 }
 
 
