@@ -28,6 +28,7 @@ import numpy as np
 from mavobs.mavlink.measurement import (MeasurementBuilder, TelemetryStats, inputs_from_attitude_target,
                                         inputs_from_servo)
 from mavobs.model import state as S
+from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
 from mavobs.model.params import VehicleParams
 from mavobs.replay.reader import ReplayError
 
@@ -118,7 +119,7 @@ class Collector:
     def __init__(self, vehicle: VehicleParams, position_source: str = "auto", gap_s: float = 1.0,
                  thrust_expo: float | None = None):
         self.vehicle = vehicle
-        self.thrust_expo = thrust_expo      # None: MOT_THST_EXPO from the log, else 0
+        self.thrust_expo = thrust_expo      # None: MOT_THST_EXPO from the log, else ArduCopter's 0.65
         self.position_source = position_source
         self.gap_s = gap_s
         self._acc: dict[int, _Acc] = {}
@@ -207,7 +208,7 @@ class Collector:
             elif a.thrust_expo is not None:
                 expo, expo_src = a.thrust_expo, "MOT_THST_EXPO in the log"
             else:
-                expo, expo_src = 0.0, "default (thrust linear in PWM)"
+                expo, expo_src = ARDUCOPTER_THST_EXPO, "ArduCopter's default, not in the log"
             out[sysid] = Track(
                 sysid=sysid, t_us=np.frombuffer(a.t_us, dtype=np.int64).copy(),
                 segment=np.asarray(a.segment, dtype=int),

@@ -244,15 +244,26 @@ def test_servo_inputs_that_do_not_fit_the_flight_are_refused(sitl_corrupt):
 
 
 def test_sim_servo_outputs_fit_with_their_thrust_curve():
-    """sim_vehicle's PWM is linear in rotor speed (MOT_THST_EXPO 1): thrust, roll and pitch
-    torques then predict the motion and are kept; the yaw torque (none in this flight) is not."""
-    res = replay_file(SIM20, ["hgo"], VEHICLE, thrust_expo=1.0, progress=False)
+    """sim_vehicle's PWM follows ArduCopter's thrust curve with its default MOT_THST_EXPO 0.65
+    (mixing.servo_pwm_from_rotor_speeds), which replay assumes when the log holds no
+    MOT_THST_EXPO: thrust, roll and pitch torques then predict the motion and are kept; the
+    yaw torque (none in this flight) is not."""
+    res = replay_file(SIM20, ["hgo"], VEHICLE, progress=False)
+    assert res.track.thrust_expo == pytest.approx(0.65)
     rep = res.replay
     assert rep.input_mode == "servo"
     assert np.any(rep.u[:, S.U_TAU_X] != 0) and np.any(rep.u[:, S.U_TAU_Y] != 0)
     assert np.all(rep.u[:, S.U_TAU_Z] == 0) and any("tau_z" in n for n in rep.notes)
     air = rep.u[:, S.U_THRUST] != VEHICLE.hover_thrust_n
     assert np.median(rep.u[air, S.U_THRUST]) == pytest.approx(VEHICLE.hover_thrust_n, rel=0.1)
+
+
+def test_a_wrong_thrust_curve_is_refused_by_the_fit_check():
+    """Read with the wrong curve (expo 0: thrust linear in PWM) the same servo outputs give a
+    hover thrust far from m g: auto refuses them and says so."""
+    res = replay_file(SIM20, ["hgo"], VEHICLE, thrust_expo=0.0, progress=False)
+    assert res.replay.input_mode != "servo"
+    assert any("servo thrust" in n for n in res.replay.notes)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -71,12 +71,18 @@ def test_low_rate_log_of_another_system_id_still_converges():
     assert np.all(_rms(rep.runs[0].x[ok][:, S.VEL] - truth[ok][:, S.VEL]) < 0.35)
 
 
-def test_inputs_come_from_attitude_target_and_say_so(sim20):
+def test_inputs_come_from_the_servo_outputs_in_auto(sim20):
     res, _ = sim20
     rep = res.replay
-    # sim_vehicle's SERVO_OUTPUT_RAW is linear in rotor speed, mixing.py's PWM model linear in
-    # throttle: the fit check refuses the servo inputs and ATTITUDE_TARGET thrust is used
+    # sim_vehicle's SERVO_OUTPUT_RAW and replay share mixing's motor law: the fit check keeps them
+    assert rep.input_mode == "servo"
+    air = rep.u[:, S.U_THRUST] != VEHICLE.hover_thrust_n
+    assert np.median(rep.u[air, S.U_THRUST]) == pytest.approx(VEHICLE.hover_thrust_n, rel=0.1)
+
+
+def test_attitude_target_thrust_can_be_chosen_and_says_so():
+    res = replay_file(DATA / "sim-guided-20hz.tlog", ["hgo"], VEHICLE, input_mode="target", progress=False)
+    rep = res.replay
     assert rep.input_mode == "target"
     air = rep.u[:, S.U_THRUST] != VEHICLE.hover_thrust_n
     assert np.median(rep.u[air, S.U_THRUST]) == pytest.approx(VEHICLE.hover_thrust_n, rel=0.1)
-    assert any("servo thrust" in n for n in rep.notes)
