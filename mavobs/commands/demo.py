@@ -62,6 +62,9 @@ def add_parser(sub) -> None:
                    help="where truth.csv, companion.csv, sim.log and the plot go (default ./mavobs-demo)")
     p.add_argument("--plot", metavar="FILE.png", help="plot path (default OUT_DIR/demo.png)")
     p.add_argument("--tlog", action="store_true", help="also record the link as OUT_DIR/companion.tlog")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing on both sides with this key (the emulator refuses "
+                   "unsigned commands, the companion unsigned telemetry)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     p.set_defaults(func=run)
 
@@ -94,13 +97,18 @@ def run(args) -> int:
                 "--seed", str(args.seed), "--stream-rate", "0"]
     sim_args += ["--lockstep"] if args.lockstep else []
     sim_args += ["--no-noise"] if args.no_noise else []
+    if args.signing_key:
+        from mavobs.mavlink.signing import load_key
+        load_key(args.signing_key)        # a bad key file: one line before anything starts
+        sim_args += ["--signing-key", args.signing_key]
     for g0, gd in windows:
         sim_args += ["--gust", f"0,0,{args.gust:g},{g0:g},{gd:g}"]
     opts = SessionOptions(
         url="", observer=args.observer, controller=args.controller, vehicle=args.vehicle,
         mission=f"helix@{args.helix:g}+gust@{args.hold:g}", rate_hz=args.rate, control=True,
         log=log, tlog=os.path.join(args.out_dir, "companion.tlog") if args.tlog else None,
-        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, gust_windows=windows, heartbeat_timeout_s=20.0)
+        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, gust_windows=windows, heartbeat_timeout_s=20.0,
+        signing_key=args.signing_key, require_signed=bool(args.signing_key))
     t_wall = time.monotonic()
     print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
           f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")

@@ -71,6 +71,11 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--gust", type=float, default=6.0, metavar="N",
                    help="gust force along z during 'gust' phases (default 6 N, paper 1)")
     p.add_argument("--no-hover-refine", action="store_true", help="keep MOT_THST_HOVER fixed")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing: sign everything sent with this key (32 raw bytes, or "
+                   "a passphrase hashed with SHA-256 as MAVProxy does; timestamp kept in FILE.ts)")
+    p.add_argument("--require-signed", action="store_true",
+                   help="with --signing-key: ignore unsigned or badly signed telemetry (counted)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
 
 
@@ -94,6 +99,7 @@ def options_from_args(args):
         publish=args.publish, heartbeat_timeout_s=args.heartbeat_timeout,
         stale_s=args.stale_timeout, link_timeout_s=args.link_timeout, quiet=args.quiet,
         gust_n=args.gust, hover_refine=not args.no_hover_refine, thrust_expo=args.thrust_expo,
+        signing_key=args.signing_key, require_signed=args.require_signed,
     )
 
 

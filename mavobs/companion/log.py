@@ -10,12 +10,17 @@ Numbers are plain decimals, model frame (NWU, z up), SI.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from mavobs.errors import UserError
 from mavobs.model import state as S
 
 N_DIST = 12
+#: rows are handed to the OS at least this often (wall s): a kill -9 loses at most the last
+#: interval's rows, and the file always ends on a whole row
+FLUSH_S = 1.0
 
 
 def _f(v) -> str:
@@ -43,7 +48,10 @@ class CsvLog:
         cols += [f"u_{n}" for n in S.INPUT_NAMES]
         cols += ["hover_norm", "rx", "out_of_order", "duplicates", "gaps"]
         self.f.write(",".join(cols) + "\n")
+        self.f.flush()
         self.rows = 0
+        self._pending: list[str] = []
+        self._flush_at = time.monotonic() + FLUSH_S
 
     def row(self, loop, m, est, sp) -> None:
         vals = [f"{m.t_us * 1e-6:.6f}", str(m.segment)]
@@ -66,10 +74,33 @@ class CsvLog:
         st = loop.builder.stats
         rx = self.link.stats.rx if self.link is not None else ""
         vals += [str(rx), str(st.out_of_order), str(st.duplicates), str(st.gaps)]
-        self.f.write(",".join(vals) + "\n")
+        self._pending.append(",".join(vals) + "\n")
         self.rows += 1
+        now = time.monotonic()
+        if now >= self._flush_at:
+            self._flush_at = now + FLUSH_S
+            self.flush()
+
+    def tick(self) -> None:
+        """Flush when the interval is over (call it also while no rows come)."""
+        now = time.monotonic()
+        if now >= self._flush_at:
+            self._flush_at = now + FLUSH_S
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the pending rows in one write and hand them to the OS."""
+        if not self._pending:
+            return
+        try:
+            self.f.write("".join(self._pending))
+            self.f.flush()
+        except (OSError, ValueError):
+            pass
+        self._pending.clear()
 
     def close(self) -> None:
+        self.flush()
         try:
             self.f.close()
         except OSError:

@@ -78,6 +78,10 @@ class SessionOptions:
     #: MOT_THST_EXPO for SERVO_OUTPUT_RAW inputs (None: read it in control mode; in monitor mode,
     #: which reads no parameter, ArduCopter's default 0.65)
     thrust_expo: float | None = None
+    #: MAVLink 2 signing key file (32 raw bytes or a passphrase, as MAVProxy); None: unsigned
+    signing_key: str | None = None
+    #: with a key: refuse unsigned telemetry too (counted, in the summary)
+    require_signed: bool = False
 
 
 @dataclass
@@ -102,6 +106,12 @@ class Session:
         self.console = console or Console(quiet=opts.quiet)
         if opts.control and link is None and is_serial_url(opts.url) and not opts.url.startswith("/dev/pts/"):
             pass  # control over a real serial device is explicit (--arm); nothing else to do
+        self.signing_key = None
+        if opts.require_signed and not opts.signing_key:
+            raise UserError("--require-signed needs --signing-key FILE")
+        if opts.signing_key:
+            from mavobs.mavlink.signing import load_key
+            self.signing_key = load_key(opts.signing_key)   # bad file: one line, before anything
         self.vehicle = load_vehicle(opts.vehicle)
         self.observer = make_observer(opts.observer, self.vehicle, mask=opts.mask,
                                       config=opts.observer_config)
@@ -213,6 +223,8 @@ class Session:
                     break
                 self.dispatch(msg)
         self._health()
+        if self.log is not None:
+            self.log.tick()
         self.console.status(lambda: status_text(self.loop, self.meas_rate, self.sp_rate, self.phase_name))
 
     def _health(self) -> None:
@@ -262,6 +274,12 @@ class Session:
             if own_link:
                 self.link = open_link(opts.url, baud=opts.baud, source_system=opts.source_system,
                                       source_component=opts.source_component)
+            if self.signing_key is not None and not self.link.signed:
+                from mavobs.mavlink.signing import TimestampStore
+                self.link.enable_signing(self.signing_key, TimestampStore(opts.signing_key),
+                                         require_signed=opts.require_signed)
+                self.event("MAVLink 2 signing on: everything sent is signed"
+                           + ("; unsigned telemetry is refused" if opts.require_signed else ""))
             if opts.tlog:
                 self.link.start_tlog(opts.tlog)
             self.prepare()
@@ -570,6 +588,13 @@ class Session:
                      f"duplicates {bst.duplicates}, resets {bst.resets}"))
         if self.link is not None:
             rows.append(("link", f"rx {self.link.stats.rx}, tx {self.link.stats.tx}, bad {self.link.stats.bad}"))
+            if self.link.signed:
+                sc = self.link.signing_counts()
+                rej = ", ".join(f"{k[len('rejected_'):]} {v}" for k, v in sc.items()
+                                if k.startswith("rejected_")) or "none"
+                rows.append(("signing", f"signed ok {sc['signed_ok']}, unsigned accepted "
+                             f"{sc['unsigned_accepted']}; refused: {rej}"
+                             + (" (--require-signed)" if self.link.require_signed else "")))
         rows.append(("observer steps", f"{st.observer_steps} (resets {st.observer_resets}, faults {st.observer_faults})"))
         if o.control:
             rows.append(("setpoints sent", str(st.setpoints)))

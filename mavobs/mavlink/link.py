@@ -30,6 +30,10 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
 from mavobs.errors import UserError  # noqa: E402
+from mavobs.mavlink import signing  # noqa: E402
+
+#: the tlog is flushed to the OS at least this often (wall s), so a kill -9 loses at most this
+TLOG_FLUSH_S = 1.0
 
 #: MAV_TYPEs that are not a vehicle (a heartbeat from these is not the autopilot)
 NON_VEHICLE_TYPES = frozenset({
@@ -56,6 +60,8 @@ class LinkStats:
     bad: int = 0
     rx_by_type: dict = field(default_factory=dict)
     tx_by_type: dict = field(default_factory=dict)
+    #: packets refused for their signature, by kind: unsigned, signature, replay, stale
+    sig_rejected: dict = field(default_factory=dict)
 
     def count_rx(self, t: str) -> None:
         self.rx += 1
@@ -96,7 +102,12 @@ class Link:
         self.last_hb_wall: float | None = None
         self._next_hb = 0.0
         self._tlog = None
+        self._tlog_flush_at = 0.0
         self._closed = False
+        self._sign_store = None
+        self._next_sign_save = 0.0
+        self.signed = False
+        self.require_signed = False
         self._wrap_send()
 
     # -- sending ------------------------------------------------------------------------
@@ -118,9 +129,14 @@ class Link:
 
     def tick(self) -> None:
         """Send our HEARTBEAT when due (wall clock, link health only)."""
+        now = self.clock()
+        if self.signed and now >= self._next_sign_save:
+            self._next_sign_save = now + 1.0
+            signing.refresh(self.conn, self._sign_store)
+        if self._tlog is not None and now >= self._tlog_flush_at:
+            self._flush_tlog(now)
         if self.heartbeat_hz <= 0:
             return
-        now = self.clock()
         if now >= self._next_hb:
             self._next_hb = now + 1.0 / self.heartbeat_hz
             try:
@@ -142,6 +158,10 @@ class Link:
                 t = msg.get_type()
                 if t == "BAD_DATA":
                     self.stats.bad += 1
+                    if self.signed:
+                        kind = signing.rejection_kind(str(getattr(msg, "reason", "")))
+                        if kind is not None:
+                            self.stats.sig_rejected[kind] = self.stats.sig_rejected.get(kind, 0) + 1
                     continue
                 self.stats.count_rx(t)
                 self.last_rx_wall = self.clock()
@@ -204,6 +224,37 @@ class Link:
         """Wall seconds since anything was received (inf if never)."""
         return float("inf") if self.last_rx_wall is None else self.clock() - self.last_rx_wall
 
+    # -- signing ------------------------------------------------------------------------
+    def enable_signing(self, key: bytes, store: "signing.TimestampStore | None" = None,
+                       require_signed: bool = False) -> None:
+        """MAVLink 2 signing through pymavlink (:func:`mavobs.mavlink.signing.setup`, hardened
+        against forged timestamps): everything sent is signed with ``key``, the outgoing
+        timestamp is refreshed and persisted in ``store`` about once a second and on close.
+
+        Received packets with a signature must verify (a wrong key, a forgery or a replayed
+        timestamp is refused and counted in ``stats.sig_rejected``). Unsigned packets are
+        accepted unless ``require_signed``; then only an unsigned RADIO_STATUS (a radio, which
+        cannot sign) passes, and unsigned telemetry, commands and heartbeats are refused."""
+
+        def allow(mav, msg_id: int) -> bool:
+            if getattr(mav.signing, "last_failure", None) is not None:
+                return False            # it carried a signature and that signature failed
+            return (not require_signed) or msg_id == 109   # RADIO_STATUS
+
+        signing.setup(self.conn, key, store, allow_unsigned_cb=allow)
+        self._sign_store = store
+        self.signed = True
+        self.require_signed = require_signed
+        if store is not None:
+            store.save(self.conn.mav.signing.timestamp)
+
+    def signing_counts(self) -> dict:
+        """Signed packets accepted, unsigned accepted, and refusals by kind."""
+        sg = self.conn.mav.signing
+        return {"signed_ok": int(getattr(sg, "goodsig_count", 0)),
+                "unsigned_accepted": int(getattr(sg, "unsigned_count", 0)),
+                **{f"rejected_{k}": v for k, v in sorted(self.stats.sig_rejected.items())}}
+
     # -- tlog ---------------------------------------------------------------------------
     def start_tlog(self, path: str) -> None:
         """Record both directions to ``path`` in the tlog format pymavlink reads (a
@@ -221,12 +272,29 @@ class Link:
             self._tlog.write(struct.pack(">Q", usec) + msg.get_msgbuf())
         except (OSError, ValueError):
             self._tlog = None
+            return
+        now = self.clock()
+        if now >= self._tlog_flush_at:
+            self._flush_tlog(now)
+
+    def _flush_tlog(self, now: float) -> None:
+        """Hand the tlog's buffer to the OS (survives a kill -9 of this process)."""
+        self._tlog_flush_at = now + TLOG_FLUSH_S
+        try:
+            self._tlog.f.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
 
     # -- closing ------------------------------------------------------------------------
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
+        if self.signed:
+            try:
+                signing.refresh(self.conn, self._sign_store)
+            except Exception:  # noqa: BLE001 - saving a timestamp must not stop a close
+                pass
         try:
             if self._tlog is not None:
                 self._tlog.close()
