@@ -144,15 +144,28 @@ def vehicle_from_params(base: VehicleParams, table: ParamTable) -> VehicleParams
 #: SIM_MASS or a huge SIM_THR_COEF / SIM_KDT_* drove the fixed-step plant to NaN)
 MIN_HOVER_THROTTLE = 0.05       # = MOT_THST_HOVER's lower bound: at most 20:1 thrust to weight
 MAX_DECAY_PER_STEP = 1.0        # drag and friction decay rate x physics step (RK4 is stable to 2.78)
+#: control authority and gyroscopic coupling: about 12x / 20x beyond the most agile configured
+#: vehicle (smfo2023: 835 rad/s^2 roll, ekbf_smc: Jr wmax / I = 2.8), not a stability proof
+MAX_ANGULAR_ACCEL = 10_000.0    # rad/s^2 at full differential thrust / rotor drag
+MAX_GYRO_RATIO = 50.0           # Jr wmax / min(I), 1/s
 
 
 def check_simulable(v: VehicleParams, dt_s: float) -> None:
-    """Refuse (ValueError, one clear line) a vehicle the fixed-step plant cannot integrate:
-    thrust to weight over 1 / MIN_HOVER_THROTTLE, or a drag / friction time constant shorter
-    than the physics step (decay rate K/m or K/I times dt above MAX_DECAY_PER_STEP)."""
+    """Refuse (ValueError, one clear line) a vehicle the fixed-step plant and 400 Hz loop cannot
+    handle: thrust to weight over 1 / MIN_HOVER_THROTTLE, angular acceleration authority over
+    MAX_ANGULAR_ACCEL, gyroscopic ratio over MAX_GYRO_RATIO, or a drag / friction time constant
+    shorter than the physics step (decay rate K/m or K/I times dt above MAX_DECAY_PER_STEP)."""
     if v.hover_throttle < MIN_HOVER_THROTTLE:
         raise ValueError(f"vehicle hover throttle {v.hover_throttle:.4f} below {MIN_HOVER_THROTTLE} "
                          f"(thrust to weight over {1 / MIN_HOVER_THROTTLE:g}:1)")
+    w2 = v.rotor_speed_max_rad_s ** 2
+    alpha = max(v.arm_m * v.thrust_coeff_n_s2 * w2 / min(v.ixx, v.iyy), 2 * v.drag_coeff_n_m_s2 * w2 / v.izz)
+    if alpha > MAX_ANGULAR_ACCEL:
+        raise ValueError(f"angular acceleration authority {alpha:.3g} rad/s^2 above {MAX_ANGULAR_ACCEL:g} "
+                         "(rotor coefficients too large for the inertia)")
+    if v.rotor_inertia_kg_m2 * v.rotor_speed_max_rad_s / min(v.inertia_kg_m2) > MAX_GYRO_RATIO:
+        raise ValueError(f"rotor inertia {v.rotor_inertia_kg_m2:g} kg m^2 too large for the body inertia "
+                         f"(Jr wmax / I above {MAX_GYRO_RATIO:g})")
     for k in v.trans_drag_n_s_m:
         if k / v.mass_kg * dt_s > MAX_DECAY_PER_STEP:
             raise ValueError(f"translational drag {k:g} N s/m decays faster than the {dt_s * 1e3:g} ms physics step "

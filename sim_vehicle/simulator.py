@@ -82,6 +82,7 @@ class Simulator:
         self._wall_mono0 = time.monotonic()
         self._next_sign_refresh = 0.0
         self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
+        self.faulty = self.faults_out or any(getattr(ln, "faults_in", None) is not None for ln in self.links)
         for ln in self.links:
             ln.now_us = self.link_now_us
             ln.track_attitude = cfg.lockstep and self.faults_out
@@ -146,7 +147,11 @@ class Simulator:
         targets = [link] if link is not None else self.links
         buf = None
         for ln in targets:
-            ln.mav.send(msg)
+            try:
+                ln.mav.send(msg)
+            except struct.error as exc:      # a field out of its wire range: drop, count, go on
+                self._drop("telemetry_error", f"{msg.get_type()} not sent: {exc}")
+                return
             buf = msg.get_msgbuf()
         if buf is None and self.tlog is not None:
             buf = msg.pack(self._tlog_mav)
@@ -431,7 +436,7 @@ class Simulator:
                 # real time: wait for the wall clock; input arriving meanwhile is applied at
                 # the simulated time it arrives
                 event_deadline = deadline = clock.wall_deadline(t_next)
-                if self.faults_out:
+                if self.faulty:
                     d = self._next_link_due_us()   # a delayed packet may come due first
                     if d is not None:
                         deadline = min(deadline, self._wall_mono0 + d * 1e-6)
@@ -444,8 +449,8 @@ class Simulator:
                             self.plant.advance_to(now)
                         self.poll_links(0.0)
                         continue
-                if self.faults_out and event_deadline > time.monotonic():
-                    self.pump_links()
+                if self.faulty and event_deadline > time.monotonic():
+                    self.poll_links(0.0)
                     continue
                 if remaining <= 0:
                     clock.check_behind(t_next)
@@ -459,8 +464,8 @@ class Simulator:
                         self._lockstep_wait()
                 elif att and clock.frame_sent(self.plant.t_us // 1000):
                     self._lockstep_wait()
-            elif self.faults_out:
-                self.pump_links()
+            elif self.faulty:
+                self.poll_links(0.0)
         self.close()
         return 0
 

@@ -68,6 +68,13 @@ MIN_INTERVAL_US = 1000   # up to 1 kHz (>= 200 Hz required)
 EARTH_R = 6378137.0
 
 
+def _i16(v: float) -> int:
+    """Round and saturate to int16 (NaN -> 0)."""
+    if v != v:
+        return 0
+    return int(round(max(-32767.0, min(32767.0, v))))
+
+
 class Telemetry:
     """Message intervals and builders. ``veh`` is the :class:`sim_vehicle.simulator.Simulator`
     (plant, sensors, autopilot, params, home)."""
@@ -215,19 +222,22 @@ class Telemetry:
                                              int(round(gs * 100)), cog, 12)
 
     def _imu_values(self, t_us):
+        """Accelerometer (m/s^2) and gyro (rad/s) in FRD; the int16 messages saturate them at
+        +-32.767 g and +-32.767 rad/s as a real IMU's range does (a ground impact can spike the
+        specific force past that: found by fuzzing, RAW_IMU then failed to pack)."""
         d = self._ned(t_us)
         return d["acc"], d["pqr"]
 
     def _raw_imu(self, t_us):
         acc, pqr = self._imu_values(t_us)
-        a = [int(round(v / 9.80665 * 1000)) for v in acc]
-        g = [int(round(v * 1000)) for v in pqr]
+        a = [_i16(v / 9.80665 * 1000) for v in acc]
+        g = [_i16(v * 1000) for v in pqr]
         return M.MAVLink_raw_imu_message(t_us, *a, *g, 200, 0, -400, 0, 4500)
 
     def _scaled_imu(self, t_us):
         acc, pqr = self._imu_values(t_us)
-        a = [int(round(v / 9.80665 * 1000)) for v in acc]
-        g = [int(round(v * 1000)) for v in pqr]
+        a = [_i16(v / 9.80665 * 1000) for v in acc]
+        g = [_i16(v * 1000) for v in pqr]
         return M.MAVLink_scaled_imu_message(t_us // 1000, *a, *g, 200, 0, -400, 4500)
 
     def _highres_imu(self, t_us):
