@@ -53,10 +53,10 @@ class SimConfig:
 
 
 class Simulator:
-    def __init__(self, cfg: SimConfig, links=(), tlog=None, truth=None, out=sys.stdout, signing=None):
+    def __init__(self, cfg: SimConfig, links=(), tlog=None, truth=None, out=None, signing=None):
         self.cfg = cfg
         self.signing = signing          # sim_vehicle.signed.SignedLinks or None
-        self.out = out
+        self.out = out if out is not None else sys.stdout      # at call time, not import time
         self.sysid = cfg.sysid
         self.home = cfg.home
         self.links = list(links)
