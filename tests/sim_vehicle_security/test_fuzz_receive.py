@@ -118,6 +118,10 @@ def _close():
     yield
     for s in _SIM.values():
         s.close()
+    if "s" in _SIGNED:
+        import shutil
+        _SIGNED["s"].close()
+        shutil.rmtree(_SIGNED["dir"], ignore_errors=True)
 
 
 @SETTINGS
@@ -209,3 +213,51 @@ def test_hostile_setpoints_dropped_or_bounded(name, msg, dropped):
     assert s.finite()
     assert max(abs(x[6]), abs(x[7])) <= math.radians(s.sim.params["ANGLE_MAX"] / 100) + 0.02, x
     assert -s.sim.params["WPNAV_SPEED_DN"] / 100 - 0.3 < x[5] < s.sim.params["WPNAV_SPEED_UP"] / 100 + 0.3, x
+
+
+_SIGNED = {}
+
+
+def signed_flying() -> tuple[InProcSim, mavlink.MAVLink]:
+    import tempfile
+    if "s" not in _SIGNED:
+        d = tempfile.mkdtemp(prefix="mavobs-fuzz-key-")
+        key = os.path.join(d, "key")
+        with open(key, "w") as f:
+            f.write("fuzz passphrase\n")
+        from mavobs.mavlink import signing
+        s = InProcSim("--signing-key", key)
+        client = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        signing.setup(client, signing.load_key(key))
+        s.fly(client)
+        _SIGNED.update(s=s, client=client, dir=d)
+    return _SIGNED["s"], _SIGNED["client"]
+
+
+@SETTINGS
+@given(st.lists(messages, min_size=1, max_size=4), st.integers(0, 2**48 - 1), st.binary(min_size=6, max_size=6),
+       st.integers(0, 255), st.booleans())
+def test_signed_vehicle_accepts_nothing_forged_or_unsigned(msgs, ts, sig, link_id, unsigned):
+    """A signed vehicle fed unsigned packets, or signed-looking ones with any timestamp, link
+    id and a guessed signature: nothing but HEARTBEAT is accepted, nothing crashes, and the
+    genuine client is still heard afterwards (no forged timestamp locks its stream out)."""
+    s, client = signed_flying()
+    other = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    received = s.sim.stats["received"]
+    hb = 0
+    for m in msgs:
+        buf = bytearray(m.pack(other))
+        hb += m.get_type() == "HEARTBEAT"
+        if not unsigned:
+            buf[2] |= mavlink.MAVLINK_IFLAG_SIGNED
+            crc = x25crc(bytes(buf[1:-2]))
+            crc.accumulate(bytes([m.crc_extra]))
+            buf[-2:] = struct.pack("<H", crc.crc)
+            buf += bytes([link_id]) + struct.pack("<IH", ts & 0xFFFFFFFF, ts >> 32) + sig
+        s.feed(bytes(buf))
+    assert s.sim.stats["received"] - received == hb, s.sim.stats
+    check_signed = len(s.sent)
+    s.send(mavlink.MAVLink_param_request_read_message(1, 1, b"GUID_TIMEOUT", -1), client)
+    assert any(b"GUID_TIMEOUT" in b for b in s.sent[check_signed:]), "the genuine client was locked out"
+    s.step(50)
+    assert s.finite() and s.sim.stats.get("handler_error", 0) == 0
