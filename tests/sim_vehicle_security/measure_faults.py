@@ -2,10 +2,11 @@
 
     python tests/sim_vehicle_security/measure_faults.py
 
-For each fault: sim-vehicle --speedup 4 --duration 40 (real time x4, so faults run on wall
-time: 10 s per case; no setpoints; every stream at 20 Hz simulated) sends to a pymavlink client on UDP loopback, which counts what arrives: messages,
-BAD_DATA (failed CRC), ATTITUDE frames out of order and repeated (same time_boot_ms), and the
-longest gap in time_boot_ms. The sim's own counters are printed beside them."""
+For each fault: sim-vehicle --speedup 4 --duration 40 (real time x4, so the faults run on
+wall time: 10 s per case; no setpoints; every stream at 20 Hz simulated) sends to a pymavlink
+client on UDP loopback, which counts what arrives: messages, BAD_DATA (failed CRC), ATTITUDE
+frames out of order and repeated (same time_boot_ms), and the longest gap in time_boot_ms.
+The sim's own counters are printed beside them."""
 
 from __future__ import annotations
 
@@ -70,8 +71,8 @@ def measure(extra):
 
 
 def main():
-    print("| fault | sim sent | client got | BAD_DATA | ATTITUDE out of order | repeated | longest gap ms |"
-          " sim counters |")
+    print("| fault | sim sent | client got | BAD_DATA | ATTITUDE out of order | repeated "
+          "| longest gap ms | sim counters |")
     print("|---|---|---|---|---|---|---|---|")
     for name, extra in CASES:
         n, bad, ooo, rep, gap, f = measure(extra)

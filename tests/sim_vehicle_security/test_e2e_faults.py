@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
+import time
 
 import numpy as np
 import pytest
@@ -68,7 +69,6 @@ def test_takeoff_and_hold_through_20_percent_loss_and_50_ms_jitter(sim_client):
 def stream_setpoints(conn, seconds, pitch_ned, log):
     """Real time: a setpoint every 50 ms of wall time whatever arrives (the worst client),
     logging (wall, time_boot_ms of the newest ATTITUDE, pitch) of what is received."""
-    import time
     t_end = time.monotonic() + seconds
     next_sp = 0.0
     while (now := time.monotonic()) < t_end:
@@ -103,7 +103,6 @@ def test_blackout_levels_the_vehicle_after_guid_timeout_and_it_recovers(sim_clie
     """A 3 s wall blackout both ways (12 s simulated at speedup 4) while the client streams a
     5 degree pitch: the vehicle levels GUID_TIMEOUT (3 s) after the last setpoint it got, and
     tilts again when the link returns."""
-    import time
     truth = tmp_path / "truth.csv"
     sim, conn = sim_client("--speedup", "4", "--blackout", "5:3", "--faults", "both", "--truth", str(truth))
     t0 = time.monotonic()
