@@ -329,9 +329,13 @@ class CompanionLoop:
             self.next_send_us = m.t_us
         if m.t_us < self.next_send_us:
             return None
-        self.next_send_us += self.period_us
-        if self.next_send_us <= m.t_us:
-            self.next_send_us = m.t_us + self.period_us
+        # the next setpoint is due one period (less a quarter, for telemetry stamps that
+        # jitter about the grid) after this one: re-anchored on every send, so after a lost
+        # frame the gap between two setpoints is never shorter than that. A lock-stepped
+        # autopilot estimates our period from our last two setpoints and waits for the frame
+        # one period on (docs/lockstep.md item 3); with a fixed grid a late send followed by an
+        # on-grid one looked like a shorter period and it waited for a frame we never answer.
+        self.next_send_us = m.t_us + self.period_us - self.period_us // 4
         if self.paused_until_us is not None:
             if m.t_us < self.paused_until_us:
                 return self._hover_setpoint(m)
