@@ -279,7 +279,10 @@ class Telemetry:
                    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
                    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
         st = self.veh.stats
-        return M.MAVLink_sys_status_message(sensors, sensors, sensors, 100, 12600, -1, -1,
+        # ArduPilot reports the fence healthy whenever it has not been breached, present or not;
+        # a clear GEOFENCE health bit makes MAVProxy announce a fence breach
+        health = sensors | M.MAV_SYS_STATUS_GEOFENCE
+        return M.MAVLink_sys_status_message(sensors, sensors, health, 100, 12600, -1, -1,
                                             0, min(st.get("bad", 0), 65535), 0, 0, 0, 0)
 
     def _system_time(self, t_us):
