@@ -71,6 +71,10 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--gust", type=float, default=6.0, metavar="N",
                    help="gust force along z during 'gust' phases (default 6 N, paper 1)")
     p.add_argument("--no-hover-refine", action="store_true", help="keep MOT_THST_HOVER fixed")
+    p.add_argument("--no-rate-ff", action="store_true",
+                   help="send no body-rate feed-forward (on a link loss the autopilot keeps "
+                   "rotating by the last one until GUID_TIMEOUT; without it the vehicle holds "
+                   "the last attitude, then levels)")
     p.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing: sign everything sent with this key (32 raw bytes, or "
                    "a passphrase hashed with SHA-256 as MAVProxy does; timestamp kept in FILE.ts)")
@@ -100,6 +104,7 @@ def options_from_args(args):
         stale_s=args.stale_timeout, link_timeout_s=args.link_timeout, quiet=args.quiet,
         gust_n=args.gust, hover_refine=not args.no_hover_refine, thrust_expo=args.thrust_expo,
         signing_key=args.signing_key, require_signed=args.require_signed,
+        rate_ff=not args.no_rate_ff,
     )
 
 

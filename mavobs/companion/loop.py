@@ -58,6 +58,9 @@ class LoopConfig:
     divergence_rate_rad_s: float = 30.0
     rate_ff: bool = True
     thrust_expo: float = 0.0
+    #: telemetry sparser than this (s between accepted ATTITUDEs) is not flown on: a level
+    #: hover setpoint answers it instead (a controller stepped at a few Hz throws the vehicle)
+    max_control_dt_s: float = 0.15
     limits: SetpointLimits = field(default_factory=SetpointLimits)
 
     def __post_init__(self):
@@ -78,6 +81,7 @@ class LoopStats:
     hover_setpoints: int = 0
     skipped_no_position: int = 0
     controller_errors: int = 0
+    sparse_steps: int = 0            # answered with a hover setpoint: telemetry too sparse
     # tracking (measured position - reference) and estimate - autopilot, sums of squares
     track_sq: np.ndarray = field(default_factory=lambda: np.zeros(3))
     track_n: int = 0
@@ -336,6 +340,13 @@ class CompanionLoop:
         # one period on (docs/lockstep.md item 3); with a fixed grid a late send followed by an
         # on-grid one looked like a shorter period and it waited for a frame we never answer.
         self.next_send_us = m.t_us + self.period_us - self.period_us // 4
+        if m.dt_s is not None and m.dt_s > self.config.max_control_dt_s:
+            self.stats.sparse_steps += 1
+            if self.stats.sparse_steps in (1, 10, 100, 1000, 10000):
+                self.on_event(f"telemetry too sparse to fly on ({m.dt_s * 1e3:.0f} ms between "
+                              f"samples at t={m.t_us * 1e-6:.2f} s): level hover setpoint "
+                              f"({self.stats.sparse_steps} so far)")
+            return self._hover_setpoint(m)
         if self.paused_until_us is not None:
             if m.t_us < self.paused_until_us:
                 return self._hover_setpoint(m)

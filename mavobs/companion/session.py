@@ -82,6 +82,9 @@ class SessionOptions:
     signing_key: str | None = None
     #: with a key: refuse unsigned telemetry too (counted, in the summary)
     require_signed: bool = False
+    #: send the controller's body-rate feed-forward (an autopilot keeps applying the last one
+    #: until GUID_TIMEOUT when the link dies: the vehicle drifts)
+    rate_ff: bool = True
 
 
 @dataclass
@@ -121,7 +124,7 @@ class Session:
             self.loop_cfg = LoopConfig(rate_hz=opts.rate_hz, inputs=opts.inputs,
                                        thrust_expo=(ARDUCOPTER_THST_EXPO if opts.thrust_expo is None
                                                     else opts.thrust_expo),
-                                       limits=SetpointLimits())
+                                       limits=SetpointLimits(), rate_ff=opts.rate_ff)
         except ValueError as exc:
             raise UserError(str(exc)) from None
         tel = opts.telemetry_hz or max(100.0, 2.0 * opts.rate_hz)
@@ -138,6 +141,10 @@ class Session:
         self._last_att_wall: float | None = None
         self._stale_reported = False
         self._last_pub_us = 0
+        self._asked_hz = 0.0
+        self._slow_run = 0
+        self._last_rerequest = 0.0
+        self.rerequests = 0
         self.guard: rq.ParamGuard | None = None
         self.log: CsvLog | None = None
         self.loop: CompanionLoop | None = None
@@ -205,6 +212,7 @@ class Session:
                 self._stale_reported = False
             self._last_att_wall = now
             self.meas_rate.add(loop.last_meas.t_us * 1e-6)
+            self._rate_watchdog()
             self._publish()
         if sp is not None:
             send_setpoint(self.link, sp)
@@ -326,13 +334,37 @@ class Session:
         not yet lock-stepped to our setpoints (sim_vehicle free-running) would otherwise flood
         the link faster than it can be read."""
         hz = self.telemetry_hz if hz is None else hz
-        rates = {"LOCAL_POSITION_NED": hz, "ATTITUDE": hz, "SERVO_OUTPUT_RAW": hz,
-                 "GLOBAL_POSITION_INT": min(hz, 10.0), "ATTITUDE_TARGET": min(hz, 10.0)}
+        rates = self._rates(hz)
+        self._asked_hz = hz
         how = rq.request_telemetry(self.link, rates, on_other=self.dispatch)
         if not quiet:
             self.event(f"telemetry requested at {hz:g} Hz ("
                        + ("SET_MESSAGE_INTERVAL" if how == "interval" else
                           "REQUEST_DATA_STREAM: SET_MESSAGE_INTERVAL was refused") + ")")
+
+    @staticmethod
+    def _rates(hz: float) -> dict:
+        return {"LOCAL_POSITION_NED": hz, "ATTITUDE": hz, "SERVO_OUTPUT_RAW": hz,
+                "GLOBAL_POSITION_INT": min(hz, 10.0), "ATTITUDE_TARGET": min(hz, 10.0)}
+
+    def _rate_watchdog(self) -> None:
+        """While flying, telemetry far slower than asked for (a request or its ack lost on a
+        lossy link, an autopilot that rebooted) is asked for again, at most once a second."""
+        m = self.loop.last_meas
+        if not self.loop.controlling or m is None or m.dt_s is None or not self._asked_hz:
+            self._slow_run = 0
+            return
+        if m.dt_s <= 2.5 / self._asked_hz:
+            self._slow_run = 0
+            return
+        self._slow_run += 1
+        now = time.monotonic()
+        if self._slow_run >= 3 and now - self._last_rerequest > 1.0:
+            self._last_rerequest = now
+            self.rerequests += 1
+            self.event(f"telemetry at {1.0 / m.dt_s:.0f} Hz, {self._asked_hz:g} Hz asked for: "
+                       "asked again")
+            rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
 
     def _wait_position(self) -> None:
         """Wait for every measured channel (a real ArduCopter sends no position until its
@@ -457,8 +489,19 @@ class Session:
         res = rq.command_long(self.link, mavlink2.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, 0, 0, alt),
                               on_other=self.dispatch)
         if res != mavlink2.MAV_RESULT_ACCEPTED:
-            why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
-            raise rq.RequestError(f"autopilot refused take-off ({why})")
+            # on a lossy link the first ack may be lost and the resent take-off refused
+            # ("not landed": it is already climbing): the climb decides
+            def climbing():
+                m = self.loop.last_meas
+                return m is not None and m.values[S.Z] - z0 > 0.2
+            try:
+                self.pump_until(climbing, 3.0, "climb")
+            except UserError:
+                why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
+                raise rq.RequestError(f"autopilot refused take-off ({why})") from None
+            self.event("take-off answered "
+                       + ("nothing" if res is None else rq.RESULT_TEXT.get(res, str(res)))
+                       + " but the vehicle climbs (a resent command after a lost ack)")
         self.event(f"taking off to {alt:g} m")
 
         def up():

@@ -87,11 +87,13 @@ def command_long(link, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: fl
 
 
 def set_message_interval(link, msg_id: int, rate_hz: float, timeout_s: float = 1.0,
-                         on_other=None) -> bool:
-    """MAV_CMD_SET_MESSAGE_INTERVAL for one message; True when ACCEPTED."""
+                         on_other=None, retries: int = 3) -> bool:
+    """MAV_CMD_SET_MESSAGE_INTERVAL for one message; True when ACCEPTED. Resent while
+    unanswered (on a lossy link the ack is lost as often as the request; repeating it is
+    harmless)."""
     interval_us = -1 if rate_hz <= 0 else int(round(1e6 / rate_hz))
     res = command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
-                       timeout_s=timeout_s, on_other=on_other, retries=1)
+                       timeout_s=timeout_s, on_other=on_other, retries=retries)
     return res == mavlink2.MAV_RESULT_ACCEPTED
 
 
@@ -106,6 +108,17 @@ def request_data_streams(link, rates_hz: dict[str, float]) -> None:
     for s, hz in groups.items():
         link.mav.request_data_stream_send(link.target_system or 0, link.target_component or 0,
                                           s, max(1, int(round(hz))), 1)
+
+
+def send_telemetry_request(link, rates_hz: dict[str, float]) -> None:
+    """Ask again without waiting for anything (a watchdog's repeat): SET_MESSAGE_INTERVAL for
+    each message and REQUEST_DATA_STREAM for their groups."""
+    for name, hz in rates_hz.items():
+        msg_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")
+        link.mav.command_long_send(link.target_system or 0, link.target_component or 0,
+                                   mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id),
+                                   float(-1 if hz <= 0 else int(round(1e6 / hz))), 0, 0, 0, 0, 0)
+    request_data_streams(link, rates_hz)
 
 
 def request_telemetry(link, rates_hz: dict[str, float], timeout_s: float = 1.0,

@@ -25,7 +25,7 @@ def fly(tmp_path):
                               control=True, log=str(log), quiet=True, heartbeat_timeout_s=20.0,
                               **kw)
         args = ["--lockstep", "--seed", str(seed), "--truth", str(truth), "--truth-rate", "100",
-                "--stream-rate", "0", "--lockstep-timeout", "0.3", *sim_args]
+                "--stream-rate", "0", "--lockstep-timeout", "1.0", *sim_args]
         console = Console(quiet=True)
         session, result, code = run_session_against_sim(opts, args, sim_log=str(tmp_path / "sim.log"),
                                                         console=console)

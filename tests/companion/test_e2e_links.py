@@ -236,12 +236,15 @@ def test_ctrl_c_in_control_mode_lands_and_disarms(tmp_path):
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             lines = []
-            deadline = time.monotonic() + 40
-            while time.monotonic() < deadline:
+            deadline = time.monotonic() + 90      # generous: numba compiles in the child under load
+            flying = False
+            while time.monotonic() < deadline and p.poll() is None:
                 ln = p.stdout.readline()
                 lines.append(ln)
                 if "mission phase hold" in ln:
+                    flying = True
                     break
+            assert flying, "".join(lines)
             time.sleep(0.5)
             p.send_signal(signal.SIGINT)
             out, err = p.communicate(timeout=60)

@@ -1,0 +1,100 @@
+"""The companion under link faults injected by sim_vehicle itself (``--loss --jitter
+--blackout``, seeded, in simulated time under lock-step): it keeps estimating on time_boot_ms,
+recognises reordered packets, bounds its setpoints, stops sending while telemetry is away and
+picks the vehicle up again. Scored against the emulator's truth."""
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from mavobs.companion.score import read_csv
+from mavobs.model import state as S
+
+pytestmark = pytest.mark.e2e
+
+# stated bounds under 20 % loss + 50 ms jitter (hgo + backstepping, hold 3 s then helix 5 s),
+# measured over seeds 3 and others at about half of these: tracking RMS of the true position
+# per phase and axis, estimate RMS, worst true tilt while the companion flies (the setpoint tilt
+# limit is 35 degrees; the autopilot's attitude loop overshoots it by a few degrees when the
+# jitter-noisy rate estimates keep the controller on its bound), worst distance from the
+# reference.
+LOSSY_TRACK_M = {"hold": 0.08, "helix": 0.15}
+LOSSY_EST_POS_M = 0.05
+LOSSY_MAX_TILT_DEG = 50.0
+LOSSY_MAX_DEV_M = 0.4
+
+
+def _tilt_deg(phi, theta):
+    return np.degrees(np.arccos(np.clip(np.cos(phi) * np.cos(theta), -1, 1)))
+
+
+def test_20_percent_loss_and_50_ms_jitter_vehicle_stays_within_bounds(fly, tmp_path):
+    f = fly("hgo", "backstepping", mission="hold@3+helix@5", telemetry_hz=50.0,
+            sim_args=("--loss", "0.2", "--jitter", "50"))
+    assert f.result.exit_code == 0 and "landed and disarmed" in f.events, f.events
+    b = f.session.loop.builder.stats
+    st = f.session.loop.stats
+    assert b.out_of_order > 20                       # the jitter reordered ATTITUDEs: recognised
+    assert st.setpoints > 250 and st.control_faults == 0, f.events
+    tr = f.score.phase_track
+    for phase, bound in LOSSY_TRACK_M.items():
+        assert np.all(tr[phase] < bound), (phase, tr[phase])
+    assert np.max(f.score.est_rms[S.POS]) < LOSSY_EST_POS_M, f.score.est_rms
+    sel = f.score.controlled
+    tx = f.score.truth[sel]
+    assert np.max(_tilt_deg(tx[:, S.PHI], tx[:, S.THETA])) < LOSSY_MAX_TILT_DEG
+    dev = np.linalg.norm(tx[:, S.POS] - f.score.ref[sel], axis=1)
+    assert np.nanmax(dev) < LOSSY_MAX_DEV_M, np.nanmax(dev)
+    log = read_csv(str(tmp_path / "log_hgo_backstepping.csv"))
+    assert np.all(np.isfinite(log["x_vx"]))          # kept estimating throughout
+
+
+BLACKOUT = (20.0, 5.0)     # sim_vehicle --blackout START:LEN, telemetry time
+GUID_TIMEOUT_S = 3.0
+BLACKOUT_DRIFT_M = 35.0
+
+
+def _setpoint_times(path):
+    log = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
+    out = []
+    while True:
+        m = log.recv_match(type="SET_ATTITUDE_TARGET")
+        if m is None:
+            return np.array(out)
+        out.append(m.time_boot_ms * 1e-3)
+
+
+def test_5_s_blackout_levels_the_vehicle_and_the_companion_recovers(fly, tmp_path):
+    b0, blen = BLACKOUT
+    b1 = b0 + blen
+    tlog = tmp_path / "sim.tlog"
+    f = fly("hgo", "backstepping", mission="hold@30", telemetry_hz=50.0,
+            sim_args=("--blackout", f"{b0:g}:{blen:g}", "--tlog", str(tlog)))
+    assert f.result.exit_code == 0 and "landed and disarmed" in f.events, f.events
+    t0 = f.result.control_t0_s
+    assert t0 is not None and t0 + 2.0 < b0 < b1 + 4.0 < t0 + 30.0, (t0, "blackout not inside the hold")
+    ev = " | ".join(f.events)
+    assert "telemetry stale" in ev and "telemetry gap" in ev and "control resumed" in ev, ev
+    sp = _setpoint_times(tlog)
+    assert not np.any((sp > b0 + 0.05) & (sp < b1)), "setpoints sent without telemetry"
+    assert np.sum((sp > b1 + 1.5) & (sp < t0 + 30.0)) > 100, "companion did not take the vehicle back"
+    truth = read_csv(str(tmp_path / "truth_hgo_backstepping.csv"))
+    t = truth["t_s"]
+    lev = (t > b0 + GUID_TIMEOUT_S + 0.5) & (t < b1)
+    assert lev.sum() > 50
+    assert np.max(_tilt_deg(truth["phi"][lev], truth["theta"][lev])) < 3.0   # levelled
+    # recovered: the companion flies the vehicle back and holds it on the hold point. (While
+    # the link is dark the autopilot keeps applying the last setpoint's body-rate feed-forward
+    # until GUID_TIMEOUT, so the vehicle drifts: 18-24 m measured with the default feed-forward,
+    # under 1 m with --no-rate-ff; the bound below states that.)
+    end = f.score.controlled & (f.score.t > t0 + 30.0 - 1.0)
+    assert end.sum() > 25
+    err = np.linalg.norm(f.score.truth[end][:, S.POS] - f.score.ref[end], axis=1)
+    assert np.nanmax(err) < 0.15, np.nanmax(err)
+    whole = (t > t0) & (t < t0 + 30.0)
+    hold = np.nanmedian(f.score.ref[f.score.controlled], axis=0)
+    pos = np.c_[truth["x"][whole], truth["y"][whole], truth["z"][whole]]
+    assert np.max(np.linalg.norm(pos - hold, axis=1)) < BLACKOUT_DRIFT_M
+    assert math.isfinite(f.score.track_rms[2])
