@@ -126,6 +126,14 @@ DENSER_MIN_COUNT = 10
 VZ_SIGN_MIN_M_S = 0.5
 VZ_SIGN_MAX_DT_S = 2.0
 VZ_SIGN_VOTES = 5
+#: until the vote has latched either way, a fix with |vz| over VZ_PROVISIONAL_M_S whose
+#: altitude changed by more than VZ_PROVISIONAL_M over the last VZ_SIGN_WINDOW_S gets the sign
+#: that change shows; a LOCAL_POSITION_NED (NED by the spec) within ALIGN_MAX_MS moving faster
+#: than VZ_SIGN_MIN_M_S votes too (VZ_LOCAL_WEIGHT votes each)
+VZ_PROVISIONAL_M_S = 0.2
+VZ_PROVISIONAL_M = 0.05
+VZ_SIGN_WINDOW_S = 1.0
+VZ_LOCAL_WEIGHT = 3
 DENSER_RATIO = 1.5
 #: a LOCAL_POSITION_NED within this many ms after a GLOBAL_POSITION_INT measures their offset
 ALIGN_MAX_MS = 500
@@ -170,6 +178,8 @@ class MeasurementBuilder:
         self._n_global = 0
         self._last_alt_m: float | None = None
         self._vz_votes = 0
+        self._vz_local_voted_ms: int | None = None   # the LOCAL_POSITION_NED that last voted
+        self._alt_hist: list[tuple[int, float]] = []   # (time_boot_ms, alt m) over the window
         self._g2l: np.ndarray | None = None   # local - global position offset (NWU, m)
         self._g2l_active: np.ndarray | None = None   # the offset applied during a fallback
         self.stats = TelemetryStats()
@@ -284,11 +294,13 @@ class MeasurementBuilder:
             if abs(jump) > DATUM_JUMP_M:   # datum change, not motion: keep the position continuous
                 self._origin = (self._origin[0], self._origin[1], self._origin[2] + jump)
                 self.stats.datum_jumps += 1
+                self._alt_hist.clear()
             elif 0.0 < dt <= VZ_SIGN_MAX_DT_S and not self.stats.global_vz_flipped:
                 self._vote_vz_sign((alt - self._last_alt_m) / dt, -m.vz * 0.01)
                 if self.stats.global_vz_flipped:
                     vz_down = -vz_down
         self._last_alt_m = alt
+        vz_down = self._provisional_vz_down(m.time_boot_ms, alt, vz_down)
         lat0, lon0, alt0 = self._origin
         north = math.radians(lat - lat0) * EARTH_RADIUS_M
         east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
@@ -312,14 +324,45 @@ class MeasurementBuilder:
                 self.stats.aligned_fallbacks += 1
             self._set_pos(pv, "global")
 
-    def _vote_vz_sign(self, climb_alt_m_s: float, climb_spec_m_s: float) -> None:
+    def _provisional_vz_down(self, t_ms: int, alt_m: float, vz_down: float) -> float:
+        """vz (down, m/s) of a fix while the sign vote is open: a log that sends vz positive
+        up would otherwise give the wrong sign for the first seconds of each first climb
+        (SITL fixture, 71.3-72.3 s: reference -0.4..-1.5 m/s while climbing at that rate).
+        A LOCAL_POSITION_NED moving fast within ALIGN_MAX_MS votes (VZ_LOCAL_WEIGHT); then
+        the sign that the altitude change over VZ_SIGN_WINDOW_S shows is used when vz and
+        that change are both clear (VZ_PROVISIONAL_M_S, VZ_PROVISIONAL_M), else the spec's."""
+        hist = self._alt_hist
+        if hist and t_ms <= hist[-1][0]:
+            hist.clear()                       # a reboot: start again
+        hist.append((t_ms, alt_m))
+        while len(hist) > 2 and t_ms - hist[1][0] >= VZ_SIGN_WINDOW_S * 1000:
+            hist.pop(0)
+        if self.stats.global_vz_flipped or self._vz_votes >= VZ_SIGN_VOTES:
+            return vz_down
+        lp = self._local_pos
+        if lp is not None and self._local_ms is not None and self._local_ms != self._vz_local_voted_ms \
+                and abs(t_ms - self._local_ms) <= ALIGN_MAX_MS:
+            up_local = float(lp[5])            # NWU: up positive
+            if abs(up_local) >= VZ_SIGN_MIN_M_S and abs(vz_down) >= VZ_SIGN_MIN_M_S:
+                self._vz_local_voted_ms = self._local_ms
+                self._vote_vz_sign(up_local, -vz_down, VZ_LOCAL_WEIGHT)
+                if self.stats.global_vz_flipped:
+                    return -vz_down
+        if self._vz_votes >= VZ_SIGN_VOTES:
+            return vz_down
+        rise_m = alt_m - hist[0][1]
+        if abs(vz_down) >= VZ_PROVISIONAL_M_S and abs(rise_m) >= VZ_PROVISIONAL_M and rise_m * -vz_down < 0:
+            return -vz_down                    # the altitude moves against the spec's sign
+        return vz_down
+
+    def _vote_vz_sign(self, climb_alt_m_s: float, climb_spec_m_s: float, weight: int = 1) -> None:
         """GLOBAL_POSITION_INT.vz is positive down (MAVLink spec); some autopilots (ArduCopter
         3.2/3.3 in both fixtures) sent it positive up. While climbing or sinking clearly, vote
         on whether the altitude's own rate agrees with the spec's sign; VZ_SIGN_VOTES more
         disagreeing than agreeing votes latch the flip (``global_vz_flipped``)."""
         if abs(climb_alt_m_s) < VZ_SIGN_MIN_M_S or abs(climb_spec_m_s) < VZ_SIGN_MIN_M_S:
             return
-        self._vz_votes += 1 if climb_alt_m_s * climb_spec_m_s > 0 else -1
+        self._vz_votes += weight if climb_alt_m_s * climb_spec_m_s > 0 else -weight
         if self._vz_votes <= -VZ_SIGN_VOTES:
             self.stats.global_vz_flipped = True
 
