@@ -5,6 +5,7 @@ pymavlink."""
 import math
 
 import numpy as np
+import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavobs.mavlink.measurement import DATUM_JUMP_M, MeasurementBuilder
@@ -130,3 +131,44 @@ def test_a_fallback_to_global_position_keeps_the_local_frame():
         m = b.feed(att(t + 30))
     assert m.position_source == "global"
     assert abs(m.values[S.X] - 5.0) < 1e-3 and b.stats.aligned_fallbacks > 0
+
+
+def _climb_start(builder, vz_sign, local=False):
+    """Hover for 2 s, then a climb accelerating at 1 m/s^2, fixes at 5 Hz; vz reported with
+    ``vz_sign`` (+1: the spec's positive down); optionally a LOCAL_POSITION_NED (NED) after
+    each fix. Returns (true climb rate, reported NWU vz) of every fix after the first."""
+    out, alt, v = [], 0.0, 0.0
+    for k in range(25):
+        t = 1000 + 200 * k
+        if k >= 10:
+            v += 0.2
+            alt += v * 0.2
+        builder.feed(gpi(t, int(alt * 1000), vz_cm_s=int(round(vz_sign * -v * 100))))
+        if local:
+            builder.feed(_wire(mavlink.MAVLink_local_position_ned_message(
+                t + 20, 0.0, 0.0, -alt, 0.0, 0.0, -v)))
+        m = builder.feed(att(t + 30))
+        if k:
+            out.append((v, m.values[S.VZ]))
+    return out
+
+
+def test_the_first_seconds_of_a_climb_get_the_right_vz_sign():
+    """SITL fixture, 71.3-72.3 s: vz sent positive up gave a reference of -0.4..-1.5 m/s while
+    climbing at that rate, until five clear votes latched the flip. The altitude change over
+    the last second decides the sign meanwhile (once it exceeds 5 cm: from the second climbing
+    fix here), and a LOCAL_POSITION_NED votes."""
+    for local in (False, True):
+        b = MeasurementBuilder(sysid=1, position_source="global")
+        for v, vz in _climb_start(b, -1, local=local):
+            if v > 0.3:
+                assert vz == pytest.approx(v, abs=1e-9), (local, v, vz)
+        assert b.stats.global_vz_flipped                 # and the vote latches it
+
+
+def test_a_climb_following_the_spec_keeps_the_spec_sign():
+    for local in (False, True):
+        b = MeasurementBuilder(sysid=1, position_source="global")
+        for v, vz in _climb_start(b, +1, local=local):
+            assert vz == pytest.approx(v, abs=1e-9)
+        assert not b.stats.global_vz_flipped
