@@ -22,7 +22,9 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
   from it, the global position is shifted by the local - global offset measured last, until
   local is used again, so the fallback does not step the position by the two frames'
   difference (counted as ``aligned_fallbacks``). A log that is global from the start is not
-  shifted.
+  shifted. ``source_switches`` counts genuine switches: the segment's first
+  LOCAL_POSITION_NED taking over from GLOBAL_POSITION_INT (which often arrives first) is
+  start-up, not counted.
 - GLOBAL_POSITION_INT.vz is positive down by the spec; a log whose altitude rises while vz
   is positive (ArduCopter 3.2/3.3 sent it positive up) is detected by a vote over clear climbs
   and sinks and the sign is flipped from then on (``global_vz_flipped``).
@@ -262,7 +264,8 @@ class MeasurementBuilder:
         if self.position_source == "local" or (
                 self.position_source == "auto" and not self._global_denser()):
             self._g2l_active = None
-            self._set_pos(pv, "local")
+            # the segment's first local fix taking over from global is start-up, not a switch
+            self._set_pos(pv, "local", count_switch=self._n_local > 1)
 
     def _on_global(self, m) -> None:
         if not _finite(m.lat, m.lon, m.alt, m.vx, m.vy, m.vz):
@@ -369,8 +372,8 @@ class MeasurementBuilder:
     def _global_denser(self) -> bool:
         return self._n_global >= DENSER_MIN_COUNT and self._n_global > DENSER_RATIO * self._n_local
 
-    def _set_pos(self, pv: np.ndarray, src: str) -> None:
-        if self._src != "none" and src != self._src:
+    def _set_pos(self, pv: np.ndarray, src: str, count_switch: bool = True) -> None:
+        if count_switch and self._src != "none" and src != self._src:
             self.stats.source_switches += 1
         self._values[S.POS] = pv[:3]
         self._values[S.VEL] = pv[3:]
