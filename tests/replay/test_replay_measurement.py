@@ -172,3 +172,22 @@ def test_a_climb_following_the_spec_keeps_the_spec_sign():
         for v, vz in _climb_start(b, +1, local=local):
             assert vz == pytest.approx(v, abs=1e-9)
         assert not b.stats.global_vz_flipped
+
+
+def test_local_taking_over_at_start_up_is_not_a_switch():
+    """A clean sim log: GLOBAL_POSITION_INT arrives before the first LOCAL_POSITION_NED, which
+    then takes over at once; that was reported as 'position source switched 1 times'."""
+    b = MeasurementBuilder(sysid=1)
+    b.feed(gpi(1000, 0))
+    assert b.feed(att(1010)).position_source == "global"
+    for k in range(1, 30):
+        t = 1000 + 100 * k
+        b.feed(lpn(t))
+        b.feed(gpi(t + 1, 0))
+        m = b.feed(att(t + 2))
+    assert m.position_source == "local" and b.stats.source_switches == 0
+    for k in range(30, 50):                   # local stops: a genuine switch to global
+        t = 1000 + 100 * k
+        b.feed(gpi(t + 1, 0))
+        m = b.feed(att(t + 2))
+    assert m.position_source == "global" and b.stats.source_switches == 1
