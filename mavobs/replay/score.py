@@ -9,7 +9,10 @@ e = estimate - reference, sample means over ATTITUDE samples (not resampled to a
 
 BQR (paper 4, Table 3): per channel, the observer whose MSE and SPM are both the smaller
 ("none" if no observer wins both); and over the velocity block and the rate block (MSE and SPM
-summed over the three channels of the block, same units).
+summed over the three channels of the block, same units). An observer that measures a channel
+(smco, smfo run with every state measured) is scored there on its own input, the autopilot's
+estimate: it is left out of that channel's BQR comparison (and of a block's when it measures
+any channel of it), and the table says so (``excluded``).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ class Score:
     mse: np.ndarray
     fpm: np.ndarray
     spm: np.ndarray
+    measured: tuple[str, ...] = ()     # scored channels it measures (its own input there)
 
 
 def scorable(rep: Replay) -> tuple[np.ndarray, list[int]]:
@@ -71,17 +75,22 @@ def score(rep: Replay) -> tuple[list[Score], dict[str, str]]:
             for k, f in (("rms", metrics.rms), ("mse", metrics.mse), ("fpm", metrics.fpm),
                          ("spm", metrics.spm)):
                 vals[k][jj_ok] = f(est, ref)
-        scores.append(Score(r.name, int(ok.sum()), vals["rms"], vals["mse"], vals["fpm"], vals["spm"]))
+        meas = () if r.mask is None else tuple(S.STATE_NAMES[c] for c in chans if r.mask[c])
+        scores.append(Score(r.name, int(ok.sum()), vals["rms"], vals["mse"], vals["fpm"], vals["spm"],
+                            measured=meas))
     verdict: dict[str, str] = {}
     if scores and ok.any():
         for c in chans:
             j = ch.index(c)
-            verdict[S.STATE_NAMES[c]] = metrics.bqr({s.name: (s.mse[j], s.spm[j]) for s in scores})
+            cand = {s.name: (s.mse[j], s.spm[j]) for s in scores if S.STATE_NAMES[c] not in s.measured}
+            verdict[S.STATE_NAMES[c]] = metrics.bqr(cand) if cand else "none"
         for block, cols in BLOCKS.items():
             if all(c in chans for c in cols):
                 jj = [ch.index(c) for c in cols]
-                verdict[block] = metrics.bqr({s.name: (float(s.mse[jj].sum()), float(s.spm[jj].sum()))
-                                              for s in scores})
+                names = {S.STATE_NAMES[c] for c in cols}
+                cand = {s.name: (float(s.mse[jj].sum()), float(s.spm[jj].sum()))
+                        for s in scores if not names & set(s.measured)}
+                verdict[block] = metrics.bqr(cand) if cand else "none"
     return scores, verdict
 
 
@@ -98,4 +107,8 @@ def table_lines(scores: list[Score], verdict: dict[str, str]) -> list[str]:
     if verdict:
         out.append("BQR (paper 4: smaller MSE and SPM): " +
                    ", ".join(f"{k} {v}" for k, v in verdict.items()))
+        for s in scores:
+            if s.measured:
+                out.append(f"BQR excluded {s.name} on {', '.join(s.measured)}: it measures them "
+                           f"(scored on its own input: filtering, not estimation)")
     return out

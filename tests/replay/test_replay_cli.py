@@ -283,3 +283,16 @@ def test_random_corruption_is_counted_never_fatal(tmp_path, seed):
     assert d.bad > 50 and d.decoded > 500 and d.crc_fail_total > 0
     assert res.replay.idx.size > 10
     assert all(r.errors == 0 for r in res.replay.runs)
+
+
+def test_bqr_leaves_out_an_observer_scored_on_its_own_input():
+    """smfo measures every state (C = I12): scored against the autopilot's estimate it gets
+    its own input back, and BQR used to crown it on every channel."""
+    from mavobs.replay.score import table_lines
+    res = replay_file(SIM20, ["smfo", "hgo"], VEHICLE, t_to=8, progress=False)
+    assert res.scores[0].measured == ("vx", "vy", "vz", "dphi", "dtheta", "dpsi")
+    assert res.scores[1].measured == ()
+    assert "smfo" not in res.verdict.values() and res.verdict["velocity"] == "hgo"
+    assert any(line.startswith("BQR excluded smfo on vx") for line in table_lines(res.scores, res.verdict))
+    only = replay_file(SIM20, ["smfo"], VEHICLE, t_to=8, progress=False)
+    assert set(only.verdict.values()) == {"none"}
