@@ -287,7 +287,7 @@ class Session:
                 self.link.enable_signing(self.signing_key, TimestampStore(opts.signing_key),
                                          require_signed=opts.require_signed)
                 self.event("MAVLink 2 signing on: everything sent is signed"
-                           + ("; unsigned telemetry is refused" if opts.require_signed else ""))
+                           + ("; unsigned telemetry is dropped" if opts.require_signed else ""))
             if opts.tlog:
                 self.link.start_tlog(opts.tlog)
             self.prepare()
