@@ -85,8 +85,6 @@ def run(args) -> int:
         vehicle = load_vehicle(args.vehicle)
     except ConfigError as exc:
         raise UserError(f"--vehicle: {exc}") from None
-    if args.t_from is not None and args.t_to is not None and args.t_to <= args.t_from:
-        raise UserError(f"--to {args.t_to} must be after --from {args.t_from}")
     if args.thrust_expo is not None and not 0.0 <= args.thrust_expo <= 1.0:
         raise UserError(f"--thrust-expo {args.thrust_expo}: choose 0..1")
     if args.gap <= 0:

@@ -6,14 +6,17 @@ usable, with every kind of damage found.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
+
+import numpy as np
 
 from mavobs.model.params import VehicleParams
 from mavobs.replay.collect import POS_NAMES, Collector, Track, select_track
 from mavobs.replay.damage import Damage
-from mavobs.replay.reader import read_tlog
-from mavobs.replay.run import Replay, describe_inputs, replay_track
+from mavobs.replay.reader import ReplayError, read_tlog
+from mavobs.replay.run import Replay, describe_inputs, replay_track, time_axis
 from mavobs.replay.score import Score, score, table_lines
 
 #: show a progress bar for files larger than this (and only on a terminal: tqdm decides)
@@ -68,6 +71,7 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
         if bar is not None:
             bar.close()
     track = select_track(col.tracks(), path, sysid)
+    check_window(track, path, t_from, t_to)
     obar = _progress_bar(path, size, progress, total=track.n * len(observers), unit="step",
                          desc=f"{os.path.basename(path)}: {','.join(observers)}")
     try:
@@ -79,6 +83,36 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
             obar.close()
     scores, verdict = score(rep)
     return FileResult(path, dmg, track, rep, scores, verdict, dmg.records)
+
+
+def _fmt_s(v: float | None) -> str:
+    return f"{v:g}"
+
+
+def check_window(track: Track, path: str, t_from: float | None, t_to: float | None) -> None:
+    """One clear ReplayError, naming the log's autopilot-time range, for a ``--from/--to``
+    that is not a finite number, ends before it starts, or selects no sample of the log."""
+    t = time_axis(track)
+    span = float(t[-1]) if t.size else 0.0
+    tb = track.t_us // 1000
+    have = (f"{path} covers autopilot time 0 .. {span:.1f} s from its first sample "
+            f"(time_boot_ms {int(tb[0])} .. {int(tb[-1])}"
+            + (f", {track.stats.resets + 1} segments" if track.stats.resets else "") + ")"
+            if t.size else f"{path} has no sample")
+    for opt, v in (("--from", t_from), ("--to", t_to)):
+        if v is not None and not math.isfinite(v):
+            raise ReplayError(f"{opt} {_fmt_s(v)}: give a finite number of seconds; {have}")
+    if t_from is not None and t_to is not None and t_to <= t_from:
+        raise ReplayError(f"--to {_fmt_s(t_to)} must be after --from {_fmt_s(t_from)}; {have}")
+    sel = np.ones(t.size, dtype=bool)
+    if t_from is not None:
+        sel &= t >= t_from
+    if t_to is not None:
+        sel &= t <= t_to
+    if (t_from is not None or t_to is not None) and not sel.any():
+        opts = " ".join(f"{o} {_fmt_s(v)}" for o, v in (("--from", t_from), ("--to", t_to))
+                        if v is not None)
+        raise ReplayError(f"{opts}: no sample in that window; {have}")
 
 
 def summary_lines(res: FileResult) -> list[str]:
