@@ -3,7 +3,8 @@ recorded tlogs and compare them with the autopilot's own estimate (issue 5).
 
 Prints, per file, the damage found and how much of the log was usable, the inputs used, and a
 table of RMS, MSE, FPM, SPM per observer with the BQR verdict; optionally a CSV (--out) and a
-PNG (--plot; with several files one PNG per file, named PLOT-<file stem>.png).
+plot (--plot; the extension picks the format; with several files one plot per file, named
+PLOT-<file stem>.<ext>, as --help and the output line say).
 """
 
 from __future__ import annotations
@@ -30,8 +31,13 @@ def add_parser(sub) -> None:
                    help=f"vehicle model (configs/vehicles name or TOML; default {DEFAULT_VEHICLE})")
     p.add_argument("--sysid", type=int, default=None, metavar="N",
                    help="the vehicle's MAVLink system id (needed when the log holds several)")
-    p.add_argument("--out", default=None, metavar="FILE.csv", help="write the CSV here")
-    p.add_argument("--plot", default=None, metavar="FILE.png", help="write the PNG plot here")
+    p.add_argument("--out", default=None, metavar="FILE.csv",
+                   help="write the CSV here (one CSV for all the logs, a 'file' column names each)")
+    p.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="write the plot here; the extension picks the format (png, pdf, svg, jpg, "
+                   "... as matplotlib supports). With several logs, one plot per log named "
+                   "FILE-<log name without .tlog>.png (e.g. --plot r.png a.tlog b.tlog writes "
+                   "r-a.png and r-b.png)")
     p.add_argument("--from", dest="t_from", type=float, default=None, metavar="S",
                    help="start at S seconds of autopilot time from the first sample")
     p.add_argument("--to", dest="t_to", type=float, default=None, metavar="S",
@@ -75,6 +81,54 @@ def _plot_path(plot: str, path: str, several: bool) -> Path:
     return p.with_name(f"{p.stem}-{Path(path).stem}{p.suffix or '.png'}") if several else p
 
 
+def _check_plot_format(plot: str) -> None:
+    """One clear error, before the long work, for an extension matplotlib cannot write (it
+    raised a ValueError traceback after the whole run): a tiny figure is saved in that format."""
+    import io
+
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.backend_bases import FigureCanvasBase
+    from matplotlib.figure import Figure
+
+    ext = Path(plot).suffix.lower().lstrip(".") or "png"
+    formats = sorted(FigureCanvasBase.get_supported_filetypes())
+    if ext not in formats:
+        raise UserError(f"--plot {plot}: format '{ext}' is not supported; choose an extension "
+                        f"of {', '.join(formats)}")
+    fig = Figure(figsize=(0.5, 0.5))
+    fig.add_subplot().plot([0, 1])
+    try:
+        fig.savefig(io.BytesIO(), format=ext)
+    except Exception as exc:        # e.g. pgf without LaTeX, avif without its Pillow plugin
+        raise UserError(f"--plot {plot}: matplotlib cannot write '{ext}' here "
+                        f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                        f"use .png") from None
+
+
+def _check_writable(opt: str, out: str) -> None:
+    """One clear error before the long work for an output that cannot be written: a missing
+    directory, a directory, or a place the user cannot create the file in (opened for append
+    and, if it did not exist, removed again)."""
+    path = Path(out)
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise UserError(f"{opt} {out}: directory {parent} does not exist")
+    if path.is_dir():
+        raise UserError(f"{opt} {out}: is a directory")
+    existed = path.exists()
+    try:
+        with open(path, "a"):
+            pass
+    except OSError as exc:
+        raise UserError(f"{opt} {out}: cannot write ({exc.strerror or exc})") from None
+    if not existed:
+        try:
+            path.unlink()
+        except OSError:
+            pass
+
+
 def run(args) -> int:
     from mavobs.model import state as S
     from mavobs.replay import output
@@ -92,15 +146,14 @@ def run(args) -> int:
     from mavobs.replay.reader import check_path
     for path in args.files:           # every input and output checked before the long work
         check_path(path)
-    for opt, out in (("--out", args.out), ("--plot", args.plot)):
-        if out is not None:
-            parent = Path(out).resolve().parent
-            if not parent.is_dir():
-                raise UserError(f"{opt} {out}: directory {parent} does not exist")
-            if Path(out).is_dir():
-                raise UserError(f"{opt} {out}: is a directory")
-    results = []
     several = len(args.files) > 1
+    outs = [("--out", args.out)] if args.out is not None else []
+    if args.plot is not None:
+        _check_plot_format(args.plot)
+        outs += [("--plot", str(_plot_path(args.plot, path, several))) for path in args.files]
+    for opt, out in outs:
+        _check_writable(opt, out)
+    results = []
     for path in args.files:
         res = replay_file(path, observers, vehicle, sysid=args.sysid, position_source=args.position,
                           input_mode=args.inputs, gap_s=args.gap, mask=S.MASKS[args.mask],
@@ -118,7 +171,11 @@ def run(args) -> int:
                             f"autopilot ({res.replay.input_mode} inputs)")
             except OSError as exc:
                 raise UserError(f"--plot {pp}: cannot write ({exc.strerror or exc})") from None
-            print(f"plot: {pp}")
+            except (ValueError, RuntimeError) as exc:     # a format checked above failing late
+                raise UserError(f"--plot {pp}: cannot write ({exc})") from None
+            print(f"plot: {pp}" + (f" (one plot per log: --plot {args.plot} with several logs is "
+                                   f"named {Path(args.plot).stem}-<log>{Path(pp).suffix})"
+                                   if several else ""))
     if args.out:
         try:
             rows = output.write_csv(args.out, [(Path(r.path).name, r.replay) for r in results])

@@ -140,6 +140,27 @@ def test_user_mistakes_are_one_line(argv, needle, capsys):
     assert needle in _one_error_line(capsys)
 
 
+@pytest.mark.parametrize("opt, value, needle", [
+    ("--plot", "x.jpgx", "format 'jpgx' is not supported; choose an extension of"),
+    ("--out", "/proc/mavobs-x.csv", "cannot write"),
+    ("--plot", "/proc/mavobs-x.png", "cannot write"),
+])
+def test_bad_outputs_are_refused_before_the_run(opt, value, needle, tmp_path, capsys):
+    """--plot x.jpgx was a matplotlib traceback after the whole run; --out in an unwritable
+    place an error after it. Now one line before any work (no table printed)."""
+    value = str(tmp_path / value) if not value.startswith("/") else value
+    assert cli.main(["replay", str(SIM4), "--observer", "hgo", opt, value]) == 2
+    cap = capsys.readouterr()
+    assert "==" not in cap.out and needle in cap.err and "Traceback" not in cap.err
+    assert not Path(value).exists()
+
+
+def test_plot_format_follows_the_extension(tmp_path, capsys):
+    svg = tmp_path / "r.svg"
+    assert cli.main(["replay", str(SIM4), "--observer", "hgo", "--plot", str(svg)]) == 0
+    assert svg.read_text().lstrip().startswith("<?xml")
+
+
 def test_not_a_tlog_is_one_line(tmp_path, capsys):
     p = tmp_path / "notes.tlog"
     p.write_text("this is not a log\n" * 100)
@@ -157,6 +178,16 @@ def test_several_files_share_one_csv_and_get_a_plot_each(tmp_path, capsys):
         files = {r["file"] for r in csv.DictReader(f)}
     assert files == {SIM20.name, SIM4.name}
     assert (tmp_path / f"p-{SIM20.stem}.png").exists() and (tmp_path / f"p-{SIM4.stem}.png").exists()
+    assert not png.exists()
+    assert f"plot: {tmp_path / f'p-{SIM4.stem}.png'} (one plot per log: --plot {png} with several " \
+           f"logs is named p-<log>.png)" in text
+
+
+def test_help_says_several_logs_get_a_plot_each(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["replay", "--help"])
+    helptext = " ".join(capsys.readouterr().out.split())
+    assert "With several logs, one plot per log named FILE-<log name without .tlog>.png" in helptext
 
 
 def test_progress_bar_on_request(capsys):
@@ -219,6 +250,11 @@ def test_a_log_without_position_scores_the_rates_only(tmp_path):
     s = res.scores[0]
     assert np.all(np.isnan(s.rms[:3])) and np.all(s.rms[3:] < 0.3) and s.n > 500
     assert "velocity" not in res.verdict and "rates" in res.verdict
+    from mavobs.replay.score import table_lines
+    table = table_lines(res.scores, res.verdict)
+    assert not any("nan" in line for line in table)          # '-' where there is no reference
+    vx = next(line for line in table if line.split()[:2] == ["hgo", "vx"])
+    assert vx.split()[3:] == ["-"] * 4
 
 
 def test_a_log_without_attitude_is_one_clear_error(tmp_path, capsys):
