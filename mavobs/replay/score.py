@@ -94,14 +94,21 @@ def score(rep: Replay) -> tuple[list[Score], dict[str, str]]:
     return scores, verdict
 
 
+def _cell(v: float) -> str:
+    """A table cell: '-' where there is nothing to score (the CSV keeps NaN/empty)."""
+    return f"{v:>10.4g}" if np.isfinite(v) else f"{'-':>10}"
+
+
 def table_lines(scores: list[Score], verdict: dict[str, str]) -> list[str]:
     """The per-observer table and the BQR line, as text."""
     units = {S.VX: "m/s", S.VY: "m/s", S.VZ: "m/s", S.DPHI: "rad/s", S.DTHETA: "rad/s", S.DPSI: "rad/s"}
     out = [f"{'observer':<10} {'channel':<7} {'unit':<6} {'RMS':>10} {'MSE':>10} {'FPM':>10} {'SPM':>10}"]
     for s in scores:
         for j, c in enumerate(CHANNELS):
-            out.append(f"{s.name:<10} {S.STATE_NAMES[c]:<7} {units[c]:<6} {s.rms[j]:>10.4g} "
-                       f"{s.mse[j]:>10.4g} {s.fpm[j]:>10.4g} {s.spm[j]:>10.4g}")
+            out.append(f"{s.name:<10} {S.STATE_NAMES[c]:<7} {units[c]:<6} {_cell(s.rms[j])} "
+                       f"{_cell(s.mse[j])} {_cell(s.fpm[j])} {_cell(s.spm[j])}")
+    if any(not np.isfinite(v) for s in scores for v in (*s.rms, *s.mse, *s.fpm, *s.spm)):
+        out.append("-: no reference for that channel on the scored samples (not scored)")
     if scores:
         out.append(f"scored on {scores[0].n} samples common to every observer")
     if verdict:
