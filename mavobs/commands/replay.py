@@ -168,7 +168,7 @@ def run(args) -> int:
             pp = _plot_path(args.plot, path, several)
             try:
                 output.plot(pp, res.replay, title=f"{Path(path).name}: {', '.join(observers)} vs "
-                            f"autopilot ({res.replay.input_mode} inputs)")
+                            f"autopilot, {output.INPUT_TITLE[res.replay.input_mode]}")
             except OSError as exc:
                 raise UserError(f"--plot {pp}: cannot write ({exc.strerror or exc})") from None
             except (ValueError, RuntimeError) as exc:     # a format checked above failing late

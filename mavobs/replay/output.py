@@ -10,8 +10,8 @@ Euler Z-Y-X angles, Euler-angle rates; see mavobs.model.state)::
     ref_<name>_<unit>             the autopilot's own estimate of the estimated channels
     pos_src                       local | global
 
-PNG: the measured positions and angles, then the six estimated channels (vx, vy, vz, dphi,
-dtheta, dpsi) against time, the reference in black and each observer in colour (matplotlib,
+Plot (PNG or any matplotlib format by the extension): the measured positions and angles (psi
+on its own axis), then the six estimated channels (vx, vy, vz, dphi, dtheta, dpsi) against time, the reference in black and each observer in colour (matplotlib,
 Agg backend: no display needed).
 """
 
@@ -88,30 +88,39 @@ def write_csv(path: str | Path, replays: list[tuple[str, Replay]]) -> int:
     return rows
 
 
+#: the plot title's words for each input mode
+INPUT_TITLE = {"servo": "servo inputs", "target": "ATTITUDE_TARGET thrust input",
+               "none": "input-free (hover input)"}
+
+
 def plot(path: str | Path, rep: Replay, title: str = "") -> None:
-    """PNG: the measurements (positions, angles) on the top row, then the six estimated
-    channels, the autopilot's estimate in black and every observer in colour, against t_s."""
+    """The plot (format from the extension): the measurements on the top two rows (x, y |
+    phi, theta, then z | psi on their own axes: psi is unwrapped and reaches tens of rad on a
+    long flight, which flattened phi and theta), then the six estimated channels, the
+    autopilot's estimate in black and every observer in colour, against t_s."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
-    for ax, block, unit in ((axes[0, 0], S.POS, "m"), (axes[0, 1], S.ATT, "rad")):
-        for i in range(block.start, block.stop):
-            ax.plot(rep.t_s, rep.y[:, i], lw=0.9, label=S.STATE_NAMES[i])
-        ax.set_ylabel(f"measured ({unit})")
-        ax.legend(loc="upper right", fontsize=8, ncol=3)
+    fig, axes = plt.subplots(5, 2, figsize=(12, 13), sharex=True)
+    meas = ((axes[0, 0], (S.X, S.Y), "position (m)"), (axes[1, 0], (S.Z,), "altitude z (m)"),
+            (axes[0, 1], (S.PHI, S.THETA), "angle (rad)"), (axes[1, 1], (S.PSI,), "yaw psi (rad, unwrapped)"))
+    for ax, chans, ylabel in meas:
+        for i in chans:
+            ax.plot(rep.t_s, rep.y[:, i], lw=0.9, label=f"{S.STATE_NAMES[i]} measured")
+        ax.set_ylabel(ylabel)
+        ax.legend(loc="upper right", fontsize=8, ncol=2)
         ax.grid(True, alpha=0.3)
     for j, c in enumerate(REF_CHANNELS):
-        ax = axes[1 + j % 3, j // 3]
+        ax = axes[2 + j % 3, j // 3]
         ax.plot(rep.t_s, rep.reference[:, c], color="black", lw=1.2, label="autopilot")
         for r in rep.runs:
-            ax.plot(rep.t_s, r.x[:, c], lw=0.8, label=r.name)
+            ax.plot(rep.t_s, r.x[:, c], lw=0.8, alpha=0.85, label=r.name)
         ax.set_ylabel(f"{S.STATE_NAMES[c]} ({S.STATE_UNITS[c]})")
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("autopilot time (s)")
     axes[-1, 1].set_xlabel("autopilot time (s)")
-    axes[1, 0].legend(loc="upper right", fontsize=8)
+    axes[2, 0].legend(loc="upper right", fontsize=8)
     fig.suptitle(title or "replay", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
