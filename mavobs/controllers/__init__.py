@@ -55,6 +55,15 @@ def load_controller_config(name: str, gains=None):
     return _config.build(cfg_cls, data, where=str(path))
 
 
+def flight_gains(name: str) -> str | None:
+    """The shipped gains a flight (``mavobs run`` / ``mavobs demo``) uses for controller
+    ``name`` when none is given: ``configs/controllers/<name>_flight.toml`` where one exists
+    (smc: Table 2's z row cannot reject a vertical force, see that file), else None (the
+    paper's ``<name>.toml``)."""
+    _check_name(name)
+    return f"{name}_flight" if (_config.CONFIG_DIR / "controllers" / f"{name}_flight.toml").is_file() else None
+
+
 def make_controller(name: str, vehicle: VehicleParams | str | Path, config=None):
     """A ready controller: ``name`` one of :data:`CONTROLLERS`, ``vehicle`` a VehicleParams or
     a vehicle name/path, ``config`` None (shipped gains), a config instance, or a gains file."""
@@ -64,7 +73,7 @@ def make_controller(name: str, vehicle: VehicleParams | str | Path, config=None)
 
 
 __all__ = [
-    "CONTROLLERS", "PAPER_VEHICLE", "make_controller", "load_controller_config", "Command",
+    "CONTROLLERS", "PAPER_VEHICLE", "make_controller", "flight_gains", "load_controller_config", "Command",
     "Reference", "ControllerInputError", "Limits", "Backstepping", "BacksteppingConfig", "Smc",
     "SmcConfig", "Iecon2006", "Iecon2006Config",
 ]

@@ -51,6 +51,17 @@ def observer_class(name: str):
     return getattr(importlib.import_module(mod), cls)
 
 
+def flight_config(name: str) -> str | None:
+    """The shipped config a flight (``mavobs run`` / ``mavobs demo``) uses for observer
+    ``name`` when none is given: ``configs/observers/<name>_flight.toml`` where one exists
+    (the Kalman filters and paper 3's observer: their paper gains leave a large bias under an
+    unmodelled force, see those files), else None (the paper's ``<name>.toml``)."""
+    from mavobs.config import CONFIG_DIR
+
+    observer_class(name)
+    return f"{name}_flight" if (CONFIG_DIR / "observers" / f"{name}_flight.toml").is_file() else None
+
+
 def make_observer(name: str, vehicle, mask=None, config=None):
     """Build observer ``name`` for ``vehicle`` with measurement ``mask`` ((12,) bool, a
     state.MASKS name, or None for the observer's default) and ``config``."""
@@ -63,4 +74,4 @@ def make_observer(name: str, vehicle, mask=None, config=None):
     return cls(config=config, vehicle=vehicle, mask=mask)
 
 
-__all__ = ["OBSERVERS", "make_observer", "observer_class", "Estimate", "ObserverInputError"]
+__all__ = ["OBSERVERS", "make_observer", "flight_config", "observer_class", "Estimate", "ObserverInputError"]
