@@ -164,8 +164,11 @@ def plot(out: Outcome, out_dir) -> list:
         ax[0, 0].plot(res.t, res.est_error[:, k], label=f"{['phi', 'theta', 'psi'][k - PHI]}")
     for i in range(3):
         ax[0, 1].plot(res.t, res.est_error[:, i], label="xyz"[i])
-    ax[0, 0].set_ylabel("angle est. error [rad]")
-    ax[0, 1].set_ylabel("position est. error [m]")
+    # symmetric log: the initial 0.8 rad error hid the steady error (1e-3 rad) on a linear axis
+    ax[0, 0].set_yscale("symlog", linthresh=1e-3)
+    ax[0, 1].set_yscale("symlog", linthresh=1e-3)
+    ax[0, 0].set_ylabel("angle est. error [rad]\n(symlog)")
+    ax[0, 1].set_ylabel("position est. error [m]\n(symlog)")
     ax[1, 0].plot(res.t, res.u[:, 0])
     ax[1, 0].set_ylabel("U1 [N]")
     for i in range(1, 4):

@@ -250,25 +250,27 @@ def plot(out: Outcome, out_dir) -> list:
         fig, ax = plots.grid(3, 2, f"{NAME} ({key}): actual (solid), estimate (dotted), "
                              "desired (dashed) (cf. Fig. 3)")
         for i in range(3):
-            ax[i, 0].plot(res.t, res.ref_pos[:, i], "k--")
-            ax[i, 0].plot(res.t, res.x[:, i])
-            ax[i, 0].plot(res.t, res.x_hat[:, i], ":")
+            ax[i, 0].plot(res.t, res.ref_pos[:, i], "k--", label="desired")
+            ax[i, 0].plot(res.t, res.x[:, i], label="actual")
+            ax[i, 0].plot(res.t, res.x_hat[:, i], ":", label="estimate")
             plots.label(ax[i, 0], i)
         for i, k in enumerate((PSI, THETA, PHI)):
             if k == PSI:
-                ax[i, 1].plot(res.t, res.ref_yaw, "k--")
-            ax[i, 1].plot(res.t, res.x[:, k])
-            ax[i, 1].plot(res.t, res.x_hat[:, k], ":")
+                ax[i, 1].plot(res.t, res.ref_yaw, "k--", label="desired")
+            ax[i, 1].plot(res.t, res.x[:, k], label="actual")
+            ax[i, 1].plot(res.t, res.x_hat[:, k], ":", label="estimate")
             plots.label(ax[i, 1], k)
+        ax[0, 0].legend(fontsize=7)
         paths.append(plots.save(fig, out_dir, f"{NAME}_{key}"))
         fig, ax = plots.grid(3, 2, f"{NAME} ({key}): velocities and their estimates (cf. Fig. 4)")
         for i in range(3):
-            ax[i, 0].plot(res.t, res.x[:, 3 + i])
-            ax[i, 0].plot(res.t, res.x_hat[:, 3 + i], ":")
+            ax[i, 0].plot(res.t, res.x[:, 3 + i], label="actual")
+            ax[i, 0].plot(res.t, res.x_hat[:, 3 + i], ":", label="estimate")
             plots.label(ax[i, 0], 3 + i)
             ax[i, 1].plot(res.t, res.x[:, 9 + i])
             ax[i, 1].plot(res.t, res.x_hat[:, 9 + i], ":")
             plots.label(ax[i, 1], 9 + i)
+        ax[0, 0].legend(fontsize=7)
         paths.append(plots.save(fig, out_dir, f"{NAME}_{key}_velocities"))
     for plant in PLANTS:
         if f"{plant}_clean" not in out.runs:
@@ -278,9 +280,12 @@ def plot(out: Outcome, out_dir) -> list:
         res = out.runs[f"{plant}_clean"]
         fig = plt.figure(figsize=(6, 5))
         a3 = fig.add_subplot(projection="3d")
-        a3.plot(*res.ref_pos.T, "k--", label="desired")
         a3.plot(*res.x[:, POS].T, label="actual")
+        a3.plot(*res.ref_pos.T, "k--", lw=0.9, label="desired")    # on top: visible where they agree
+        a3.set_xlabel("x [m]")
+        a3.set_ylabel("y [m]")
+        a3.set_zlabel("z [m]")
         a3.legend()
-        fig.suptitle(f"{NAME}: helix in 3D, {PLANTS[plant][0]} (cf. Fig. 2)")
+        plots.suptitle(fig, f"{NAME}: helix in 3D, {PLANTS[plant][0]} (cf. Fig. 2)", 6.0)
         paths.append(plots.save(fig, out_dir, f"{NAME}_{plant}_helix3d"))
     return paths
