@@ -337,3 +337,20 @@ def test_bqr_leaves_out_an_observer_scored_on_its_own_input():
     assert any(line.startswith("BQR excluded smfo on vx") for line in table_lines(res.scores, res.verdict))
     only = replay_file(SIM20, ["smfo"], VEHICLE, t_to=8, progress=False)
     assert set(only.verdict.values()) == {"none"}
+
+
+def test_plot_gives_psi_its_own_axis_and_names_the_inputs(monkeypatch, tmp_path):
+    """psi (unwrapped: up to 70 rad on the 2015 log) shared an axis with phi and theta, which
+    it flattened; the title said '(none inputs)'."""
+    from matplotlib.figure import Figure
+    seen = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: seen.append(self))
+    assert cli.main(["replay", str(SIM4), "--observer", "hgo", "--inputs", "none",
+                     "--plot", str(tmp_path / "r.png")]) == 0
+    fig = seen[-1]
+    assert "input-free (hover input)" in fig._suptitle.get_text()
+    by_label = {ax.get_ylabel(): ax for ax in fig.axes}
+    psi = next(ax for lab, ax in by_label.items() if lab.startswith("yaw psi"))
+    assert [ln.get_label() for ln in psi.get_lines()] == ["psi measured"]
+    assert [ln.get_label() for ln in by_label["angle (rad)"].get_lines()] == ["phi measured",
+                                                                               "theta measured"]
