@@ -247,8 +247,8 @@ def plot(out: Outcome, out_dir) -> list:
 
     paths = []
     for key, res in out.runs.items():
-        fig, ax = plots.grid(3, 2, f"{NAME} ({key}): actual (solid), estimate (dotted), "
-                             "desired (dashed) (cf. Fig. 3)")
+        fig, ax = plots.grid(3, 2, f"{NAME} ({key}): positions and angles, actual, estimate "
+                             "and desired (cf. Fig. 3)")
         for i in range(3):
             ax[i, 0].plot(res.t, res.ref_pos[:, i], "k--", label="desired")
             ax[i, 0].plot(res.t, res.x[:, i], label="actual")

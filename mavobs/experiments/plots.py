@@ -21,7 +21,7 @@ TIME_LABEL = "t [s]"
 def suptitle(fig, title: str, width_in: float) -> None:
     """A figure title wrapped to the figure's width (a one-column figure cut a long title off
     at both sides: smfo2023_reconstruction)."""
-    fig.suptitle(textwrap.fill(title, max(20, int(width_in * 9))), fontsize=11)
+    fig.suptitle(textwrap.fill(title, max(20, int(width_in * 11))), fontsize=11)
 
 
 def grid(n_rows: int, n_cols: int, title: str, height: float = 2.2):
