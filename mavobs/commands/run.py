@@ -56,7 +56,8 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
                    help="observer inputs: controller commands, SERVO_OUTPUT_RAW, or auto (default)")
     p.add_argument("--thrust-expo", type=float, metavar="E",
                    help="MOT_THST_EXPO of the autopilot for SERVO_OUTPUT_RAW inputs (default: read "
-                   "it in control mode, else 0; sim_vehicle's outputs follow 1)")
+                   "from the autopilot in control mode, else ArduCopter's default 0.65; "
+                   "sim_vehicle publishes its MOT_THST_EXPO)")
     p.add_argument("--publish", choices=("none", "named", "debug"), default="none",
                    help="publish estimates as NAMED_VALUE_FLOAT or DEBUG_VECT (default none)")
     p.add_argument("--log", metavar="FILE.csv", help="CSV log of measurements, estimates, setpoints")

@@ -43,6 +43,8 @@ from mavobs.model.params import VehicleParams
 INPUT_SOURCES = ("auto", "command", "servo")
 #: SERVO_OUTPUT_RAW older than this (telemetry time) is not used as the observer's input
 SERVO_FRESH_US = 100_000
+#: an input thrust below this fraction of the hover thrust means "on the ground" (replay's rule)
+GROUND_THRUST = 0.1
 
 
 @dataclass(frozen=True)
@@ -208,6 +210,15 @@ class CompanionLoop:
         return self.last_meas.t_us - self.u_servo_t_us <= SERVO_FRESH_US
 
     def _input(self) -> np.ndarray:
+        u = self._raw_input()
+        # the papers' model has no ground contact: a vehicle idling or disarmed on the ground
+        # (thrust under GROUND_THRUST of hover) would be "seen" in free fall, a fake ~1 m/s
+        # descent estimate; the hover input stands for the ground's reaction (as replay does)
+        if u[S.U_THRUST] < GROUND_THRUST * self.vehicle.hover_thrust_n:
+            return self.hover_u
+        return u
+
+    def _raw_input(self) -> np.ndarray:
         src = self.config.inputs
         if src in ("servo", "auto") and self._servo_fresh():
             return self.u_servo
@@ -259,19 +270,19 @@ class CompanionLoop:
             # ATTITUDE that ends it may still carry the position from before
             if np.all(m.fresh[self.mask]) or self.stats.observer_resets == 0:
                 self._reset_observer(m, "start")
-            return None
+            return self._answer_unflown(m)
         u = self._input()
         self.last_u = u
         try:
             est = self.observer.step(y, u, m.dt_s)
         except ValueError as exc:  # ObserverInputError is a ValueError
             self._observer_fault(m, f"observer refused a sample ({exc})")
-            return None
+            return self._answer_unflown(m)
         self.stats.observer_steps += 1
         bad = self._diverged(est.x, y)
         if bad:
             self._observer_fault(m, f"observer {bad}")
-            return None
+            return self._answer_unflown(m)
         self.est = est
         if self.controlling or self.controller is None:
             self._score(est.x, y)   # control mode: scored while flying the mission only
@@ -281,6 +292,20 @@ class CompanionLoop:
         if self.log is not None:
             self.log.row(self, m, est, sp)
         return sp
+
+    def _answer_unflown(self, m: Measurement) -> Setpoint | None:
+        """A frame the controller cannot fly on (observer reset after a gap, a reboot or a
+        fault) still gets its level hover setpoint when one is due: a lock-stepped autopilot
+        waits for the answer to exactly that frame (docs/lockstep.md item 3), and without one
+        it stalled 1 s, dropped us from lock-step and we reported our own silence as
+        "telemetry stale" (2 runs in 5 at control start, where the 4 Hz set-up telemetry
+        trips the gap detector, and after every observer fault)."""
+        if not self.controlling or self.gave_up or self.thrust is None:
+            return None
+        if self.next_send_us is not None and m.t_us < self.next_send_us:
+            return None
+        self.next_send_us = m.t_us + self.period_us - self.period_us // 4
+        return self._hover_setpoint(m)
 
     def _diverged(self, x: np.ndarray, y: np.ndarray) -> str | None:
         c = self.config

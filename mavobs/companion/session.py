@@ -40,6 +40,12 @@ from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
 GUST_PARAMS = {"SIM_GUST_FD": 1.0}
 #: telemetry rate while setting up, taking off and landing in control mode
 SETUP_HZ = 4.0
+#: exit code of a flight that ended in a fault (ground contact while airborne, control given up)
+EXIT_FLIGHT_FAULT = 4
+#: height above the take-off ground (m) that counts as ground contact once airborne
+GROUND_CONTACT_M = 0.15
+#: height above the take-off ground (m) from which the vehicle counts as airborne
+AIRBORNE_M = 0.5
 
 
 @dataclass
@@ -116,9 +122,17 @@ class Session:
             from mavobs.mavlink.signing import load_key
             self.signing_key = load_key(opts.signing_key)   # bad file: one line, before anything
         self.vehicle = load_vehicle(opts.vehicle)
+        from mavobs.controllers import flight_gains
+        from mavobs.observers import flight_config
+
+        # a flight uses the <name>_flight configs where the paper's gains cannot reject an
+        # unmodelled force (configs/controllers/smc_flight.toml, configs/observers/*_flight.toml)
+        self.observer_config = (opts.observer_config if opts.observer_config is not None
+                                else flight_config(opts.observer))
+        self.gains = opts.gains if opts.gains is not None else flight_gains(opts.controller)
         self.observer = make_observer(opts.observer, self.vehicle, mask=opts.mask,
-                                      config=opts.observer_config)
-        self.controller = make_controller(opts.controller, self.vehicle, opts.gains) if opts.control else None
+                                      config=self.observer_config)
+        self.controller = make_controller(opts.controller, self.vehicle, self.gains) if opts.control else None
         self.phases = parse_mission(opts.mission) if opts.control else []
         try:
             self.loop_cfg = LoopConfig(rate_hz=opts.rate_hz, inputs=opts.inputs,
@@ -151,6 +165,9 @@ class Session:
         self.ap_armed = False
         self.ap_mode = None
         self.interrupted = False
+        self.flight_faults: list[str] = []
+        self._ground_z: float | None = None
+        self._airborne = False
 
     # -- events ---------------------------------------------------------------------------
     def event(self, text: str) -> None:
@@ -307,7 +324,8 @@ class Session:
                 self._control()
             else:
                 self._monitor()
-            self.result.exit_code = 130 if self.interrupted else 0
+            self.result.exit_code = (130 if self.interrupted else
+                                     EXIT_FLIGHT_FAULT if self.flight_faults else 0)
         finally:
             self._finish(own_link)
         return self.result
@@ -338,7 +356,9 @@ class Session:
         self._asked_hz = hz
         how = rq.request_telemetry(self.link, rates, on_other=self.dispatch)
         if not quiet:
-            self.event(f"telemetry requested at {hz:g} Hz ("
+            when = (f" for set-up and take-off, {self.telemetry_hz:g} Hz once flying"
+                    if self.opts.control and hz != self.telemetry_hz else "")
+            self.event(f"telemetry requested at {hz:g} Hz{when} ("
                        + ("SET_MESSAGE_INTERVAL" if how == "interval" else
                           "REQUEST_DATA_STREAM: SET_MESSAGE_INTERVAL was refused") + ")")
 
@@ -443,6 +463,8 @@ class Session:
                        "(thrust means thrust); restored on exit")
         mode = "GUIDED_NOGPS" if opts.nogps else "GUIDED"
         flying = False
+        if self.loop.last_meas is not None:
+            self._ground_z = float(self.loop.last_meas.values[S.Z])
         try:
             if not rq.set_mode(link, mode, on_other=self.dispatch):
                 raise rq.RequestError(f"autopilot refused mode {mode}")
@@ -557,7 +579,9 @@ class Session:
         wall_end = time.monotonic() + 3.0 * total + 30.0
         while self.loop.last_meas.t_us < t_end_us and not self.loop.mission_done:
             if self.loop.gave_up:
-                self.event("control given up after repeated observer faults: landing")
+                self.flight_fault("control given up after repeated observer faults: landing")
+                break
+            if self._ground_contact():
                 break
             if time.monotonic() > wall_end:
                 raise UserError(f"mission took more than {3.0 * total + 30.0:.0f} s of wall time")
@@ -565,6 +589,27 @@ class Session:
         self.loop.stop_control()
         self.event(f"mission done at t={self.loop.last_meas.t_us * 1e-6:.2f} s")
         self._request_telemetry(SETUP_HZ, quiet=True)
+
+    def flight_fault(self, text: str) -> None:
+        """A fault that fails the flight (non-zero exit, listed under faults)."""
+        self.flight_faults.append(text)
+        self.event(text)
+
+    def _ground_contact(self) -> bool:
+        """Ground contact while the mission is airborne (once it has been above AIRBORNE_M):
+        a crash, reported as a flight fault; the session then lands (disarms on the ground)."""
+        m = self.loop.last_meas
+        if m is None or self._ground_z is None or not np.isfinite(m.values[S.Z]):
+            return False
+        h = float(m.values[S.Z]) - self._ground_z
+        if h > AIRBORNE_M:
+            self._airborne = True
+        if self._airborne and h < GROUND_CONTACT_M:
+            self.flight_fault(f"crash: ground contact at t={m.t_us * 1e-6:.2f} s during mission "
+                              f"phase {self.phase_name} ({h:+.2f} m above the take-off point, "
+                              f"vz {float(m.values[S.VZ]):+.1f} m/s): landing")
+            return True
+        return False
 
     def _land(self) -> None:
         self.phase_name = "land"
@@ -585,11 +630,21 @@ class Session:
                 # landed: near the ground and still for a while (or the autopilot disarmed)
                 return (m.t_us - t_land0 > 2e6 and abs(m.values[S.VZ]) < 0.05
                         and m.values[S.Z] < min(z0, 0.0) + 0.3 + 0.1 * abs(z0))
-            self.pump_until(down, 60.0, "landing")
-            if self.ap_armed:
-                rq.arm(link, False, on_other=self.dispatch)
-                self.pump_until(lambda: not self.ap_armed, 10.0, "disarm")
-            self.event("landed and disarmed")
+            while True:
+                try:
+                    self.pump_until(down, 60.0, "landing")
+                    if self.ap_armed:
+                        rq.arm(link, False, on_other=self.dispatch)
+                        self.pump_until(lambda: not self.ap_armed, 10.0, "disarm")
+                    break
+                except KeyboardInterrupt:
+                    if self.interrupted:
+                        raise
+                    # the first Ctrl-C came while landing: keep landing (exit 130 after)
+                    self.interrupted = True
+                    self.event("interrupted: still landing, waiting for disarm before exit "
+                               "(Ctrl-C again leaves the vehicle in LAND mode)")
+            self.event("landed and disarmed" + (" after a crash" if self.flight_faults else ""))
         except KeyboardInterrupt:
             self.event("interrupted again: leaving the vehicle in LAND mode")
 
@@ -621,10 +676,12 @@ class Session:
             return ""
         st, bst = loop.stats, loop.builder.stats
         o = self.opts
-        rows = [("observer", f"{o.observer} (mask {', '.join(S.STATE_NAMES[i] for i in np.flatnonzero(loop.mask))})"),
+        oc = f", config {self.observer_config}" if self.observer_config else ""
+        rows = [("observer", f"{o.observer}{oc} (mask {', '.join(S.STATE_NAMES[i] for i in np.flatnonzero(loop.mask))})"),
                 ("vehicle", o.vehicle)]
         if o.control:
-            rows.append(("controller", f"{o.controller}, mission {o.mission}"))
+            gn = f", gains {self.gains}" if self.gains else ""
+            rows.append(("controller", f"{o.controller}{gn}, mission {o.mission}"))
         att = bst.accepted.get("ATTITUDE", 0)
         rows.append(("telemetry", f"{att} ATTITUDE, {bst.accepted.get('LOCAL_POSITION_NED', 0)} "
                      f"LOCAL_POSITION_NED; gaps {bst.gaps}, out of order {bst.out_of_order}, "
@@ -647,7 +704,9 @@ class Session:
                 hf = loop.hover.value if loop.hover is not None else self.result.hover_start
                 rows.append(("hover throttle", f"{self.result.hover_start:.4f} (MOT_THST_HOVER) -> {hf:.4f} refined"))
         rows.append(("est - autopilot RMS", per_state_line(st.est_rms(), range(S.N_STATE))))
-        faults = [e for e in self.result.events if "stale" in e or "diverged" in e or "refused" in e
-                  or "gap" in e or "rebooted" in e]
+        faults = [e for e in self.result.events
+                  if not e.startswith("MAVLink 2 signing on")
+                  and ("stale" in e or "diverged" in e or "refused" in e or "gap" in e
+                       or "rebooted" in e or e in self.flight_faults)]
         rows.append(("faults", "; ".join(faults) if faults else "none"))
         return summary_table("mavobs run summary", rows)
