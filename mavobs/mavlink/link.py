@@ -313,6 +313,28 @@ class Link:
         self.close()
 
 
+NETWORK_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+
+
+def _bad_network_url(url: str) -> str | None:
+    """Why a network URL (SCHEME:HOST:PORT or HOST:PORT) cannot be opened, or None: checked
+    here so the user reads "port 'bar' is not a number", not pymavlink's int() error."""
+    if is_serial_url(url) or url.lower().startswith("mcast:"):
+        return None
+    parts = url.split(":")
+    if parts[0].lower() in NETWORK_SCHEMES:
+        if len(parts) != 3:
+            return f"expected {parts[0]}:HOST:PORT"
+        port = parts[2]
+    elif len(parts) == 2:
+        port = parts[1]
+    else:
+        return f"unknown connection type '{parts[0]}'"
+    if not port.isdigit() or not 0 <= int(port) <= 65535:
+        return f"port '{port}' is not a number in 0..65535"
+    return None
+
+
 def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_SYSTEM,
               source_component: int = DEFAULT_SOURCE_COMPONENT, heartbeat_hz: float = 1.0) -> Link:
     """Open ``url`` (udpin:, udpout:, udp:, tcp:, tcpin:, HOST:PORT or a serial device with
@@ -325,6 +347,10 @@ def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_
     if is_serial_url(url) and not os.path.exists(url):
         raise LinkError(f"{url}: no such serial device (expected udpin:, udpout:, tcp:HOST:PORT "
                         "or a serial device path)")
+    bad = _bad_network_url(url)
+    if bad:
+        raise LinkError(f"cannot open {url}: {bad} (try udpin:0.0.0.0:14550, "
+                        "udpout:HOST:PORT, tcp:HOST:PORT or a serial device)")
     try:
         conn = mavutil.mavlink_connection(url, baud=baud, source_system=source_system,
                                           source_component=source_component, retries=1,
