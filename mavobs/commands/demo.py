@@ -69,6 +69,18 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _check_out_dir(out_dir: str) -> None:
+    """--out-dir made (or found) as a writable directory, else one line."""
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise UserError(f"--out-dir {out_dir}: exists and is not a directory")
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out-dir {out_dir}: cannot create it ({exc.strerror or exc})") from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise UserError(f"--out-dir {out_dir}: not writable")
+
+
 def gust_windows(first=GUST_FIRST_S, period=GUST_PERIOD_S, count=GUST_COUNT, dur=GUST_DURATION_S):
     return tuple((first + k * period, dur) for k in range(count))
 
@@ -87,11 +99,17 @@ def run(args) -> int:
             raise UserError(f"--{name} must be > 0, got {v}")
     if not (math.isfinite(args.gust) and args.gust >= 0):
         raise UserError(f"--gust must be >= 0 N, got {args.gust}")
-    os.makedirs(args.out_dir, exist_ok=True)
+    from mavobs.commands.replay import _check_plot_format, _check_writable
+    _check_plot_format(args.plot or "demo.png")
+    _check_out_dir(args.out_dir)
     truth = os.path.join(args.out_dir, "truth.csv")
     log = os.path.join(args.out_dir, "companion.csv")
     simlog = os.path.join(args.out_dir, "sim.log")
     plot = args.plot or os.path.join(args.out_dir, "demo.png")
+    # checked before flying (they were tracebacks after the whole flight)
+    for path in (truth, log, simlog):
+        _check_writable("--out-dir", path)
+    _check_writable("--plot", plot)
     windows = gust_windows()
     sim_args = ["--vehicle", args.vehicle, "--truth", truth, "--truth-rate", "100",
                 "--seed", str(args.seed), "--stream-rate", "0"]
@@ -127,10 +145,13 @@ def run(args) -> int:
     rows.append(("", "  ".join(f"{S.STATE_NAMES[i]} {fmt(sc.est_rms[i]).strip()}" for i in range(6, 12))))
     if sc.gust:
         gd = sc.gust
+        def num(v, spec):
+            return format(v, spec) if v is not None and math.isfinite(v) else "-"
         rows.append(("gust", f"{args.gust:g} N down at t={gd['start_s']:.1f} s for {gd['duration_s']:g} s: "
-                     f"z error before {gd['z_err_before_m']:.3f} m RMS, peak {gd['z_err_peak_m']:+.3f} m "
-                     f"({gd['t_peak_s']:.2f} s in), at the end {gd['z_err_end_m']:+.3f} m, "
-                     f"after {gd['z_err_after_m']:.3f} m RMS; xy max {gd['xy_err_during_m']:.3f} m"))
+                     f"z error before {num(gd['z_err_before_m'], '.3f')} m RMS, peak "
+                     f"{num(gd['z_err_peak_m'], '+.3f')} m ({num(gd['t_peak_s'], '.2f')} s in), at the "
+                     f"end {num(gd['z_err_end_m'], '+.3f')} m, after {num(gd['z_err_after_m'], '.3f')} m "
+                     f"RMS (- : no sample); xy max {num(gd['xy_err_during_m'], '.3f')} m"))
     else:
         rows.append(("gust", "not met (see the events above)"))
     plot_run(plot, sc, read_csv(log), f"mavobs demo: {args.observer} + {args.controller}, vehicle "

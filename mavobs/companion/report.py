@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 import time
 
+import math
+
 import numpy as np
 
 from mavobs.model import state as S
@@ -72,14 +74,16 @@ class RateMeter:
 def status_text(loop, meas_rate: RateMeter, sp_rate: RateMeter, phase: str) -> str:
     m, est = loop.last_meas, loop.est
     t = f"t={m.t_us * 1e-6:7.2f}s" if m is not None else "t=   -   "
-    parts = [t, phase, f"obs {meas_rate.hz():5.1f} Hz"]
+    hz = meas_rate.hz()
+    parts = [t, phase, f"obs {hz:5.1f} Hz" if math.isfinite(hz) else "obs     - Hz"]
     if est is not None and m is not None and np.all(np.isfinite(m.values[S.VEL])):
         ev = float(np.linalg.norm(est.x[S.VEL] - m.values[S.VEL]))
         parts.append(f"|v^-v_ap| {ev:5.3f} m/s")
     if loop.controlling and loop.last_sp is not None:
         sp = loop.last_sp
         att = np.degrees(sp.att_model_rad)
-        parts.append(f"sp {sp_rate.hz():4.1f} Hz r/p/y {att[0]:5.1f} {att[1]:5.1f} {att[2]:6.1f} deg "
+        sph = sp_rate.hz()
+        parts.append(f"sp {f'{sph:4.1f}' if math.isfinite(sph) else '   -'} Hz r/p/y {att[0]:5.1f} {att[1]:5.1f} {att[2]:6.1f} deg "
                      f"thr {sp.thrust_norm:.3f}")
         if loop.last_ref is not None:
             e = float(np.linalg.norm(m.values[S.POS] - loop.last_ref.pos_m))
