@@ -151,7 +151,7 @@ def run(args) -> int:
                      f"z error before {num(gd['z_err_before_m'], '.3f')} m RMS, peak "
                      f"{num(gd['z_err_peak_m'], '+.3f')} m ({num(gd['t_peak_s'], '.2f')} s in), at the "
                      f"end {num(gd['z_err_end_m'], '+.3f')} m, after {num(gd['z_err_after_m'], '.3f')} m "
-                     f"RMS (- : no sample); xy max {num(gd['xy_err_during_m'], '.3f')} m"))
+                     f"RMS; xy max {num(gd['xy_err_during_m'], '.3f')} m"))
     else:
         rows.append(("gust", "not met (see the events above)"))
     plot_run(plot, sc, read_csv(log), f"mavobs demo: {args.observer} + {args.controller}, vehicle "
