@@ -335,8 +335,8 @@ class MeasurementBuilder:
         the sign that the altitude change over VZ_SIGN_WINDOW_S shows is used when vz and
         that change are both clear (VZ_PROVISIONAL_M_S, VZ_PROVISIONAL_M), else the spec's."""
         hist = self._alt_hist
-        if hist and t_ms <= hist[-1][0]:
-            hist.clear()                       # a reboot: start again
+        if hist and not 0 < t_ms - hist[-1][0] <= VZ_SIGN_MAX_DT_S * 1000:
+            hist.clear()                       # a reboot or a gap: the window starts again
         hist.append((t_ms, alt_m))
         while len(hist) > 2 and t_ms - hist[1][0] >= VZ_SIGN_WINDOW_S * 1000:
             hist.pop(0)
