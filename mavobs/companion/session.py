@@ -46,6 +46,8 @@ EXIT_FLIGHT_FAULT = 4
 GROUND_CONTACT_M = 0.15
 #: height above the take-off ground (m) from which the vehicle counts as airborne
 AIRBORNE_M = 0.5
+#: descent rate (m/s) at ground contact that is an impact whoever was flying
+CRASH_VZ_M_S = 0.5
 
 
 @dataclass
@@ -604,10 +606,21 @@ class Session:
         h = float(m.values[S.Z]) - self._ground_z
         if h > AIRBORNE_M:
             self._airborne = True
+        vz = float(m.values[S.VZ])
+        loop = self.loop
+        flown = loop.controlling and loop.paused_until_us is None and not loop.gave_up
+        # contact while we fly it, or an impact (descending faster than CRASH_VZ_M_S) at any
+        # time; found resting on the ground after a link fault (the autopilot's own GUID_TIMEOUT
+        # flew it meanwhile) is reported, and the mission goes on (control resumes and climbs)
+        if self._airborne and h < GROUND_CONTACT_M and not (flown or vz < -CRASH_VZ_M_S):
+            self._airborne = False
+            self.event(f"on the ground at t={m.t_us * 1e-6:.2f} s after a link fault "
+                       f"({h:+.2f} m above the take-off point): the mission goes on")
+            return False
         if self._airborne and h < GROUND_CONTACT_M:
             self.flight_fault(f"crash: ground contact at t={m.t_us * 1e-6:.2f} s during mission "
                               f"phase {self.phase_name} ({h:+.2f} m above the take-off point, "
-                              f"vz {float(m.values[S.VZ]):+.1f} m/s): landing")
+                              f"vz {vz:+.1f} m/s): landing")
             return True
         return False
 

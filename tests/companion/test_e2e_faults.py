@@ -76,7 +76,10 @@ def test_5_s_blackout_levels_the_vehicle_and_the_companion_recovers(fly, tmp_pat
     t0 = f.result.control_t0_s
     assert t0 is not None and t0 + 2.0 < b0 < b1 + 4.0 < t0 + 30.0, (t0, "blackout not inside the hold")
     ev = " | ".join(f.events)
-    assert "telemetry stale" in ev and "telemetry gap" in ev and "control resumed" in ev, ev
+    # (no "telemetry stale" required: in lock-step the emulator free-runs through a blackout,
+    # 5 s of telemetry time in less wall time than the stale timeout; the stale report this test
+    # used to see was the 1 s lock-step stall on the unanswered frame that ended the gap)
+    assert "telemetry gap" in ev and "control resumed" in ev, ev
     sp = _setpoint_times(tlog)
     assert not np.any((sp > b0 + 0.05) & (sp < b1)), "setpoints sent without telemetry"
     assert np.sum((sp > b1 + 1.5) & (sp < t0 + 30.0)) > 100, "companion did not take the vehicle back"

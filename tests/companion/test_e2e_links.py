@@ -174,7 +174,7 @@ def test_telemetry_loss_mid_flight_stops_setpoints_sim_levels_link_picked_up(tmp
         console = Console(quiet=True)
         with sim:
             res = Session(opts, console=console).run()
-    assert res.exit_code == 0 and relay.dropped > 0 and relay.window is not None
+    assert res.exit_code == 0 and relay.dropped > 0 and relay.window is not None, console.events
     w0, w1 = relay.window
     ev = " | ".join(console.events)
     assert "telemetry stale" in ev and "telemetry gap" in ev and "control resumed" in ev, ev

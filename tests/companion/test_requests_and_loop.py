@@ -145,7 +145,8 @@ def test_gap_and_divergence_stop_control_then_resume():
     # resume_after_s, then the controller's again
     hover = [tt for tt, mask in sent_after if mask == 7]
     ctrl = [tt for tt, mask in sent_after if mask == 0]
-    assert hover[0] == t_gap_end + 10 and hover[-1] < t_gap_end + 1000 <= ctrl[0]
+    # (the frame that ends the gap is answered too: a lock-stepped autopilot waits for it)
+    assert hover[0] == t_gap_end and hover[-1] < t_gap_end + 1000 <= ctrl[0]
     # an attitude jump the observer cannot follow: divergence -> fault, reset, no crash
     n0 = loop.stats.observer_faults
     for m in frame(t, roll=2.5):
