@@ -22,6 +22,10 @@ import numpy as np
 
 from mavobs.errors import UserError
 
+#: wall seconds without telemetry before a lock-stepped demo calls it stale (> the sim's 1 s
+#: lock-step timeout)
+LOCKSTEP_STALE_S = 1.5
+
 GUST_FIRST_S = 50.0
 GUST_PERIOD_S = 40.0
 GUST_COUNT = 40
@@ -126,7 +130,10 @@ def run(args) -> int:
         mission=f"helix@{args.helix:g}+gust@{args.hold:g}", rate_hz=args.rate, control=True,
         log=log, tlog=os.path.join(args.out_dir, "companion.tlog") if args.tlog else None,
         quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, gust_windows=windows, heartbeat_timeout_s=20.0,
-        signing_key=args.signing_key, require_signed=bool(args.signing_key))
+        signing_key=args.signing_key, require_signed=bool(args.signing_key),
+        # in lock-step the emulator may pause up to its 1 s --lockstep-timeout waiting for a
+        # setpoint (docs/lockstep.md rule 3): that pacing wait is not stale telemetry
+        stale_s=LOCKSTEP_STALE_S if args.lockstep else SessionOptions.stale_s)
     t_wall = time.monotonic()
     print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
           f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")
