@@ -130,16 +130,27 @@ class FilterpyEKF:
             H = self._H
             f.update(y[self._meas], HJacobian=lambda x: H, Hx=lambda x: x[self._meas], R=rd,
                      residual=self._residual)
-            d = np.diag(f.P)
-            if np.any(d < self.config.p_floor):       # paper 2's lower bound on P
-                f.P = f.P + np.diag(np.maximum(self.config.p_floor - d, 0.0))
-            x = np.array(f.x, dtype=float)
-            if not np.all(np.isfinite(x)) or not np.all(np.isfinite(f.P)):
-                raise FloatingPointError
+            x = self._floor_and_check()
         except (FloatingPointError, np.linalg.LinAlgError):
             f.x, f.P = saved
             raise ObserverInputError(f"{self.name}: filter diverged; state left unchanged, "
                                      "call reset()") from None
+        return self._estimate(x, y, prior)
+
+    def _floor_and_check(self) -> np.ndarray:
+        """After an update: paper 2's lower bound on diag(P), then the state (12,), raising
+        FloatingPointError when x or P is no longer finite (the caller restores and reports)."""
+        f = self._f
+        d = np.diag(f.P)
+        if np.any(d < self.config.p_floor):
+            f.P = f.P + np.diag(np.maximum(self.config.p_floor - d, 0.0))
+        x = np.array(f.x, dtype=float)
+        if not np.all(np.isfinite(x)) or not np.all(np.isfinite(f.P)):
+            raise FloatingPointError
+        return x
+
+    def _estimate(self, x: np.ndarray, y: np.ndarray, prior: np.ndarray) -> Estimate:
+        """The contract's Estimate: innovation y - x_prior on the measured channels (angles wrapped)."""
         innov = np.zeros(S.N_STATE)
         innov[self._meas] = self._residual(y[self._meas], prior[self._meas])
-        return Estimate(x=x, P=np.array(f.P, dtype=float), innovation=innov, disturbance=None)
+        return Estimate(x=x, P=np.array(self._f.P, dtype=float), innovation=innov, disturbance=None)

@@ -56,16 +56,9 @@ class FilterpyUKF(FilterpyEKF):
             f.predict(dt=dt, u=u)
             prior = np.array(f.x, dtype=float)
             f.update(y[self._meas], R=rd)
-            d = np.diag(f.P)
-            if np.any(d < self.config.p_floor):       # paper 2's lower bound on P
-                f.P = f.P + np.diag(np.maximum(self.config.p_floor - d, 0.0))
-            x = np.array(f.x, dtype=float)
-            if not np.all(np.isfinite(x)) or not np.all(np.isfinite(f.P)):
-                raise FloatingPointError
+            x = self._floor_and_check()
         except (FloatingPointError, np.linalg.LinAlgError):
             f.x, f.P = saved
             raise ObserverInputError(f"{self.name}: filter diverged (sigma points); state "
                                      "left unchanged, call reset()") from None
-        innov = np.zeros(S.N_STATE)
-        innov[self._meas] = self._residual(y[self._meas], prior[self._meas])
-        return Estimate(x=x, P=np.array(f.P, dtype=float), innovation=innov, disturbance=None)
+        return self._estimate(x, y, prior)
