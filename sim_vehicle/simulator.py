@@ -269,17 +269,14 @@ class Simulator:
         self.send(mavlink.MAVLink_command_ack_message(mavlink.MAVLINK_MSG_ID_SET_MODE, res), link)
 
     def _on_command_long(self, m, link, peer, t_us):
-        p = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
-        self._after_ack = []
-        res = self.command(int(m.command), p, link, t_us)
-        self.send(mavlink.MAVLink_command_ack_message(m.command, res, 0, 0,
-                                                      m.get_srcSystem(), m.get_srcComponent()), link)
-        for msg in self._after_ack:        # replies follow the ACK, as ArduPilot queues them
-            self.send(msg, link)
-        self._after_ack = []
+        self._command_and_ack(m, [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7],
+                              link, t_us)
 
     def _on_command_int(self, m, link, peer, t_us):
-        p = [m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z]
+        self._command_and_ack(m, [m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z], link, t_us)
+
+    def _command_and_ack(self, m, p, link, t_us: int) -> None:
+        """Run COMMAND_LONG / COMMAND_INT ``m`` with params ``p`` (7), ACK it to its sender."""
         self._after_ack = []
         res = self.command(int(m.command), p, link, t_us)
         self.send(mavlink.MAVLink_command_ack_message(m.command, res, 0, 0,

@@ -12,7 +12,8 @@ GUIDED mode, or sim-vehicle. Without --arm it only monitors: it never sends a se
 change, an arm command or a parameter write (only HEARTBEAT and telemetry requests).
 
 examples:
-  sim-vehicle --lockstep &            # sends to udp 127.0.0.1:14550 like ArduPilot SITL
+  sim-vehicle &                       # real time, sends to udp 127.0.0.1:14550 like ArduPilot SITL
+                                      # (with --lockstep, control mode paces it; a monitor does not)
   mavobs run --connect udpin:0.0.0.0:14550 --observer smo              # monitor
   mavobs run --connect udpin:0.0.0.0:14550 --observer hgo --controller backstepping \\
       --mission helix@20+gust@10 --arm --log run.csv
