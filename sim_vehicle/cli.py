@@ -112,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "its correlation time s")
     p.add_argument("--gust", action="append", default=[], metavar="N,E,D,START[,DUR]",
                    help="a step force in newtons (world NED) from START s, for DUR s (default for ever); "
-                   "repeatable. Paper 1: 0,0,-6,10")
+                   "repeatable. Paper 1's 6 N gust as the demo and experiments apply it (downwards): 0,0,6,10; 0,0,-6,10 pushes up")
     p.add_argument("--input-dist", action="append", default=[], metavar="CH:SHAPE:AMP:PERIOD[:START]",
                    help="paper 4 input-channel disturbance added to U1 (u1, N) or a torque (tx, ty, tz, N m): "
                    "sine|square|sawtooth; repeatable")
