@@ -70,8 +70,13 @@ class Lockstep:
         if peer != self.peer:
             self.peer = peer
             self.sp_ms = []
-        self.sp_ms.append(int(time_boot_ms))
-        del self.sp_ms[:-2]
+        t = int(time_boot_ms)
+        # a repeated answer (a duplicated packet, or the peer re-sending the answer to a
+        # re-sent frame) or a late one says nothing of the period: with it counted, two equal
+        # times made P = 1 ms and the next frame, which the peer does not answer, a stall
+        if not self.sp_ms or t > self.sp_ms[-1]:
+            self.sp_ms.append(t)
+            del self.sp_ms[:-2]
         if self.waiting_ms is not None and time_boot_ms >= self.waiting_ms:
             self.waiting_ms = None
 
@@ -90,7 +95,12 @@ class Lockstep:
         return self.waiting_ms is not None
 
     def drop(self) -> None:
+        """The peer timed out (rule 4)."""
+        self.release()
+        self.timeouts += 1
+
+    def release(self) -> None:
+        """Free-running again, the peer having left (rule 8), or timed out."""
         self.peer = None
         self.sp_ms = []
         self.waiting_ms = None
-        self.timeouts += 1

@@ -48,6 +48,7 @@ class _Faults:
     faults_out = None
     faults_in = None
     track_attitude = False
+    bypass_faults = False   # set while the lock-step re-sends a frame the faults already delivered
 
     def now_us(self) -> int:
         return 0
@@ -58,7 +59,7 @@ class _Faults:
         self._check = mavlink.MAVLink(None)
 
     def _emit(self, buf: bytes, dest) -> None:
-        if self.faults_out is None:
+        if self.faults_out is None or self.bypass_faults:
             self._raw_send(buf, dest)
             return
         t = self.now_us()

@@ -29,6 +29,16 @@ from sim_vehicle.telemetry import ID as MSG_ID, NAME as MSG_NAME, ONE_SHOT, STRE
 
 SLOW_TICK_US = 100_000
 CMD = mavlink
+#: wall seconds a lock-step wait lasts before the awaited frame is sent again (the frame or
+#: its answer lost: a full UDP receive buffer on a loaded machine, or --loss)
+LOCKSTEP_RESEND_S = 0.2
+#: frames with ATTITUDE kept for re-sending (a delayed frame may be the one awaited)
+KEEP_FRAMES = 32
+#: wall seconds simulated time stands still after a command is acknowledged, free-running in
+#: lock-step, until the commander's next message (docs/lockstep.md rule 7)
+COMMAND_HOLD_S = 0.3
+#: messages that do not end a command hold (sent on the wall clock, not in answer to anything)
+NOT_AN_ANSWER = frozenset({"HEARTBEAT", "RADIO_STATUS", "BAD_DATA"})
 
 
 @dataclass
@@ -81,6 +91,10 @@ class Simulator:
         self.stop = False
         self._wall_mono0 = time.monotonic()
         self._next_sign_refresh = 0.0
+        self._frames: dict[int, list] = {}   # time_boot_ms -> the messages of that frame
+        self._rx_serial: dict = {}           # (id(link), peer) -> messages received from it
+        self._hold = None                    # (peer key, its serial at the ack) or None
+        self._was_guided = False
         self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
         self.faulty = self.faults_out or any(getattr(ln, "faults_in", None) is not None for ln in self.links)
         for ln in self.links:
@@ -167,6 +181,7 @@ class Simulator:
         return m
 
     def send_frame(self, names, t_us: int) -> None:
+        sent = []
         for n in names:
             try:
                 msg = self.telem.build(n, t_us)
@@ -175,6 +190,11 @@ class Simulator:
                 self._drop("telemetry_error", f"{n} not sent: {exc}")
                 continue
             self.send(msg)
+            sent.append(msg)
+        if self.clock.lockstep and "ATTITUDE" in names:
+            self._frames[t_us // 1000] = sent
+            if len(self._frames) > KEEP_FRAMES:
+                del self._frames[next(iter(self._frames))]
         while self.pending_texts:
             s = self.pending_texts.pop(0)
             self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, s.encode()[:50]))
@@ -219,6 +239,9 @@ class Simulator:
             self._drop("bad", f"bad data on {link.name}: {getattr(m, 'reason', '?')}")
             return
         self.stats["received"] += 1
+        if mtype not in NOT_AN_ANSWER:
+            key = (id(link), peer)
+            self._rx_serial[key] = self._rx_serial.get(key, 0) + 1
         if self.tlog is not None:
             self.tlog.record(m.get_msgbuf(), self.unix_time_us(t_us))
         tgt = getattr(m, "target_system", None)
@@ -267,13 +290,21 @@ class Simulator:
         if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             res = self.ap.set_mode(int(m.custom_mode), t_us)
         self.send(mavlink.MAVLink_command_ack_message(mavlink.MAVLINK_MSG_ID_SET_MODE, res), link)
+        self._hold_for(link, peer)
 
     def _on_command_long(self, m, link, peer, t_us):
         self._command_and_ack(m, [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7],
                               link, t_us)
+        self._hold_for(link, peer)
 
     def _on_command_int(self, m, link, peer, t_us):
         self._command_and_ack(m, [m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z], link, t_us)
+        self._hold_for(link, peer)
+
+    def _hold_for(self, link, peer) -> None:
+        if self.cfg.lockstep:
+            key = (id(link), peer)
+            self._hold = (key, self._rx_serial.get(key, 0))
 
     def _command_and_ack(self, m, p, link, t_us: int) -> None:
         """Run COMMAND_LONG / COMMAND_INT ``m`` with params ``p`` (7), ACK it to its sender."""
@@ -455,6 +486,9 @@ class Simulator:
             att = self.events(self.plant.t_us)
             if clock.lockstep:
                 self.poll_links(0.0)
+                self._release_on_leaving_guided()
+                if self._hold is not None:
+                    self._command_hold()
                 if self.faults_out:
                     att_ms = self._delivered_attitude_ms()
                     if att_ms is not None and clock.frame_sent(att_ms):
@@ -496,19 +530,87 @@ class Simulator:
         return bool(r)
 
     def _lockstep_wait(self) -> None:
+        """Wait for the answer to the frame just sent (docs/lockstep.md rules 3, 3a). Every
+        LOCKSTEP_RESEND_S without it, the frame is sent again, freshly packed (and signed):
+        on loopback UDP a frame is lost when the peer's receive buffer overflows (a loaded
+        machine), and a lost frame or answer otherwise stalled the run for the whole timeout
+        and dropped the peer from lock-step. A peer that had the frame drops the copy
+        as a duplicate and re-sends its answer if that was the one lost."""
         clock = self.clock
-        t_end = time.monotonic() + clock.timeout_s
+        now = time.monotonic()
+        t_end = now + clock.timeout_s
+        t_resend = now + min(LOCKSTEP_RESEND_S, clock.timeout_s / 2)
         while clock.waiting and not self.stop:
-            rem = t_end - time.monotonic()
+            now = time.monotonic()
+            rem = t_end - now
             if rem <= 0:
                 clock.drop()
                 self.log_once("lockstep_timeout", "lock-step peer silent for "
                               f"{clock.timeout_s:g} s: dropped, free-running")
                 return
-            self.poll_links(rem)
+            if now >= t_resend:
+                t_resend = now + LOCKSTEP_RESEND_S
+                self._resend_awaited_frame()
+            self.poll_links(min(rem, max(t_resend - now, 0.0)))
+            if self._release_on_leaving_guided():
+                return
             # a command may have produced output (acks) or status texts
             if self.pending_texts:
                 self.send_frame([], self.plant.t_us)
+
+    def _release_on_leaving_guided(self) -> bool:
+        """docs/lockstep.md rule 8: a mode change out of GUIDED / GUIDED_NOGPS (LAND at the end
+        of a mission) ends lock-step with the peer at once; it sends no more setpoints, and the
+        wait for one cost a whole --lockstep-timeout of wall time at every landing."""
+        guided = self.ap.in_guided()
+        left = self._was_guided and not guided
+        self._was_guided = guided
+        if left and self.clock.peer is not None:
+            self.clock.release()
+            return True
+        return False
+
+    def _command_hold(self) -> None:
+        """docs/lockstep.md rule 7: free-running, simulated time waits after a command's ACK
+        until the commander's next message (not a heartbeat) or COMMAND_HOLD_S of wall time.
+        Without it a sim at ~450x ran 10 s (ArduCopter's DISARM_DELAY) between a companion's
+        arm and its take-off whenever the companion took 22 ms to answer the ACK (a loaded
+        machine): the vehicle disarmed itself and the take-off was refused."""
+        key, serial = self._hold
+        self._hold = None
+        if self.clock.peer is not None:
+            return                      # setpoint lock-step paces the run already
+        t_end = time.monotonic() + COMMAND_HOLD_S
+        while not self.stop and self._rx_serial.get(key, 0) == serial:
+            rem = t_end - time.monotonic()
+            if rem <= 0:
+                return
+            self.poll_links(rem)
+            if self.pending_texts:
+                self.send_frame([], self.plant.t_us)
+            if self._hold is not None:  # a command in the hold: hold for its answer instead
+                key, serial = self._hold
+                self._hold = None
+                t_end = time.monotonic() + COMMAND_HOLD_S
+
+    def _resend_awaited_frame(self) -> None:
+        clock = self.clock
+        msgs = self._frames.get(clock.waiting_ms)
+        link = next((ln for ln in self.links if clock.peer is not None and id(ln) == clock.peer[0]), None)
+        if not msgs or link is None:
+            return
+        # with output faults the awaited frame is one they delivered (rule 3 waits for an
+        # intact, delivered frame): the copy is not put through them again, and simulated time,
+        # which a --delay runs on, stands still while waiting
+        link.bypass_faults = True
+        try:
+            for msg in msgs:
+                link.mav.send(msg)      # packed again: a new sequence number and signature
+        except struct.error:
+            return
+        finally:
+            link.bypass_faults = False
+        self.stats["lockstep_resends"] = self.stats.get("lockstep_resends", 0) + 1
 
     def close(self) -> None:
         if getattr(self, "_closed", False):

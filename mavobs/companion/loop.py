@@ -84,6 +84,7 @@ class LoopStats:
     skipped_no_position: int = 0
     controller_errors: int = 0
     sparse_steps: int = 0            # answered with a hover setpoint: telemetry too sparse
+    resent_setpoints: int = 0        # the answer to a frame the autopilot sent again
     # tracking (measured position - reference) and estimate - autopilot, sums of squares
     track_sq: np.ndarray = field(default_factory=lambda: np.zeros(3))
     track_n: int = 0
@@ -199,10 +200,25 @@ class CompanionLoop:
         if t == "ATTITUDE_TARGET":
             self.att_target = msg
             return None
+        n_dup = self.builder.stats.duplicates
         meas = self.builder.feed(msg)
         if meas is None:
+            if self.builder.stats.duplicates != n_dup:
+                return self._answer_again(msg)
             return None
         return self.on_measurement(meas)
+
+    def _answer_again(self, msg) -> Setpoint | None:
+        """A copy of the frame last answered: a lock-stepped autopilot sends the frame it waits
+        on again when no answer came (docs/lockstep.md rule 3a), so ours was lost; the same
+        setpoint is sent again (its time_boot_ms unchanged: the autopilot does not take it for a
+        new period). A duplicate of any other frame is not answered."""
+        sp = self.last_sp
+        if (not self.controlling or sp is None or self.gave_up
+                or getattr(msg, "time_boot_ms", None) != sp.time_boot_ms):
+            return None
+        self.stats.resent_setpoints += 1
+        return sp
 
     def _servo_fresh(self) -> bool:
         if self.u_servo is None or self.u_servo_t_us is None or self.last_meas is None:

@@ -360,7 +360,26 @@ def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_
         raise LinkError(f"cannot open {url}: {msg}") from None
     if getattr(conn, "portdead", False):
         raise LinkError(f"cannot open {url}: port is dead")
+    _widen_receive_buffer(conn)
     return Link(conn, url, heartbeat_hz=heartbeat_hz)
+
+
+#: socket receive buffer asked for (the kernel caps it at net.core.rmem_max)
+RCVBUF_BYTES = 4 << 20
+
+
+def _widen_receive_buffer(conn) -> None:
+    """A telemetry burst (an autopilot's parameter list, a lock-stepped simulator running far
+    faster than real time) overflows the default ~200 kB UDP buffer while Python is busy, and a
+    datagram lost there is lost for good; best effort, as a kernel may cap or refuse it."""
+    sock = getattr(conn, "port", None)
+    if not hasattr(sock, "setsockopt"):
+        return
+    import socket
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+    except OSError:
+        pass
 
 
 # --- in-memory link for unit tests -------------------------------------------------------------

@@ -16,10 +16,23 @@ def test_period_is_the_difference_of_the_last_two_setpoints_clamped():
     assert ls.period_ms() == Lockstep.DEFAULT_PERIOD_MS
     ls.on_setpoint("a", 110)
     assert ls.period_ms() == 10
-    ls.on_setpoint("a", 110)
+    ls.on_setpoint("a", 111)
     assert ls.period_ms() == 1                     # clamped to [1, 1000]
     ls.on_setpoint("a", 5000)
     assert ls.period_ms() == 1000
+
+
+def test_a_repeated_or_late_setpoint_time_leaves_the_period_alone():
+    # a duplicated packet or a re-sent answer (docs/lockstep.md rule 3a): once made P = 1 ms
+    ls = Lockstep()
+    ls.on_setpoint("a", 100)
+    ls.on_setpoint("a", 120)
+    ls.on_setpoint("a", 120)
+    ls.on_setpoint("a", 110)
+    assert ls.period_ms() == 20 and ls.sp_ms == [100, 120]
+    assert not ls.frame_sent(130) and ls.frame_sent(140)
+    ls.on_setpoint("a", 140)
+    assert not ls.waiting
 
 
 def test_waits_on_the_first_frame_at_or_after_last_plus_period_until_answered():
@@ -59,3 +72,31 @@ def test_emulator_waits_for_a_slow_client_then_drops_it(udp_sim):
     t0 = time.monotonic()
     m = wait_msg(conn, "ATTITUDE", 20, cond=lambda m: m.time_boot_ms > answered[-1] + 5000)
     assert time.monotonic() - t0 < 10
+
+
+@pytest.mark.e2e
+def test_an_unanswered_frame_is_sent_again_and_the_run_goes_on(udp_sim):
+    """A frame lost on its way (a full receive buffer under load) is sent again after 0.2 s of
+    waiting (rule 3a); before, the run stalled for the whole timeout and fell out of lock-step.
+    The client here "loses" the first copy of every frame it must answer."""
+    sim, conn = udp_sim("--lockstep-start-wait", "30", "--lockstep-timeout", "5")
+    assert set_interval(conn, "ATTITUDE", 50) == 0
+    assert set_mode(conn, 20) == 0
+    send_att(conn, 0, level_quat(), 0.5)
+    seen: dict[int, int] = {}
+    answered = []
+    t0 = time.monotonic()
+    while len(answered) < 5:
+        assert time.monotonic() - t0 < 20, (answered, seen)
+        m = wait_msg(conn, "ATTITUDE", 4)
+        seen[m.time_boot_ms] = seen.get(m.time_boot_ms, 0) + 1
+        due = m.time_boot_ms >= (answered[-1] if answered else 0) + 20
+        if due and seen[m.time_boot_ms] == 2:          # answer the copy, never the first
+            send_att(conn, m.time_boot_ms, level_quat(), 0.5)
+            answered.append(m.time_boot_ms)
+    wall = time.monotonic() - t0
+    assert answered == [20, 40, 60, 80, 100]
+    # each frame waited ~0.2 s for its copy, far from the 5 s timeout that drops the peer
+    assert wall < 5 * 1.5, wall
+    out, _ = sim.stop()
+    assert "dropped, free-running" not in out
