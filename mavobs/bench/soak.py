@@ -337,6 +337,9 @@ def soak(args) -> dict:
     g_s, s_s = _growth(samples, "sim_rss_kb")
     q = {k: max((x[k] for x in samples), default=0) for k in ("companion_rx_q", "sim_rx_q",
                                                                "companion_tx_q", "sim_tx_q")}
+    # a queue that grows climbs to the socket buffer (4-8 MB for the companion); one that only
+    # spikes while a loaded machine starves a reader drains again: the median tells them apart
+    q_med = {k: (sorted(x[k] for x in samples)[len(samples) // 2] if samples else 0) for k in q}
     sim_done = events[-1][1] if events else 0.0
     res = {
         "sim_seconds_flown": sim_done, "wall_s": round(wall, 1),
@@ -353,7 +356,7 @@ def soak(args) -> dict:
                        if len(samples) > 1 else None,
                        "end": samples[-1]["sim_rss_kb"] if samples else None,
                        "growth_kb": g_s, "slope_kb_per_sim_h": s_s},
-        "max_udp_queue_bytes": q,
+        "max_udp_queue_bytes": q, "median_udp_queue_bytes": q_med,
         "kill": killed, "must_have_t_s": must_t,
         "csv": csv_r, "companion_tlog": ctl, "sim_tlog": stl,
         "out_dir": d,
@@ -380,6 +383,7 @@ def run(args) -> int:
             print(f"  {name:12s} RSS {r['first']} -> {r['after_10pct']} (10 %) -> {r['end']} kB, "
                   f"growth {r['growth_kb']} kB, slope {r['slope_kb_per_sim_h']} kB/sim h")
         print(f"  max UDP queues (bytes): {res['max_udp_queue_bytes']}")
+        print(f"  median UDP queues (bytes): {res['median_udp_queue_bytes']}")
         for k in ("csv", "companion_tlog", "sim_tlog"):
             r = res[k]
             print(f"  {k:15s} readable {r['readable']}  {r.get('rows', r.get('records'))} rows/records, "

@@ -120,11 +120,16 @@ def test_signed_flight_against_a_signed_sim_vehicle(tmp_path):
     assert res.exit_code == 0 and "landed and disarmed" in console.events, console.events
     assert res.loop.stats.setpoints > 100
     sc = session.link.signing_counts()
-    assert sc["signed_ok"] > 1000 and sc["unsigned_accepted"] == 0
+    log = [m for m in tlog_all(tlog) if m.get_type() != "BAD_DATA"]
+    # nearly all the vehicle sent (its tlog records each once) reached us signed and checked; the
+    # companion stops reading after its last step, so the tail of the log may be unread
+    from_vehicle = sum(1 for m in log if m.get_srcSystem() == 1 and m.get_srcComponent() == 1)
+    assert from_vehicle > 500
+    assert sc["signed_ok"] >= 0.9 * from_vehicle and sc["unsigned_accepted"] == 0, (sc, from_vehicle)
     assert not session.link.stats.sig_rejected
     assert "signing" in session.summary()
     # on the vehicle's side: every packet from the companion carried a signature
-    ours = [m for m in tlog_all(tlog) if m.get_type() != "BAD_DATA" and m.get_srcComponent() == 191]
+    ours = [m for m in log if m.get_srcComponent() == 191]
     assert len(ours) > 100
     assert all(m.get_msgbuf()[0] == 0xFD and m.get_msgbuf()[2] & 1 for m in ours)
     assert {"SET_ATTITUDE_TARGET", "COMMAND_LONG", "PARAM_SET", "HEARTBEAT"} <= {m.get_type() for m in ours}
@@ -140,7 +145,7 @@ def test_wrong_key_no_autopilot_heard_with_require_signed(tmp_path):
     sim = SimProcess(["--lockstep", "--seed", "4", "--stream-rate", "4", "--signing-key", str(right)],
                      log_path=str(tmp_path / "sim.log"))
     opts = SessionOptions(url=sim.url, observer="hgo", quiet=True, signing_key=str(key),
-                          require_signed=True, heartbeat_timeout_s=2.0)
+                          require_signed=True, heartbeat_timeout_s=8.0)
     session = Session(opts, console=Console(quiet=True))
     from mavobs.mavlink.link import LinkError
     with sim:

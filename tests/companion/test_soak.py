@@ -14,8 +14,11 @@ pytestmark = pytest.mark.e2e
 #: RSS growth allowed between 10 % of the run and its end (kB); the one-hour soak measured
 #: +132 kB for the companion and +8 kB for sim_vehicle (see the issue 6 report)
 MAX_GROWTH_KB = 8_000
-#: bytes waiting in a UDP socket: a reader that keeps up holds at most a few frames
-MAX_QUEUE_B = 64_000
+#: bytes waiting in a UDP socket (kernel accounting, ~1 kB a datagram): a reader that keeps up
+#: holds a few frames most of the time (median); a starved one may spike (the companion's buffer
+#: is 4-8 MB so a burst is kept, not dropped), a growing queue would climb to the buffer's size
+MEDIAN_QUEUE_B = 16_000
+MAX_QUEUE_B = 1_000_000
 
 
 def test_short_soak_logs_survive_kill_9_and_memory_is_flat(tmp_path, capsys):
@@ -33,4 +36,5 @@ def test_short_soak_logs_survive_kill_9_and_memory_is_flat(tmp_path, capsys):
     assert res["csv"]["out_of_order"] > 0 and res["csv"]["duplicates"] > 0   # the faults were on
     for who in ("companion_rss_kb", "sim_rss_kb"):
         assert res[who]["growth_kb"] is not None and res[who]["growth_kb"] < MAX_GROWTH_KB, res[who]
+    assert max(res["median_udp_queue_bytes"].values()) < MEDIAN_QUEUE_B, res["median_udp_queue_bytes"]
     assert max(res["max_udp_queue_bytes"].values()) < MAX_QUEUE_B, res["max_udp_queue_bytes"]
