@@ -27,19 +27,12 @@ The attitude stage's virtual control dq* is the Euler-rate feed-forward of the C
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from mavobs.controllers.base import Command, Reference
-from mavobs.controllers.common import (Allocator, CommandFilter, Limits, check_update_args,
-                                       tilt_from_thrust_direction, wrap_pi)
-from mavobs.model.params import VehicleParams
-
-#: minimum of cos(phi) cos(theta) used in U1's division (tilts beyond ~72 deg saturate)
-MIN_TILT_COS = 0.3
-
+from mavobs.controllers.common import Cascade, Limits, check_update_args, wrap_pi
 
 @dataclass(frozen=True)
 class BacksteppingConfig:
@@ -81,52 +74,28 @@ def _channel(q_d, dq_d, ddq_d, q, dq, a1, a2, wrap=False):
     return ddq_d + a1 * (dq_d - dq) + z1 - a2 * z2, dq_d + a1 * z1
 
 
-class Backstepping:
+class Backstepping(Cascade):
     """Paper 1's backstepping controller; see the module docstring for the laws."""
 
     name = "backstepping"
 
-    def __init__(self, config: BacksteppingConfig, vehicle: VehicleParams):
-        self.config = config
-        self.vehicle = vehicle
-        self.alloc = Allocator(vehicle, config.limits)
-        self.max_tilt = math.radians(config.limits.max_tilt_deg)
-        self.filter = CommandFilter(2, config.att_filter_rad_s)
-        self._pv = vehicle.vector()
-        self.reset()
-
-    def reset(self) -> None:
-        self.filter.reset()
-        self._om = 0.0
-
     def update(self, t: float, x_hat: np.ndarray, ref: Reference, dt: float) -> Command:
         x, dt, rp, rv, ra = check_update_args(t, x_hat, ref, dt)
-        c, p, pv = self.config, self.vehicle, self._pv
-        m, g = p.mass_kg, p.g_m_s2
-        px, py, pz, vx, vy, vz, phi, th, psi, dphi, dth, dpsi = x.tolist()
+        c = self.config
+        xl = x.tolist()
+        px, py, pz, vx, vy, vz, phi, th, psi, dphi, dth, dpsi = xl
         yaw, yaw_rate, yaw_acc = ref.yaw_rad, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2
         # translational loops -> accelerations the thrust must give (drag added back)
         ax, _ = _channel(rp[0], rv[0], ra[0], px, vx, *c.alpha_x)
         ay, _ = _channel(rp[1], rv[1], ra[1], py, vy, *c.alpha_y)
         az, _ = _channel(rp[2], rv[2], ra[2], pz, vz, *c.alpha_z)
-        ax += (pv[9] * vx + pv[15] * vx * abs(vx)) / m
-        ay += (pv[10] * vy + pv[16] * vy * abs(vy)) / m
-        az += (pv[11] * vz + pv[17] * vz * abs(vz)) / m
-        u1 = m * (g + az) / max(math.cos(phi) * math.cos(th), MIN_TILT_COS)
-        u1 = min(max(u1, self.alloc.thrust_min_n), self.alloc.thrust_max_n)
-        phi_d, th_d = tilt_from_thrust_direction(m * ax / u1, m * ay / u1, psi, self.max_tilt)
-        (phi_c, th_c), (dphi_c, dth_c), (ddphi_c, ddth_c) = self.filter.step([phi_d, th_d], dt)
+        u1, (phi_c, th_c), (dphi_c, dth_c), (ddphi_c, ddth_c) = self._thrust_and_tilt(ax, ay, az, xl, dt)
         # attitude loops (eq. 20-21)
         a_phi, r_phi = _channel(phi_c, dphi_c, ddphi_c, phi, dphi, *c.alpha_roll)
         a_th, r_th = _channel(th_c, dth_c, ddth_c, th, dth, *c.alpha_pitch)
         a_psi, r_psi = _channel(yaw, yaw_rate, yaw_acc, psi, dpsi,
                                 *c.alpha_yaw, wrap=True)
-        ix, iy, iz, jr = pv[2], pv[3], pv[4], pv[5]
-        om = self._om
-        tx = ix * a_phi - (iy - iz) * dth * dpsi - jr * dth * om + pv[12] * dphi
-        ty = iy * a_th - (iz - ix) * dphi * dpsi + jr * dphi * om + pv[13] * dth
-        tz = iz * a_psi - (ix - iy) * dphi * dth + pv[14] * dpsi
-        wrench, self._om = self.alloc.allocate(u1, tx, ty, tz)
+        wrench = self._allocate(u1, a_phi, a_th, a_psi, xl)
         return Command(
             wrench=wrench,
             att_target_rad=np.array([phi_c, th_c, yaw]),

@@ -4,6 +4,9 @@ paper 2 eq. 15-16: virtual inputs Ux, Uy to desired roll and pitch) and the roto
 wrench allocation.
 
 All scalar ``math`` code on floats (a controller step is a few tens of microseconds).
+:class:`Cascade` is the frame paper 1's backstepping and paper 2's SMC share: translational
+laws -> thrust and desired tilt, filtered; attitude laws -> torques with the gyroscopic and
+friction terms; allocation.
 """
 
 from __future__ import annotations
@@ -187,3 +190,55 @@ def sat(x: float, width: float) -> float:
         return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
     r = x / width
     return 1.0 if r > 1.0 else (-1.0 if r < -1.0 else r)
+
+
+#: cos(phi) cos(theta) floor of the thrust tilt compensation U1 = m (g + az) / (c phi c theta)
+MIN_TILT_COS = 0.3
+
+
+class Cascade:
+    """What paper 1's backstepping (eq. 20-23) and paper 2's SMC (eq. 26-27) share: the
+    translational laws give accelerations (m/s^2, world z-up) that become U1 (N) and desired
+    roll/pitch (rad) through the thrust direction, filtered for their derivatives; the attitude
+    laws give angular accelerations (rad/s^2) that become torques (N m) with the model's
+    gyroscopic, rotor and friction terms (the inverse of paper 1 eq. 6's rotational part); the
+    allocator bounds them by the rotors. Subclasses set ``config`` (with ``limits`` and
+    ``att_filter_rad_s``) and write ``update``."""
+
+    def __init__(self, config, vehicle: VehicleParams):
+        self.config = config
+        self.vehicle = vehicle
+        self.alloc = Allocator(vehicle, config.limits)
+        self.max_tilt = math.radians(config.limits.max_tilt_deg)
+        self.filter = CommandFilter(2, config.att_filter_rad_s)
+        self._pv = vehicle.vector()
+        self.reset()
+
+    def reset(self) -> None:
+        self.filter.reset()
+        self._om = 0.0
+
+    def _thrust_and_tilt(self, ax, ay, az, x, dt):
+        """Accelerations from the laws (drag not yet added back) and the state list ``x`` ->
+        (U1 N, (phi_c, theta_c), their rates, their accelerations), filtered."""
+        pv, m = self._pv, self.vehicle.mass_kg
+        vx, vy, vz, phi, th, psi = x[3], x[4], x[5], x[6], x[7], x[8]
+        ax += (pv[9] * vx + pv[15] * vx * abs(vx)) / m
+        ay += (pv[10] * vy + pv[16] * vy * abs(vy)) / m
+        az += (pv[11] * vz + pv[17] * vz * abs(vz)) / m
+        u1 = m * (self.vehicle.g_m_s2 + az) / max(math.cos(phi) * math.cos(th), MIN_TILT_COS)
+        u1 = min(max(u1, self.alloc.thrust_min_n), self.alloc.thrust_max_n)
+        phi_d, th_d = tilt_from_thrust_direction(m * ax / u1, m * ay / u1, psi, self.max_tilt)
+        return (u1,) + tuple(self.filter.step([phi_d, th_d], dt))
+
+    def _allocate(self, u1, a_phi, a_th, a_psi, x):
+        """Angular accelerations (rad/s^2) -> the achievable wrench (4,) [U1, tau_x, tau_y,
+        tau_z] (N, N m); keeps the rotor residual Omega_r for the next gyroscopic term."""
+        pv, om = self._pv, self._om
+        dphi, dth, dpsi = x[9], x[10], x[11]
+        ix, iy, iz, jr = pv[2], pv[3], pv[4], pv[5]
+        tx = ix * a_phi - (iy - iz) * dth * dpsi - jr * dth * om + pv[12] * dphi
+        ty = iy * a_th - (iz - ix) * dphi * dpsi + jr * dphi * om + pv[13] * dth
+        tz = iz * a_psi - (ix - iy) * dphi * dth + pv[14] * dpsi
+        wrench, self._om = self.alloc.allocate(u1, tx, ty, tz)
+        return wrench

@@ -51,11 +51,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mavobs.controllers.base import Command, Reference
-from mavobs.controllers.common import (Allocator, Limits, check_update_args,
+from mavobs.controllers.common import (MIN_TILT_COS, Allocator, Limits, check_update_args,
                                        tilt_from_thrust_direction, wrap_pi)
 from mavobs.model.params import VehicleParams
-
-MIN_TILT_COS = 0.3
 
 
 @dataclass(frozen=True)

@@ -36,17 +36,14 @@ Euler-rate feed-forward.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from mavobs.controllers.base import Command, Reference
-from mavobs.controllers.common import (Allocator, CommandFilter, Limits, check_update_args,
-                                       sat, tilt_from_thrust_direction, wrap_pi)
+from mavobs.controllers.common import Cascade, Limits, check_update_args, sat, wrap_pi
 from mavobs.model.params import VehicleParams
 
-MIN_TILT_COS = 0.3
 SWITCHING = ("sign", "sat")
 #: Table 2 of paper 2 (GA-tuned)
 TABLE2_ALPHA = (3.58, 5.05, 3.40, 0.60, 3.60, 1.68)
@@ -102,24 +99,17 @@ class SmcConfig:
         return self.boundary_layer if self.switching == "sat" else (0.0,) * 6
 
 
-class Smc:
+class Smc(Cascade):
     """Paper 2's sliding-mode controller; see the module docstring for the laws."""
 
     name = "smc"
 
     def __init__(self, config: SmcConfig, vehicle: VehicleParams):
-        self.config = config
-        self.vehicle = vehicle
-        self.alloc = Allocator(vehicle, config.limits)
-        self.max_tilt = math.radians(config.limits.max_tilt_deg)
-        self.filter = CommandFilter(2, config.att_filter_rad_s)
-        self._pv = vehicle.vector()
         self._w = config.widths
-        self.reset()
+        super().__init__(config, vehicle)
 
     def reset(self) -> None:
-        self.filter.reset()
-        self._om = 0.0
+        super().reset()
         self.surfaces = np.zeros(6)  # last s (roll, pitch, yaw, z, x, y), for diagnostics
 
     def update(self, t: float, x_hat: np.ndarray, ref: Reference, dt: float) -> Command:
@@ -127,36 +117,26 @@ class Smc:
         ar, ap, ay_, az_, ax_, ayy = self.config.alpha
         kr, kp, ky, kz, kx, kyy = self.config.k
         w = self._w  # roll, pitch, yaw, z, x, y
-        p, pv = self.vehicle, self._pv
-        m, g = p.mass_kg, p.g_m_s2
-        px, py, pz, vx, vy, vz, phi, th, psi, dphi, dth, dpsi = x.tolist()
+        xl = x.tolist()
+        px, py, pz, vx, vy, vz, phi, th, psi, dphi, dth, dpsi = xl
         yaw, yaw_rate, yaw_acc = ref.yaw_rad, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2
-        # translational surfaces (eq. 24) and laws (eq. 27)
+        # translational surfaces (eq. 24) and laws (eq. 27; drag added back in the base)
         ex, dex = rp[0] - px, rv[0] - vx
         ey, dey = rp[1] - py, rv[1] - vy
         ez, dez = rp[2] - pz, rv[2] - vz
         sx, sy, sz = dex + ax_ * ex, dey + ayy * ey, dez + az_ * ez
-        ax = ra[0] + ax_ * dex + kx * sat(sx, w[4]) + (pv[9] * vx + pv[15] * vx * abs(vx)) / m
-        ay = ra[1] + ayy * dey + kyy * sat(sy, w[5]) + (pv[10] * vy + pv[16] * vy * abs(vy)) / m
-        az = ra[2] + az_ * dez + kz * sat(sz, w[3]) + (pv[11] * vz + pv[17] * vz * abs(vz)) / m
-        u1 = m * (g + az) / max(math.cos(phi) * math.cos(th), MIN_TILT_COS)
-        u1 = min(max(u1, self.alloc.thrust_min_n), self.alloc.thrust_max_n)
-        phi_d, th_d = tilt_from_thrust_direction(m * ax / u1, m * ay / u1, psi, self.max_tilt)
-        (phi_c, th_c), (dphi_c, dth_c), (ddphi_c, ddth_c) = self.filter.step([phi_d, th_d], dt)
+        ax = ra[0] + ax_ * dex + kx * sat(sx, w[4])
+        ay = ra[1] + ayy * dey + kyy * sat(sy, w[5])
+        az = ra[2] + az_ * dez + kz * sat(sz, w[3])
+        u1, (phi_c, th_c), (dphi_c, dth_c), (ddphi_c, ddth_c) = self._thrust_and_tilt(ax, ay, az, xl, dt)
         # rotational surfaces and laws (eq. 25-26)
         ephi, dephi = phi_c - phi, dphi_c - dphi
         eth, deth = th_c - th, dth_c - dth
         epsi, depsi = wrap_pi(yaw - psi), yaw_rate - dpsi
         sphi, sth, spsi = dephi + ar * ephi, deth + ap * eth, depsi + ay_ * epsi
-        ix, iy, iz, jr = pv[2], pv[3], pv[4], pv[5]
-        om = self._om
-        tx = (ix * (ddphi_c + ar * dephi + kr * sat(sphi, w[0]))
-              - (iy - iz) * dth * dpsi - jr * dth * om + pv[12] * dphi)
-        ty = (iy * (ddth_c + ap * deth + kp * sat(sth, w[1]))
-              - (iz - ix) * dphi * dpsi + jr * dphi * om + pv[13] * dth)
-        tz = (iz * (yaw_acc + ay_ * depsi + ky * sat(spsi, w[2]))
-              - (ix - iy) * dphi * dth + pv[14] * dpsi)
-        wrench, self._om = self.alloc.allocate(u1, tx, ty, tz)
+        wrench = self._allocate(u1, ddphi_c + ar * dephi + kr * sat(sphi, w[0]),
+                                ddth_c + ap * deth + kp * sat(sth, w[1]),
+                                yaw_acc + ay_ * depsi + ky * sat(spsi, w[2]), xl)
         self.surfaces = np.array([sphi, sth, spsi, sz, sx, sy])
         return Command(
             wrench=wrench,
