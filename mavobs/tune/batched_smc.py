@@ -10,7 +10,8 @@ import numpy as np
 
 from mavobs.controllers.base import Reference
 from mavobs.controllers.common import Allocator
-from mavobs.controllers.smc import MIN_TILT_COS, SmcConfig
+from mavobs.controllers.common import MIN_TILT_COS
+from mavobs.controllers.smc import SmcConfig
 from mavobs.model.params import VehicleParams
 
 
