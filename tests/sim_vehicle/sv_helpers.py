@@ -72,6 +72,37 @@ class SimProc:
         return self._result
 
 
+def sim_client_factory(default_extra=(), lockstep_default=False):
+    """Generator for a fixture: yields ``start(*extra, lockstep=, setup=, hb_timeout=)`` which
+    starts sim-vehicle as a subprocess sending to a free loopback port where a pymavlink client
+    (udpin) listens, runs ``setup(conn)`` (e.g. signing) before the first packet is read, and
+    returns (sim, conn) once the vehicle's HEARTBEAT came; every process and socket is closed
+    when the generator resumes (fixture teardown)."""
+    started = []
+
+    def start(*extra, lockstep=lockstep_default, setup=None, hb_timeout=60):
+        port = free_udp_port()
+        conn = connect(f"udpin:127.0.0.1:{port}")
+        if setup is not None:
+            setup(conn)
+        args = ["--out", f"127.0.0.1:{port}", "--no-noise", "--stream-rate", "0", *default_extra, *extra]
+        if lockstep:
+            args.insert(0, "--lockstep")
+        sim = SimProc(args)
+        started.append((sim, conn))
+        hb = wait_msg(conn, "HEARTBEAT", hb_timeout)
+        conn.target_system = hb.get_srcSystem()
+        conn.target_component = hb.get_srcComponent()
+        return sim, conn
+
+    yield start
+    for sim, conn in started:
+        try:
+            sim.stop()
+        finally:
+            conn.close()
+
+
 def connect(url: str, **kw):
     return mavutil.mavlink_connection(url, source_system=255, source_component=190, **kw)
 
