@@ -445,12 +445,46 @@ def inputs_from_servo(msg, vehicle: VehicleParams, thrust_expo: float = 0.0,
     """u (5,) [U1, tau_x, tau_y, tau_z, Om] from SERVO_OUTPUT_RAW servo1..4 through the rotor
     model and the autopilot's thrust curve (mixing.rotor_speeds_from_servo_pwm; ``thrust_expo``
     is MOT_THST_EXPO, ``pwm_min``/``pwm_max`` MOT_PWM_MIN/MAX). None when the outputs are
-    absent (0) or not finite."""
+    absent (0) or not finite, or when the vehicle has no rotor layout (``frame = "none"``, see
+    :func:`servo_vehicle`). The servo order and mixing are the vehicle's ``frame``'s
+    (mixing.LAYOUTS: ArduPilot's motor numbering, so an X's servo1 is its front-right motor)."""
+    if vehicle.frame not in mixing.LAYOUTS:
+        return None
     pwm = np.array([msg.servo1_raw, msg.servo2_raw, msg.servo3_raw, msg.servo4_raw], dtype=float)
     if not np.all(np.isfinite(pwm)) or np.any(pwm <= 0):
         return None
     w = mixing.rotor_speeds_from_servo_pwm(pwm, vehicle, thrust_expo, pwm_min, pwm_max)
     return mixing.inputs_from_rotor_speeds(w, vehicle)
+
+
+def servo_vehicle(vehicle: VehicleParams, frame_class: float | None, frame_type: float | None,
+                  monitor: bool = True) -> tuple[VehicleParams, str]:
+    """The vehicle whose ``frame`` turns the autopilot's SERVO_OUTPUT_RAW into inputs, from its
+    FRAME_CLASS / FRAME_TYPE parameters (None: not readable), and one line saying which.
+
+    A modelled quad layout (FRAME_CLASS 1, FRAME_TYPE 0, 1 or 6: mixing.FRAME_OF_TYPE) replaces
+    the vehicle file's frame; unreadable parameters keep it. Any other frame (hexa, H, ...):
+    in ``monitor`` mode frame "none", so servo outputs give no inputs (the observer then runs
+    on the hover thrust alone); in control mode the vehicle's frame is kept and the line warns."""
+    if not (_finite(frame_class) and _finite(frame_type)):
+        return vehicle, (f"FRAME_CLASS/FRAME_TYPE not readable: servo inputs through vehicle "
+                         f"{vehicle.name}'s '{vehicle.frame}' layout")
+    frame = mixing.frame_from_ardupilot(frame_class, frame_type)
+    what = f"FRAME_CLASS {int(frame_class)} FRAME_TYPE {int(frame_type)}"
+    if frame is not None:
+        lay = mixing.LAYOUTS[frame]
+        note = "" if frame == vehicle.frame else f" (vehicle {vehicle.name} says '{vehicle.frame}')"
+        return vehicle.replace(frame=frame), (f"{what} ({lay.ardupilot_name}): servo inputs through "
+                                              f"the '{frame}' layout{note}")
+    known = (f"FRAME_CLASS {mixing.FRAME_CLASS_QUAD} with FRAME_TYPE "
+             + ", ".join(f"{t} ({mixing.LAYOUTS[f].ardupilot_name})" for t, f in sorted(mixing.FRAME_OF_TYPE.items())))
+    if monitor:
+        return vehicle.replace(frame="none"), (f"{what}: a rotor layout mavobs does not model ({known}): "
+                                               "SERVO_OUTPUT_RAW not used, the observer runs input-free "
+                                               "(hover thrust)")
+    return vehicle, (f"{what}: a rotor layout mavobs does not model ({known}): servo "
+                     f"inputs through vehicle {vehicle.name}'s '{vehicle.frame}' layout are wrong; "
+                     "use --inputs command")
 
 
 def inputs_from_attitude_target(msg, vehicle: VehicleParams, hover_thrust_norm: float) -> np.ndarray | None:

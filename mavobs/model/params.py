@@ -1,6 +1,12 @@
 """Physical parameters of a quadrotor (SI), loaded from ``configs/vehicles/NAME.toml``.
 
-The rotor layout is the papers' "+" frame in the body FLU axes (paper 2 eq. 7-8)::
+``frame`` selects the rotor layout (:mod:`mavobs.model.mixing` has the tables and the frame
+conventions): ``"plus"`` (default) the papers' "+" (= ArduPilot's QUAD PLUSREV, FRAME_TYPE 6),
+``"x"`` ArduPilot's QUAD X (FRAME_TYPE 1), ``"plus_ardupilot"`` ArduPilot's QUAD "+"
+(FRAME_TYPE 0: the papers' arms, spins reversed), ``"none"`` no layout known (an autopilot
+frame mavobs does not model: servo outputs give no inputs; not simulable).
+
+The papers' "+" frame in the body FLU axes (paper 2 eq. 7-8)::
 
     rotor 1 front (+x), spins CCW seen from above (+z)
     rotor 2 right (-y), spins CW
@@ -21,6 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from mavobs import config
+
+#: the rotor layouts ``frame`` accepts (see the module docstring)
+FRAMES = ("plus", "x", "plus_ardupilot", "none")
 
 
 @dataclass(frozen=True)
@@ -44,9 +53,13 @@ class VehicleParams:
     motor_tau_s: float = 0.02             # first-order motor lag time constant
     rotor_speed_min_rad_s: float = 0.0
     rotor_speed_max_rad_s: float = 1000.0
+    frame: str = "plus"                   # rotor layout, one of FRAMES (mixing.LAYOUTS)
     notes: str = ""
 
     def __post_init__(self):
+        if self.frame not in FRAMES:
+            raise config.ConfigError(f"vehicle {self.name}: frame '{self.frame}': choose one of "
+                                     f"{', '.join(FRAMES)}")
         pos = {
             "mass_kg": self.mass_kg, "arm_m": self.arm_m, "g_m_s2": self.g_m_s2,
             "rotor_inertia_kg_m2": self.rotor_inertia_kg_m2,
