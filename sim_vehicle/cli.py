@@ -10,6 +10,7 @@ import sys
 
 from mavobs.errors import UserError
 from mavobs.model.disturbances import Gust, InputDisturbance, Wind
+from mavobs.model.mixing import LAYOUTS
 from mavobs.model.params import DEFAULT_VEHICLE, load_vehicle
 from mavobs.mavlink import frames
 from sim_vehicle.link_faults import FaultSpec
@@ -87,6 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vehicle", default=DEFAULT_VEHICLE,
                    help="vehicle: a name in configs/vehicles/ (ekbf_smc, ireaco2013, iecon2006, smfo2023) "
                    "or a .toml file (default %(default)s)")
+    p.add_argument("--frame", choices=tuple(LAYOUTS), default=None,
+                   help="rotor layout, overriding the vehicle file's frame: plus (the papers' '+', "
+                        "FRAME_TYPE 6), x (ArduPilot's QUAD X, FRAME_TYPE 1), plus_ardupilot "
+                        "(ArduPilot's '+', FRAME_TYPE 0)")
     p.add_argument("--out", action="append", default=None, metavar="URL",
                    help="UDP output like SITL --out: udpout:HOST:PORT or HOST:PORT (send there, answer "
                    "replies) or udpin:HOST:PORT (bind). Repeatable. Default udpout:127.0.0.1:14550 unless "
@@ -199,6 +204,8 @@ def build(args):
     if not 50 <= args.loop_hz <= args.physics_hz:
         raise UserError(f"--loop-hz {args.loop_hz}: choose 50..{args.physics_hz}")
     vehicle = load_vehicle(args.vehicle)
+    if args.frame is not None:
+        vehicle = vehicle.replace(frame=args.frame)
     try:
         check_simulable(vehicle, 1.0 / args.physics_hz)
     except ValueError as exc:

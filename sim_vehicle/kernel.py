@@ -12,9 +12,12 @@ with 1000 us physics steps: alternately 2 and 3 ms apart, 400 Hz on average; cho
 
 Arrays (all float64, preallocated by :class:`sim_vehicle.physics.Plant`):
 
-- ``x`` (12,) true state; ``w`` (4,) true rotor speeds, rad/s, the papers' rotors 1..4
-  (front, right, rear, left; see :mod:`mavobs.model.params`);
+- ``x`` (12,) true state; ``w`` (4,) true rotor speeds, rad/s, the model's rotors 1..4 (the
+  papers' "+": front, right, rear, left; other layouts: :mod:`mavobs.model.mixing`);
 - ``pv`` (18,) :meth:`VehicleParams.vector`; ``lim`` (3,) = [w_min, w_max, motor_tau_s];
+- ``mx`` (mixing.NMIX,) the rotor layout, :func:`mavobs.model.mixing.kernel_mixer` (the one
+  source of the matrices): code 0 the papers' "+" (the written-out expressions below, kept
+  bit for bit), else the forward matrix, its inverse and the rotor spin signs it carries;
 - ``cfg`` (NCFG,) controller gains (C_* below), written from the parameter table;
 - ``tgt`` (NTGT,) the current target (T_* below), written by the autopilot;
 - ``cst`` (NCST,) controller state and outputs (S_* below);
@@ -129,39 +132,60 @@ def euler_rates_from_body_rates(phi, theta, p, q, r, out):
 
 
 @numba.njit(cache=True)
-def mix(thrust_n, tx, ty, tz, pv, wmin, wmax, wcmd):
-    """Rotor speed commands (papers' "+" mixing inverted, mavobs.model.mixing) with ArduCopter's
-    priorities: roll/pitch first, then yaw scaled down to fit, then collective shifted."""
-    b = pv[6]
-    d = pv[7]
-    l = pv[1]
-    s = thrust_n / b
-    a = tx / (l * b)
-    bb = ty / (l * b)
-    c = tz / d
+def mix(thrust_n, tx, ty, tz, pv, wmin, wmax, wcmd, mx=None):
+    """Rotor speed commands (the layout's mixing inverted, mavobs.model.mixing) with
+    ArduCopter's priorities: roll/pitch first, then yaw scaled down to fit, then collective
+    shifted. ``mx`` None or ``mx[0]`` 0: the papers' "+" written out; else the inverse matrix
+    in ``mx``."""
     lo = wmin * wmin
     hi = wmax * wmax
-    # roll/pitch part (no yaw): rotors 1,3 (front/rear) and 2,4 (right/left)
-    r1 = (s / 2.0 - bb) / 2.0
-    r3 = (s / 2.0 + bb) / 2.0
-    r2 = (s / 2.0 - a) / 2.0
-    r4 = (s / 2.0 + a) / 2.0
-    # yaw part: -c/4 on 1,3 and +c/4 on 2,4; the largest k in [0, 1] keeping all in range
-    y = c / 4.0
+    plus = True
+    if mx is not None:
+        plus = mx[0] == 0.0
+    if plus:
+        b = pv[6]
+        d = pv[7]
+        l = pv[1]
+        s = thrust_n / b
+        a = tx / (l * b)
+        bb = ty / (l * b)
+        c = tz / d
+        # roll/pitch part (no yaw): rotors 1,3 (front/rear) and 2,4 (right/left)
+        r1 = (s / 2.0 - bb) / 2.0
+        r3 = (s / 2.0 + bb) / 2.0
+        r2 = (s / 2.0 - a) / 2.0
+        r4 = (s / 2.0 + a) / 2.0
+        # yaw part: -c/4 on 1,3 and +c/4 on 2,4
+        y = c / 4.0
+        y1 = -y
+        y2 = y
+        y3 = -y
+        y4 = y
+    else:
+        # rows of the inverse (mx[17:33], row-major): w_i^2 = sum_j Minv[i, j] [U1, tx, ty, tz]_j
+        r1 = mx[17] * thrust_n + mx[18] * tx + mx[19] * ty
+        r2 = mx[21] * thrust_n + mx[22] * tx + mx[23] * ty
+        r3 = mx[25] * thrust_n + mx[26] * tx + mx[27] * ty
+        r4 = mx[29] * thrust_n + mx[30] * tx + mx[31] * ty
+        y1 = mx[20] * tz
+        y2 = mx[24] * tz
+        y3 = mx[28] * tz
+        y4 = mx[32] * tz
+    # the largest k in [0, 1] keeping every rotor in range with k times the yaw part
     k = 1.0
-    rs = (r1, r3, r2, r4)
-    sg = (-1.0, -1.0, 1.0, 1.0)
+    rs = (r1, r2, r3, r4)
+    ys = (y1, y2, y3, y4)
     for i in range(4):
         rv = rs[i]
-        dv = sg[i] * y
+        dv = ys[i]
         if dv > 0 and rv + dv > hi:
             k = min(k, max(0.0, (hi - rv) / dv))
         elif dv < 0 and rv + dv < lo:
             k = min(k, max(0.0, (lo - rv) / dv))
-    w1 = r1 - k * y
-    w3 = r3 - k * y
-    w2 = r2 + k * y
-    w4 = r4 + k * y
+    w1 = r1 + k * y1
+    w2 = r2 + k * y2
+    w3 = r3 + k * y3
+    w4 = r4 + k * y4
     top = max(max(w1, w2), max(w3, w4))
     bot = min(min(w1, w2), min(w3, w4))
     if top > hi and bot - (top - hi) >= lo:
@@ -183,7 +207,7 @@ def mix(thrust_n, tx, ty, tz, pv, wmin, wmax, wcmd):
 
 
 @numba.njit(cache=True)
-def controller(x, pv, lim, cfg, tgt, cst, dt):
+def controller(x, pv, lim, cfg, tgt, cst, dt, mx):
     """ArduCopter-like inner loop, run at the loop rate: outer (position/velocity or climb
     rate) -> attitude + normalised thrust -> angle P -> rate PI -> torques -> mixer.
     Writes the rotor commands into cst[S_WCMD:S_WCMD+4]."""
@@ -342,7 +366,7 @@ def controller(x, pv, lim, cfg, tgt, cst, dt):
     tz = iz * (cfg[C_RAT_P + 2] * eps2 + cst[S_I_RATE + 2])
     tmax = 4.0 * pv[6] * wmax * wmax
     wc = np.empty(4)
-    mix(thr * tmax, tx, ty, tz, pv, wmin, wmax, wc)
+    mix(thr * tmax, tx, ty, tz, pv, wmin, wmax, wc, mx)
     for i in range(4):
         cst[S_WCMD + i] = wc[i]
     cst[S_OUT_ATT] = phi_d
@@ -355,7 +379,7 @@ def controller(x, pv, lim, cfg, tgt, cst, dt):
 
 
 @numba.njit(cache=True)
-def advance(t_us, n, dt_us, loop_us, x, w, pv, lim, cfg, tgt, cst, env, gusts, idist):
+def advance(t_us, n, dt_us, loop_us, x, w, pv, lim, mx, cfg, tgt, cst, env, gusts, idist):
     """Run ``n`` physics steps of ``dt_us`` from ``t_us``; returns the new time (us).
 
     Per step: inner loop when due -> first-order motor lag (exact discretisation, as
@@ -382,7 +406,7 @@ def advance(t_us, n, dt_us, loop_us, x, w, pv, lim, cfg, tgt, cst, env, gusts, i
     nd = idist.shape[0]
     for _ in range(n):
         if t_us >= cst[S_T_NEXT]:
-            controller(x, pv, lim, cfg, tgt, cst, loop_us * 1e-6)
+            controller(x, pv, lim, cfg, tgt, cst, loop_us * 1e-6, mx)
             cst[S_T_NEXT] += loop_us
             if cst[S_T_NEXT] <= t_us:
                 cst[S_T_NEXT] = t_us + loop_us
@@ -393,11 +417,17 @@ def advance(t_us, n, dt_us, loop_us, x, w, pv, lim, cfg, tgt, cst, env, gusts, i
         w2s = w[1] * w[1]
         w3s = w[2] * w[2]
         w4s = w[3] * w[3]
-        u[0] = b * (w1s + w2s + w3s + w4s)
-        u[1] = l * b * (w4s - w2s)
-        u[2] = l * b * (w3s - w1s)
-        u[3] = d * (w2s + w4s - w1s - w3s)
-        u[4] = w[1] + w[3] - w[0] - w[2]
+        if mx[0] == 0.0:
+            u[0] = b * (w1s + w2s + w3s + w4s)
+            u[1] = l * b * (w4s - w2s)
+            u[2] = l * b * (w3s - w1s)
+            u[3] = d * (w2s + w4s - w1s - w3s)
+            u[4] = w[1] + w[3] - w[0] - w[2]
+        else:
+            for j in range(4):
+                u[j] = (mx[1 + 4 * j] * w1s + mx[2 + 4 * j] * w2s + mx[3 + 4 * j] * w3s
+                        + mx[4 + 4 * j] * w4s)
+            u[4] = mx[33] * w[0] + mx[34] * w[1] + mx[35] * w[2] + mx[36] * w[3]
         t = t_us * 1e-6
         for j in range(4):
             cst[S_XI + j] = 0.0

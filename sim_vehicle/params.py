@@ -18,7 +18,7 @@ from typing import Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavobs.model.params import VehicleParams
-from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
+from mavobs.model.mixing import ARDUCOPTER_THST_EXPO, FRAME_CLASS_QUAD, LAYOUTS, layout
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT8 = mavlink.MAV_PARAM_TYPE_INT8
@@ -154,7 +154,10 @@ def check_simulable(v: VehicleParams, dt_s: float) -> None:
     """Refuse (ValueError, one clear line) a vehicle the fixed-step plant and 400 Hz loop cannot
     handle: thrust to weight over 1 / MIN_HOVER_THROTTLE, angular acceleration authority over
     MAX_ANGULAR_ACCEL, gyroscopic ratio over MAX_GYRO_RATIO, or a drag / friction time constant
-    shorter than the physics step (decay rate K/m or K/I times dt above MAX_DECAY_PER_STEP)."""
+    shorter than the physics step (decay rate K/m or K/I times dt above MAX_DECAY_PER_STEP),
+    or a vehicle without a rotor layout (frame "none")."""
+    if v.frame not in LAYOUTS:
+        raise ValueError(f"frame '{v.frame}' has no rotor layout to fly: choose one of {', '.join(LAYOUTS)}")
     if v.hover_throttle < MIN_HOVER_THROTTLE:
         raise ValueError(f"vehicle hover throttle {v.hover_throttle:.4f} below {MIN_HOVER_THROTTLE} "
                          f"(thrust to weight over {1 / MIN_HOVER_THROTTLE:g}:1)")
@@ -180,13 +183,17 @@ def default_table(vehicle: VehicleParams, sysid: int = 1, noise: bool = True,
                   wind_speed: float = 0.0, wind_dir: float = 0.0, wind_turb: float = 0.0) -> ParamTable:
     """The default parameters for ``vehicle`` (MOT_THST_HOVER = its true hover throttle)."""
     n = 1.0 if noise else 0.0
+    ft = layout(vehicle).frame_type       # ConfigError for a vehicle without a layout
     P = Param
     params = [
         P("SYSID_THISMAV", sysid, INT16, 1, 255, "MAVLink system id"),
         P("FORMAT_VERSION", 120, INT16, 0, 1000, "parameter format version (ArduCopter)"),
         P("SYSID_MYGCS", 255, INT16, 1, 255, "ground station system id"),
-        P("FRAME_CLASS", 1, INT8, 1, 1, "1: quad (the papers' vehicle)"),
-        P("FRAME_TYPE", 0, INT8, 0, 0, "0: plus (the papers' '+' mixing)"),
+        # read-only (the range is the one value): the layout is the vehicle's ``frame``
+        P("FRAME_CLASS", FRAME_CLASS_QUAD, INT8, FRAME_CLASS_QUAD, FRAME_CLASS_QUAD, "1: quad (read-only)"),
+        P("FRAME_TYPE", ft, INT8, ft, ft,
+          "read-only, the vehicle's frame (sim-vehicle --frame): 6 PLUSREV = the papers' '+' "
+          "(frame plus), 1 X (frame x), 0 ArduPilot's '+' (frame plus_ardupilot)"),
         # motors
         P("MOT_THST_HOVER", vehicle.hover_throttle, REAL32, 0.05, 0.95,
           "normalised thrust (0..1 of max thrust) that hovers; default: the vehicle's true value"),

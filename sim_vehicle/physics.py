@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from mavobs.model import mixing
 from mavobs.model.disturbances import Gust, InputDisturbance, Wind, WindState
 from mavobs.model.params import VehicleParams
 from mavobs.model.state import hover_state
@@ -38,6 +39,7 @@ class Plant:
         self.w = np.zeros(4)
         self.pv = vehicle.vector()
         self.lim = np.zeros(3)
+        self.mx = np.zeros(mixing.NMIX)     # the rotor layout (mixing.kernel_mixer)
         self.cfg = np.zeros(K.NCFG)
         self.tgt = np.zeros(K.NTGT)
         self.cst = np.zeros(K.NCST)
@@ -59,12 +61,14 @@ class Plant:
         self.idist = d
         self.env[K.E_WIND:K.E_WIND + 3] = self.wind_state.wind.mean_velocity_nwu()
         # load (or compile) the kernel now, not at the first event of a real-time run
-        K.advance(0, 0, self.dt_us, self.loop_us, self.x, self.w, self.pv, self.lim, self.cfg,
+        K.advance(0, 0, self.dt_us, self.loop_us, self.x, self.w, self.pv, self.lim, self.mx, self.cfg,
                   self.tgt, self.cst, self.env, self.gusts, self.idist)
 
     # --- parameters ---------------------------------------------------------------------
     def set_vehicle(self, vehicle: VehicleParams) -> None:
-        """Swap the physical parameters live (in place: the kernel keeps the same arrays)."""
+        """Swap the physical parameters live (in place: the kernel keeps the same arrays).
+        The rotor layout follows ``vehicle.frame`` (ConfigError for ``"none"``)."""
+        self.mx[:] = mixing.kernel_mixer(vehicle)
         self.vehicle = vehicle
         self.pv[:] = vehicle.vector()
         self.lim[:] = (vehicle.rotor_speed_min_rad_s, vehicle.rotor_speed_max_rad_s, vehicle.motor_tau_s)
@@ -89,7 +93,7 @@ class Plant:
             if self.wind_state.wind.turbulence_m_s > 0:
                 self.env[K.E_WIND:K.E_WIND + 3] = self.wind_state.step(n * self.dt_us * 1e-6)
             self.t_us = int(K.advance(self.t_us, n, self.dt_us, self.loop_us, self.x, self.w, self.pv,
-                                      self.lim, self.cfg, self.tgt, self.cst, self.env,
+                                      self.lim, self.mx, self.cfg, self.tgt, self.cst, self.env,
                                       self.gusts, self.idist))
         return self.t_us
 
