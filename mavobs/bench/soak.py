@@ -274,6 +274,7 @@ def soak(args) -> dict:
     th = threading.Thread(target=reader, daemon=True)
     th.start()
     seen = 0
+    stalls = 0
     try:
         with open(paths["simlog"], "w") as slog:
             sim = subprocess.Popen(sim_cmd, stdout=slog, stderr=subprocess.STDOUT, env=env,
@@ -285,6 +286,8 @@ def soak(args) -> dict:
                 w, ln = lines_q[seen]
                 seen += 1
                 clog.write(ln)
+                if "telemetry stale" in ln:
+                    stalls += 1          # the companion waited > stale_s of wall for a frame
                 m = PHASE_RE.search(ln)
                 if m:
                     t = float(m.group(2))
@@ -357,7 +360,8 @@ def soak(args) -> dict:
                        "end": samples[-1]["sim_rss_kb"] if samples else None,
                        "growth_kb": g_s, "slope_kb_per_sim_h": s_s},
         "max_udp_queue_bytes": q, "median_udp_queue_bytes": q_med,
-        "kill": killed, "must_have_t_s": must_t,
+        "kill": killed, "must_have_t_s": must_t, "stale_events": stalls,
+        "stale_per_sim_h": round(stalls / (sim_done / 3600.0), 1) if sim_done > 0 else None,
         "csv": csv_r, "companion_tlog": ctl, "sim_tlog": stl,
         "out_dir": d,
     }
@@ -384,6 +388,8 @@ def run(args) -> int:
                   f"growth {r['growth_kb']} kB, slope {r['slope_kb_per_sim_h']} kB/sim h")
         print(f"  max UDP queues (bytes): {res['max_udp_queue_bytes']}")
         print(f"  median UDP queues (bytes): {res['median_udp_queue_bytes']}")
+        print(f"  telemetry-stale events (lock-step stalls): {res['stale_events']} "
+              f"({res['stale_per_sim_h']} per simulated hour)")
         for k in ("csv", "companion_tlog", "sim_tlog"):
             r = res[k]
             print(f"  {k:15s} readable {r['readable']}  {r.get('rows', r.get('records'))} rows/records, "
