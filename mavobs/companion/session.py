@@ -29,7 +29,7 @@ from mavobs.companion.report import (Console, RateMeter, fmt, per_state_line, st
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
 from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link
-from mavobs.mavlink.measurement import MeasurementBuilder
+from mavobs.mavlink.measurement import MeasurementBuilder, servo_vehicle
 from mavobs.mavlink.setpoint import GUID_OPTIONS_THRUST_AS_THRUST, SetpointLimits, ThrustModel, send_setpoint
 from mavobs.model import state as S
 from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
@@ -322,6 +322,7 @@ class Session:
                        f"{rq.mode_name(hb)}, {'armed' if rq.is_armed(hb) else 'disarmed'})")
             self._request_telemetry(SETUP_HZ if opts.control else None)
             self._wait_position()
+            self._servo_frame()
             if opts.control:
                 self._control()
             else:
@@ -428,6 +429,13 @@ class Session:
     # -- control ---------------------------------------------------------------------------
     def _param(self, name: str) -> float | None:
         return rq.param_read(self.link, name, on_other=self.dispatch)
+
+    def _servo_frame(self) -> None:
+        """SERVO_OUTPUT_RAW's rotor layout from FRAME_CLASS/FRAME_TYPE (else --vehicle's), said once."""
+        fc, ft = (rq.param_read(self.link, n, timeout_s=0.5, on_other=self.dispatch, retries=1)
+                  for n in ("FRAME_CLASS", "FRAME_TYPE"))
+        self.loop.vehicle, msg = servo_vehicle(self.vehicle, fc, ft, monitor=not self.opts.control)
+        self.event(msg)
 
     def _control(self) -> None:
         opts = self.opts
