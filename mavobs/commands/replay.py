@@ -46,8 +46,14 @@ def add_parser(sub) -> None:
                    help="observer inputs: SERVO_OUTPUT_RAW, ATTITUDE_TARGET, none (hover input), "
                    "or auto (default)")
     p.add_argument("--thrust-expo", type=float, default=None, metavar="E",
-                   help="ArduCopter's MOT_THST_EXPO for SERVO_OUTPUT_RAW (0..1; default: from the "
-                   "log's parameters, else 0; sim_vehicle's outputs are linear in rotor speed: 1)")
+                   help="the motor thrust curve for SERVO_OUTPUT_RAW, ArduCopter's MOT_THST_EXPO or "
+                   "PX4's THR_MDL_FAC (0..1; default: from the log's parameters, else ArduCopter's "
+                   "0.65, or PX4's 0 in a PX4 log)")
+    p.add_argument("--paper-configs", action="store_true",
+                   help="run the observers with the papers' configs (configs/observers/NAME.toml); "
+                   "default: the *_flight configs a live flight uses where one exists (ekbf, ekf, "
+                   "ukf, iecon2006: the paper gains leave a large bias under the forces a real "
+                   "flight has)")
     p.add_argument("--position", choices=("auto", "local", "global"), default="auto",
                    help="position source (default auto: local, or global when local is sparse/absent)")
     p.add_argument("--mask", choices=("pose", "full"), default="pose",
@@ -158,7 +164,7 @@ def run(args) -> int:
         res = replay_file(path, observers, vehicle, sysid=args.sysid, position_source=args.position,
                           input_mode=args.inputs, gap_s=args.gap, mask=S.MASKS[args.mask],
                           t_from=args.t_from, t_to=args.t_to, keep_stale=args.keep_stale,
-                          thrust_expo=args.thrust_expo,
+                          thrust_expo=args.thrust_expo, paper_configs=args.paper_configs,
                           progress=args.progress)
         print("\n".join(summary_lines(res)), flush=True)
         if res.replay.idx.size == 0:

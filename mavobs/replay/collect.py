@@ -25,7 +25,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from mavobs.mavlink.measurement import (MeasurementBuilder, TelemetryStats, inputs_from_attitude_target,
+from mavobs.mavlink.measurement import (MeasurementBuilder, servo_vehicle, TelemetryStats, inputs_from_attitude_target,
                                         inputs_from_servo)
 from mavobs.model import state as S
 from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
@@ -38,6 +38,12 @@ _GCS_TYPES = (6, 18, 26, 27)       # MAV_TYPE GCS, onboard controller, ADSB, ...
 _MAV_TYPES = {1: "fixed wing", 2: "quadrotor", 3: "coaxial", 4: "helicopter", 13: "hexarotor",
               14: "octorotor", 15: "tricopter", 6: "GCS"}
 _AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
+MAV_AUTOPILOT_PX4 = 12
+#: PX4's THR_MDL_FAC default: a linear thrust model (ArduCopter's MOT_THST_EXPO is 0.65)
+PX4_THR_MDL_FAC = 0.0
+THRUST_CURVE_PARAMS = ("MOT_THST_EXPO", "THR_MDL_FAC")
+FRAME_PARAMS = ("FRAME_CLASS", "FRAME_TYPE", "FRAME")
+MAV_TYPE_QUADROTOR = 2
 _WANTED = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HEARTBEAT",
                      "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET", "PARAM_VALUE"))
 _POS_CODES = {"none": 0, "local": 1, "global": 2}
@@ -62,7 +68,9 @@ class _Acc:
     servo_i: int = -1                   # index into servo_pwm (4 per entry), -1 none
     servo_pwm: array = field(default_factory=lambda: array("l"))
     u_servo_pwm: array = field(default_factory=lambda: array("l"))
-    thrust_expo: float | None = None    # MOT_THST_EXPO from the log's PARAM_VALUE
+    thrust_expo: float | None = None    # MOT_THST_EXPO or THR_MDL_FAC from the log's PARAM_VALUE
+    thrust_expo_param: str = ""
+    frame_params: dict = field(default_factory=dict)   # FRAME_CLASS, FRAME_TYPE, FRAME (<= 3.4)
     target_i: int = -1
     servo_msg: object = None            # latest SERVO_OUTPUT_RAW not yet converted
     n_servo: int = 0
@@ -100,6 +108,8 @@ class Track:
     heartbeat: tuple[int, int] | None = None   # (MAV_TYPE, MAV_AUTOPILOT) of its last HEARTBEAT
     thrust_expo: float = 0.0                   # thrust curve used for the servo inputs
     thrust_expo_source: str = ""
+    frame: str = ""                            # rotor layout used for the servo inputs
+    frame_source: str = ""
 
     @property
     def n(self) -> int:
@@ -152,8 +162,13 @@ class Collector:
                 acc.servo_msg = msg          # converted when a measurement needs it
             return
         if t == "PARAM_VALUE":
-            if msg.param_id == "MOT_THST_EXPO" and 0.0 <= msg.param_value <= 1.0:
-                self._get(sysid).thrust_expo = float(msg.param_value)
+            # ArduCopter's MOT_THST_EXPO and PX4's THR_MDL_FAC are the same curve,
+            # thrust = (1 - k) x + k x^2 of the normalised motor command x
+            if msg.param_id in THRUST_CURVE_PARAMS and 0.0 <= msg.param_value <= 1.0:
+                acc = self._get(sysid)
+                acc.thrust_expo, acc.thrust_expo_param = float(msg.param_value), msg.param_id
+            elif msg.param_id in FRAME_PARAMS:
+                self._get(sysid).frame_params[msg.param_id] = float(msg.param_value)
             return
         if t == "ATTITUDE_TARGET":
             acc = self._get(sysid)
@@ -180,14 +195,27 @@ class Collector:
         acc.u_servo_pwm.append(acc.servo_i)
         acc.u_target.append(acc.target_i)
 
-    def _servo_inputs(self, a: _Acc, expo: float) -> np.ndarray:
+    def _servo_vehicle(self, a: _Acc, sysid: int) -> tuple[VehicleParams, str]:
+        """The vehicle whose rotor layout reads this log's SERVO_OUTPUT_RAW: from its FRAME_CLASS
+        / FRAME_TYPE, or ArduCopter <= 3.4's FRAME (a quad build: FRAME_TYPE took over its
+        numbers, 0 plus, 1 X), else ``--vehicle``'s frame. The real 2015 fixture is an X."""
+        fp = a.frame_params
+        fc, ft = fp.get("FRAME_CLASS"), fp.get("FRAME_TYPE")
+        if ft is None and "FRAME" in fp and self._hb.get(sysid, (None,))[0] == MAV_TYPE_QUADROTOR:
+            fc, ft = 1.0, fp["FRAME"]
+        if ft is None:
+            return self.vehicle, f"vehicle {self.vehicle.name}'s, no FRAME_TYPE in the log"
+        v, line = servo_vehicle(self.vehicle, fc, ft, monitor=True)
+        return v, line
+
+    def _servo_inputs(self, a: _Acc, expo: float, vehicle: VehicleParams) -> np.ndarray:
         """u (N, 5) of each sample's latest SERVO_OUTPUT_RAW through inputs_from_servo with the
         thrust curve known at the end of the log (its PARAM_VALUE may come after the outputs)."""
         pwm = np.asarray(a.servo_pwm, dtype=np.int64).reshape(-1, 4)
         table = np.full((pwm.shape[0] + 1, S.N_INPUT), np.nan)   # last row: none yet
         for i, (s1, s2, s3, s4) in enumerate(pwm):
             u = inputs_from_servo(SimpleNamespace(servo1_raw=s1, servo2_raw=s2, servo3_raw=s3,
-                                                  servo4_raw=s4), self.vehicle, expo)
+                                                  servo4_raw=s4), vehicle, expo)
             if u is not None:
                 table[i] = u
         return table[np.asarray(a.u_servo_pwm, dtype=np.int64)]
@@ -206,9 +234,12 @@ class Collector:
             if self.thrust_expo is not None:
                 expo, expo_src = self.thrust_expo, "given"
             elif a.thrust_expo is not None:
-                expo, expo_src = a.thrust_expo, "MOT_THST_EXPO in the log"
+                expo, expo_src = a.thrust_expo, f"{a.thrust_expo_param} in the log"
+            elif self._hb.get(sysid, (None, None))[1] == MAV_AUTOPILOT_PX4:
+                expo, expo_src = PX4_THR_MDL_FAC, "PX4's default THR_MDL_FAC, not in the log"
             else:
                 expo, expo_src = ARDUCOPTER_THST_EXPO, "ArduCopter's default, not in the log"
+            sv, frame_src = self._servo_vehicle(a, sysid)
             out[sysid] = Track(
                 sysid=sysid, t_us=np.frombuffer(a.t_us, dtype=np.int64).copy(),
                 segment=np.asarray(a.segment, dtype=int),
@@ -217,7 +248,8 @@ class Collector:
                 fresh=np.frombuffer(bytes(a.fresh), dtype=bool).reshape(n, S.N_STATE).copy(),
                 have=np.frombuffer(bytes(a.have), dtype=bool).reshape(n, S.N_STATE).copy(),
                 pos_src=np.frombuffer(bytes(a.pos_src), dtype=np.uint8).astype(int),
-                u_servo=self._servo_inputs(a, expo), u_target=self._inputs(a, a.u_target),
+                u_servo=self._servo_inputs(a, expo, sv), u_target=self._inputs(a, a.u_target),
+                frame=sv.frame, frame_source=frame_src,
                 n_servo=a.n_servo, n_target=a.n_target, stats=a.builder.stats,
                 thrust_expo=expo, thrust_expo_source=expo_src,
                 heartbeat=self._hb.get(sysid),

@@ -49,7 +49,7 @@ from mavobs.errors import UserError
 from mavobs.model import state as S
 from mavobs.model.dynamics import hover_input
 from mavobs.model.params import VehicleParams
-from mavobs.observers import ObserverInputError, make_observer
+from mavobs.observers import ObserverInputError, flight_config, make_observer
 from mavobs.replay.collect import Track
 
 GROUND_THRUST = 0.1
@@ -80,6 +80,7 @@ class ObserverRun:
     cpu_s: float = 0.0
     first_error: str = ""
     mask: np.ndarray | None = None     # the channels this observer measured
+    config: str = ""                   # the config it ran with (configs/observers/<config>.toml)
     note: str = ""
 
 
@@ -240,7 +241,7 @@ def build_inputs(track: Track, idx: np.ndarray, mode: str, vehicle: VehicleParam
 def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
                  input_mode: str = "auto", mask=None, t_from: float | None = None,
                  t_to: float | None = None, keep_stale: bool = False, gap_s: float = 1.0,
-                 progress=None) -> Replay:
+                 progress=None, paper_configs: bool = False) -> Replay:
     """Run every observer in ``observers`` over the track's samples. ``progress(k)`` is
     called with the number of steps done since its previous call.
 
@@ -294,7 +295,7 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
     if idx.size > 1:
         restart[1:] = (seg[1:] != seg[:-1]) | gap[1:] | (dts[1:] > gap_s)
     for name in observers:
-        rep.runs.append(_run_one(name, vehicle, mask, rep.y, u, dts, restart, progress))
+        rep.runs.append(_run_one(name, vehicle, mask, rep.y, u, dts, restart, progress, paper_configs))
     return rep
 
 
@@ -304,13 +305,13 @@ def _x0(y: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return x0
 
 
-def _make(name, vehicle, mask):
+def _make(name, vehicle, mask, config):
     """The observer with ``mask``; an observer that cannot run on it (smco, smfo need every
     state measured) gets its own default mask instead, and the run says so."""
     try:
-        return make_observer(name, vehicle, mask=mask), mask, ""
+        return make_observer(name, vehicle, mask=mask, config=config), mask, ""
     except UserError as exc:
-        obs = make_observer(name, vehicle, mask=None)
+        obs = make_observer(name, vehicle, mask=None, config=config)
         own = np.asarray(obs.mask, dtype=bool)
         return obs, own, (f"{exc}; run with its own mask "
                           f"({''.join('1' if b else '0' for b in own)}): the channels it measures "
@@ -318,12 +319,16 @@ def _make(name, vehicle, mask):
                           f"on them shows filtering, not estimation")
 
 
-def _run_one(name, vehicle, mask, y, u, dts, restart, progress) -> ObserverRun:
-    obs, mask, note = _make(name, vehicle, mask)
+def _run_one(name, vehicle, mask, y, u, dts, restart, progress, paper_configs=False) -> ObserverRun:
+    # a log is a real flight, with the forces the papers' models leave out: the observers run
+    # with the configs a live flight uses (mavobs run), unless the paper's are asked for. On the
+    # 20 Hz sim log ekbf's velocity RMS is 0.24 m/s with ekbf_flight, 1.25 m/s with paper 2's Q
+    config = None if paper_configs else flight_config(name)
+    obs, mask, note = _make(name, vehicle, mask, config)
     n = y.shape[0]
     x = np.full((n, S.N_STATE), np.nan)
     scored = np.zeros(n, dtype=bool)
-    run = ObserverRun(name=name, x=x, scored=scored, mask=mask, note=note)
+    run = ObserverRun(name=name, x=x, scored=scored, mask=mask, note=note, config=config or name)
     need_reset = True
     t0 = time.process_time()
     for k in range(n):
@@ -359,8 +364,9 @@ def _run_one(name, vehicle, mask, y, u, dts, restart, progress) -> ObserverRun:
 def describe_inputs(rep: Replay) -> str:
     text = f"inputs: {INPUT_TEXT[rep.input_mode]}"
     if rep.input_mode == "servo" or rep.track.n_servo:
-        text += (f"; servo thrust curve MOT_THST_EXPO {rep.track.thrust_expo:g} "
-                 f"({rep.track.thrust_expo_source})")
+        text += (f"; servo thrust curve {rep.track.thrust_expo:g} "
+                 f"({rep.track.thrust_expo_source}); rotor layout '{rep.track.frame}' "
+                 f"({rep.track.frame_source})")
     if rep.input_mode in ("servo", "target") and rep.ground_samples:
         text += f" (hover input on {rep.ground_samples} samples with thrust < {GROUND_THRUST:.0%} of hover: on the ground)"
     return text

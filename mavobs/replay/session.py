@@ -50,7 +50,7 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
                 position_source: str = "auto", input_mode: str = "auto", gap_s: float = 1.0,
                 mask=None, t_from: float | None = None, t_to: float | None = None,
                 keep_stale: bool = False, thrust_expo: float | None = None,
-                progress: bool | None = None) -> FileResult:
+                progress: bool | None = None, paper_configs: bool = False) -> FileResult:
     """Replay one tlog. ``progress`` None: a bar on long logs when on a terminal."""
     path = str(path)
     dmg = Damage(path, gap_s=gap_s)
@@ -77,7 +77,8 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
     try:
         rep = replay_track(track, observers, vehicle, input_mode=input_mode, mask=mask,
                            t_from=t_from, t_to=t_to, keep_stale=keep_stale, gap_s=gap_s,
-                           progress=obar.update if obar is not None else None)
+                           progress=obar.update if obar is not None else None,
+                           paper_configs=paper_configs)
     finally:
         if obar is not None:
             obar.close()
@@ -162,6 +163,6 @@ def summary_lines(res: FileResult) -> list[str]:
             extra = f", {r.errors} input errors, {r.diverged} diverged steps"
             if r.first_error:
                 extra += f" (first: {r.first_error})"
-        out.append(f"observer {r.name}: {r.resets} resets{extra}, {r.cpu_s:.2f} s CPU")
+        out.append(f"observer {r.name} (config {r.config}): {r.resets} resets{extra}, {r.cpu_s:.2f} s CPU")
     out += table_lines(res.scores, res.verdict)
     return out
