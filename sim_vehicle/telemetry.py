@@ -333,8 +333,7 @@ class Telemetry:
                                                    0, 0, self.veh.sysid)
 
 
-#: SERVO1..4 <- papers' rotor index (0-based): motor1 right = rotor 2, motor2 left = rotor 4,
-#: motor3 front = rotor 1, motor4 back = rotor 3 (ArduCopter "+" frame numbering). Spin
-#: directions differ: ArduCopter's front/back motors spin CW, the papers' rotors 1, 3 CCW, so
-#: the papers' yaw torque sign is the mirror of ArduCopter's for the same motor outputs.
+#: SERVO1..4 <- model rotor index (0-based), the same for every layout (mixing.SERVO_TO_ROTOR:
+#: ArduPilot motor k is servo k); the layout (papers' "+" = QUAD/PLUSREV, X, PLUS) sets the
+#: positions and spin directions of those rotors (mixing.LAYOUTS).
 SERVO_FROM_ROTOR = mixing.SERVO_TO_ROTOR
