@@ -320,6 +320,13 @@ class Session:
             self.event(f"autopilot {self.link.target_system}/{self.link.target_component} on "
                        f"{opts.url} (type {hb.type}, autopilot {hb.autopilot}, mode "
                        f"{rq.mode_name(hb)}, {'armed' if rq.is_armed(hb) else 'disarmed'})")
+            if opts.control and rq.is_px4(hb):
+                # PX4 flies a companion's attitude setpoints in OFFBOARD (a setpoint stream
+                # first, then the mode), not ArduCopter's GUIDED: refuse rather than send
+                # ArduCopter mode numbers to it
+                raise UserError("the autopilot is PX4: control mode flies ArduCopter's GUIDED, "
+                                "PX4's OFFBOARD is not supported yet; run without --arm "
+                                "(monitor mode works with PX4)")
             self._request_telemetry(SETUP_HZ if opts.control else None)
             self._wait_position()
             self._servo_frame()

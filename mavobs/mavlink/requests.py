@@ -231,5 +231,23 @@ def is_armed(hb) -> bool:
     return bool(hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
+#: PX4's px4_custom_mode: main mode in bits 16-23, sub mode (AUTO's) in bits 24-31
+PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD",
+                  7: "STABILIZED", 8: "RATTITUDE", 9: "SIMPLE"}
+PX4_AUTO_MODES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND",
+                  8: "FOLLOW_TARGET", 9: "PRECLAND"}
+
+
+def is_px4(hb) -> bool:
+    return int(getattr(hb, "autopilot", -1)) == mavlink2.MAV_AUTOPILOT_PX4
+
+
 def mode_name(hb) -> str:
-    return COPTER_MODE_NAMES.get(int(hb.custom_mode), str(hb.custom_mode))
+    """The flight mode a HEARTBEAT's custom_mode names: ArduCopter's numbers, or PX4's
+    main/sub mode fields when the autopilot is PX4."""
+    cm = int(hb.custom_mode)
+    if is_px4(hb):
+        main, sub = (cm >> 16) & 0xFF, (cm >> 24) & 0xFF
+        name = PX4_MAIN_MODES.get(main, f"main mode {main}")
+        return f"{name}.{PX4_AUTO_MODES.get(sub, sub)}" if main == 4 and sub else name
+    return COPTER_MODE_NAMES.get(cm, str(cm))
