@@ -75,8 +75,9 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--no-hover-refine", action="store_true", help="keep MOT_THST_HOVER fixed")
     p.add_argument("--no-rate-ff", action="store_true",
                    help="send no body-rate feed-forward (on a link loss the autopilot keeps "
-                   "rotating by the last one until GUID_TIMEOUT; without it the vehicle holds "
-                   "the last attitude, then levels)")
+                   "rotating by the last one until GUID_TIMEOUT: the one sent is bounded so that "
+                   "this adds at most 5 deg of tilt; without it the vehicle holds the last "
+                   "attitude, then levels)")
     p.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing: sign everything sent with this key (32 raw bytes, or "
                    "a passphrase hashed with SHA-256 as MAVProxy does; timestamp kept in FILE.ts)")

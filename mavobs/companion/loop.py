@@ -26,6 +26,7 @@ the autopilot's inner loop realises different torques, so model-based observers 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -58,6 +59,9 @@ class LoopConfig:
     divergence_att_rad: float = 0.8
     divergence_vel_m_s: float = 30.0
     divergence_rate_rad_s: float = 30.0
+    #: send the controller's body-rate feed-forward, bounded by ``limits`` (SetpointLimits:
+    #: ArduCopter's input_quaternion keeps rotating its target by the last body rate until
+    #: GUID_TIMEOUT when setpoints stop; the bound keeps that within limits.hold_tilt_rad)
     rate_ff: bool = True
     thrust_expo: float = 0.0
     #: telemetry sparser than this (s between accepted ATTITUDEs) is not flown on: a level
@@ -70,6 +74,13 @@ class LoopConfig:
             raise ValueError(f"setpoint rate must be in (0, 1000] Hz, got {self.rate_hz}")
         if self.inputs not in INPUT_SOURCES:
             raise ValueError(f"inputs '{self.inputs}': choose one of {', '.join(INPUT_SOURCES)}")
+
+    def with_guid_timeout(self, guid_timeout_s: float | None) -> "LoopConfig":
+        """This config with the autopilot's GUID_TIMEOUT (s) as the feed-forward hold time
+        (SetpointLimits.hold_s); None or a non-positive value (not readable) keeps the default."""
+        if guid_timeout_s is None or not math.isfinite(guid_timeout_s) or guid_timeout_s <= 0:
+            return self
+        return dataclasses.replace(self, limits=dataclasses.replace(self.limits, hold_s=float(guid_timeout_s)))
 
 
 @dataclass
@@ -423,7 +434,9 @@ class CompanionLoop:
             thrust = self.thrust
         try:
             cmd = self.controller.update(t_s, est.x, ref, dt)
-            sp = build_setpoint(cmd, m.t_us // 1000, thrust, self.config.limits, self.config.rate_ff)
+            prev = self.last_sp.body_rates_frd if self.last_sp is not None else None
+            sp = build_setpoint(cmd, m.t_us // 1000, thrust, self.config.limits, self.config.rate_ff,
+                                prev_rates_frd=prev, dt_s=dt)
         except ValueError as exc:  # ControllerInputError is a ValueError
             self.stats.controller_errors += 1
             self._pause(m, f"controller refused ({exc}): setpoints stopped")

@@ -5,6 +5,25 @@
 - Body-rate feed-forward: the controller's Euler-rate feed-forward d(phi, theta, psi)/dt becomes
   body rates (p, q, r) FRD, Omega = M(phi, theta) d(eta)/dt (paper 1 eq. 7), at the target
   attitude. ArduCopter takes body rates only all-or-none (type_mask bits 0..2).
+- Feed-forward bounds (a blackout is the danger): ArduCopter's GUIDED angle mode calls
+  ``AC_AttitudeControl::input_quaternion(attitude_quat, ang_vel_body)`` every loop with the
+  *stored* setpoint, and input_quaternion rotates that stored quaternion by ang_vel_body * dt
+  ("rotate target and normalize"). While no new setpoint comes, the desired attitude keeps
+  turning at the last body rate until GUID_TIMEOUT (default 3 s) levels it: a held roll/pitch
+  rate w tilts the target by up to |(p, q)| * GUID_TIMEOUT (body-z rotation r does not change
+  the tilt; it turns the heading by |r| * GUID_TIMEOUT). The raw feed-forward is the
+  controller's attitude-stage virtual control computed from noisy observer rates: measured
+  1.0-1.4 rad/s RMS of |(p, q)| while hovering (hgo + backstepping), clipped at 3 rad/s; held
+  3 s that is a target turned by hundreds of degrees. So the rates sent are (1) clipped per
+  axis to ``max_rate_ff_rad_s``, (2) low-passed (first order, ``rate_ff_tau_s``, state = the
+  rates last sent; off by default: it did not shrink the noise and cost gust tracking), (3)
+  bounded by what holding them for ``hold_s`` (= GUID_TIMEOUT) would do: |(p, q)| * hold_s
+  <= min(hold_tilt_rad, max_tilt_rad - target tilt) and |r| * hold_s <= hold_yaw_rad. The
+  held target then stays within the tilt limit and ``hold_tilt_rad`` (5 deg) of the last one,
+  whatever the link does. Measured (README, link faults): 5 s blackout, horizontal drift
+  0.1-2.6 m over 6 seeds (was 0.2-30 m); demo helix RMS x/y 2.1/2.7 cm (was 0.5/1.5 cm), hold
+  and gust phases unchanged. A shorter GUID_TIMEOUT loosens the bound
+  (LoopConfig.with_guid_timeout).
 - Thrust: with GUID_OPTIONS bit 3 ("thrust as thrust") ArduCopter takes a 0..1 throttle whose
   hover value is MOT_THST_HOVER, thrust linear in it: thrust_norm = hover_norm * U1 / (m g).
   With ATC_ANGLE_BOOST on, ArduCopter multiplies the throttle by 1 / cos(tilt) (its
@@ -35,18 +54,46 @@ IGNORE_BODY_RATES = 7
 IGNORE_THROTTLE = 64
 IGNORE_ATTITUDE = 128
 
+#: defaults of the feed-forward bounds (SetpointLimits; measured choice in the README's blackout row)
+TAU_DEFAULT = 0.0
+HOLD_TILT_DEFAULT = math.radians(5.0)
+HOLD_YAW_DEFAULT = math.radians(30.0)
+
 #: ArduCopter GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate
 GUID_OPTIONS_THRUST_AS_THRUST = 8
 
 
 @dataclass(frozen=True)
 class SetpointLimits:
-    """Bounds applied before sending (radians, normalised thrust)."""
+    """Bounds applied before sending (radians, normalised thrust; the module docstring says
+    why the body-rate feed-forward is bounded by what a held setpoint would do).
+
+    max_rate_ff_rad_s  per-axis clip of the body rates (hostile / runaway values)
+    rate_ff_tau_s      first-order low-pass on the body rates sent (0: none)
+    hold_s             how long the autopilot keeps integrating the last setpoint's body rates
+                       when the companion falls silent: ArduCopter's GUID_TIMEOUT (default 3 s;
+                       inf disables the hold bound)
+    hold_tilt_rad      tilt the held roll/pitch rate may add in hold_s (also never beyond
+                       max_tilt_rad): |(p, q)| <= min(hold_tilt_rad, max_tilt_rad - tilt) / hold_s
+    hold_yaw_rad       heading the held yaw rate may turn in hold_s: |r| <= hold_yaw_rad / hold_s
+    """
 
     max_tilt_rad: float = math.radians(35.0)
     thrust_min_norm: float = 0.05
     thrust_max_norm: float = 0.95
     max_rate_ff_rad_s: float = 3.0
+    rate_ff_tau_s: float = TAU_DEFAULT
+    hold_s: float = 3.0
+    hold_tilt_rad: float = HOLD_TILT_DEFAULT
+    hold_yaw_rad: float = HOLD_YAW_DEFAULT
+
+    def __post_init__(self):
+        for name in ("max_rate_ff_rad_s", "rate_ff_tau_s", "hold_tilt_rad", "hold_yaw_rad"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v}")
+        if not (self.hold_s > 0):   # inf allowed: no hold bound
+            raise ValueError(f"hold_s (GUID_TIMEOUT) must be > 0 s, got {self.hold_s}")
 
 
 @dataclass(frozen=True)
@@ -89,6 +136,7 @@ class Setpoint:
     att_model_rad    (3,) the (bounded) model-frame target actually sent
     thrust_n         the thrust (N) the normalised value stands for after bounding
     tilt_limited, thrust_limited  whether a bound was hit
+    rate_limited     the body rates were cut by the hold bound (SetpointLimits.hold_s)
     """
 
     time_boot_ms: int
@@ -100,6 +148,7 @@ class Setpoint:
     thrust_n: float
     tilt_limited: bool
     thrust_limited: bool
+    rate_limited: bool = False
 
 
 def tilt_rad(phi: float, theta: float) -> float:
@@ -121,10 +170,40 @@ def limit_tilt(phi: float, theta: float, max_tilt: float) -> tuple[float, float,
     return lo * phi, lo * theta, True
 
 
+def bound_rate_ff(rates_frd, tilt_target_rad: float, limits: SetpointLimits,
+                  prev_rates_frd=None, dt_s: float | None = None) -> tuple[np.ndarray, bool]:
+    """Body rates (p, q, r) FRD as sent, and whether the hold bound cut them (the module
+    docstring): per-axis clip, low-pass towards ``rates_frd`` from ``prev_rates_frd`` (the rates
+    last sent) over ``dt_s``, then the bound on what holding them for ``limits.hold_s`` does."""
+    w = np.clip(np.asarray(rates_frd, dtype=float), -limits.max_rate_ff_rad_s, limits.max_rate_ff_rad_s)
+    if limits.rate_ff_tau_s > 0 and prev_rates_frd is not None and dt_s is not None and dt_s > 0:
+        prev = np.asarray(prev_rates_frd, dtype=float)
+        if np.all(np.isfinite(prev)):
+            a = dt_s / (limits.rate_ff_tau_s + dt_s)
+            w = prev + a * (w - prev)
+    cut = False
+    if math.isfinite(limits.hold_s):
+        # tilt reached if held: the body z axis turns at |(p, q)|, r turns the heading only
+        room = max(0.0, min(limits.hold_tilt_rad, limits.max_tilt_rad - tilt_target_rad))
+        pq_max = room / limits.hold_s
+        pq = math.hypot(w[0], w[1])
+        if pq > pq_max:
+            w[:2] *= pq_max / pq
+            cut = True
+        r_max = limits.hold_yaw_rad / limits.hold_s
+        if abs(w[2]) > r_max:
+            w[2] = math.copysign(r_max, w[2])
+            cut = True
+    return w, cut
+
+
 def build_setpoint(cmd: Command, time_boot_ms: int, thrust: ThrustModel,
-                   limits: SetpointLimits = SetpointLimits(), rate_ff: bool = True) -> Setpoint:
+                   limits: SetpointLimits = SetpointLimits(), rate_ff: bool = True,
+                   prev_rates_frd=None, dt_s: float | None = None) -> Setpoint:
     """The SET_ATTITUDE_TARGET content for a controller command (see the module docstring).
-    Non-finite command entries raise ValueError (the caller stops controlling)."""
+    ``prev_rates_frd`` / ``dt_s``: the body rates last sent and the time since, for the
+    feed-forward low-pass (None: unfiltered). Non-finite command entries raise ValueError (the
+    caller stops controlling)."""
     att = np.asarray(cmd.att_target_rad, dtype=float)
     rff = np.asarray(cmd.rate_ff_rad_s, dtype=float)
     if not (np.all(np.isfinite(att)) and math.isfinite(float(cmd.thrust_n))):
@@ -133,9 +212,10 @@ def build_setpoint(cmd: Command, time_boot_ms: int, thrust: ThrustModel,
     psi = frames.wrap_pi(float(att[2]))
     q = frames.quat_ned_frd_from_model_euler(phi, theta, psi)
     q = q / np.linalg.norm(q)
+    rate_lim = False
     if rate_ff and np.all(np.isfinite(rff)):
         rates = frames.model_euler_rates_to_body_rates_frd((phi, theta, psi), rff)
-        rates = np.clip(rates, -limits.max_rate_ff_rad_s, limits.max_rate_ff_rad_s)
+        rates, rate_lim = bound_rate_ff(rates, tilt_rad(phi, theta), limits, prev_rates_frd, dt_s)
         mask = 0
     else:
         rates = np.zeros(3)
@@ -147,7 +227,7 @@ def build_setpoint(cmd: Command, time_boot_ms: int, thrust: ThrustModel,
         time_boot_ms=int(time_boot_ms), q_ned_frd=q, body_rates_frd=np.asarray(rates, dtype=float),
         thrust_norm=float(tn_b), type_mask=mask, att_model_rad=np.array([phi, theta, psi]),
         thrust_n=thrust.newtons_from_norm(tn_b, cos_tilt), tilt_limited=tilt_lim,
-        thrust_limited=tn_b != tn,
+        thrust_limited=tn_b != tn, rate_limited=rate_lim,
     )
 
 

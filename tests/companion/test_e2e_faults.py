@@ -10,6 +10,7 @@ import pytest
 from pymavlink import mavutil
 
 from mavobs.companion.score import read_csv
+from mavobs.mavlink.setpoint import SetpointLimits
 from mavobs.model import state as S
 
 pytestmark = pytest.mark.e2e
@@ -57,17 +58,28 @@ def test_20_percent_loss_and_50_ms_jitter_vehicle_stays_within_bounds(fly, tmp_p
 
 BLACKOUT = (20.0, 5.0)     # sim_vehicle --blackout START:LEN, telemetry time
 GUID_TIMEOUT_S = 3.0
-BLACKOUT_DRIFT_M = 35.0
+# drift while the link is dark (5 s, GUID_TIMEOUT 3 s). The companion bounds the body-rate
+# feed-forward so that ArduCopter's input_quaternion, integrating the last one until
+# GUID_TIMEOUT, adds at most SetpointLimits.hold_tilt_rad (5 deg) of tilt: checked on the wire
+# below, exactly. What remains is the last setpoint's attitude and thrust held 3 s (their noise
+# at hover: a few degrees, 13 % of hover thrust). Measured over seeds 3-8: horizontal drift
+# 0.1-2.6 m with the bound, 0.05-4.2 m with --no-rate-ff or no roll/pitch feed-forward (the
+# held attitude alone), 0.2-30 m with the old unbounded one; the bound is twice 4.2 m. Whole
+# hold, 3-D (the held thrust: climbs up to 13 m, or sinks to the ground from the 2 m hold):
+# at most 13.2 m with the bound (43.6 m seen with the old one); the bound is twice that.
+BLACKOUT_XY_DRIFT_M = 8.5
+BLACKOUT_DRIFT_M = 27.0
 
 
-def _setpoint_times(path):
+def _setpoints(path):
+    """(time_boot_ms s, |(p, q)| rad/s, type_mask) of every SET_ATTITUDE_TARGET in a tlog."""
     log = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
     out = []
     while True:
         m = log.recv_match(type="SET_ATTITUDE_TARGET")
         if m is None:
-            return np.array(out)
-        out.append(m.time_boot_ms * 1e-3)
+            return np.array(out).reshape(-1, 3)
+        out.append((m.time_boot_ms * 1e-3, math.hypot(m.body_roll_rate, m.body_pitch_rate), m.type_mask))
 
 
 def test_5_s_blackout_levels_the_vehicle_and_the_companion_recovers(fly, tmp_path):
@@ -84,24 +96,30 @@ def test_5_s_blackout_levels_the_vehicle_and_the_companion_recovers(fly, tmp_pat
     # 5 s of telemetry time in less wall time than the stale timeout; the stale report this test
     # used to see was the 1 s lock-step stall on the unanswered frame that ended the gap)
     assert "telemetry gap" in ev and "control resumed" in ev, ev
-    sp = _setpoint_times(tlog)
+    sps = _setpoints(tlog)
+    sp = sps[:, 0]
     assert not np.any((sp > b0 + 0.05) & (sp < b1)), "setpoints sent without telemetry"
+    # no setpoint on the wire could tilt the autopilot's target by more than the hold margin
+    # if it were the last one (input_quaternion integrating it for GUID_TIMEOUT)
+    hold_tilt = SetpointLimits().hold_tilt_rad
+    assert np.any(sps[:, 2] == 0), "no body-rate feed-forward sent at all"
+    assert np.max(sps[:, 1]) * GUID_TIMEOUT_S <= hold_tilt + 1e-5, np.max(sps[:, 1])
     assert np.sum((sp > b1 + 1.5) & (sp < t0 + 30.0)) > 100, "companion did not take the vehicle back"
     truth = read_csv(str(tmp_path / "truth_hgo_backstepping.csv"))
     t = truth["t_s"]
     lev = (t > b0 + GUID_TIMEOUT_S + 0.5) & (t < b1)
     assert lev.sum() > 50
     assert np.max(_tilt_deg(truth["phi"][lev], truth["theta"][lev])) < 3.0   # levelled
-    # recovered: the companion flies the vehicle back and holds it on the hold point. (While
-    # the link is dark the autopilot keeps applying the last setpoint's body-rate feed-forward
-    # until GUID_TIMEOUT, so the vehicle drifts: 18-24 m measured with the default feed-forward,
-    # under 1 m with --no-rate-ff; the bound below states that.)
+    hold = np.nanmedian(f.score.ref[f.score.controlled], axis=0)
+    dark = (t >= b0) & (t <= b1)
+    xy = np.c_[truth["x"][dark], truth["y"][dark]]
+    assert np.max(np.linalg.norm(xy - hold[:2], axis=1)) < BLACKOUT_XY_DRIFT_M
+    # recovered: the companion flies the vehicle back and holds it on the hold point
     end = f.score.controlled & (f.score.t > t0 + 30.0 - 1.0)
     assert end.sum() > 25
     err = np.linalg.norm(f.score.truth[end][:, S.POS] - f.score.ref[end], axis=1)
     assert np.nanmax(err) < 0.15, np.nanmax(err)
     whole = (t > t0) & (t < t0 + 30.0)
-    hold = np.nanmedian(f.score.ref[f.score.controlled], axis=0)
     pos = np.c_[truth["x"][whole], truth["y"][whole], truth["z"][whole]]
     assert np.max(np.linalg.norm(pos - hold, axis=1)) < BLACKOUT_DRIFT_M
     assert math.isfinite(f.score.track_rms[2])
