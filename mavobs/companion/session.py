@@ -59,6 +59,10 @@ class SessionOptions:
     gains: str | None = None
     observer_config: str | None = None
     mask: str | None = None
+    #: rotor layout of SERVO_OUTPUT_RAW: "auto" reads FRAME_CLASS/FRAME_TYPE, a frame name
+    #: (model.params.FRAMES) sets it; None: "auto" in control mode, the vehicle file's in
+    #: monitor mode (which sends nothing but HEARTBEAT and stream requests)
+    frame: str | None = None
     mission: str = "hold"
     rate_hz: float = 50.0
     telemetry_hz: float | None = None     # default max(100, 2 * rate)
@@ -438,7 +442,18 @@ class Session:
         return rq.param_read(self.link, name, on_other=self.dispatch)
 
     def _servo_frame(self) -> None:
-        """SERVO_OUTPUT_RAW's rotor layout from FRAME_CLASS/FRAME_TYPE (else --vehicle's), said once."""
+        """SERVO_OUTPUT_RAW's rotor layout, said once: from FRAME_CLASS/FRAME_TYPE (``frame``
+        "auto", the default in control mode), the given layout, or the vehicle file's (the
+        default in monitor mode: a parameter read is a message the monitor would not send)."""
+        frame = self.opts.frame or ("auto" if self.opts.control else None)
+        if frame is None:
+            self.event(f"rotor layout '{self.vehicle.frame}' of vehicle {self.vehicle.name} for the "
+                       "servo inputs (--frame auto reads FRAME_CLASS/FRAME_TYPE, --frame x sets it)")
+            return
+        if frame != "auto":
+            self.loop.vehicle = self.vehicle.replace(frame=frame)
+            self.event(f"rotor layout '{frame}' (--frame) for the servo inputs")
+            return
         fc, ft = (rq.param_read(self.link, n, timeout_s=0.5, on_other=self.dispatch, retries=1)
                   for n in ("FRAME_CLASS", "FRAME_TYPE"))
         self.loop.vehicle, msg = servo_vehicle(self.vehicle, fc, ft, monitor=not self.opts.control)

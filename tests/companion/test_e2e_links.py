@@ -77,7 +77,7 @@ def test_flight_over_the_pty_serial_link(tmp_path):
     assert np.max(sc.track_rms) < 0.05 and np.max(sc.est_rms[S.POS]) < 0.05
 
 
-def test_monitor_mode_sends_only_heartbeats_stream_requests_and_frame_reads(tmp_path):
+def test_monitor_mode_sends_only_heartbeats_and_stream_requests(tmp_path):
     tlog = tmp_path / "sim.tlog"
     sim = SimProcess(SIM + ["--tlog", str(tlog)], log_path=str(tmp_path / "sim.log"))
     opts = SessionOptions(url=sim.url, observer="smo", control=False, duration_s=3.0, quiet=True,
@@ -89,10 +89,7 @@ def test_monitor_mode_sends_only_heartbeats_stream_requests_and_frame_reads(tmp_
     ours = [m for m in tlog_messages(tlog) if m.get_srcComponent() == 191]
     types = {m.get_type() for m in ours}
     assert "HEARTBEAT" in types
-    # reading parameters never moves a vehicle: the rotor layout (FRAME_CLASS / FRAME_TYPE) for
-    # the servo inputs is read, nothing is written
-    assert types <= {"HEARTBEAT", "COMMAND_LONG", "REQUEST_DATA_STREAM", "PARAM_REQUEST_READ"}, types
-    assert {m.param_id for m in ours if m.get_type() == "PARAM_REQUEST_READ"} <= {"FRAME_CLASS", "FRAME_TYPE"}
+    assert types <= {"HEARTBEAT", "COMMAND_LONG", "REQUEST_DATA_STREAM"}, types
     assert {m.command for m in ours if m.get_type() == "COMMAND_LONG"} == {
         mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL}
     assert not any(m.get_type() == "HEARTBEAT" and m.type != mavlink2.MAV_TYPE_ONBOARD_CONTROLLER

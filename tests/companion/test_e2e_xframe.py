@@ -111,7 +111,7 @@ def test_monitor_of_an_x_frame_uses_the_x_mixer_from_frame_type(tmp_path):
                      port=pilot_port, log_path=str(tmp_path / "sim.log"))
     opts = SessionOptions(url=f"udpin:127.0.0.1:{mon_port}", observer="hgo", control=False,
                           inputs="servo", duration_s=MONITOR_S, quiet=True, log=str(mlog),
-                          heartbeat_timeout_s=30.0)
+                          heartbeat_timeout_s=30.0, frame="auto")   # --frame auto: read FRAME_*
     console = Console(quiet=True)
     session = Session(opts, console=console)
     out: dict = {}
