@@ -297,13 +297,26 @@ def controller(x, pv, lim, cfg, tgt, cst, dt, mx):
         psi_d = tgt[T_ATT + 2]
     else:  # M_ANGLE
         att_valid = tgt[T_ATT_VALID] > 0.5
+        rff0 = tgt[T_RATE]
+        rff1 = tgt[T_RATE + 1]
+        rff2 = tgt[T_RATE + 2]
         if att_valid:
             phi_d = tgt[T_ATT]
             th_d = tgt[T_ATT + 1]
             psi_d = tgt[T_ATT + 2]
-        rff0 = tgt[T_RATE]
-        rff1 = tgt[T_RATE + 1]
-        rff2 = tgt[T_RATE + 2]
+            if rff0 != 0.0 or rff1 != 0.0 or rff2 != 0.0:
+                # AC_AttitudeControl::input_quaternion: every loop the stored setpoint
+                # quaternion is advanced by its body rate (attitude_desired_quat *=
+                # from_axis_angle(ang_vel * dt)), so a held setpoint keeps turning until the
+                # next one or GUID_TIMEOUT; here in Euler angles at the target attitude
+                ed = np.empty(3)
+                euler_rates_from_body_rates(phi_d, th_d, rff0, rff1, rff2, ed)
+                phi_d += ed[0] * dt
+                th_d += ed[1] * dt
+                psi_d = _wrap_pi(psi_d + ed[2] * dt)
+                tgt[T_ATT] = phi_d
+                tgt[T_ATT + 1] = th_d
+                tgt[T_ATT + 2] = psi_d
         if tgt[T_DIRECT] > 0.5:
             direct = True
             thr_direct = tgt[T_THRUST]

@@ -250,3 +250,21 @@ def test_arming_keeps_an_attitude_target_streamed_before():
     assert sim.plant.tgt[K.T_MODE] == K.M_ANGLE and sim.plant.tgt[K.T_CLIMB] > 0
     run_for(sim, 1.0)
     assert sim.plant.x[2] > 0.5
+
+
+def test_a_held_setpoint_keeps_turning_by_its_body_rate_until_guid_timeout():
+    # AC_AttitudeControl::input_quaternion advances the stored setpoint quaternion by its body
+    # rate every loop: a companion that falls silent leaves the vehicle rotating until the
+    # autopilot's GUID_TIMEOUT (mavobs bounds the rate it sends for that reason)
+    sim = airborne(make_sim())
+    sim.params.set("GUID_TIMEOUT", 3.0)
+    rate_frd = (0.0, 0.05, 0.0)                   # 0.05 rad/s pitch up (FRD), level target
+    t0 = sim.plant.t_us
+    sim.ap.set_attitude_target(att_msg(mask=0, rates=rate_frd, thrust=0.5), t0)
+    run_for(sim, 2.0)
+    # model pitch is -NED pitch: after 2 s the target has turned by -0.1 rad, the vehicle with it
+    assert sim.plant.tgt[K.T_ATT + 1] == pytest.approx(-0.1, abs=0.005)
+    assert sim.plant.x[7] == pytest.approx(-0.1, abs=0.02)
+    run_for(sim, 1.2)                             # past GUID_TIMEOUT: levelled, rate zero
+    assert sim.ap.angle_timed_out and sim.plant.tgt[K.T_ATT + 1] == 0.0
+    assert sim.plant.tgt[K.T_RATE + 1] == 0.0
