@@ -53,6 +53,11 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
                    help="control mode: GUIDED, arm, take off, fly the mission, land, disarm")
     p.add_argument("--nogps", action="store_true", help="use GUIDED_NOGPS instead of GUIDED")
     p.add_argument("--takeoff-alt", type=float, default=2.0, metavar="M", help="take-off altitude (default 2 m)")
+    p.add_argument("--frame", choices=("auto", "plus", "x", "plus_ardupilot"), default=None,
+                   help="rotor layout of SERVO_OUTPUT_RAW: auto reads FRAME_CLASS/FRAME_TYPE (the "
+                   "default with --arm; monitor mode reads no parameter unless told: it then "
+                   "uses the vehicle file's layout), x = ArduPilot QUAD X, plus_ardupilot = QUAD "
+                   "PLUS, plus = the papers' (QUAD PLUSREV)")
     p.add_argument("--inputs", choices=("auto", "command", "servo"), default="auto",
                    help="observer inputs: controller commands, SERVO_OUTPUT_RAW, or auto (default)")
     p.add_argument("--thrust-expo", type=float, metavar="E",
@@ -107,7 +112,7 @@ def options_from_args(args):
         stale_s=args.stale_timeout, link_timeout_s=args.link_timeout, quiet=args.quiet,
         gust_n=args.gust, hover_refine=not args.no_hover_refine, thrust_expo=args.thrust_expo,
         signing_key=args.signing_key, require_signed=args.require_signed,
-        rate_ff=not args.no_rate_ff,
+        rate_ff=not args.no_rate_ff, frame=args.frame,
     )
 
 

@@ -445,7 +445,7 @@ class CompanionLoop:
         u = np.empty(S.N_INPUT)
         u[:4] = cmd.wrench
         u[S.U_THRUST] = sp.thrust_n
-        u[S.U_OMEGA_R] = mixing.rotor_residual(w)
+        u[S.U_OMEGA_R] = mixing.rotor_residual(w, self.vehicle)   # the layout w was solved in
         self.u_cmd = u
         self.last_ref, self.last_cmd, self.last_sp = ref, cmd, sp
         e = m.values[S.POS] - ref.pos_m

@@ -488,6 +488,9 @@ class Session:
         self.result.hover_start = hover0
         self.event(f"MOT_THST_HOVER {hover0:.3f}, ATC_ANGLE_BOOST {int(boost or 0)}, GUID_OPTIONS "
                    f"{int(gopt)}, GUID_TIMEOUT {gto if gto is not None else '?'} s")
+        # the body-rate feed-forward is bounded by what the autopilot would turn its target by
+        # if our setpoints stopped for GUID_TIMEOUT (setpoint.SetpointLimits.hold_s)
+        self.loop.config = self.loop.config.with_guid_timeout(gto)
         self.guard = rq.ParamGuard(link, on_other=self.dispatch)
         if not int(gopt) & GUID_OPTIONS_THRUST_AS_THRUST:
             self.guard.set("GUID_OPTIONS", int(gopt) | GUID_OPTIONS_THRUST_AS_THRUST, original=gopt)
