@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from mavobs.errors import UserError
 
@@ -53,6 +54,10 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
                    help="control mode: GUIDED, arm, take off, fly the mission, land, disarm")
     p.add_argument("--nogps", action="store_true", help="use GUIDED_NOGPS instead of GUIDED")
     p.add_argument("--takeoff-alt", type=float, default=2.0, metavar="M", help="take-off altitude (default 2 m)")
+    p.add_argument("--guid-timeout", type=float, default=1.0, metavar="S",
+                   help="GUID_TIMEOUT set while flying (restored on exit): how long the autopilot "
+                   "holds our last setpoint if they stop before it levels the vehicle (default 1 s; "
+                   "ArduCopter's own is 3 s; 0 leaves the autopilot's)")
     p.add_argument("--frame", choices=("auto", "plus", "x", "plus_ardupilot"), default=None,
                    help="rotor layout of SERVO_OUTPUT_RAW: auto reads FRAME_CLASS/FRAME_TYPE (the "
                    "default with --arm; monitor mode reads no parameter unless told: it then "
@@ -100,6 +105,9 @@ def options_from_args(args):
             raise UserError(f"--{name.replace('_', '-')} must be > 0, got {v}")
     if args.thrust_expo is not None and not 0.0 <= args.thrust_expo <= 1.0:
         raise UserError(f"--thrust-expo must be in 0..1, got {args.thrust_expo}")
+    if not (math.isfinite(args.guid_timeout) and (args.guid_timeout == 0 or 0.1 <= args.guid_timeout <= 5.0)):
+        raise UserError(f"--guid-timeout must be 0 (leave it) or 0.1..5 s (ArduCopter's range), "
+                        f"got {args.guid_timeout}")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration must be > 0, got {args.duration}")
     return SessionOptions(
@@ -113,6 +121,7 @@ def options_from_args(args):
         gust_n=args.gust, hover_refine=not args.no_hover_refine, thrust_expo=args.thrust_expo,
         signing_key=args.signing_key, require_signed=args.require_signed,
         rate_ff=not args.no_rate_ff, frame=args.frame,
+        guid_timeout_s=args.guid_timeout or None,
     )
 
 

@@ -77,6 +77,14 @@ class SessionOptions:
     publish: str = "none"                 # none | named | debug
     heartbeat_timeout_s: float = 10.0
     stale_s: float = 0.5
+    #: GUID_TIMEOUT (s) set while flying, restored on exit; None leaves the autopilot's. When
+    #: our setpoints stop (link loss, a hung companion) ArduCopter holds the last one, its body
+    #: rate still turning the target and its thrust held, until GUID_TIMEOUT levels it and holds
+    #: the climb rate at zero: over a 5 s blackout mid-hold (6 seeds, sim_vehicle integrating
+    #: the held rate as ArduCopter does) the vehicle left the hold by 2.1-13.1 m and touched the
+    #: ground twice with ArduCopter's 3 s, 2.1-4.4 m and never with 1 s (PX4's own offboard-loss
+    #: time, COM_OF_LOSS_T, is 1 s too)
+    guid_timeout_s: float | None = 1.0
     link_timeout_s: float = 10.0
     quiet: bool = False
     gust_n: float = 6.0
@@ -488,10 +496,16 @@ class Session:
         self.result.hover_start = hover0
         self.event(f"MOT_THST_HOVER {hover0:.3f}, ATC_ANGLE_BOOST {int(boost or 0)}, GUID_OPTIONS "
                    f"{int(gopt)}, GUID_TIMEOUT {gto if gto is not None else '?'} s")
+        self.guard = rq.ParamGuard(link, on_other=self.dispatch)
+        want = opts.guid_timeout_s
+        if want is not None and gto is not None and abs(gto - want) > 1e-3:
+            self.guard.set("GUID_TIMEOUT", want, original=gto)
+            self.event(f"GUID_TIMEOUT {gto:g} -> {want:g} s (the autopilot levels sooner if our "
+                       "setpoints stop); restored on exit")
+            gto = want
         # the body-rate feed-forward is bounded by what the autopilot would turn its target by
         # if our setpoints stopped for GUID_TIMEOUT (setpoint.SetpointLimits.hold_s)
         self.loop.config = self.loop.config.with_guid_timeout(gto)
-        self.guard = rq.ParamGuard(link, on_other=self.dispatch)
         if not int(gopt) & GUID_OPTIONS_THRUST_AS_THRUST:
             self.guard.set("GUID_OPTIONS", int(gopt) | GUID_OPTIONS_THRUST_AS_THRUST, original=gopt)
             self.event(f"GUID_OPTIONS {int(gopt)} -> {int(gopt) | GUID_OPTIONS_THRUST_AS_THRUST} "

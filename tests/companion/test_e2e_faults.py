@@ -57,18 +57,16 @@ def test_20_percent_loss_and_50_ms_jitter_vehicle_stays_within_bounds(fly, tmp_p
 
 
 BLACKOUT = (20.0, 5.0)     # sim_vehicle --blackout START:LEN, telemetry time
-GUID_TIMEOUT_S = 3.0
-# drift while the link is dark (5 s, GUID_TIMEOUT 3 s). The companion bounds the body-rate
-# feed-forward so that ArduCopter's input_quaternion, integrating the last one until
-# GUID_TIMEOUT, adds at most SetpointLimits.hold_tilt_rad (5 deg) of tilt: checked on the wire
-# below, exactly. What remains is the last setpoint's attitude and thrust held 3 s (their noise
-# at hover: a few degrees, 13 % of hover thrust). Measured over seeds 3-8: horizontal drift
-# 0.1-2.6 m with the bound, 0.05-4.2 m with --no-rate-ff or no roll/pitch feed-forward (the
-# held attitude alone), 0.2-30 m with the old unbounded one; the bound is twice 4.2 m. Whole
-# hold, 3-D (the held thrust: climbs up to 13 m, or sinks to the ground from the 2 m hold):
-# at most 13.2 m with the bound (43.6 m seen with the old one); the bound is twice that.
-BLACKOUT_XY_DRIFT_M = 8.5
-BLACKOUT_DRIFT_M = 27.0
+GUID_TIMEOUT_S = 1.0       # the companion's --guid-timeout default, set while flying
+# drift while the link is dark (5 s). The companion bounds the body-rate feed-forward so that
+# ArduCopter's input_quaternion, turning the held target by the last rate until GUID_TIMEOUT
+# (sim_vehicle does the same), adds at most SetpointLimits.hold_tilt_rad (5 deg) of tilt:
+# checked on the wire below, exactly; and it sets GUID_TIMEOUT to 1 s, so the last attitude and
+# thrust are held 1 s, not ArduCopter's 3 s. Measured over seeds 3-8: horizontal drift 2.6-3.5 m,
+# whole hold 3-D 3.3-4.5 m, never below 1 m of the 2 m hold (with GUID_TIMEOUT 3 s: 0.8-7.1 m,
+# 2.1-13.1 m, on the ground 2 runs in 6). The bounds are twice the worst measured.
+BLACKOUT_XY_DRIFT_M = 7.0
+BLACKOUT_DRIFT_M = 9.0
 
 
 def _setpoints(path):

@@ -184,7 +184,10 @@ def test_telemetry_loss_mid_flight_stops_setpoints_sim_levels_link_picked_up(tmp
     assert not np.any((sp > w0 + 0.05) & (sp < w1)), "setpoints sent without telemetry"
     assert np.sum(sp >= w1 + 1.0) > 100, "control not picked up again after the link came back"
     tr = read_csv(str(truth))
-    guid_timeout = 3.0
+    guid_timeout = SessionOptions.guid_timeout_s     # the companion sets it while flying
+    gts = [m.param_value for m in tlog_messages(tlog) if m.get_type() == "PARAM_SET"
+           and m.param_id == "GUID_TIMEOUT"]
+    assert gts[0] == pytest.approx(guid_timeout) and gts[-1] == pytest.approx(3.0)   # restored
     sel = (tr["t_s"] > w0 + guid_timeout + 0.5) & (tr["t_s"] < w1)
     assert sel.sum() > 50
     assert np.max(np.abs(tr["phi"][sel])) < math.radians(3) and np.max(np.abs(tr["theta"][sel])) < math.radians(3)
@@ -205,6 +208,8 @@ CASES = [
     (["run", "--connect", "PLACEHOLDER", "--arm", "--controller", "nope"], "unknown controller 'nope'"),
     (["run", "--connect", "PLACEHOLDER", "--arm", "--mission", "loop"], "unknown mission phase"),
     (["demo", "--observer", "nope", "--out-dir", "OUT"], "unknown observer 'nope'"),
+    (["run", "--connect", "PLACEHOLDER", "--arm", "--guid-timeout", "9"], "--guid-timeout must be 0"),
+    (["run", "--connect", "PLACEHOLDER", "--arm", "--guid-timeout", "nan"], "--guid-timeout must be 0"),
 ]
 
 
