@@ -57,6 +57,9 @@ class Lockstep:
         self.waiting_ms: int | None = None
         self.waits = 0
         self.timeouts = 0
+        self.repeats = 0          # setpoints repeating the last one's time (rule 3a)
+        self.steps = 0            # waits moved on to the next frame (rule 3b)
+        self.step_next = False
 
     def start(self, t_us: int) -> None:
         pass
@@ -71,12 +74,14 @@ class Lockstep:
             self.peer = peer
             self.sp_ms = []
         t = int(time_boot_ms)
-        # a repeated answer (a duplicated packet, or the peer re-sending the answer to a
+        # a repeated answer (a duplicated packet, or the peer re-sending its answer on a
         # re-sent frame) or a late one says nothing of the period: with it counted, two equal
         # times made P = 1 ms and the next frame, which the peer does not answer, a stall
         if not self.sp_ms or t > self.sp_ms[-1]:
             self.sp_ms.append(t)
             del self.sp_ms[:-2]
+        elif t == self.sp_ms[-1]:
+            self.repeats += 1
         if self.waiting_ms is not None and time_boot_ms >= self.waiting_ms:
             self.waiting_ms = None
 
@@ -84,11 +89,20 @@ class Lockstep:
         """After a frame with ATTITUDE: True if the simulation must now wait for an answer."""
         if self.peer is None or not self.sp_ms:
             return False
-        if frame_ms >= self.sp_ms[-1] + self.period_ms():
+        if self.step_next or frame_ms >= self.sp_ms[-1] + self.period_ms():
+            self.step_next = False
             self.waiting_ms = frame_ms
             self.waits += 1
             return True
         return False
+
+    def step_to_next_frame(self) -> None:
+        """Rule 3b: the peer is alive but not due at the awaited frame (P, estimated from its
+        last two setpoints, is shorter than its real period: control start, after a gap):
+        stop waiting here and wait on the next frame instead."""
+        self.waiting_ms = None
+        self.step_next = True
+        self.steps += 1
 
     @property
     def waiting(self) -> bool:
@@ -104,3 +118,4 @@ class Lockstep:
         self.peer = None
         self.sp_ms = []
         self.waiting_ms = None
+        self.step_next = False

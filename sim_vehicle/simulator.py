@@ -540,6 +540,7 @@ class Simulator:
         now = time.monotonic()
         t_end = now + clock.timeout_s
         t_resend = now + min(LOCKSTEP_RESEND_S, clock.timeout_s / 2)
+        repeats_at_resend = None
         while clock.waiting and not self.stop:
             now = time.monotonic()
             rem = t_end - now
@@ -551,8 +552,15 @@ class Simulator:
             if now >= t_resend:
                 t_resend = now + LOCKSTEP_RESEND_S
                 self._resend_awaited_frame()
+                repeats_at_resend = clock.repeats
             self.poll_links(min(rem, max(t_resend - now, 0.0)))
             if self._release_on_leaving_guided():
+                return
+            if clock.waiting and repeats_at_resend is not None and clock.repeats > repeats_at_resend:
+                # rule 3b: the copy was answered with the peer's last setpoint again: alive,
+                # not due at this frame; the wait moves to the next frame
+                clock.step_to_next_frame()
+                self.stats["lockstep_steps"] = self.stats.get("lockstep_steps", 0) + 1
                 return
             # a command may have produced output (acks) or status texts
             if self.pending_texts:

@@ -220,13 +220,16 @@ class CompanionLoop:
         return self.on_measurement(meas)
 
     def _answer_again(self, msg) -> Setpoint | None:
-        """A copy of the frame last answered: a lock-stepped autopilot sends the frame it waits
-        on again when no answer came (docs/lockstep.md rule 3a), so ours was lost; the same
-        setpoint is sent again (its time_boot_ms unchanged: the autopilot does not take it for a
-        new period). A duplicate of any other frame is not answered."""
+        """A copy of a frame at or after the one last answered: a lock-stepped autopilot sends
+        the frame it waits on again when no answer came (docs/lockstep.md rules 3a, 3b). Our
+        last setpoint is sent again, its time_boot_ms unchanged: for the frame we answered, the
+        answer was lost and this is it; for a later frame we were not due at, it tells the
+        autopilot we are alive and to wait on its next frame (its period estimate, from our
+        last two setpoints, was short: control start at 30 Hz waited on +20 ms, we send every
+        30). A copy of an older frame is not answered."""
         sp = self.last_sp
-        if (not self.controlling or sp is None or self.gave_up
-                or getattr(msg, "time_boot_ms", None) != sp.time_boot_ms):
+        tb = getattr(msg, "time_boot_ms", None)
+        if not self.controlling or sp is None or self.gave_up or tb is None or tb < sp.time_boot_ms:
             return None
         self.stats.resent_setpoints += 1
         return sp

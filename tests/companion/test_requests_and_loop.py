@@ -116,9 +116,10 @@ def test_setpoints_every_20_ms_of_telemetry_time_answering_the_frame():
     assert np.all(np.abs(thr - load_vehicle("ekbf_smc").hover_throttle) < 0.05)
 
 
-def test_a_copy_of_the_answered_frame_gets_the_same_answer_again_and_no_other_copy_does():
-    # docs/lockstep.md rule 3a: a lock-stepped autopilot sends the awaited frame again when our
-    # answer was lost; the observer does not step twice, the setpoint is the same one
+def test_a_copy_of_a_frame_not_older_than_the_last_answer_gets_the_last_answer_again():
+    # docs/lockstep.md rules 3a, 3b: a lock-stepped autopilot sends the awaited frame again when
+    # no answer came: for the frame we answered, ours was lost; for a later one we were not due
+    # at, the same answer says "alive, wait on your next frame". The observer does not step twice.
     loop = make_loop()
     for t in range(1000, 1050, 10):
         for m in frame(t):
@@ -130,16 +131,16 @@ def test_a_copy_of_the_answered_frame_gets_the_same_answer_again_and_no_other_co
     last = loop.last_sp
     assert last.time_boot_ms == 1110 and sp is None        # 1120 was not a send time
     steps = loop.stats.observer_steps
-    again = [loop.feed(m) for m in frame(1120)]
-    assert again == [None, None]                            # a copy of an unanswered frame
-    again = [loop.feed(m) for m in frame(1110)]             # late copy of the answered one
-    assert again[1] is None                                 # older than the newest: not answered
+    again = [loop.feed(m) for m in frame(1120)]             # a copy of the frame not due at
+    assert again[0] is None and again[1] is last
+    again = [loop.feed(m) for m in frame(1110)]             # older than the newest: dropped
+    assert again == [None, None]
     for m in frame(1130):
         sp = loop.feed(m)
     assert sp is not None and sp.time_boot_ms == 1130
-    again = [loop.feed(m) for m in frame(1130)]
+    again = [loop.feed(m) for m in frame(1130)]             # a copy of the answered frame
     assert again[0] is None and again[1] is sp
-    assert loop.stats.resent_setpoints == 1 and loop.stats.observer_steps == steps + 1
+    assert loop.stats.resent_setpoints == 2 and loop.stats.observer_steps == steps + 1
 
 
 def test_gap_and_divergence_stop_control_then_resume():

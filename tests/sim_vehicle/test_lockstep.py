@@ -100,3 +100,17 @@ def test_an_unanswered_frame_is_sent_again_and_the_run_goes_on(udp_sim):
     assert wall < 5 * 1.5, wall
     out, _ = sim.stop()
     assert "dropped, free-running" not in out
+
+
+def test_a_peer_not_due_at_the_awaited_frame_moves_the_wait_to_the_next_frame():
+    # rule 3b: P is 20 ms until two setpoints came; a 30 Hz peer answers every 30 ms
+    ls = Lockstep()
+    ls.on_setpoint("a", 1000)
+    assert ls.frame_sent(1020) and ls.waiting_ms == 1020
+    ls.on_setpoint("a", 1000)                       # the copy answered with the last setpoint
+    assert ls.repeats == 1 and ls.sp_ms == [1000] and ls.waiting
+    ls.step_to_next_frame()
+    assert not ls.waiting and ls.frame_sent(1030)   # waits on the very next frame
+    ls.on_setpoint("a", 1030)
+    assert not ls.waiting and ls.period_ms() == 30
+    assert not ls.frame_sent(1050) and ls.frame_sent(1060)
