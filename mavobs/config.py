@@ -52,20 +52,37 @@ def available(kind: str) -> list[str]:
 def resolve(kind: str, name_or_path: str | Path) -> Path:
     """A shipped config by name (``ekbf_smc``) or a path to a TOML file.
 
-    Raises :class:`ConfigError` naming the accepted names when neither exists.
+    Raises :class:`ConfigError` naming the accepted names when neither exists; something that
+    looks like a path (a directory separator or a file extension) that does not exist is "no
+    such file", a directory "is a directory" (they were "unknown NAME: choose one of ...").
     """
     s = str(name_or_path)
     p = Path(s)
-    if s.endswith(".toml") or p.is_file():
-        if not p.is_file():
-            raise ConfigError(f"{kind[:-1] if kind.endswith('s') else kind} file {s}: no such file")
-        return p
-    cand = CONFIG_DIR / kind / f"{s}.toml"
-    if cand.is_file():
-        return cand
-    names = ", ".join(available(kind)) or "(none)"
     singular = kind[:-1] if kind.endswith("s") else kind
+    if p.is_file():
+        return p
+    looks_like_path = s.endswith(".toml") or "/" in s or "\\" in s or bool(p.suffix)
+    cand = CONFIG_DIR / kind / f"{s}.toml"
+    if not looks_like_path and cand.is_file():
+        return cand
+    if p.is_dir():
+        raise ConfigError(f"{singular} file {s}: is a directory, expected a TOML file")
+    if looks_like_path:
+        raise ConfigError(f"{singular} file {s}: no such file")
+    names = ", ".join(available(kind)) or "(none)"
     raise ConfigError(f"unknown {singular} '{s}': choose one of {names}, or give a .toml file")
+
+
+#: seeds numpy's generators accept (np.random.default_rng, SeedSequence: 0 .. 2**32 - 1 as
+#: the CLIs document it; a negative one was a ValueError traceback from numpy)
+SEED_MAX = 2**32 - 1
+
+
+def check_seed(seed: int, flag: str = "--seed") -> int:
+    """``seed`` if it is an integer 0 .. 2**32 - 1, else a :class:`UserError` (one line)."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise UserError(f"{flag} {seed}: choose an integer 0..{SEED_MAX} (2**32 - 1)")
+    return seed
 
 
 def _coerce(value: Any, tp: Any, where: str) -> Any:

@@ -8,6 +8,7 @@ import math
 import signal
 import sys
 
+from mavobs.config import check_seed
 from mavobs.errors import UserError
 from mavobs.model.disturbances import Gust, InputDisturbance, Wind
 from mavobs.model.mixing import LAYOUTS
@@ -32,6 +33,14 @@ def _floats(s: str, n_min: int, n_max: int, what: str, form: str) -> list[float]
     return vals
 
 
+#: the strongest wind the vehicle model flies meaningfully (m/s; 1e9 made the physics NaN), and
+#: the turbulence standard deviation (3 sigma within that)
+MAX_WIND_M_S = 50.0
+MAX_TURBULENCE_M_S = MAX_WIND_M_S / 3.0
+#: a gust's force at most this many times the vehicle's weight (1e12 N made the physics NaN)
+MAX_GUST_WEIGHTS = 10.0
+
+
 def parse_wind(s: str, seed: int) -> Wind:
     """``SPEED,FROM_DEG[,TURB[,TAU]]``: m/s, compass degrees the wind blows from, turbulence
     standard deviation m/s, correlation time s."""
@@ -39,16 +48,29 @@ def parse_wind(s: str, seed: int) -> Wind:
     v = _floats(s, 2, 4, "--wind", form)
     if v[0] < 0 or not 0 <= v[1] <= 360 or (len(v) > 2 and v[2] < 0) or (len(v) > 3 and v[3] <= 0):
         raise UserError(f"--wind '{s}': expected {form}, speed >= 0, 0 <= direction <= 360")
+    if v[0] > MAX_WIND_M_S:
+        raise UserError(f"--wind '{s}': speed {v[0]:g} m/s is beyond what the vehicle model can fly; "
+                        f"at most {MAX_WIND_M_S:g} m/s")
+    if len(v) > 2 and v[2] > MAX_TURBULENCE_M_S:
+        raise UserError(f"--wind '{s}': turbulence {v[2]:g} m/s is beyond what the vehicle model can fly; "
+                        f"at most {MAX_TURBULENCE_M_S:.1f} m/s (3 sigma within {MAX_WIND_M_S:g} m/s)")
     return Wind(v[0], v[1], v[2] if len(v) > 2 else 0.0, v[3] if len(v) > 3 else 2.0, seed)
 
 
-def parse_gust(s: str) -> Gust:
+def parse_gust(s: str, weight_n: float | None = None) -> Gust:
     """``N,E,D,START[,DURATION]``: force in newtons, world NED, from START s (paper 1's gust of
-    6 N along the z-up axis from 10 s: ``0,0,-6,10``)."""
+    6 N along the z-up axis from 10 s: ``0,0,-6,10``). With ``weight_n`` (the vehicle's m g),
+    |force| is at most :data:`MAX_GUST_WEIGHTS` times that."""
     form = "N,E,D,START_S[,DURATION_S] (newtons, NED) e.g. 0,0,-6,10"
     v = _floats(s, 4, 5, "--gust", form)
     if v[3] < 0 or (len(v) > 4 and v[4] <= 0):
         raise UserError(f"--gust '{s}': expected {form}, start >= 0, duration > 0")
+    if weight_n is not None:
+        force = math.hypot(*v[:3])
+        limit = MAX_GUST_WEIGHTS * weight_n
+        if force > limit:
+            raise UserError(f"--gust '{s}': |force| {force:.4g} N is beyond what the vehicle model can fly; "
+                            f"at most {MAX_GUST_WEIGHTS:g} x its weight = {limit:.4g} N")
     f = frames.vec_ned_to_nwu(v[:3])
     return Gust(tuple(float(a) for a in f), v[3], v[4] if len(v) > 4 else math.inf)
 
@@ -189,6 +211,7 @@ def build(args):
 
     if not 1 <= args.sysid <= 255:
         raise UserError(f"--sysid {args.sysid}: choose 1..255")
+    check_seed(args.seed)
     if not (math.isfinite(args.speedup) and args.speedup > 0):
         raise UserError(f"--speedup {args.speedup}: must be > 0")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -211,7 +234,7 @@ def build(args):
     except ValueError as exc:
         raise UserError(f"--vehicle {args.vehicle}: {exc}") from None
     wind = parse_wind(args.wind, args.seed) if args.wind else Wind(seed=args.seed)
-    gusts = [parse_gust(s) for s in args.gust]
+    gusts = [parse_gust(s, vehicle.hover_thrust_n) for s in args.gust]
     idists = [parse_input_dist(s) for s in args.input_dist]
     home = parse_home(args.home)
     faults = parse_faults(args)

@@ -85,6 +85,34 @@ def _check_out_dir(out_dir: str) -> None:
         raise UserError(f"--out-dir {out_dir}: not writable")
 
 
+#: the longest helix / hold the demo flies (its gust train covers GUST_FIRST_S + GUST_COUNT x
+#: GUST_PERIOD_S = 1650 s) and the fastest setpoint rate (sim_vehicle's 400 Hz inner loop)
+MAX_PHASE_S = 600.0
+MAX_RATE_HZ = 400.0
+
+
+def _check_args(args) -> None:
+    """Every numeric flag and the vehicle, before the emulator starts (one line each; a
+    negative --seed killed the emulator and then waited 20 s for its heartbeat, a 1e9 N gust
+    made its physics NaN)."""
+    from mavobs.config import check_seed
+    from mavobs.model.params import load_vehicle
+    from sim_vehicle.cli import MAX_GUST_WEIGHTS
+
+    for name, top, unit in (("helix", MAX_PHASE_S, "s"), ("hold", MAX_PHASE_S, "s"),
+                            ("rate", MAX_RATE_HZ, "Hz")):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and 0 < v <= top):
+            raise UserError(f"--{name} must be > 0 and <= {top:g} {unit}, got {v}")
+    check_seed(args.seed)
+    vehicle = load_vehicle(args.vehicle)
+    limit = MAX_GUST_WEIGHTS * vehicle.hover_thrust_n
+    if not (math.isfinite(args.gust) and 0 <= args.gust <= limit):
+        raise UserError(f"--gust must be >= 0 N and at most {MAX_GUST_WEIGHTS:g} x the weight of vehicle "
+                        f"{vehicle.name} = {limit:.4g} N (beyond, the vehicle model cannot fly it), "
+                        f"got {args.gust:g}")
+
+
 def gust_windows(first=GUST_FIRST_S, period=GUST_PERIOD_S, count=GUST_COUNT, dur=GUST_DURATION_S):
     return tuple((first + k * period, dur) for k in range(count))
 
@@ -97,12 +125,7 @@ def run(args) -> int:
     from mavobs.companion.simproc import run_session_against_sim
     from mavobs.model import state as S
 
-    for name in ("helix", "hold", "rate"):
-        v = getattr(args, name)
-        if not (math.isfinite(v) and v > 0):
-            raise UserError(f"--{name} must be > 0, got {v}")
-    if not (math.isfinite(args.gust) and args.gust >= 0):
-        raise UserError(f"--gust must be >= 0 N, got {args.gust}")
+    _check_args(args)
     from mavobs.commands.replay import _check_plot_format, _check_writable
     _check_plot_format(args.plot or "demo.png")
     _check_out_dir(args.out_dir)

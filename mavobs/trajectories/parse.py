@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 from mavobs.config import ConfigError
+from mavobs.trajectories.base import MAX_XY_M, MAX_Z_M, check_point
 from mavobs.trajectories.helix import Helix
 from mavobs.trajectories.hold import Hold
 from mavobs.trajectories.quintic import PointToPoint, duration_for
@@ -54,12 +55,13 @@ def make_trajectory(spec: str, start_m=None, start_yaw_rad: float = 0.0):
             if not arg:
                 return Hold(start, start_yaw_rad)
             v = _numbers(arg, spec, (3, 4))
-            return Hold(tuple(v[:3]), math.radians(v[3]) if len(v) == 4 else start_yaw_rad)
+            yaw = math.radians(v[3]) if len(v) == 4 else start_yaw_rad
+            return Hold(check_point(v[:3], "hold point"), yaw)
         if kind == "p2p":
             v = _numbers(arg, spec, (3, 4)) if arg else None
             if v is None:
                 raise ConfigError(f"mission '{spec}': p2p needs a target, e.g. p2p:1,0,2")
-            end = tuple(v[:3])
+            end = check_point(v[:3], "p2p target")
             move = v[3] if len(v) == 4 else duration_for(math.dist(start, end), P2P_SPEED_M_S)
             return PointToPoint(start, end, move, start_yaw_rad=start_yaw_rad,
                                 end_yaw_rad=start_yaw_rad)
@@ -89,6 +91,11 @@ def _helix_kwargs(arg: str, spec: str) -> dict:
             x = float(v)
         except ValueError:
             raise ConfigError(f"mission '{spec}': {k} must be a number, got {v!r}") from None
+        if not math.isfinite(x):
+            raise ConfigError(f"mission '{spec}': {k} must be finite, got {v!r}")
+        limit = {"radius_m": MAX_XY_M, "z0_m": MAX_Z_M}.get(k)
+        if limit is not None and abs(x) > limit:
+            raise ConfigError(f"mission '{spec}': |{k}| must be <= {limit:g} m, got {x:g}")
         if k == "yaw_deg":
             out["yaw_rad"] = math.radians(x)
         else:

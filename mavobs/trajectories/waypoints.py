@@ -22,7 +22,7 @@ from pathlib import Path
 
 from mavobs import config
 from mavobs.controllers.base import Reference
-from mavobs.trajectories.base import check_time, wrap_pi
+from mavobs.trajectories.base import check_point, check_time, wrap_pi
 from mavobs.trajectories.quintic import PointToPoint, duration_for
 
 
@@ -34,6 +34,7 @@ class Waypoint:
     duration_s: float = 0.0
 
     def __post_init__(self):
+        check_point(self.pos_m, "pos_m")
         if self.hold_s < 0 or self.duration_s < 0:
             raise ValueError("hold_s and duration_s must be >= 0")
 
