@@ -39,6 +39,7 @@ _MAV_TYPES = {1: "fixed wing", 2: "quadrotor", 3: "coaxial", 4: "helicopter", 13
               14: "octorotor", 15: "tricopter", 6: "GCS"}
 _AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
 MAV_AUTOPILOT_PX4 = 12
+MAV_AUTOPILOT_INVALID = 8
 #: PX4's THR_MDL_FAC default: a linear thrust model (ArduCopter's MOT_THST_EXPO is 0.65)
 PX4_THR_MDL_FAC = 0.0
 THRUST_CURVE_PARAMS = ("MOT_THST_EXPO", "THR_MDL_FAC")
@@ -133,7 +134,8 @@ class Collector:
         self.position_source = position_source
         self.gap_s = gap_s
         self._acc: dict[int, _Acc] = {}
-        self._hb: dict[int, tuple[int, int]] = {}
+        self._hb: dict[int, tuple[int, int]] = {}        # the vehicle's, per system id
+        self._hb_other: dict[int, tuple[int, int]] = {}  # a GCS's or companion's
 
     def _get(self, sysid: int, compid: int | None = None) -> _Acc:
         acc = self._acc.get(sysid)
@@ -153,7 +155,13 @@ class Collector:
             return
         sysid = msg.get_srcSystem()
         if t == "HEARTBEAT":
-            self._hb[sysid] = (msg.type, msg.autopilot)
+            # a companion shares its vehicle's system id (mavobs run: component 191, MAV_TYPE
+            # ONBOARD_CONTROLLER): its heartbeat must not make the system a ground station
+            hb = (msg.type, msg.autopilot)
+            if msg.type in _GCS_TYPES or msg.autopilot == MAV_AUTOPILOT_INVALID:
+                self._hb_other[sysid] = hb
+            else:
+                self._hb[sysid] = hb
             return
         if t == "SERVO_OUTPUT_RAW":
             if getattr(msg, "port", 0) == 0:
@@ -228,7 +236,7 @@ class Collector:
     def tracks(self) -> dict[int, Track]:
         out = {}
         for sysid, a in self._acc.items():
-            if self._hb.get(sysid, (None,))[0] in _GCS_TYPES:
+            if sysid not in self._hb and sysid in self._hb_other:
                 continue
             n = len(a.t_us)
             if self.thrust_expo is not None:

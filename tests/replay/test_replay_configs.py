@@ -55,3 +55,29 @@ def test_the_real_2015_log_is_read_as_the_quad_x_its_frame_parameter_says(real_2
 def test_a_log_without_frame_parameters_keeps_the_vehicle_files_layout():
     res = replay_file(DATA / "sim-guided-20hz.tlog", ["hgo"], VEHICLE, progress=False, t_to=2.0)
     assert res.track.frame == VEHICLE.frame and "no FRAME_TYPE" in res.track.frame_source
+
+
+def test_a_companions_own_tlog_replays_though_its_heartbeats_share_the_vehicles_sysid(tmp_path):
+    # mavobs run --tlog records both directions; the companion is system 1 too (component 191,
+    # MAV_TYPE_ONBOARD_CONTROLLER): its HEARTBEAT last made replay drop system 1 as a GCS
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+    from sim_vehicle.links import TlogWriter
+    src = mavutil.mavlink_connection(str(DATA / "sim-guided-20hz.tlog"), dialect="ardupilotmega")
+    out = TlogWriter(str(tmp_path / "companion.tlog"))
+    comp = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    while True:
+        m = src.recv_match()
+        if m is None:
+            break
+        if m.get_type() == "BAD_DATA":
+            continue
+        out.record(m.get_msgbuf(), int(src.timestamp * 1e6))
+        if m.get_type() == "HEARTBEAT":
+            hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                                   mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3)
+            out.record(hb.pack(comp), int(src.timestamp * 1e6) + 4)
+    out.close()
+    res = replay_file(tmp_path / "companion.tlog", ["hgo"], VEHICLE, progress=False)
+    assert res.track.sysid == 1 and "ArduPilot quadrotor" in res.track.describe()
+    assert res.replay.idx.size > 550
