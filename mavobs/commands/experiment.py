@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from mavobs.config import check_seed
 from mavobs.errors import UserError
 from mavobs.experiments import EXPERIMENTS, get
 from mavobs.experiments.claims import format_table, to_json
@@ -43,6 +44,7 @@ def run(args) -> int:
     name = args.name
     if name not in NAMES:
         raise UserError(f"unknown experiment '{name}': choose one of {', '.join(NAMES)}")
+    check_seed(args.seed)
     names = list(EXPERIMENTS) if name == "all" else [name]
     if args.config and len(names) > 1:
         raise UserError("--config applies to a single experiment, not 'all'")

@@ -9,6 +9,7 @@ PLOT-<file stem>.<ext>, as --help and the output line say).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from mavobs.config import ConfigError
@@ -147,8 +148,19 @@ def run(args) -> int:
         raise UserError(f"--vehicle: {exc}") from None
     if args.thrust_expo is not None and not 0.0 <= args.thrust_expo <= 1.0:
         raise UserError(f"--thrust-expo {args.thrust_expo}: choose 0..1")
-    if args.gap <= 0:
-        raise UserError("--gap must be > 0 seconds")
+    if not (math.isfinite(args.gap) and args.gap > 0):      # NaN disabled gap detection
+        raise UserError(f"--gap must be a finite number of seconds > 0, got {args.gap}")
+    # non-finite ones are refused per log with its time range (replay.session.check_window);
+    # here what is wrong whatever the log, before any file is read (a negative --from was
+    # accepted silently)
+    for opt, v in (("--from", args.t_from), ("--to", args.t_to)):
+        if v is not None and math.isfinite(v) and v < 0:
+            raise UserError(f"{opt} {v:g}: give seconds >= 0 from the log's first sample")
+    if args.t_from is not None and args.t_to is not None and math.isfinite(args.t_from) and \
+            math.isfinite(args.t_to) and args.t_to <= args.t_from:
+        raise UserError(f"--to {args.t_to:g} must be after --from {args.t_from:g}")
+    if args.sysid is not None and not 1 <= args.sysid <= 255:
+        raise UserError(f"--sysid {args.sysid}: choose 1..255")
     from mavobs.replay.reader import check_path
     for path in args.files:           # every input and output checked before the long work
         check_path(path)

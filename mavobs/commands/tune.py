@@ -8,9 +8,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from mavobs.config import ConfigError
+from mavobs.config import ConfigError, check_seed
 
 TUNABLE = ("smc",)
+
+#: bounds of the search's size and of each simulated run (a 1e9 s --duration ran unbounded):
+#: paper 2's run is 6 s at 5 ms; at the bounds one run is at most 1.2 M steps
+MAX_GENERATIONS = 10_000
+MAX_POPULATION = 10_000
+MAX_WORKERS = 256
+MAX_DURATION_S = 120.0
+DT_RANGE_S = (1e-4, 0.05)
 
 
 def add_parser(sub) -> None:
@@ -47,6 +55,17 @@ def run(args: argparse.Namespace) -> int:
                           f"{', '.join(TUNABLE)}")
     if args.generations < 1 or args.population < 2 or args.workers < 1:
         raise ConfigError("need --generations >= 1, --population >= 2, --workers >= 1")
+    if args.generations > MAX_GENERATIONS or args.population > MAX_POPULATION or args.workers > MAX_WORKERS:
+        raise ConfigError(f"need --generations <= {MAX_GENERATIONS}, --population <= {MAX_POPULATION}, "
+                          f"--workers <= {MAX_WORKERS}")
+    check_seed(args.seed)
+    # <= 0 and NaN are Scenario's "need 0 < dt_s < duration_s"; here the upper bounds
+    if args.duration is not None and args.duration > MAX_DURATION_S:
+        raise ConfigError(f"--duration {args.duration:g}: choose 0 < S <= {MAX_DURATION_S:g} simulated seconds "
+                          "per run (paper 2's run is 6 s)")
+    lo, hi = DT_RANGE_S
+    if args.dt is not None and (0 < args.dt < lo or args.dt > hi):
+        raise ConfigError(f"--dt {args.dt:g}: choose {lo:g}..{hi:g} s (default 0.005)")
     vehicle = load_vehicle(args.vehicle)
     base = load_controller_config("smc", args.base)
     kw = {}
