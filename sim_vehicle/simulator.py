@@ -37,6 +37,12 @@ KEEP_FRAMES = 32
 #: wall seconds simulated time stands still after a command is acknowledged, free-running in
 #: lock-step, until the commander's next message (docs/lockstep.md rule 7)
 COMMAND_HOLD_S = 0.3
+#: free-running in lock-step with someone there (a message from a peer in the last
+#: PEER_HEARD_S of wall time, or no --duration: an open-ended session someone will join),
+#: simulated time runs at most this many times the wall clock (docs/lockstep.md rule 9); a
+#: batch run (--duration, nobody heard) runs as fast as the CPU allows
+FREE_RUN_MAX_X = 50.0
+PEER_HEARD_S = 2.0
 #: messages that do not end a command hold (sent on the wall clock, not in answer to anything)
 NOT_AN_ANSWER = frozenset({"HEARTBEAT", "RADIO_STATUS", "BAD_DATA"})
 
@@ -95,6 +101,8 @@ class Simulator:
         self._rx_serial: dict = {}           # (id(link), peer) -> messages received from it
         self._hold = None                    # (peer key, its serial at the ack) or None
         self._was_guided = False
+        self._last_rx_wall = None            # wall time of the last message from any peer
+        self._pace0 = None                   # (wall, sim us) anchor of the free-run pacing
         self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
         self.faulty = self.faults_out or any(getattr(ln, "faults_in", None) is not None for ln in self.links)
         for ln in self.links:
@@ -239,6 +247,7 @@ class Simulator:
             self._drop("bad", f"bad data on {link.name}: {getattr(m, 'reason', '?')}")
             return
         self.stats["received"] += 1
+        self._last_rx_wall = time.monotonic()
         if mtype not in NOT_AN_ANSWER:
             key = (id(link), peer)
             self._rx_serial[key] = self._rx_serial.get(key, 0) + 1
@@ -383,6 +392,10 @@ class Simulator:
     def _on_param_request_list(self, m, link, peer, t_us):
         for n in self.params.names():
             self.send(self._param_value(n), link)
+        # the whole list is queued at once: free-running at ~450x, the telemetry that followed
+        # it overflowed a slow reader's socket and the list was lost (QA: 0/66 and 58/66
+        # received under --lockstep); the hold (rule 7) lets the reader take it first
+        self._hold_for(link, peer)
 
     def _on_param_request_read(self, m, link, peer, t_us):
         name = m.param_id.rstrip("\x00") if isinstance(m.param_id, str) else m.param_id
@@ -394,6 +407,7 @@ class Simulator:
             self._drop("bad_param", f"PARAM_REQUEST_READ of unknown '{name}'")
             return
         self.send(self._param_value(name), link)
+        self._hold_for(link, peer)
 
     def _on_param_set(self, m, link, peer, t_us):
         name = m.param_id
@@ -406,6 +420,7 @@ class Simulator:
             self._drop("bad_param", f"PARAM_SET refused: {exc}")
         # ArduPilot answers with the (possibly unchanged) value
         self.send(self._param_value(name), link)
+        self._hold_for(link, peer)
 
     # --- the loop --------------------------------------------------------------------------
     def next_event_us(self, t_us: int) -> int:
@@ -489,6 +504,10 @@ class Simulator:
                 self._release_on_leaving_guided()
                 if self._hold is not None:
                     self._command_hold()
+                if clock.peer is None:
+                    self._pace_free_run()
+                else:
+                    self._pace0 = None
                 if self.faults_out:
                     att_ms = self._delivered_attitude_ms()
                     if att_ms is not None and clock.frame_sent(att_ms):
@@ -577,6 +596,26 @@ class Simulator:
             self.clock.release()
             return True
         return False
+
+    def _pace_free_run(self) -> None:
+        """docs/lockstep.md rule 9: free-running at ~450x, the default streams are ~30,000
+        messages a second: a ground station or a script reading a parameter list fell behind,
+        its socket overflowed and the list was lost (QA: 0 of 66 parameters with pymavlink).
+        While a peer is heard, free-running is capped at FREE_RUN_MAX_X."""
+        now = time.monotonic()
+        heard = self._last_rx_wall is not None and now - self._last_rx_wall <= PEER_HEARD_S
+        if not heard and self.cfg.duration_s is not None:
+            self._pace0 = None
+            return
+        if self._pace0 is None:
+            self._pace0 = (now, self.plant.t_us)
+            return
+        w0, t0 = self._pace0
+        ahead = (self.plant.t_us - t0) * 1e-6 / FREE_RUN_MAX_X - (now - w0)
+        if ahead > 0.001:
+            self.poll_links(ahead)
+        elif ahead < -0.5:
+            self._pace0 = (now, self.plant.t_us)   # behind (a slow machine): no burst to catch up
 
     def _command_hold(self) -> None:
         """docs/lockstep.md rule 7: free-running, simulated time waits after a command's ACK
