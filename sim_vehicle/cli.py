@@ -75,9 +75,20 @@ def parse_gust(s: str, weight_n: float | None = None) -> Gust:
     return Gust(tuple(float(a) for a in f), v[3], v[4] if len(v) > 4 else math.inf)
 
 
-def parse_input_dist(s: str) -> InputDisturbance:
+def input_authority(vehicle) -> list[float]:
+    """The largest |U1|, |tau_x|, |tau_y|, |tau_z| the vehicle's rotors can produce (N, N m):
+    every rotor whose mixer entry is positive at full speed."""
+    from mavobs.model.mixing import mixer_matrix
+    import numpy as np
+    m = np.clip(mixer_matrix(vehicle), 0.0, None)
+    return [float(v) for v in vehicle.rotor_speed_max_rad_s**2 * m.sum(axis=1)]
+
+
+def parse_input_dist(s: str, vehicle=None) -> InputDisturbance:
     """``CHANNEL:SHAPE:AMPLITUDE:PERIOD[:START]`` (paper 4): CHANNEL u1|tx|ty|tz, SHAPE
-    sine|square|sawtooth, amplitude in N (u1) or N m."""
+    sine|square|sawtooth, amplitude in N (u1) or N m. With ``vehicle``, |amplitude| is at most
+    :data:`MAX_GUST_WEIGHTS` times what its rotors produce on that channel (1e12 N on u1 made the
+    physics NaN; so did a torque overwhelming the autopilot on two axes: the body spun up)."""
     form = "CHANNEL:SHAPE:AMPLITUDE:PERIOD_S[:START_S], CHANNEL u1|tx|ty|tz, SHAPE sine|square|sawtooth"
     parts = s.split(":")
     if not 4 <= len(parts) <= 5 or parts[0].lower() not in CHANNELS or \
@@ -89,7 +100,15 @@ def parse_input_dist(s: str) -> InputDisturbance:
         raise UserError(f"--input-dist '{s}': expected {form}") from None
     if not all(math.isfinite(v) for v in nums) or nums[1] <= 0:
         raise UserError(f"--input-dist '{s}': expected {form}, period > 0")
-    return InputDisturbance(CHANNELS[parts[0].lower()], parts[1], nums[0], nums[1],
+    ch = CHANNELS[parts[0].lower()]
+    if vehicle is not None:
+        limit = MAX_GUST_WEIGHTS * input_authority(vehicle)[ch]
+        unit = "N" if ch == 0 else "N m"
+        if abs(nums[0]) > limit:
+            raise UserError(f"--input-dist '{s}': amplitude {abs(nums[0]):.4g} {unit} is beyond what the vehicle "
+                            f"model can fly; at most {MAX_GUST_WEIGHTS:g} x what its rotors can produce on "
+                            f"{parts[0]} = {limit:.4g} {unit}")
+    return InputDisturbance(ch, parts[1], nums[0], nums[1],
                             nums[2] if len(nums) > 2 else 0.0)
 
 
@@ -235,7 +254,7 @@ def build(args):
         raise UserError(f"--vehicle {args.vehicle}: {exc}") from None
     wind = parse_wind(args.wind, args.seed) if args.wind else Wind(seed=args.seed)
     gusts = [parse_gust(s, vehicle.hover_thrust_n) for s in args.gust]
-    idists = [parse_input_dist(s) for s in args.input_dist]
+    idists = [parse_input_dist(s, vehicle) for s in args.input_dist]
     home = parse_home(args.home)
     faults = parse_faults(args)
     signed = SignedLinks(args.signing_key, args.sysid) if args.signing_key else None

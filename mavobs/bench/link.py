@@ -32,6 +32,10 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="rows {name, p50_ms, p99_ms, cpu_percent}")
 
 
+#: the longest measurement per observer (wall seconds)
+MAX_SECONDS = 3600.0
+
+
 # --- the autopilot stand-in (child process) ---------------------------------------------
 def autopilot_main(argv=None) -> None:
     """``python -c 'from mavobs.bench.link import autopilot_main; autopilot_main()' PORT HZ SECONDS WARMUP``"""
@@ -151,9 +155,11 @@ def run(args) -> int:
 
     if not (math.isfinite(args.rate) and 1 <= args.rate <= 1000):
         raise UserError(f"--rate {args.rate}: choose 1..1000 Hz")
-    if not (math.isfinite(args.seconds) and args.seconds > 0):
-        raise UserError(f"--seconds must be > 0, got {args.seconds}")
-    names = [n.strip() for n in args.observers.split(",")] if args.observers else list(OBSERVERS)
+    if not (math.isfinite(args.seconds) and 0 < args.seconds <= MAX_SECONDS):
+        raise UserError(f"--seconds must be > 0 and <= {MAX_SECONDS:g} s, got {args.seconds}")
+    names = [n.strip() for n in args.observers.split(",") if n.strip()] if args.observers else list(OBSERVERS)
+    if not names:
+        raise UserError("--observers: give at least one observer name")
     for n in names:
         if n not in OBSERVERS:
             raise UserError(f"unknown observer '{n}': choose one of {', '.join(OBSERVERS)}")

@@ -182,15 +182,47 @@ def measure(steps: int, repeat: int, only=None) -> list[dict]:
     return rows
 
 
+#: flag bounds (--steps 0 was a ZeroDivisionError)
+MAX_STEPS = 1_000_000
+MAX_REPEAT = 1000
+
+
+def row_names() -> list[str]:
+    """The names ``--only`` accepts: the baseline, every observer, every controller (also as
+    ``controller:NAME``, as the table prints it)."""
+    from mavobs.observers import OBSERVERS
+    ctrl = _controller_names()
+    return list(dict.fromkeys(["filterpy_ekf", *OBSERVERS, *ctrl, *(f"controller:{c}" for c in ctrl)]))
+
+
+def parse_only(text: str | None) -> list[str] | None:
+    """``--only`` as row names (``controller:NAME`` -> ``NAME``); UserError for an unknown one
+    (it printed an empty table with exit 0)."""
+    from mavobs.errors import UserError
+    if text is None:
+        return None
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    if not names:
+        raise UserError("--only: give at least one row name")
+    known = row_names()
+    for n in names:
+        if n not in known:
+            raise UserError(f"unknown observer '{n}' for --only: choose among {', '.join(known)}")
+    return [n.split(":", 1)[1] if n.startswith("controller:") else n for n in names]
+
+
 def run(args) -> int:
     global _clock
+    from mavobs.bench import check_range
+    check_range("--steps", args.steps, 1, MAX_STEPS)
+    check_range("--repeat", args.repeat, 1, MAX_REPEAT)
+    only = parse_only(args.only)
     _clock = CLOCK[args.clock]
     pinned = None
     if not args.no_pin and hasattr(os, "sched_setaffinity"):
         cpu = sorted(os.sched_getaffinity(0))[0]
         os.sched_setaffinity(0, {cpu})
         pinned = cpu
-    only = None if args.only is None else [s.strip() for s in args.only.split(",") if s.strip()]
     rows = measure(args.steps, args.repeat, only)
     if args.json:
         print(json.dumps(rows))

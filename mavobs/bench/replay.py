@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 GOAL_X = 1.5
+MAX_REPEAT = 1000
 _FIXTURE = Path(__file__).resolve().parents[2].parent / "shared" / "fixtures" / "tlogs" / \
     "real-3dr-arducopter-2015.tlog"
 _SIM = Path(__file__).resolve().parents[2] / "tests" / "data" / "sim-guided-20hz.tlog"
@@ -62,6 +63,8 @@ def run(args) -> int:
     from mavobs.replay.reader import check_path
     from mavobs.replay.session import replay_file
 
+    from mavobs.bench import check_range
+    check_range("--repeat", args.repeat, 1, MAX_REPEAT)
     path = args.file or _default_file()
     check_path(path)
     if args.observer not in OBSERVERS:

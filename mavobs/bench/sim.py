@@ -139,7 +139,20 @@ def bench_closed_loop(sim_seconds: float) -> dict:
     return {"sim_s": sim_seconds, "wall_s": wall, "speed_x": sim_seconds / wall, "setpoints": frames}
 
 
+#: flag bounds: a run is at least the 1 s warm-up (NaN was a traceback, -5 printed "-4848 x real
+#: time") and at most a simulated day
+SIM_SECONDS_RANGE = (1.0, 86400.0)
+MAX_REPEAT = 1000
+
+
+def check_args(args) -> None:
+    from mavobs.bench import check_range
+    check_range("--sim-seconds", args.sim_seconds, *SIM_SECONDS_RANGE, "simulated s")
+    check_range("--repeat", args.repeat, 1, MAX_REPEAT)
+
+
 def run(args) -> int:
+    check_args(args)
     res = {"in_process": bench_in_process(args.sim_seconds, args.repeat),
            "kernel_only": bench_kernel(args.sim_seconds)}
     if not args.no_subprocess:

@@ -226,16 +226,48 @@ def _growth(samples, key, t_key="wall_s"):
     return int(growth), slope
 
 
+#: flag bounds (seconds): the simulated flight, the sampling period, the gap between the kills
+MAX_SIM_S = 100 * 3600.0
+MAX_SAMPLE_S = 600.0
+MAX_KILL_GAP_S = 600.0
+
+
+def check_args(args) -> float:
+    """Every flag before a child starts (one line each; a NaN --kill-gap-s was a traceback
+    after the whole soak, a NaN --wall-limit never gave up); returns the simulated seconds."""
+    from mavobs.config import check_seed
+    from mavobs.controllers import CONTROLLERS
+    from mavobs.observers import OBSERVERS
+
+    if args.sim_seconds is not None:
+        sim_s, what = float(args.sim_seconds), f"--sim-seconds {args.sim_seconds:g}"
+    else:
+        sim_s, what = float(args.sim_hours) * 3600.0, f"--sim-hours {args.sim_hours:g}"
+    if not (math.isfinite(sim_s) and 0 < sim_s <= MAX_SIM_S):
+        raise UserError(f"{what}: simulated time must be > 0 and <= {MAX_SIM_S / 3600:g} h")
+    if not (math.isfinite(args.sample_s) and 0 < args.sample_s <= MAX_SAMPLE_S):
+        raise UserError(f"--sample-s must be > 0 and <= {MAX_SAMPLE_S:g} s, got {args.sample_s}")
+    if not (math.isfinite(args.kill_gap_s) and 0 <= args.kill_gap_s <= MAX_KILL_GAP_S):
+        raise UserError(f"--kill-gap-s must be >= 0 and <= {MAX_KILL_GAP_S:g} s, got {args.kill_gap_s}")
+    if args.wall_limit is not None and not (math.isfinite(args.wall_limit) and args.wall_limit > 0):
+        raise UserError(f"--wall-limit must be > 0 s, got {args.wall_limit}")
+    check_seed(args.seed)
+    if args.observer not in OBSERVERS:
+        raise UserError(f"unknown observer '{args.observer}': choose one of {', '.join(OBSERVERS)}")
+    if args.controller not in CONTROLLERS:
+        raise UserError(f"unknown controller '{args.controller}': choose one of {', '.join(CONTROLLERS)}")
+    return sim_s
+
+
 def soak(args) -> dict:
     from mavobs.companion.simproc import free_udp_port
 
-    sim_s = float(args.sim_seconds) if args.sim_seconds is not None else float(args.sim_hours) * 3600.0
-    if not (math.isfinite(sim_s) and sim_s > 0):
-        raise UserError(f"simulated time must be > 0 s, got {sim_s}")
-    if not args.sample_s > 0:
-        raise UserError("--sample-s must be > 0")
+    sim_s = check_args(args)
     fault_args = parse_faults(args.faults)
-    os.makedirs(args.out_dir, exist_ok=True)
+    try:
+        os.makedirs(args.out_dir, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out-dir {args.out_dir}: cannot create it ({exc.strerror or exc})") from None
     d = args.out_dir
     paths = {k: os.path.join(d, v) for k, v in (("csv", "companion.csv"), ("ctlog", "companion.tlog"),
                                                    ("stlog", "sim.tlog"), ("simlog", "sim.log"),

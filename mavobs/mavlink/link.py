@@ -316,6 +316,17 @@ class Link:
 NETWORK_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
 
 
+class LinkURLError(LinkError):
+    """A connection string that cannot name a link (a typo, a directory, a log file): a user
+    mistake, exit 2, not a link that failed (exit 3)."""
+
+    exit_code = 2
+
+
+_TRY = "try udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT or a serial device"
+_UNKNOWN = "unknown connection type"
+
+
 def _bad_network_url(url: str) -> str | None:
     """Why a network URL (SCHEME:HOST:PORT or HOST:PORT) cannot be opened, or None: checked
     here so the user reads "port 'bar' is not a number", not pymavlink's int() error."""
@@ -326,31 +337,53 @@ def _bad_network_url(url: str) -> str | None:
         if len(parts) != 3:
             return f"expected {parts[0]}:HOST:PORT"
         port = parts[2]
-    elif len(parts) == 2:
+    elif len(parts) == 2 and parts[1].isdigit():
         port = parts[1]
     else:
-        return f"unknown connection type '{parts[0]}'"
+        return _UNKNOWN
     if not port.isdigit() or not 0 <= int(port) <= 65535:
         return f"port '{port}' is not a number in 0..65535"
     return None
 
 
+def check_url(url: str) -> str:
+    """``url`` stripped, or :class:`LinkURLError` (one line, exit 2) for what cannot name a link:
+    empty, a log file, a directory or other non-device file, an unknown scheme, a bad port. A
+    serial device path that does not exist stays a :class:`LinkError` (exit 3: unplugged)."""
+    import stat
+
+    url = (url or "").strip()
+    if not url:
+        raise LinkURLError(f"empty connection URL ({_TRY})")
+    if url.lower().endswith((".tlog", ".bin", ".log")):
+        raise LinkURLError(f"{url}: is a log file, not a live link (use `mavobs replay` for logs)")
+    if is_serial_url(url):
+        if not os.path.exists(url):
+            raise LinkError(f"{url}: no such serial device (expected udpin:, udpout:, tcp:HOST:PORT "
+                            "or a serial device path)")
+        if os.path.isdir(url):
+            raise LinkURLError(f"--connect {url}: is a directory, not a serial device")
+        try:
+            mode = os.stat(url).st_mode
+        except OSError:
+            mode = None
+        if mode is not None and not stat.S_ISCHR(mode):
+            raise LinkURLError(f"--connect {url}: is a regular file, not a serial device")
+        return url
+    bad = _bad_network_url(url)
+    if bad is _UNKNOWN:
+        raise LinkURLError(f"unknown connection string '{url}' ({_TRY})")
+    if bad:
+        raise LinkURLError(f"cannot open {url}: {bad} ({_TRY})")
+    return url
+
+
 def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_SYSTEM,
               source_component: int = DEFAULT_SOURCE_COMPONENT, heartbeat_hz: float = 1.0) -> Link:
     """Open ``url`` (udpin:, udpout:, udp:, tcp:, tcpin:, HOST:PORT or a serial device with
-    ``baud``) with pymavlink. Raises :class:`LinkError` with one line naming the URL."""
-    url = (url or "").strip()
-    if not url:
-        raise LinkError("empty connection URL (try udpin:0.0.0.0:14550, tcp:HOST:PORT or /dev/ttyACM0)")
-    if url.lower().endswith((".tlog", ".bin", ".log")):
-        raise LinkError(f"{url}: is a log file, not a live link (use `mavobs replay` for logs)")
-    if is_serial_url(url) and not os.path.exists(url):
-        raise LinkError(f"{url}: no such serial device (expected udpin:, udpout:, tcp:HOST:PORT "
-                        "or a serial device path)")
-    bad = _bad_network_url(url)
-    if bad:
-        raise LinkError(f"cannot open {url}: {bad} (try udpin:0.0.0.0:14550, "
-                        "udpout:HOST:PORT, tcp:HOST:PORT or a serial device)")
+    ``baud``) with pymavlink. Raises :class:`LinkError` with one line naming the URL
+    (:class:`LinkURLError`, exit 2, when the URL itself is wrong: see :func:`check_url`)."""
+    url = check_url(url)
     try:
         conn = mavutil.mavlink_connection(url, baud=baud, source_system=source_system,
                                           source_component=source_component, retries=1,
