@@ -155,18 +155,19 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default 0: free-run until a setpoint arrives)")
     p.add_argument("--wind", metavar="SPEED,FROM_DEG[,TURB[,TAU]]",
                    help="wind speed m/s blowing from FROM_DEG (compass), optional turbulence m/s and "
-                   "its correlation time s")
+                   "its correlation time s (speed <= 50 m/s, turbulence <= 16.7 m/s)")
     p.add_argument("--gust", action="append", default=[], metavar="N,E,D,START[,DUR]",
                    help="a step force in newtons (world NED) from START s, for DUR s (default for ever); "
-                   "repeatable. Paper 1's 6 N gust as the demo and experiments apply it (downwards): 0,0,6,10; 0,0,-6,10 pushes up")
+                   "repeatable; |force| <= 10 x the vehicle's weight. Paper 1's 6 N gust as the demo and "
+                   "experiments apply it (downwards): 0,0,6,10; 0,0,-6,10 pushes up")
     p.add_argument("--input-dist", action="append", default=[], metavar="CH:SHAPE:AMP:PERIOD[:START]",
                    help="paper 4 input-channel disturbance added to U1 (u1, N) or a torque (tx, ty, tz, N m): "
-                   "sine|square|sawtooth; repeatable")
+                   "sine|square|sawtooth; repeatable; |amplitude| <= 10 x what the rotors produce on that channel")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--noise", dest="noise", action="store_true", default=True,
                    help="seeded Gaussian sensor noise (default; levels are the SIM_*_RND parameters)")
     g.add_argument("--no-noise", dest="noise", action="store_false", help="noise-free sensors")
-    p.add_argument("--seed", type=int, default=0, help="random seed for noise and turbulence (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="random seed 0..2**32-1 for noise and turbulence (default 0)")
     p.add_argument("--tlog", metavar="PATH", help="write every packet sent and received to a tlog")
     p.add_argument("--truth", metavar="PATH", help="write the true state, inputs and disturbances to a CSV")
     p.add_argument("--truth-rate", type=float, default=50.0, metavar="HZ", help="truth CSV rate (default 50)")

@@ -31,7 +31,7 @@ def add_parser(sub) -> None:
     p.add_argument("controller", metavar="CONTROLLER", help="controller to tune: smc")
     p.add_argument("--generations", type=int, default=50, help="GA generations (default 50)")
     p.add_argument("--population", type=int, default=50, help="solutions per generation (50)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="random seed 0..2**32-1 (default 0)")
     p.add_argument("--workers", type=int, default=1,
                    help="processes evaluating the population (default 1)")
     p.add_argument("--out", default="smc_tuned.toml", help="gains file to write (smc_tuned.toml)")
