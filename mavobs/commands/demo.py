@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 import time
 
 import numpy as np
@@ -160,9 +161,18 @@ def run(args) -> int:
     t_wall = time.monotonic()
     print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
           f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")
-    session, result, code = run_session_against_sim(opts, sim_args, sim_log=simlog)
+    from mavobs.companion.session import EXIT_TERMINATED, Terminated, terminate_as_interrupt
+    # SIGTERM as Ctrl-C: the companion lands and disarms, the emulator is stopped; exit 143
+    with terminate_as_interrupt():
+        try:
+            session, result, code = run_session_against_sim(opts, sim_args, sim_log=simlog)
+        except Terminated:
+            print("mavobs: terminated", file=sys.stderr)
+            return EXIT_TERMINATED
     wall = time.monotonic() - t_wall
     print(session.summary())
+    if session.terminated:
+        return EXIT_TERMINATED
     gw = session._gust_window
     sc = score_run(log, truth, phases=result.phases, gust_window=gw)
     rows = [("emulator", f"sim_vehicle exit {code}, log {simlog}"),

@@ -96,20 +96,43 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--quiet", action="store_true", help="no live status line")
 
 
+#: numeric options of `run`: name -> (low, high, what); each must be finite and in range
+NUMERIC_RANGES = {
+    "rate": (1.0, 1000.0, "Hz"),
+    # MAV_CMD_SET_MESSAGE_INTERVAL is in microseconds: ArduPilot and sim_vehicle go to 1 kHz
+    "telemetry_rate": (1.0, 1000.0, "Hz"),
+    "takeoff_alt": (0.5, 100.0, "m"),
+    "heartbeat_timeout": (0.1, 3600.0, "s"),
+    "stale_timeout": (0.01, 60.0, "s"),
+    "link_timeout": (0.1, 3600.0, "s"),
+    "duration": (0.001, 1e6, "s"),
+    "gust": (0.0, 100.0, "N"),
+}
+
+
+def _check_numbers(args) -> None:
+    """Every numeric option finite and in its range, one line otherwise (they were taken as
+    given and failed only mid-flight: --telemetry-rate nan crashed at landing)."""
+    for name, (lo, hi, unit) in NUMERIC_RANGES.items():
+        v = getattr(args, name, None)
+        if v is None:
+            continue
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise UserError(f"--{name.replace('_', '-')} must be a number in {lo:g}..{hi:g} {unit}, got {v}")
+    baud = getattr(args, "baud", None)
+    if baud is not None and not 0 < baud <= 100_000_000:
+        raise UserError(f"--baud must be > 0, got {baud}")
+
+
 def options_from_args(args):
     from mavobs.companion.session import SessionOptions
 
-    for name in ("rate", "baud", "heartbeat_timeout", "stale_timeout", "link_timeout", "takeoff_alt"):
-        v = getattr(args, name, None)
-        if v is not None and not v > 0:
-            raise UserError(f"--{name.replace('_', '-')} must be > 0, got {v}")
+    _check_numbers(args)
     if args.thrust_expo is not None and not 0.0 <= args.thrust_expo <= 1.0:
         raise UserError(f"--thrust-expo must be in 0..1, got {args.thrust_expo}")
     if not (math.isfinite(args.guid_timeout) and (args.guid_timeout == 0 or 0.1 <= args.guid_timeout <= 5.0)):
         raise UserError(f"--guid-timeout must be 0 (leave it) or 0.1..5 s (ArduCopter's range), "
                         f"got {args.guid_timeout}")
-    if args.duration is not None and not args.duration > 0:
-        raise UserError(f"--duration must be > 0, got {args.duration}")
     return SessionOptions(
         url=args.connect, baud=args.baud, observer=args.observer, controller=args.controller,
         vehicle=args.vehicle, gains=args.gains, observer_config=args.observer_config,
@@ -126,10 +149,18 @@ def options_from_args(args):
 
 
 def run(args) -> int:
-    from mavobs.companion.session import Session
+    import sys
+
+    from mavobs.companion.session import EXIT_TERMINATED, Session, Terminated, terminate_as_interrupt
 
     opts = options_from_args(args)
     session = Session(opts)
-    result = session.run()
-    print(session.summary())
+    # SIGTERM (kill, timeout, systemd stop) as Ctrl-C: land, disarm, restore, then exit 143
+    with terminate_as_interrupt():
+        try:
+            result = session.run()
+        except Terminated:
+            print("mavobs: terminated", file=sys.stderr)   # before anything flew
+            return EXIT_TERMINATED
+        print(session.summary())
     return result.exit_code

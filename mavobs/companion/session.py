@@ -6,7 +6,13 @@ GUID_OPTIONS back).
 Faults: telemetry stale beyond ``stale_s`` (wall clock) while controlling -> say so (no
 setpoint goes out without telemetry, so the autopilot's GUID_TIMEOUT levels it); nothing at all
 for ``link_timeout_s`` -> :class:`LinkError` (one line, exit code 3); observer faults are the
-loop's (:mod:`.loop`); Ctrl-C while flying lands and disarms before returning.
+loop's (:mod:`.loop`); Ctrl-C (or SIGTERM, :func:`terminate_as_interrupt`) while flying lands
+and disarms before returning, done when a HEARTBEAT sent after the landing began says disarmed.
+
+Someone else's decisions: an armed vehicle is refused before anything is written; while we fly,
+a HEARTBEAT out of GUIDED/GUIDED_NOGPS or disarmed (after one showed it armed in our mode) is a
+take-over: setpoints stop at once, nothing is commanded, parameters are restored, exit
+EXIT_TAKEN_OVER. An autopilot that signs while we have no key is named as such.
 """
 
 from __future__ import annotations
@@ -48,6 +54,55 @@ GROUND_CONTACT_M = 0.15
 AIRBORNE_M = 0.5
 #: descent rate (m/s) at ground contact that is an impact whoever was flying
 CRASH_VZ_M_S = 0.5
+#: exit code when someone else took the vehicle over mid-flight (a pilot's or GCS's mode
+#: change out of GUIDED/GUIDED_NOGPS, or a disarm): control stopped, the vehicle left as it is
+EXIT_TAKEN_OVER = 5
+#: exit code after SIGTERM (128 + 15, as a shell reports it), once landed and disarmed
+EXIT_TERMINATED = 143
+#: the modes our setpoints are flown in
+OUR_MODES = frozenset({"GUIDED", "GUIDED_NOGPS"})
+#: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
+MAVLINK_IFLAG_SIGNED = 0x01
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (kill, timeout, systemd stop): handled as Ctrl-C is (land, disarm, restore the
+    parameters), exit code EXIT_TERMINATED. Raised by the handler :func:`terminate_as_interrupt`
+    installs."""
+
+
+class TakenOver(Exception):
+    """Someone else took the vehicle over while we fly it (the autopilot's HEARTBEAT left
+    GUIDED/GUIDED_NOGPS, or reports it disarmed, and not by our command)."""
+
+
+def terminate_as_interrupt():
+    """Context manager: SIGTERM raises :class:`Terminated` in the main thread while inside
+    (the previous handler is put back on exit; a no-op outside the main thread)."""
+    import contextlib
+    import signal
+    import threading
+
+    @contextlib.contextmanager
+    def cm():
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+
+        def handler(signum, frame):
+            raise Terminated()
+        old = signal.signal(signal.SIGTERM, handler)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGTERM, old)
+    return cm()
+
+
+def is_signed_packet(msg) -> bool:
+    """True when ``msg`` arrived with a MAVLink 2 signature (checked or not)."""
+    h = getattr(msg, "_header", None)
+    return bool(h is not None and int(getattr(h, "incompat_flags", 0)) & MAVLINK_IFLAG_SIGNED)
 
 
 @dataclass
@@ -176,9 +231,19 @@ class Session:
         self.guard: rq.ParamGuard | None = None
         self.log: CsvLog | None = None
         self.loop: CompanionLoop | None = None
+        #: the autopilot's armed flag and mode, from its first HEARTBEAT on (every one updates
+        #: them); _hb_count counts those HEARTBEATs, so a wait can ask for one sent after it began
         self.ap_armed = False
         self.ap_mode = None
+        self._hb_count = 0
+        #: a HEARTBEAT signed by the autopilot was seen (we may have no key to answer it with)
+        self.ap_signs = False
+        #: while we fly: "armed" once a HEARTBEAT showed the vehicle armed in our mode; a
+        #: HEARTBEAT after that in another mode, or disarmed, is a take-over (None: not watching)
+        self._watch: str | None = None
+        self.taken_over: str | None = None
         self.interrupted = False
+        self.terminated = False
         self.flight_faults: list[str] = []
         self._ground_z: float | None = None
         self._airborne = False
@@ -228,8 +293,7 @@ class Session:
     def dispatch(self, msg) -> None:
         t = msg.get_type()
         if t == "HEARTBEAT" and self.link.is_autopilot(msg) and msg.get_srcSystem() == self.link.target_system:
-            self.ap_armed = rq.is_armed(msg)
-            self.ap_mode = rq.mode_name(msg)
+            self._on_autopilot_heartbeat(msg)
         elif t == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "ignore")
             self.event(f"autopilot says: {text.strip()}")
@@ -248,6 +312,45 @@ class Session:
         if sp is not None:
             send_setpoint(self.link, sp)
             self.sp_rate.add(sp.time_boot_ms * 1e-3)
+
+    def _on_autopilot_heartbeat(self, msg) -> None:
+        self.ap_armed = rq.is_armed(msg)
+        self.ap_mode = rq.mode_name(msg)
+        self._hb_count += 1
+        if is_signed_packet(msg):
+            self.ap_signs = True
+        if self._watch is None:
+            return
+        ours = self.ap_mode in OUR_MODES
+        if self._watch == "waiting":
+            if ours and self.ap_armed:
+                self._watch = "armed"     # our mode change and arming have shown up
+            return
+        if ours and self.ap_armed:
+            return
+        # not our doing: we send no mode change or disarm while watching. Stop the setpoints
+        # at once (this very message may be handled inside a request's wait)
+        self._watch = None
+        self.loop.stop_control()
+        m = self.loop.last_meas
+        t = f" at t={m.t_us * 1e-6:.2f} s" if m is not None else ""
+        if not self.ap_armed:
+            why = (f"vehicle disarmed by someone else{t} (mode {self.ap_mode}): control stopped, "
+                   "no landing commanded")
+        else:
+            why = (f"pilot took over (mode {self.ap_mode}){t}: control stopped, the vehicle is "
+                   f"left in {self.ap_mode}")
+        raise TakenOver(why)
+
+    def _disarmed_since(self, hb_count: int) -> bool:
+        """A HEARTBEAT sent after ``hb_count`` of them reports the vehicle disarmed."""
+        return self._hb_count > hb_count and not self.ap_armed
+
+    def _signing_hint(self) -> str | None:
+        if self.ap_signs and not self.link.signed:
+            return ("the autopilot signs its messages and ignores unsigned requests: give "
+                    "--signing-key FILE (its key)")
+        return None
 
     def pump_once(self, timeout_s: float = 0.05) -> None:
         link = self.link
@@ -332,6 +435,7 @@ class Session:
             self.event(f"autopilot {self.link.target_system}/{self.link.target_component} on "
                        f"{opts.url} (type {hb.type}, autopilot {hb.autopilot}, mode "
                        f"{rq.mode_name(hb)}, {'armed' if rq.is_armed(hb) else 'disarmed'})")
+            self._on_autopilot_heartbeat(hb)
             if opts.control and rq.is_px4(hb):
                 # PX4 flies a companion's attitude setpoints in OFFBOARD (a setpoint stream
                 # first, then the mode), not ArduCopter's GUIDED: refuse rather than send
@@ -339,6 +443,9 @@ class Session:
                 raise UserError("the autopilot is PX4: control mode flies ArduCopter's GUIDED, "
                                 "PX4's OFFBOARD is not supported yet; run without --arm "
                                 "(monitor mode works with PX4)")
+            if opts.control:
+                self._refuse_if_armed()
+                self._check_signing()
             self._request_telemetry(SETUP_HZ if opts.control else None)
             self._wait_position()
             self._servo_frame()
@@ -346,11 +453,33 @@ class Session:
                 self._control()
             else:
                 self._monitor()
-            self.result.exit_code = (130 if self.interrupted else
+            self.result.exit_code = (EXIT_TERMINATED if self.terminated else
+                                     130 if self.interrupted else
+                                     EXIT_TAKEN_OVER if self.taken_over else
                                      EXIT_FLIGHT_FAULT if self.flight_faults else 0)
         finally:
             self._finish(own_link)
         return self.result
+
+    def _refuse_if_armed(self) -> None:
+        """Control mode takes off from the ground: an armed vehicle (flying, or armed by
+        someone else) is refused before anything is written or commanded."""
+        if self.ap_armed:
+            raise UserError(f"the vehicle is already armed (mode {self.ap_mode}): mavobs --arm "
+                            "takes off from the ground and sends nothing to an armed vehicle; "
+                            "land and disarm it first")
+
+    def _check_signing(self) -> None:
+        """An autopilot that signs its packets while we have no key most likely ignores our
+        unsigned requests (ArduPilot does, except on USB): one parameter read decides before
+        anything else waits on answers that never come."""
+        if self._signing_hint() is None:
+            return
+        if rq.param_read(self.link, "GUID_OPTIONS", timeout_s=1.0, on_other=self.dispatch,
+                         retries=1) is None:
+            raise UserError(self._signing_hint())
+        self.event("the autopilot signs its messages but answers unsigned requests (a USB "
+                   "link?): going on unsigned")
 
     def prepare(self) -> None:
         """Build the loop and compile the observer and controller kernels (idempotent); call it
@@ -383,6 +512,8 @@ class Session:
             self.event(f"telemetry requested at {hz:g} Hz{when} ("
                        + ("SET_MESSAGE_INTERVAL" if how == "interval" else
                           "REQUEST_DATA_STREAM: SET_MESSAGE_INTERVAL was refused") + ")")
+            if how != "interval" and self._signing_hint():
+                self.event("note: " + self._signing_hint())
 
     @staticmethod
     def _rates(hz: float) -> dict:
@@ -423,8 +554,10 @@ class Session:
                            "GLOBAL_POSITION_INT): the autopilot's EKF may still be getting its origin")
                 said = True
             if time.monotonic() > deadline:
+                hint = self._signing_hint()
                 raise LinkError(f"no position telemetry from {self.opts.url}: the observer needs "
-                                "LOCAL_POSITION_NED or GLOBAL_POSITION_INT")
+                                "LOCAL_POSITION_NED or GLOBAL_POSITION_INT"
+                                + (f" ({hint})" if hint else ""))
             self.pump_once()
 
     # -- monitor --------------------------------------------------------------------------
@@ -442,8 +575,10 @@ class Session:
                     self.event("monitor: telemetry time advanced slower than the wall clock allowed; stopping")
                     break
                 self.pump_once()
-        except KeyboardInterrupt:
-            self.event("interrupted: monitor stopped")
+        except KeyboardInterrupt as exc:
+            self.terminated = isinstance(exc, Terminated)
+            self.event("terminated (SIGTERM): monitor stopped" if self.terminated
+                       else "interrupted: monitor stopped")
 
     # -- control ---------------------------------------------------------------------------
     def _param(self, name: str) -> float | None:
@@ -477,6 +612,8 @@ class Session:
         boost = self._param("ATC_ANGLE_BOOST")
         gopt = self._param("GUID_OPTIONS")
         gto = self._param("GUID_TIMEOUT")
+        if gopt is None and self._signing_hint():
+            raise UserError(self._signing_hint())
         if gopt is None:
             raise rq.RequestError(f"autopilot on {opts.url} has no GUID_OPTIONS: not an ArduCopter "
                                   "GUIDED-capable firmware")
@@ -496,6 +633,7 @@ class Session:
         self.result.hover_start = hover0
         self.event(f"MOT_THST_HOVER {hover0:.3f}, ATC_ANGLE_BOOST {int(boost or 0)}, GUID_OPTIONS "
                    f"{int(gopt)}, GUID_TIMEOUT {gto if gto is not None else '?'} s")
+        self._refuse_if_armed()           # armed meanwhile: still nothing written
         self.guard = rq.ParamGuard(link, on_other=self.dispatch)
         want = opts.guid_timeout_s
         if want is not None and gto is not None and abs(gto - want) > 1e-3:
@@ -523,17 +661,34 @@ class Session:
                 why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
                 raise rq.RequestError(f"autopilot refused to arm ({why})")
             flying = True
+            # from the first HEARTBEAT showing it armed in our mode, another mode or a disarm
+            # is someone else's (a pilot's RC switch, a second GCS, a failsafe)
+            self._watch = "armed" if self.ap_armed and self.ap_mode in OUR_MODES else "waiting"
             self.event("armed")
             if opts.nogps:
                 self._climb_phase()   # no NAV_TAKEOFF in GUIDED_NOGPS: our controller climbs
             else:
                 self._takeoff()
             self._fly()
-        except KeyboardInterrupt:
+            self._watch = None
+        except TakenOver as exc:
+            # the vehicle is someone else's now: no setpoint, no LAND, no disarm
+            self._watch = None
+            self.loop.stop_control()
+            flying = False
+            self.taken_over = str(exc)
+            self.flight_fault(str(exc))
+        except KeyboardInterrupt as exc:
+            self._watch = None
             self.loop.stop_control()
             self.interrupted = True
-            self.event("interrupted: landing and disarming before exit")
+            if isinstance(exc, Terminated):
+                self.terminated = True
+                self.event("terminated (SIGTERM): landing and disarming before exit")
+            else:
+                self.event("interrupted: landing and disarming before exit")
         finally:
+            self._watch = None
             self.loop.stop_control()
             if self.gust_on and self.gust_param is not None:
                 self._set_gust(False)
@@ -680,10 +835,13 @@ class Session:
             self.event("landing")
             z0 = self.loop.last_meas.values[S.Z] if self.loop.last_meas is not None else 0.0
             t_land0 = self.loop.last_meas.t_us if self.loop.last_meas is not None else 0
+            hb0 = self._hb_count
 
             def down():
                 m = self.loop.last_meas
-                if not self.ap_armed:
+                # only a HEARTBEAT sent after the landing began counts: the one before may
+                # predate our own arming (HEARTBEATs come at 1 Hz)
+                if self._disarmed_since(hb0):
                     return True
                 if m is None:
                     return False
@@ -693,15 +851,17 @@ class Session:
             while True:
                 try:
                     self.pump_until(down, 60.0, "landing")
-                    if self.ap_armed:
+                    if not self._disarmed_since(hb0):
+                        hb1 = self._hb_count
                         rq.arm(link, False, on_other=self.dispatch)
-                        self.pump_until(lambda: not self.ap_armed, 10.0, "disarm")
+                        self.pump_until(lambda: self._disarmed_since(hb1), 10.0, "disarm")
                     break
-                except KeyboardInterrupt:
+                except KeyboardInterrupt as exc:
                     if self.interrupted:
                         raise
                     # the first Ctrl-C came while landing: keep landing (exit 130 after)
                     self.interrupted = True
+                    self.terminated = isinstance(exc, Terminated)
                     self.event("interrupted: still landing, waiting for disarm before exit "
                                "(Ctrl-C again leaves the vehicle in LAND mode)")
             self.event("landed and disarmed" + (" after a crash" if self.flight_faults else ""))
