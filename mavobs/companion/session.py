@@ -335,8 +335,8 @@ class Session:
         m = self.loop.last_meas
         t = f" at t={m.t_us * 1e-6:.2f} s" if m is not None else ""
         if not self.ap_armed:
-            why = (f"vehicle disarmed by someone else{t} (mode {self.ap_mode}): control stopped, "
-                   "no landing commanded")
+            why = (f"vehicle disarmed mid-flight, not by us{t} (mode {self.ap_mode}; a pilot, a "
+                   "GCS or the autopilot's own failsafe): control stopped, no landing commanded")
         else:
             why = (f"pilot took over (mode {self.ap_mode}){t}: control stopped, the vehicle is "
                    f"left in {self.ap_mode}")
@@ -795,7 +795,9 @@ class Session:
         self._request_telemetry(SETUP_HZ, quiet=True)
 
     def flight_fault(self, text: str) -> None:
-        """A fault that fails the flight (non-zero exit, listed under faults)."""
+        """A fault that fails the flight (non-zero exit, listed under faults). We land after
+        it, so the autopilot's own reaction (a crash detector's disarm) is no take-over."""
+        self._watch = None
         self.flight_faults.append(text)
         self.event(text)
 

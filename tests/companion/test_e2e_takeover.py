@@ -141,7 +141,7 @@ def test_a_pilots_mode_change_or_disarm_mid_flight_stops_control_and_leaves_the_
         assert "the vehicle is left in LOITER" in text
         assert armed and mode == "LOITER", (armed, mode)     # still flying, the pilot's
     else:
-        assert "vehicle disarmed by someone else" in text, text
+        assert "vehicle disarmed mid-flight, not by us" in text, text
         assert not armed
     # no landing, no disarm of ours; our parameters put back; seconds, not the mission's 600
     assert "mavobs: landing" not in text and "landed and disarmed" not in text
