@@ -175,7 +175,9 @@ def run(args) -> int:
         return EXIT_TERMINATED
     gw = session._gust_window
     sc = score_run(log, truth, phases=result.phases, gust_window=gw)
-    rows = [("emulator", f"sim_vehicle exit {code}, log {simlog}"),
+    how = ("stopped by the demo when the flight ended" if code in (130, -2)
+           else f"sim_vehicle exit {code}")
+    rows = [("emulator", f"{how}, log {simlog}"),
             ("wall time", f"{wall:.1f} s"),
             ("tracking RMS m", "  ".join(f"{n} {fmt(v).strip()}" for n, v in zip("xyz", sc.track_rms)))]
     for name, v in sc.phase_track.items():

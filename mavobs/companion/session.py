@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -577,6 +578,7 @@ class Session:
                 self.pump_once()
         except KeyboardInterrupt as exc:
             self.terminated = isinstance(exc, Terminated)
+            self.interrupted = not self.terminated      # exit 130, as README's exit codes say
             self.event("terminated (SIGTERM): monitor stopped" if self.terminated
                        else "interrupted: monitor stopped")
 
@@ -930,5 +932,10 @@ class Session:
                   if not e.startswith("MAVLink 2 signing on")
                   and ("stale" in e or "diverged" in e or "refused" in e or "gap" in e
                        or "rebooted" in e or e in self.flight_faults)]
-        rows.append(("faults", "; ".join(faults) if faults else "none"))
+        # the same text repeated (a stale link reported at every dropout) is listed once, counted
+        grouped: dict[str, list] = {}
+        for e in faults:
+            grouped.setdefault(re.sub(r"\d+(\.\d+)?", "#", e), [e, 0])[1] += 1
+        listed = [text + (f" (x{n})" if n > 1 else "") for text, n in grouped.values()]
+        rows.append(("faults", "; ".join(listed) if listed else "none"))
         return summary_table("mavobs run summary", rows)

@@ -84,3 +84,25 @@ def test_first_ctrl_c_during_the_missions_landing_waits_for_the_disarm(tmp_path)
     assert "interrupted: still landing, waiting for disarm" in text, text
     assert "landed and disarmed" in text and "parameters restored" in text
     assert "Traceback" not in text + err
+
+
+def test_ctrl_c_in_monitor_mode_exits_130_with_the_summary(tmp_path):
+    sim = SimProcess(REALTIME, log_path=str(tmp_path / "sim.log"))
+    with sim:
+        p = subprocess.Popen([sys.executable, "-m", "mavobs", "run", "--connect", sim.url,
+                              "--observer", "hgo", "--quiet"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        lines = []
+        try:
+            assert _read_until(p, lines, "monitor mode", 60), "".join(lines)
+            time.sleep(0.5)
+            p.send_signal(signal.SIGINT)
+            out, err = p.communicate(timeout=30)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    text = "".join(lines) + out
+    assert p.returncode == 130, text + err
+    assert "interrupted: monitor stopped" in text and "mavobs run summary" in text
+    assert "Traceback" not in text + err
