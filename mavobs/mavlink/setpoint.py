@@ -20,10 +20,11 @@
   bounded by what holding them for ``hold_s`` (= GUID_TIMEOUT) would do: |(p, q)| * hold_s
   <= min(hold_tilt_rad, max_tilt_rad - target tilt) and |r| * hold_s <= hold_yaw_rad. The
   held target then stays within the tilt limit and ``hold_tilt_rad`` (5 deg) of the last one,
-  whatever the link does. Measured (README, link faults): 5 s blackout, horizontal drift
-  0.1-2.6 m over 6 seeds (was 0.2-30 m); demo helix RMS x/y 2.1/2.7 cm (was 0.5/1.5 cm), hold
-  and gust phases unchanged. A shorter GUID_TIMEOUT loosens the bound
-  (LoopConfig.with_guid_timeout).
+  whatever the link does. The companion sets GUID_TIMEOUT to 1 s while flying and passes it
+  as ``hold_s`` (LoopConfig.with_guid_timeout), so the bound is |(p, q)| <= 5 deg/s there.
+  Measured (README blackout row; sim_vehicle turns a held target as ArduCopter does): 5 s
+  blackout, horizontal drift 2.6-3.5 m over 6 seeds (0.2-30 m before both guards); demo helix
+  RMS x/y 1.6/2.4 cm (0.5/1.5 cm with the unbounded feed-forward).
 - Thrust: with GUID_OPTIONS bit 3 ("thrust as thrust") ArduCopter takes a 0..1 throttle whose
   hover value is MOT_THST_HOVER, thrust linear in it: thrust_norm = hover_norm * U1 / (m g).
   With ATC_ANGLE_BOOST on, ArduCopter multiplies the throttle by 1 / cos(tilt) (its

@@ -5,51 +5,34 @@ restores the parameters; a first Ctrl-C that comes during the mission's own land
 the disarm."""
 
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
 
 from mavobs.companion.simproc import SimProcess
 
+from .mavobs_proc import finish, kill, read_until, start_run
+
 pytestmark = pytest.mark.e2e
 
 REALTIME = ["--seed", "5", "--stream-rate", "0"]
 
 
-def _start(sim, mission):
-    return subprocess.Popen([sys.executable, "-m", "mavobs", "run", "--connect", sim.url, "--arm",
-                             "--mission", mission, "--quiet", "--thrust-expo", "1"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _read_until(p, lines, needle, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and p.poll() is None:
-        ln = p.stdout.readline()
-        lines.append(ln)
-        if needle in ln:
-            return True
-    return False
-
-
 def test_second_ctrl_c_while_landing_leaves_the_vehicle_in_land_and_restores(tmp_path):
     sim = SimProcess(REALTIME, log_path=str(tmp_path / "sim.log"))
     with sim:
-        p = _start(sim, "hold@600")
+        p = start_run(sim, "hold@600")
         lines = []
         try:
-            assert _read_until(p, lines, "mission phase hold", 90), "".join(lines)
+            assert read_until(p, lines, "mission phase hold", 90), "".join(lines)
             p.send_signal(signal.SIGINT)
-            assert _read_until(p, lines, "mavobs: landing", 30), "".join(lines)
+            assert read_until(p, lines, "mavobs: landing", 30), "".join(lines)
             time.sleep(0.3)                   # a real-time landing from 2 m lasts seconds
             p.send_signal(signal.SIGINT)
-            out, err = p.communicate(timeout=30)
-        finally:
-            if p.poll() is None:
-                p.kill()
-                p.wait()
+        except BaseException:
+            kill(p)            # a failed step: no wait for the child
+            raise
+        out, err = finish(p, 30)
         sim_log = (tmp_path / "sim.log")
         # the vehicle keeps landing by itself after we left
         deadline = time.monotonic() + 30
@@ -68,17 +51,16 @@ def test_second_ctrl_c_while_landing_leaves_the_vehicle_in_land_and_restores(tmp
 def test_first_ctrl_c_during_the_missions_landing_waits_for_the_disarm(tmp_path):
     sim = SimProcess(REALTIME, log_path=str(tmp_path / "sim.log"))
     with sim:
-        p = _start(sim, "hold@1")
+        p = start_run(sim, "hold@1")
         lines = []
         try:
-            assert _read_until(p, lines, "mavobs: landing", 90), "".join(lines)
+            assert read_until(p, lines, "mavobs: landing", 90), "".join(lines)
             time.sleep(0.3)
             p.send_signal(signal.SIGINT)
-            out, err = p.communicate(timeout=60)
-        finally:
-            if p.poll() is None:
-                p.kill()
-                p.wait()
+        except BaseException:
+            kill(p)            # a failed step: no wait for the child
+            raise
+        out, err = finish(p, 60)
     text = "".join(lines) + out
     assert p.returncode == 130, text + err
     assert "interrupted: still landing, waiting for disarm" in text, text
@@ -89,19 +71,16 @@ def test_first_ctrl_c_during_the_missions_landing_waits_for_the_disarm(tmp_path)
 def test_ctrl_c_in_monitor_mode_exits_130_with_the_summary(tmp_path):
     sim = SimProcess(REALTIME, log_path=str(tmp_path / "sim.log"))
     with sim:
-        p = subprocess.Popen([sys.executable, "-m", "mavobs", "run", "--connect", sim.url,
-                              "--observer", "hgo", "--quiet"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        p = start_run(sim, arm=False, extra=("--observer", "hgo"))
         lines = []
         try:
-            assert _read_until(p, lines, "monitor mode", 60), "".join(lines)
+            assert read_until(p, lines, "monitor mode", 60), "".join(lines)
             time.sleep(0.5)
             p.send_signal(signal.SIGINT)
-            out, err = p.communicate(timeout=30)
-        finally:
-            if p.poll() is None:
-                p.kill()
-                p.wait()
+        except BaseException:
+            kill(p)            # a failed step: no wait for the child
+            raise
+        out, err = finish(p, 30)
     text = "".join(lines) + out
     assert p.returncode == 130, text + err
     assert "interrupted: monitor stopped" in text and "mavobs run summary" in text

@@ -17,6 +17,8 @@ from pymavlink import mavutil
 from mavobs.cli import main
 from mavobs.companion.simproc import SimProcess, free_udp_port
 
+from .mavobs_proc import finish, read_until, start_run
+
 pytestmark = pytest.mark.e2e
 
 REALTIME = ["--seed", "5", "--stream-rate", "0"]
@@ -86,29 +88,7 @@ def _sim(tmp_path, extra=()):
 
 
 def _start(sim, mission="hold@600", extra=()):
-    return subprocess.Popen([sys.executable, "-m", "mavobs", "run", "--connect", sim.url, "--arm",
-                             "--mission", mission, "--quiet", "--thrust-expo", "1", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _read_until(p, lines, needle, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and p.poll() is None:
-        ln = p.stdout.readline()
-        lines.append(ln)
-        if needle in ln:
-            return True
-    return False
-
-
-def _finish(p, timeout):
-    try:
-        out, err = p.communicate(timeout=timeout)
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
-    return out, err
+    return start_run(sim, mission, extra)
 
 
 @pytest.mark.parametrize("how", ["loiter", "disarm"])
@@ -119,7 +99,7 @@ def test_a_pilots_mode_change_or_disarm_mid_flight_stops_control_and_leaves_the_
         p = _start(sim)
         lines = []
         try:
-            assert _read_until(p, lines, "mission phase hold", 90), "".join(lines)
+            assert read_until(p, lines, "mission phase hold", 90), "".join(lines)
             time.sleep(1.0)
             gcs.heartbeat()
             if how == "loiter":
@@ -127,7 +107,7 @@ def test_a_pilots_mode_change_or_disarm_mid_flight_stops_control_and_leaves_the_
             else:
                 assert gcs.command(400, 0, 21196) == 0      # forced disarm, in flight
             t0 = time.monotonic()
-            out, err = _finish(p, 30)
+            out, err = finish(p, 30)
             took = time.monotonic() - t0
             armed, mode = gcs.state()
             gopt, gto = gcs.param("GUID_OPTIONS"), gcs.param("GUID_TIMEOUT")
@@ -170,7 +150,7 @@ def test_an_airborne_vehicle_is_refused_before_anything_is_written(tmp_path):
             assert alt is not None and alt > 3.0, alt
             p = _start(sim, "hold@5", ["--tlog", str(tlog)])
             t0 = time.monotonic()
-            out, err = _finish(p, 30)
+            out, err = finish(p, 30)
             took = time.monotonic() - t0
             armed, mode = gcs.state()
             gopt, gto = gcs.param("GUID_OPTIONS"), gcs.param("GUID_TIMEOUT")
@@ -197,9 +177,9 @@ def test_sigterm_mid_flight_lands_disarms_and_restores_like_ctrl_c(tmp_path):
         p = _start(sim)
         lines = []
         try:
-            assert _read_until(p, lines, "mission phase hold", 90), "".join(lines)
+            assert read_until(p, lines, "mission phase hold", 90), "".join(lines)
             p.send_signal(signal.SIGTERM)
-            out, err = _finish(p, 60)
+            out, err = finish(p, 60)
             armed, mode = gcs.state()
             gopt, gto = gcs.param("GUID_OPTIONS"), gcs.param("GUID_TIMEOUT")
         finally:
@@ -221,10 +201,10 @@ def test_ctrl_c_right_after_take_off_waits_for_the_autopilot_to_report_disarmed(
         p = _start(sim)
         lines = []
         try:
-            assert _read_until(p, lines, "taking off to", 90), "".join(lines)
+            assert read_until(p, lines, "taking off to", 90), "".join(lines)
             p.send_signal(signal.SIGINT)
             t0 = time.monotonic()
-            out, err = _finish(p, 90)
+            out, err = finish(p, 90)
             took = time.monotonic() - t0
         finally:
             if p.poll() is None:
@@ -246,7 +226,7 @@ def test_a_signed_autopilot_and_an_unsigned_companion_name_the_missing_key(tmp_p
     with sim:
         p = _start(sim, "hold@5")
         t0 = time.monotonic()
-        out, err = _finish(p, 60)
+        out, err = finish(p, 60)
         took = time.monotonic() - t0
     assert p.returncode == 2, out + err
     assert ("the autopilot signs its messages and ignores unsigned requests: give "
@@ -284,9 +264,9 @@ def test_sigterm_stops_the_demo_after_landing(tmp_path):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = []
     try:
-        assert _read_until(p, lines, "mission phase helix", 90), "".join(lines)
+        assert read_until(p, lines, "mission phase helix", 90), "".join(lines)
         p.send_signal(signal.SIGTERM)
-        out, err = _finish(p, 60)
+        out, err = finish(p, 60)
     finally:
         if p.poll() is None:
             p.kill()
