@@ -145,8 +145,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also open a pseudo-terminal; its path (/dev/pts/N) is printed: open it at any baud")
     p.add_argument("--speedup", type=float, default=1.0, help="real-time factor (default 1)")
     p.add_argument("--lockstep", action="store_true",
-                   help="run in simulated time as fast as the CPU allows; with a companion streaming "
-                   "setpoints, wait for its answer to each frame (see docs/lockstep.md)")
+                   help="run in simulated time: with a companion streaming setpoints, wait for its "
+                   "answer to each frame; otherwise at most 50x real time while anyone is "
+                   "connected or no --duration is given (a reader must keep up), and as fast as "
+                   "the CPU allows for a --duration batch run (see docs/lockstep.md)")
     p.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
                    help="wall-clock wait for a lock-step answer before dropping the peer (default 1.0)")
     p.add_argument("--lockstep-start-wait", type=float, default=0.0, metavar="S",
