@@ -189,6 +189,12 @@ class CompanionLoop:
         self.next_send_us = None
 
     @property
+    def mission_pending(self) -> bool:
+        """Control started but the mission not yet: settling, or waiting for telemetry dense
+        enough to fly on."""
+        return self.controlling and self._starting
+
+    @property
     def mission_time_s(self) -> float:
         if self.t_ctrl0_us is None or self.last_meas is None:
             return 0.0

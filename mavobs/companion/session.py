@@ -49,6 +49,9 @@ GUST_PARAMS = {"SIM_GUST_FD": 1.0}
 SETUP_HZ = 4.0
 #: exit code of a flight that ended in a fault (ground contact while airborne, control given up)
 EXIT_FLIGHT_FAULT = 4
+#: telemetry time (s) after control start within which the mission must have begun (the
+#: settle ends only on telemetry dense enough to fly on): otherwise a flight fault, landing
+START_WAIT_S = 10.0
 #: height above the take-off ground (m) that counts as ground contact once airborne
 GROUND_CONTACT_M = 0.15
 #: height above the take-off ground (m) from which the vehicle counts as airborne
@@ -227,7 +230,8 @@ class Session:
         self._last_pub_us = 0
         self._asked_hz = 0.0
         self._slow_run = 0
-        self._last_rerequest = 0.0
+        self._last_rerequest_us = -(1 << 62)
+        self._requesting = False
         self.rerequests = 0
         self.guard: rq.ParamGuard | None = None
         self.log: CsvLog | None = None
@@ -506,7 +510,14 @@ class Session:
         hz = self.telemetry_hz if hz is None else hz
         rates = self._rates(hz)
         self._asked_hz = hz
-        how = rq.request_telemetry(self.link, rates, on_other=self.dispatch)
+        self._requesting = True        # no watchdog repeats while the acks are awaited
+        try:
+            how, unanswered = rq.request_telemetry(self.link, rates, on_other=self.dispatch)
+        finally:
+            self._requesting = False
+        if unanswered:
+            self.event(f"no answer to the {hz:g} Hz request for {', '.join(unanswered)} (a lossy "
+                       "link?): asked again if it stays slow")
         if not quiet:
             when = (f" for set-up and take-off, {self.telemetry_hz:g} Hz once flying"
                     if self.opts.control and hz != self.telemetry_hz else "")
@@ -525,16 +536,19 @@ class Session:
         """While flying, telemetry far slower than asked for (a request or its ack lost on a
         lossy link, an autopilot that rebooted) is asked for again, at most once a second."""
         m = self.loop.last_meas
-        if not self.loop.controlling or m is None or m.dt_s is None or not self._asked_hz:
+        if (not self.loop.controlling or m is None or m.dt_s is None or not self._asked_hz
+                or self._requesting):
             self._slow_run = 0
             return
         if m.dt_s <= 2.5 / self._asked_hz:
             self._slow_run = 0
             return
         self._slow_run += 1
-        now = time.monotonic()
-        if self._slow_run >= 3 and now - self._last_rerequest > 1.0:
-            self._last_rerequest = now
+        # at most once a second of telemetry time (a lock-stepped emulator's time is what the
+        # flight runs on; on a real autopilot it is the wall clock)
+        since_us = m.t_us - self._last_rerequest_us
+        if self._slow_run >= 3 and (since_us > 1_000_000 or since_us < 0):
+            self._last_rerequest_us = m.t_us
             self.rerequests += 1
             self.event(f"telemetry at {1.0 / m.dt_s:.0f} Hz, {self._asked_hz:g} Hz asked for: "
                        "asked again")
@@ -771,28 +785,38 @@ class Session:
         opts = self.opts
         self._align_gust()
         self.loop.start_control()
+        planned_us = self.loop.t_ctrl0_us
         # raise the telemetry rate only now: the first setpoints lock a lock-stepped autopilot
         # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
         # keep flowing through dispatch)
         self._request_telemetry(quiet=True)
-        self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
         total = self.loop.mission.total_duration_s()
         if opts.duration_s is not None:
             total = min(total, opts.duration_s)
         self.event(f"control: {opts.observer} + {opts.controller}, SET_ATTITUDE_TARGET at "
                    f"{opts.rate_hz:g} Hz, mission {opts.mission} ({total:.1f} s)")
-        t_end_us = self.loop.t_ctrl0_us + int(total * 1e6)
         wall_end = time.monotonic() + 3.0 * total + 30.0
-        while self.loop.last_meas.t_us < t_end_us and not self.loop.mission_done:
+        # the mission clock starts when the settle ends (loop.t_ctrl0_us moves there; later
+        # than planned when the telemetry was too sparse to fly on meanwhile, e.g. a lost rate
+        # request): the end is taken from it on every pass, so a late start never cuts it short
+        while (self.loop.last_meas.t_us < self.loop.t_ctrl0_us + int(total * 1e6)
+               and not self.loop.mission_done):
             if self.loop.gave_up:
                 self.flight_fault("control given up after repeated observer faults: landing")
                 break
             if self._ground_contact():
                 break
+            if (self.loop.mission_pending
+                    and self.loop.last_meas.t_us > planned_us + int(START_WAIT_S * 1e6)):
+                self.flight_fault(f"telemetry still too sparse to fly on {START_WAIT_S:g} s after "
+                                  f"control start ({self.meas_rate.hz():.0f} Hz, "
+                                  f"{self.telemetry_hz:g} Hz asked for): landing")
+                break
             if time.monotonic() > wall_end:
                 raise UserError(f"mission took more than {3.0 * total + 30.0:.0f} s of wall time")
             self.pump_once()
         self.loop.stop_control()
+        self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
         self.event(f"mission done at t={self.loop.last_meas.t_us * 1e-6:.2f} s")
         self._request_telemetry(SETUP_HZ, quiet=True)
 

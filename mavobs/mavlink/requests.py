@@ -86,15 +86,15 @@ def command_long(link, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: fl
     return None
 
 
-def set_message_interval(link, msg_id: int, rate_hz: float, timeout_s: float = 1.0,
-                         on_other=None, retries: int = 3) -> bool:
-    """MAV_CMD_SET_MESSAGE_INTERVAL for one message; True when ACCEPTED. Resent while
-    unanswered (on a lossy link the ack is lost as often as the request; repeating it is
-    harmless)."""
+def set_message_interval(link, msg_id: int, rate_hz: float, timeout_s: float = 0.5,
+                         on_other=None, retries: int = 5) -> int | None:
+    """MAV_CMD_SET_MESSAGE_INTERVAL for one message; the MAV_RESULT, or None when never
+    answered. Resent while unanswered, every ``timeout_s`` (MAVSDK's 0.5 s): on a lossy link the
+    ack is lost as often as the request, and repeating it is harmless. Six tries fail together
+    with probability 0.36**6 = 0.2 % at 20 % loss each way."""
     interval_us = -1 if rate_hz <= 0 else int(round(1e6 / rate_hz))
-    res = command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
-                       timeout_s=timeout_s, on_other=on_other, retries=retries)
-    return res == mavlink2.MAV_RESULT_ACCEPTED
+    return command_long(link, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
+                        timeout_s=timeout_s, on_other=on_other, retries=retries)
 
 
 def request_data_streams(link, rates_hz: dict[str, float]) -> None:
@@ -121,21 +121,23 @@ def send_telemetry_request(link, rates_hz: dict[str, float]) -> None:
     request_data_streams(link, rates_hz)
 
 
-def request_telemetry(link, rates_hz: dict[str, float], timeout_s: float = 1.0,
-                      on_other=None) -> str:
-    """Ask for each message at its rate: SET_MESSAGE_INTERVAL, or REQUEST_DATA_STREAM for
-    the whole set when any interval request is refused or unanswered. Returns the method used
-    ('interval' or 'stream')."""
-    ok = True
+def request_telemetry(link, rates_hz: dict[str, float], timeout_s: float = 0.5,
+                      on_other=None) -> tuple[str, list[str]]:
+    """Ask for each message at its rate with SET_MESSAGE_INTERVAL; when the autopilot refuses
+    one (an older firmware), REQUEST_DATA_STREAM for the whole set instead. Returns the method
+    used ('interval' or 'stream') and the messages whose request was never answered (a lossy
+    link: the caller's watchdog asks again when their rate stays low). One unanswered message
+    does not stop the others from being asked for."""
+    unanswered = []
     for name, hz in rates_hz.items():
         msg_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")
-        if not set_message_interval(link, msg_id, hz, timeout_s=timeout_s, on_other=on_other):
-            ok = False
-            break
-    if ok:
-        return "interval"
-    request_data_streams(link, rates_hz)
-    return "stream"
+        res = set_message_interval(link, msg_id, hz, timeout_s=timeout_s, on_other=on_other)
+        if res is None:
+            unanswered.append(name)
+        elif res != mavlink2.MAV_RESULT_ACCEPTED:
+            request_data_streams(link, rates_hz)
+            return "stream", []
+    return "interval", unanswered
 
 
 # --- parameters ------------------------------------------------------------------------------

@@ -6,11 +6,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 
 class FakeAutopilot:
-    def __init__(self, conn, refuse_interval=False, params=None):
+    def __init__(self, conn, refuse_interval=False, params=None, drop_interval=None):
         self.conn = conn          # a MemoryConn or a pymavlink mavfile
         self.mav = conn.mav
         self.t_ms = 1000
         self.refuse_interval = refuse_interval
+        # msg id -> how many of its SET_MESSAGE_INTERVAL requests to ignore (a lossy link);
+        # a negative count ignores them all
+        self.drop_interval = dict(drop_interval or {})
         self.params = {"MOT_THST_HOVER": 0.39, "GUID_OPTIONS": 0.0, "ATC_ANGLE_BOOST": 1.0,
                        "GUID_TIMEOUT": 3.0}
         self.params.update(params or {})
@@ -42,6 +45,10 @@ class FakeAutopilot:
             if t == "COMMAND_LONG":
                 res = mavlink2.MAV_RESULT_ACCEPTED
                 if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
+                    left = self.drop_interval.get(int(m.param1), 0)
+                    if left != 0:
+                        self.drop_interval[int(m.param1)] = left - 1
+                        continue
                     if self.refuse_interval:
                         res = mavlink2.MAV_RESULT_UNSUPPORTED
                     else:

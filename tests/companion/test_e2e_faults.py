@@ -4,6 +4,7 @@ recognises reordered packets, bounds its setpoints, stops sending while telemetr
 picks the vehicle up again. Scored against the emulator's truth."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -43,6 +44,14 @@ def test_20_percent_loss_and_50_ms_jitter_vehicle_stays_within_bounds(fly, tmp_p
     # them must still be answered (the count depends on which packets the loss hits, and that
     # on wall-clock timing during set-up: 225 was seen in a full run, 330 alone)
     assert st.setpoints > 0.5 * 50 * 8 and st.control_faults == 0, f.events
+    # the mission is flown whole, however late it began (a lost rate request delays its start
+    # while the telemetry is too sparse to fly on; that once cut the helix to 1.7 s)
+    ev = " | ".join(f.events)
+    t_helix = float(re.search(r"mission phase helix \(helix\) at t=([\d.]+) s", ev).group(1))
+    t_done = float(re.search(r"mission done at t=([\d.]+) s", ev).group(1))
+    # (both times are those of the first sample heard in the new phase: under 20 % loss and
+    # 50 ms jitter that is up to a few samples late)
+    assert 4.95 < t_done - t_helix < 5.3, ev
     tr = f.score.phase_track
     for phase, bound in LOSSY_TRACK_M.items():
         assert np.all(tr[phase] < bound), (phase, tr[phase])

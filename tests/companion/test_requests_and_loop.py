@@ -44,16 +44,36 @@ def fake():
 def test_message_interval_accepted(fake):
     link, ap = fake
     how = rq.request_telemetry(link, {"ATTITUDE": 100.0, "LOCAL_POSITION_NED": 50.0})
-    assert how == "interval"
+    assert how == ("interval", [])
     assert ap.intervals == {mavlink2.MAVLINK_MSG_ID_ATTITUDE: 10000.0,
                             mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 20000.0}
+
+
+def test_lost_interval_requests_are_resent_until_answered(fake):
+    link, ap = fake
+    ap.drop_interval = {mavlink2.MAVLINK_MSG_ID_ATTITUDE: 3}      # three lost in a row
+    how = rq.request_telemetry(link, {"ATTITUDE": 100.0, "LOCAL_POSITION_NED": 50.0},
+                               timeout_s=0.05)
+    assert how == ("interval", [])
+    assert ap.intervals[mavlink2.MAVLINK_MSG_ID_ATTITUDE] == 10000.0
+    assert ap.drop_interval[mavlink2.MAVLINK_MSG_ID_ATTITUDE] == 0
+
+
+def test_one_unanswered_message_does_not_stop_the_others(fake):
+    link, ap = fake
+    ap.drop_interval = {mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: -1}   # never answered
+    how = rq.request_telemetry(link, {"LOCAL_POSITION_NED": 50.0, "ATTITUDE": 100.0},
+                               timeout_s=0.05)
+    assert how == ("interval", ["LOCAL_POSITION_NED"])
+    assert ap.intervals == {mavlink2.MAVLINK_MSG_ID_ATTITUDE: 10000.0}
+    assert not ap.streams                  # no REQUEST_DATA_STREAM: nothing was refused
 
 
 def test_refused_interval_falls_back_to_data_streams(fake):
     link, ap = fake
     ap.refuse_interval = True
     how = rq.request_telemetry(link, {"ATTITUDE": 100.0, "LOCAL_POSITION_NED": 50.0})
-    assert how == "stream"
+    assert how == ("stream", [])
     import time
     time.sleep(0.05)
     assert ap.streams[mavlink2.MAV_DATA_STREAM_EXTRA1] == 100
