@@ -161,18 +161,19 @@ def run(args) -> int:
     t_wall = time.monotonic()
     print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
           f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")
-    from mavobs.companion.session import EXIT_TERMINATED, Terminated, terminate_as_interrupt
-    # SIGTERM as Ctrl-C: the companion lands and disarms, the emulator is stopped; exit 143
+    from mavobs.companion.session import Terminated, terminate_as_interrupt
+    # SIGTERM / SIGHUP as Ctrl-C: the companion lands and disarms, the emulator is stopped;
+    # exit 143 / 129
     with terminate_as_interrupt():
         try:
             session, result, code = run_session_against_sim(opts, sim_args, sim_log=simlog)
-        except Terminated:
-            print("mavobs: terminated", file=sys.stderr)
-            return EXIT_TERMINATED
+        except Terminated as exc:
+            print(f"mavobs: terminated ({exc.name})", file=sys.stderr)
+            return exc.exit_code
     wall = time.monotonic() - t_wall
     print(session.summary())
     if session.terminated:
-        return EXIT_TERMINATED
+        return 128 + session.term_signal
     gw = session._gust_window
     sc = score_run(log, truth, phases=result.phases, gust_window=gw)
     how = ("stopped by the demo when the flight ended" if code in (130, -2)

@@ -151,16 +151,17 @@ def options_from_args(args):
 def run(args) -> int:
     import sys
 
-    from mavobs.companion.session import EXIT_TERMINATED, Session, Terminated, terminate_as_interrupt
+    from mavobs.companion.session import Session, Terminated, terminate_as_interrupt
 
     opts = options_from_args(args)
     session = Session(opts)
-    # SIGTERM (kill, timeout, systemd stop) as Ctrl-C: land, disarm, restore, then exit 143
+    # SIGTERM (kill, timeout, systemd stop) and SIGHUP (terminal closed) as Ctrl-C: land,
+    # disarm, restore, then exit 143 / 129
     with terminate_as_interrupt():
         try:
             result = session.run()
-        except Terminated:
-            print("mavobs: terminated", file=sys.stderr)   # before anything flew
-            return EXIT_TERMINATED
+        except Terminated as exc:
+            print(f"mavobs: terminated ({exc.name})", file=sys.stderr)   # before anything flew
+            return exc.exit_code
         print(session.summary())
     return result.exit_code

@@ -28,11 +28,23 @@ class Console:
     def event(self, text: str) -> None:
         self.events.append(text)
         self._clear()
-        print(f"mavobs: {text}", file=self.stream, flush=True)
+        self._write(f"mavobs: {text}\n")
+
+    def _write(self, text: str) -> None:
+        """Write and flush; a stream that has gone away (a closed pipe such as ``| head``, a
+        hung-up terminal) is dropped for good rather than stopping the flight: the events are
+        still kept in :attr:`events`, and the CSV log and tlog are unaffected."""
+        if self.stream is None:
+            return
+        try:
+            self.stream.write(text)
+            self.stream.flush()
+        except (OSError, ValueError):
+            self.stream = None
 
     def _clear(self) -> None:
         if self._dirty:
-            print("\r\033[K", end="", file=self.stream)
+            self._write("\r\033[K")
             self._dirty = False
 
     def status(self, text_fn) -> None:
@@ -44,10 +56,10 @@ class Console:
         self._next = now + self.every
         text = text_fn()
         if self.tty:
-            print("\r\033[K" + text, end="", file=self.stream, flush=True)
+            self._write("\r\033[K" + text)
             self._dirty = True
         else:
-            print(text, file=self.stream, flush=True)
+            self._write(text + "\n")
 
     def done(self) -> None:
         self._clear()

@@ -70,9 +70,26 @@ MAVLINK_IFLAG_SIGNED = 0x01
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM (kill, timeout, systemd stop): handled as Ctrl-C is (land, disarm, restore the
-    parameters), exit code EXIT_TERMINATED. Raised by the handler :func:`terminate_as_interrupt`
+    """SIGTERM (kill, timeout, systemd stop) or SIGHUP (the terminal or ssh session closed):
+    handled as Ctrl-C is (land, disarm, restore the parameters), exit code 128 + the signal
+    number, as a shell reports it. Raised by the handler :func:`terminate_as_interrupt`
     installs."""
+
+    def __init__(self, signum: int = 15):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+    @property
+    def name(self) -> str:
+        import signal
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
 
 
 class TakenOver(Exception):
@@ -81,10 +98,14 @@ class TakenOver(Exception):
 
 
 def terminate_as_interrupt():
-    """Context manager: SIGTERM raises :class:`Terminated` in the main thread while inside
-    (the previous handler is put back on exit; a no-op outside the main thread)."""
+    """Context manager: SIGTERM and SIGHUP raise :class:`Terminated` in the main thread while
+    inside (the previous handlers are put back on exit; a no-op outside the main thread). On
+    SIGHUP the terminal is gone, so standard output and error, when they were a terminal,
+    are pointed at /dev/null first: the landing must not fail on a write to it."""
     import contextlib
+    import os
     import signal
+    import stat
     import threading
 
     @contextlib.contextmanager
@@ -94,12 +115,31 @@ def terminate_as_interrupt():
             return
 
         def handler(signum, frame):
-            raise Terminated()
-        old = signal.signal(signal.SIGTERM, handler)
+            if signum == signal.SIGHUP:
+                _detach_from_terminal()
+            raise Terminated(signum)
+        sigs = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+        old = {s: signal.signal(s, handler) for s in sigs}
         try:
             yield
         finally:
-            signal.signal(signal.SIGTERM, old)
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    def _detach_from_terminal():
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+        except OSError:
+            return
+        for fd in (1, 2):
+            try:
+                # a terminal (a hung-up pty no longer answers isatty) is a character device;
+                # files and pipes (nohup, a log, journald) are kept
+                if stat.S_ISCHR(os.fstat(fd).st_mode):
+                    os.dup2(null, fd)
+            except OSError:
+                pass
+        os.close(null)
     return cm()
 
 
@@ -249,6 +289,7 @@ class Session:
         self.taken_over: str | None = None
         self.interrupted = False
         self.terminated = False
+        self.term_signal = 15          # the signal that terminated us (SIGTERM or SIGHUP)
         self.flight_faults: list[str] = []
         self._ground_z: float | None = None
         self._airborne = False
@@ -458,7 +499,7 @@ class Session:
                 self._control()
             else:
                 self._monitor()
-            self.result.exit_code = (EXIT_TERMINATED if self.terminated else
+            self.result.exit_code = (128 + self.term_signal if self.terminated else
                                      130 if self.interrupted else
                                      EXIT_TAKEN_OVER if self.taken_over else
                                      EXIT_FLIGHT_FAULT if self.flight_faults else 0)
@@ -593,7 +634,9 @@ class Session:
         except KeyboardInterrupt as exc:
             self.terminated = isinstance(exc, Terminated)
             self.interrupted = not self.terminated      # exit 130, as README's exit codes say
-            self.event("terminated (SIGTERM): monitor stopped" if self.terminated
+            if self.terminated:
+                self.term_signal = exc.signum
+            self.event(f"terminated ({exc.name}): monitor stopped" if self.terminated
                        else "interrupted: monitor stopped")
 
     # -- control ---------------------------------------------------------------------------
@@ -700,7 +743,8 @@ class Session:
             self.interrupted = True
             if isinstance(exc, Terminated):
                 self.terminated = True
-                self.event("terminated (SIGTERM): landing and disarming before exit")
+                self.term_signal = exc.signum
+                self.event(f"terminated ({exc.name}): landing and disarming before exit")
             else:
                 self.event("interrupted: landing and disarming before exit")
         finally:
@@ -890,6 +934,8 @@ class Session:
                     # the first Ctrl-C came while landing: keep landing (exit 130 after)
                     self.interrupted = True
                     self.terminated = isinstance(exc, Terminated)
+                    if self.terminated:
+                        self.term_signal = exc.signum
                     self.event("interrupted: still landing, waiting for disarm before exit "
                                "(Ctrl-C again leaves the vehicle in LAND mode)")
             self.event("landed and disarmed" + (" after a crash" if self.flight_faults else ""))

@@ -2,7 +2,8 @@
 child process, a second "GCS" on its own UDP output with pymavlink, `mavobs run --arm` as a
 subprocess): a pilot's mode change or a forced disarm mid-flight stops our setpoints and leaves
 the vehicle alone (exit 5, no LAND, parameters restored); an airborne vehicle is refused before
-anything is written (exit 2); SIGTERM lands and disarms like Ctrl-C (exit 143); a Ctrl-C just
+anything is written (exit 2); SIGTERM lands and disarms like Ctrl-C (exit 143), and so does SIGHUP with the terminal
+gone (exit 129); a Ctrl-C just
 after take-off waits for the autopilot's HEARTBEAT to report disarmed; a signed autopilot is
 named when we have no key; numeric options are checked up front."""
 
@@ -190,6 +191,50 @@ def test_sigterm_mid_flight_lands_disarms_and_restores_like_ctrl_c(tmp_path):
     assert "terminated (SIGTERM): landing and disarming before exit" in text, text
     assert "landed and disarmed" in text and "parameters restored" in text
     assert "Traceback" not in text + err
+    assert not armed, mode
+    assert gopt == 0 and abs(gto - 3.0) < 1e-6, (gopt, gto)
+    assert "Mode LAND" in log and "Disarming motors" in log, log[-2000:]
+
+
+def test_sighup_with_the_terminal_gone_still_lands_disarms_and_restores(tmp_path):
+    """An ssh session that drops: stdout and stderr are a pty whose master is closed (writes
+    to it fail) before SIGHUP arrives. The landing must not die on a write to it."""
+    import os
+    import pty
+    sim, gport = _sim(tmp_path)
+    with sim:
+        gcs = Gcs(gport)
+        master, slave = pty.openpty()
+        argv = [sys.executable, "-m", "mavobs", "run", "--connect", sim.url, "--arm",
+                "--mission", "hold@600", "--thrust-expo", "1"]
+        p = subprocess.Popen(argv, stdout=slave, stderr=slave, stdin=subprocess.DEVNULL)
+        os.close(slave)
+        seen = b""
+        try:
+            deadline = time.monotonic() + 90
+            while b"mission phase hold" not in seen and time.monotonic() < deadline:
+                try:
+                    seen += os.read(master, 4096)
+                except OSError:
+                    break
+            assert b"mission phase hold" in seen, seen.decode(errors="replace")
+            os.close(master)                # the terminal is gone
+            master = None
+            p.send_signal(signal.SIGHUP)
+            try:
+                p.wait(60)
+            finally:
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+            armed, mode = gcs.state()
+            gopt, gto = gcs.param("GUID_OPTIONS"), gcs.param("GUID_TIMEOUT")
+        finally:
+            gcs.close()
+            if master is not None:
+                os.close(master)
+        log = (tmp_path / "sim.log").read_text()
+    assert p.returncode == 129, (p.returncode, log[-2000:])
     assert not armed, mode
     assert gopt == 0 and abs(gto - 3.0) < 1e-6, (gopt, gto)
     assert "Mode LAND" in log and "Disarming motors" in log, log[-2000:]

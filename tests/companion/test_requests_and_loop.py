@@ -215,3 +215,27 @@ def test_mission_spec_errors_are_config_errors():
     end = r.reference(14.999).pos_m
     np.testing.assert_allclose(r.reference(15.5).pos_m, end, atol=1e-2)   # hold where helix ended
     assert r.reference(25.1) is None and r.done
+
+
+def test_console_outlives_a_stream_that_has_gone_away():
+    """`mavobs run ... | head` or a hung-up terminal: writes fail, the flight must not."""
+    from mavobs.companion.report import Console
+
+    class Gone:
+        def __init__(self):
+            self.writes = 0
+
+        def write(self, text):
+            self.writes += 1
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            pass
+
+    s = Gone()
+    c = Console(stream=s)
+    c.event("armed")
+    c.event("taking off")
+    c.status(lambda: "t=1.00s")
+    assert c.events == ["armed", "taking off"]
+    assert s.writes == 1                      # dropped after the first failure
