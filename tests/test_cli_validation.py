@@ -123,6 +123,13 @@ def test_mission_points_are_bounded(spec, words):
     assert words in str(ei.value)
 
 
+@pytest.mark.parametrize("mission", ["hold@1e308", "helix@86401", "hold@3+gust@inf"])
+def test_mission_phase_durations_are_bounded_before_connecting(capsys, mission):
+    rc = cli.main(["run", "--connect", "udpin:127.0.0.1:9", "--arm", "--mission", mission])
+    err = _one_line(capsys)
+    assert rc == 2 and "@SECONDS must be > 0 and at most 86400" in err, err
+
+
 def test_waypoint_file_z_is_bounded(tmp_path):
     f = tmp_path / "high.toml"
     f.write_text('name = "high"\n[[waypoints]]\npos_m = [0.0, 0.0, 1e9]\n')

@@ -29,6 +29,10 @@ from mavobs.trajectories import make_trajectory
 DEFAULT_SECONDS = {"hold": 10.0, "gust": 10.0, "helix": 20.0, "p2p": None, "waypoints": None}
 
 
+#: longest phase accepted (s): a day; longer is a typo, and overflows microsecond clocks
+MAX_PHASE_S = 86400.0
+
+
 @dataclass(frozen=True)
 class Phase:
     spec: str            # trajectory spec (gust -> hold)
@@ -57,8 +61,9 @@ def parse_mission(text: str) -> list[Phase]:
                 dur = float(secs)
             except ValueError:
                 raise ConfigError(f"mission phase '{part}': @SECONDS must be a number") from None
-            if not (math.isfinite(dur) and dur > 0):
-                raise ConfigError(f"mission phase '{part}': @SECONDS must be > 0")
+            if not (math.isfinite(dur) and 0 < dur <= MAX_PHASE_S):
+                raise ConfigError(f"mission phase '{part}': @SECONDS must be > 0 and at most "
+                                  f"{MAX_PHASE_S:g} (a day)")
         gust = kind == "gust"
         tspec = "hold" + spec.strip()[4:] if gust else spec.strip()
         make_trajectory(tspec)  # validate now (a bad spec fails before the vehicle flies)
