@@ -24,8 +24,7 @@ that rejects its input) stops early with ``diverged=True`` and the rows so far.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numba

@@ -406,7 +406,6 @@ class Autopilot:
     def update(self, t_us: int) -> None:
         """Slow tasks (called at every event, at least 10 Hz): GUIDED timeouts, takeoff done,
         landing detection, auto-disarm, RTL stages, GCS failsafe."""
-        x = self.plant.x
         if self.in_guided() and self.last_setpoint_us is not None:
             late = t_us - self.last_setpoint_us > self.params["GUID_TIMEOUT"] * 1e6
             if late and self.submode == "angle" and not self.angle_timed_out:

@@ -25,7 +25,7 @@ from mavobs import metrics
 from mavobs.experiments import common
 from mavobs.experiments.claims import Outcome
 from mavobs.model.params import load_vehicle
-from mavobs.model.state import (ATT, MASK_FULL, PHI, POS, PSI, THETA, from_paper, zero_state)
+from mavobs.model.state import (ATT, MASK_FULL, PHI, PSI, THETA, from_paper, zero_state)
 from mavobs.simulate import simulate
 
 NAME = "ekbf_smc"

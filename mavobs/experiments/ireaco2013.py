@@ -26,7 +26,6 @@ unflyable with rotors; the main runs push down, an extra row reports the upward 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -14,7 +14,7 @@ computed by :func:`wind_force_n` from the vehicle's drag coefficients.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from mavobs.model.params import PV, VehicleParams
+from mavobs.model.params import VehicleParams
 from mavobs.model.state import N_INPUT, N_STATE
 
 _ZERO6 = np.zeros(6)

@@ -98,7 +98,6 @@ class BatchSmc:
             return self._update_t(XT, ref, dt)
 
     def _update_t(self, XT: np.ndarray, ref: Reference, dt: float):
-        w = self.w
         pv = self.pv
         m, g = pv[0], pv[8]
         # translational surfaces and laws, rows (x, y, z); params order (.., z, x, y)

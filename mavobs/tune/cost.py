@@ -12,7 +12,7 @@ than ``diverge_m`` off target) stops there and gets ``fail_cost`` plus the cost 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
