@@ -367,6 +367,9 @@ class Session:
             self.ap_signs = True
         if self._watch is None:
             return
+        if self._watch == "land":
+            self._watch_landing()
+            return
         ours = self.ap_mode in OUR_MODES
         if self._watch == "waiting":
             if ours and self.ap_armed:
@@ -387,6 +390,19 @@ class Session:
             why = (f"pilot took over (mode {self.ap_mode}){t}: control stopped, the vehicle is "
                    f"left in {self.ap_mode}")
         raise TakenOver(why)
+
+    def _watch_landing(self) -> None:
+        """While we land, a mode other than LAND while still armed is someone else's (a pilot
+        taking the landing over on the RC): we stop waiting for the touch-down and send no
+        disarm (the vehicle may be flying low under the pilot). Our own mode (GUIDED) is not
+        one: a HEARTBEAT sent just before our LAND can arrive after it."""
+        if self.ap_mode == "LAND" or self.ap_mode in OUR_MODES or not self.ap_armed:
+            return
+        self._watch = None
+        m = self.loop.last_meas
+        t = f" at t={m.t_us * 1e-6:.2f} s" if m is not None else ""
+        raise TakenOver(f"pilot took over during our landing (mode {self.ap_mode}){t}: the "
+                        f"vehicle is left in {self.ap_mode}, no disarm sent")
 
     def _disarmed_since(self, hb_count: int) -> bool:
         """A HEARTBEAT sent after ``hb_count`` of them reports the vehicle disarmed."""
@@ -902,6 +918,7 @@ class Session:
         self.phase_name = "land"
         link = self.link
         try:
+            self._watch = "land"
             if not rq.set_mode(link, "LAND", on_other=self.dispatch):
                 rq.command_long(link, mavlink2.MAV_CMD_NAV_LAND, on_other=self.dispatch)
             self.event("landing")
@@ -939,8 +956,13 @@ class Session:
                     self.event("interrupted: still landing, waiting for disarm before exit "
                                "(Ctrl-C again leaves the vehicle in LAND mode)")
             self.event("landed and disarmed" + (" after a crash" if self.flight_faults else ""))
+        except TakenOver as exc:
+            self.taken_over = str(exc)
+            self.flight_fault(str(exc))
         except KeyboardInterrupt:
             self.event("interrupted again: leaving the vehicle in LAND mode")
+        finally:
+            self._watch = None
 
     # -- the end ----------------------------------------------------------------------------
     def _finish(self, own_link: bool) -> None:

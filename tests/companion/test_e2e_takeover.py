@@ -132,6 +132,35 @@ def test_a_pilots_mode_change_or_disarm_mid_flight_stops_control_and_leaves_the_
     assert "Mode LAND" not in (tmp_path / "sim.log").read_text()
 
 
+def test_a_pilots_mode_change_during_our_landing_is_left_alone(tmp_path):
+    """The pilot takes the landing over (LOITER on the RC while we land in LAND): we stop
+    waiting for the touch-down and send no disarm to a vehicle the pilot now flies."""
+    sim, gport = _sim(tmp_path)
+    with sim:
+        gcs = Gcs(gport)
+        p = _start(sim, "hold@1")
+        lines = []
+        try:
+            assert read_until(p, lines, "mavobs: landing", 90), "".join(lines)
+            gcs.heartbeat()
+            assert gcs.set_mode("LOITER") == 0
+            out, err = finish(p, 30)
+            time.sleep(1.5)                     # a disarm sent by us would show by now
+            armed, mode = gcs.state()
+            gopt = gcs.param("GUID_OPTIONS")
+        finally:
+            gcs.close()
+        log = (tmp_path / "sim.log").read_text()
+    text = "".join(lines) + out
+    assert p.returncode == 5, text + err
+    assert "Traceback" not in text + err
+    assert "pilot took over during our landing (mode LOITER)" in text, text
+    assert "landed and disarmed" not in text and "parameters restored" in text
+    assert armed and mode == "LOITER", (armed, mode)
+    assert gopt == 0
+    assert "Disarming motors" not in log, log[-1500:]
+
+
 def test_an_airborne_vehicle_is_refused_before_anything_is_written(tmp_path):
     sim, gport = _sim(tmp_path)
     tlog = tmp_path / "c.tlog"
