@@ -391,6 +391,12 @@ class Session:
                    f"left in {self.ap_mode}")
         raise TakenOver(why)
 
+    def _landing_timeout_s(self, z_m: float) -> float:
+        """Wall time allowed for a landing from model-frame height ``z_m``: a minute, or three
+        times what ArduCopter's LAND takes at its slowest (LAND_SPEED 0.5 m/s all the way)."""
+        h = z_m - (self._ground_z if self._ground_z is not None else 0.0)
+        return max(60.0, 3.0 * abs(h) / 0.5 if math.isfinite(h) else 60.0)
+
     def _watch_landing(self) -> None:
         """While we land, a mode other than LAND while still armed is someone else's (a pilot
         taking the landing over on the RC): we stop waiting for the touch-down and send no
@@ -939,7 +945,7 @@ class Session:
                         and m.values[S.Z] < min(z0, 0.0) + 0.3 + 0.1 * abs(z0))
             while True:
                 try:
-                    self.pump_until(down, 60.0, "landing")
+                    self.pump_until(down, self._landing_timeout_s(z0), "landing")
                     if not self._disarmed_since(hb0):
                         hb1 = self._hb_count
                         rq.arm(link, False, on_other=self.dispatch)
