@@ -99,7 +99,7 @@ def measure(observer: str, controller: str, vehicle: str, rate: float, seconds: 
 
     veh = load_vehicle(vehicle)
     loop = CompanionLoop(make_observer(observer, veh), veh, controller=make_controller(controller, veh),
-                         mission=MissionRunner(parse_mission("hold@100000")),
+                         mission=MissionRunner(parse_mission("hold@86400")),
                          thrust=ThrustModel(veh.hover_throttle, veh.hover_thrust_n, True),
                          config=LoopConfig(rate_hz=rate, inputs="command", settle_s=0.0),
                          builder=MeasurementBuilder(sysid=1, compid=1))
