@@ -130,6 +130,28 @@ def test_mission_phase_durations_are_bounded_before_connecting(capsys, mission):
     assert rc == 2 and "@SECONDS must be > 0 and at most 86400" in err, err
 
 
+@pytest.mark.parametrize("mission, words", [
+    ("hold:0,0,0", "hold point at z = 0 m is below 0.5 m"),
+    ("hold@2+p2p:1,1,0.2", "p2p target at z = 0.2 m is below 0.5 m"),
+    ("gust:0,0,0.1@5", "gust point at z = 0.1 m"),
+])
+def test_mission_points_on_the_ground_are_refused_before_connecting(capsys, mission, words):
+    rc = cli.main(["run", "--connect", "udpin:127.0.0.1:9", "--arm", "--mission", mission])
+    err = _one_line(capsys)
+    assert rc == 2 and words in err and "fly into the ground" in err, err
+
+
+def test_a_waypoint_on_the_ground_is_refused_and_the_shipped_missions_are_clear(tmp_path):
+    from mavobs.companion.mission import parse_mission
+    f = tmp_path / "low.toml"
+    f.write_text('name = "low"\n[[waypoints]]\npos_m = [0.0, 0.0, 2.0]\n'
+                 '[[waypoints]]\npos_m = [1.0, 0.0, 0.0]\n')
+    with pytest.raises(ConfigError, match=r"waypoint 2 at z = 0 m is below 0.5 m"):
+        parse_mission(f"waypoints:{f}")
+    for name in ("square", "ireaco2013_p2p"):
+        assert parse_mission(f"waypoints:{name}")[0].kind == "waypoints"
+
+
 def test_waypoint_file_z_is_bounded(tmp_path):
     f = tmp_path / "high.toml"
     f.write_text('name = "high"\n[[waypoints]]\npos_m = [0.0, 0.0, 1e9]\n')

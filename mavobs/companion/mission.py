@@ -29,6 +29,8 @@ from mavobs.trajectories import make_trajectory
 DEFAULT_SECONDS = {"hold": 10.0, "gust": 10.0, "helix": 20.0, "p2p": None, "waypoints": None}
 
 
+#: lowest point a phase may name (m, z up): clear of the ground
+MIN_POINT_Z_M = 0.5
 #: longest phase accepted (s): a day; longer is a typo, and overflows microsecond clocks
 MAX_PHASE_S = 86400.0
 
@@ -39,6 +41,27 @@ class Phase:
     kind: str            # hold, gust, helix, p2p, waypoints
     duration_s: float | None   # None: the trajectory's own duration
     gust: bool = False
+
+
+def _check_clear_of_ground(kind: str, traj, part: str) -> None:
+    """The points a phase names (a hold point, a p2p target, every waypoint) are at least
+    MIN_POINT_Z_M up (model frame, z up from the autopilot's origin, which ArduPilot puts at
+    home on the ground): a mission is flown between take-off and landing, and a point on
+    the ground would fly the vehicle into it (the landing is the mission's end, not a phase)."""
+    if kind == "waypoints":
+        points = [(i + 1, wp.pos_m) for i, wp in enumerate(traj.mission.waypoints)]
+    elif kind == "p2p":
+        points = [("target", traj.end_m)]
+    elif kind in ("hold", "gust") and getattr(traj, "pos_m", None) is not None and ":" in part:
+        points = [("point", traj.pos_m)]
+    else:
+        return
+    for name, pos in points:
+        if float(pos[2]) < MIN_POINT_Z_M:
+            what = f"waypoint {name}" if kind == "waypoints" else f"{kind} {name}"
+            raise ConfigError(f"mission phase '{part}': {what} at z = {float(pos[2]):g} m is "
+                              f"below {MIN_POINT_Z_M:g} m (z is up from the take-off point): "
+                              "the mission would fly into the ground; the landing ends it")
 
 
 def parse_mission(text: str) -> list[Phase]:
@@ -66,7 +89,8 @@ def parse_mission(text: str) -> list[Phase]:
                                   f"{MAX_PHASE_S:g} (a day)")
         gust = kind == "gust"
         tspec = "hold" + spec.strip()[4:] if gust else spec.strip()
-        make_trajectory(tspec)  # validate now (a bad spec fails before the vehicle flies)
+        traj = make_trajectory(tspec)  # validate now (a bad spec fails before the vehicle flies)
+        _check_clear_of_ground(kind, traj, part)
         phases.append(Phase(tspec, kind, dur, gust))
     return phases
 
@@ -110,16 +134,17 @@ class MissionRunner:
         if not math.isfinite(self._dur):
             self._dur = DEFAULT_SECONDS["hold"]
 
-    def total_duration_s(self) -> float:
-        """Sum of phase durations known up front (waypoints: their own)."""
-        total = 0.0
-        for ph in self.phases:
-            if ph.duration_s is not None:
-                total += ph.duration_s
-            else:
-                d = float(getattr(make_trajectory(ph.spec), "duration_s", math.inf))
-                total += d if math.isfinite(d) else DEFAULT_SECONDS["hold"]
-        return total
+    def total_duration_s(self, start_m=None, start_yaw_rad: float = 0.0) -> float:
+        """The whole mission's duration (s) flown from ``start_m`` (3,) (None: the origin):
+        phases chained as :meth:`reference` chains them, so a waypoint mission's leg from
+        where the previous phase ended to its first waypoint is counted."""
+        r = MissionRunner(self.phases)
+        r.start(0.0, np.zeros(3) if start_m is None else start_m, start_yaw_rad)
+        end = 0.0
+        while not r.done:
+            end = r.t0_phase + r._dur
+            r.reference(end)
+        return end
 
     def reference(self, t_s: float) -> Reference | None:
         """The reference at telemetry time ``t_s`` (None once every phase is done)."""

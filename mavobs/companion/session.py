@@ -856,16 +856,21 @@ class Session:
         # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
         # keep flowing through dispatch)
         self._request_telemetry(quiet=True)
-        total = self.loop.mission.total_duration_s()
-        if opts.duration_s is not None:
-            total = min(total, opts.duration_s)
+        m0 = self.loop.last_meas
+        total = self.loop.mission.total_duration_s(m0.values[S.POS], float(m0.values[S.PSI]))
+        # the mission ends itself (mission_done); its planned length from here, plus a margin
+        # (the settle moves the start a little, and a waypoint leg with it), is a backstop;
+        # --duration cuts it exactly
+        end_s = total + 0.5
+        if opts.duration_s is not None and opts.duration_s < total:
+            total = end_s = opts.duration_s
         self.event(f"control: {opts.observer} + {opts.controller}, SET_ATTITUDE_TARGET at "
                    f"{opts.rate_hz:g} Hz, mission {opts.mission} ({total:.1f} s)")
         wall_end = time.monotonic() + 3.0 * total + 30.0
         # the mission clock starts when the settle ends (loop.t_ctrl0_us moves there; later
         # than planned when the telemetry was too sparse to fly on meanwhile, e.g. a lost rate
         # request): the end is taken from it on every pass, so a late start never cuts it short
-        while (self.loop.last_meas.t_us < self.loop.t_ctrl0_us + int(total * 1e6)
+        while (self.loop.last_meas.t_us < self.loop.t_ctrl0_us + int(end_s * 1e6)
                and not self.loop.mission_done):
             if self.loop.gave_up:
                 self.flight_fault("control given up after repeated observer faults: landing")

@@ -5,9 +5,10 @@
     p2p:X,Y,Z[,SECONDS]   minimum-jerk move from the start position (default 2 m/s peak)
     helix[:k=v,...]       paper 3's helix; keys radius_m, rad_per_sample, climb_m_per_sample,
                           z0_m, yaw_deg, ts_s
-    waypoints:FILE        a mission TOML (a path, or a name in configs/missions/); it starts
-                          at its first waypoint whatever the start position (so its duration
-                          is the file's)
+    waypoints:FILE        a mission TOML (a path, or a name in configs/missions/); with a
+                          start position it first flies from there to its first waypoint
+                          (its duration then includes that leg), without one it starts at
+                          its first waypoint
 
 Errors are :class:`mavobs.config.ConfigError` (one line naming the accepted forms).
 """
@@ -70,7 +71,10 @@ def make_trajectory(spec: str, start_m=None, start_yaw_rad: float = 0.0):
         if kind == "waypoints":
             if not arg:
                 raise ConfigError(f"mission '{spec}': give a file, e.g. waypoints:square")
-            return Waypoints(load_mission(arg))
+            # from where the vehicle is to the first waypoint first (as ArduPilot's AUTO does):
+            # no step in the reference when the phase begins
+            return (Waypoints(load_mission(arg), start_m=start, start_yaw_rad=start_yaw_rad)
+                    if given else Waypoints(load_mission(arg)))
     except ValueError as exc:
         if isinstance(exc, ConfigError):
             raise

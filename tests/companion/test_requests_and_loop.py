@@ -239,3 +239,18 @@ def test_console_outlives_a_stream_that_has_gone_away():
     c.status(lambda: "t=1.00s")
     assert c.events == ["armed", "taking off"]
     assert s.writes == 1                      # dropped after the first failure
+
+
+def test_mission_length_counts_the_leg_to_the_first_waypoint():
+    """A waypoint phase flies from where the vehicle is to its first waypoint first (no step
+    in the reference); the mission's length, chained as it is flown, counts that leg."""
+    from mavobs.trajectories import make_trajectory
+    own = make_trajectory("waypoints:square").duration_s
+    r = MissionRunner(parse_mission("hold@2+waypoints:square"))
+    at_wp1 = r.total_duration_s(start_m=(0.0, 0.0, 2.0))
+    far = r.total_duration_s(start_m=(3.0, 0.0, 2.0))
+    assert at_wp1 == pytest.approx(2.0 + own, abs=1e-6)     # already there: the file's own length
+    assert far > at_wp1 + 1.0
+    r.start(0.0, np.array([3.0, 0.0, 2.0]), 0.0)
+    assert r.reference(2.0).pos_m == pytest.approx([3.0, 0.0, 2.0])  # the waypoint phase begins here
+    assert r.reference(far - 1e-6) is not None and r.reference(far + 1e-6) is None

@@ -35,7 +35,9 @@ def test_channel_law_makes_lyapunov_derivative_negative():
 
 
 def test_point_to_point_mission_is_tracked(ctrl, simulate):
-    tr = make_trajectory("waypoints:ireaco2013_p2p")
+    # from rest at the origin: up to the first waypoint first, then on (no step in the reference)
+    tr = make_trajectory("waypoints:ireaco2013_p2p", start_m=(0.0, 0.0, 0.0))
+    assert tr.sample(0.0).pos_m == pytest.approx([0, 0, 0])
     r = simulate(ctrl, tr, np.zeros(12), tr.duration_s, 0.002)
     err = np.linalg.norm(r["x"][:, S.POS] - r["ref"], axis=1)
     assert err.max() < 0.03           # follows the smooth reference closely all the way

@@ -124,11 +124,14 @@ def test_non_finite_time_is_refused():
 
 
 
-def test_waypoints_ignore_the_start_position_and_keep_their_duration():
+def test_waypoints_fly_from_the_start_position_to_their_first_waypoint_first():
     a = make_trajectory("waypoints:square")
+    np.testing.assert_allclose(a.sample(0.0).pos_m, load_mission("square").waypoints[0].pos_m)
     b = make_trajectory("waypoints:square", start_m=(5.0, -1.0, 0.5), start_yaw_rad=0.3)
-    assert a.duration_s == b.duration_s
-    np.testing.assert_allclose(b.sample(0.0).pos_m, load_mission("square").waypoints[0].pos_m)
+    np.testing.assert_allclose(b.sample(0.0).pos_m, (5.0, -1.0, 0.5))   # no step at the start
+    assert b.sample(0.0).yaw_rad == pytest.approx(0.3)
+    assert b.duration_s > a.duration_s                                  # the leg to waypoint 1
+    np.testing.assert_allclose(b.sample(b.duration_s).pos_m, a.sample(a.duration_s).pos_m)
 
 
 def test_bad_start_position_is_config_error():
