@@ -30,7 +30,8 @@ Inputs (``input_mode``):
   (its hover throttle is the vehicle's), else none; the reasons are added to the notes. With
   servo inputs chosen this way, each body torque is kept only if it predicts the angular
   acceleration seen in the autopilot's rates (regression slope in TORQUE_FIT_K, correlation
-  above TORQUE_FIT_CORR; :func:`gate_torques`), else it is set to 0 and the notes say so; and
+  above TORQUE_FIT_CORR, over spans of FIT_SPAN_S whatever the log's rate: :func:`span_fit`,
+  :func:`gate_torques`), else it is set to 0 and the notes say so; and
   the auto-chosen thrust (servo or target) must predict the vertical acceleration in the
   autopilot's velocity the same way (:func:`thrust_fit_dynamic`), else the next source is
   tried (servo -> target -> none). These checks read the reference only to decide which input
@@ -56,6 +57,7 @@ GROUND_THRUST = 0.1
 SERVO_FIT = (0.7, 1.3)
 TORQUE_FIT_K = (0.3, 3.0)
 TORQUE_FIT_CORR = 0.3
+FIT_SPAN_S = 0.1     # the input checks compare velocity changes over >= this span (span_fit)
 INPUT_MODES = ("auto", "servo", "target", "none")
 
 INPUT_TEXT = {
@@ -165,45 +167,75 @@ def choose_inputs(track: Track, mode: str, vehicle: VehicleParams, notes: list[s
 TORQUE_AXES = ("tau_x", "tau_y", "tau_z")
 
 
+def span_fit(t_s: np.ndarray, obs: np.ndarray, a_pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Observed and predicted mean accelerations over spans of at least FIT_SPAN_S.
+
+    ``obs`` (n, k) a reported velocity-like signal, ``a_pred`` (n, k) the model's acceleration
+    of the input held from each sample to the next. From every sample i to the first sample j
+    with t_j - t_i >= FIT_SPAN_S (one step when the log is slower), with no gap, reboot or
+    non-finite value between: ((obs_j - obs_i) / T, integral of a_pred / T), T = t_j - t_i.
+    Differencing sample to sample amplifies the reported signal's noise with the rate (a
+    100 Hz log of a hover gave the correct servo thrust a correlation of 0.21, over 0.1 s spans
+    0.57); over a fixed span in seconds the check no longer depends on the log's rate.
+    Returns (m, k) arrays (m = 0 without a span)."""
+    n = t_s.size
+    obs = obs.reshape(n, -1)
+    a_pred = a_pred.reshape(n, -1)
+    if n < 2:
+        return np.zeros((0, obs.shape[1])), np.zeros((0, obs.shape[1]))
+    dt = np.diff(t_s)
+    ok = ((dt > 0) & (dt < 1.0) & np.isfinite(obs[1:]).all(axis=1) & np.isfinite(obs[:-1]).all(axis=1)
+          & np.isfinite(a_pred[:-1]).all(axis=1))
+    run_id = np.concatenate([[0], np.cumsum(~ok)])        # steps i..j-1 all ok <=> equal ids
+    inc = np.where(ok[:, None], np.nan_to_num(a_pred[:-1]) * np.where(ok, dt, 0.0)[:, None], 0.0)
+    cum = np.vstack([np.zeros((1, obs.shape[1])), np.cumsum(inc, axis=0)])
+    i = np.arange(n - 1)
+    j = np.maximum(np.searchsorted(t_s, t_s[:-1] + FIT_SPAN_S - 1e-9, side="left"), i + 1)
+    keep = j < n
+    i, j = i[keep], j[keep]
+    keep = (run_id[i] == run_id[j]) & ok[i]
+    i, j = i[keep], j[keep]
+    span = (t_s[j] - t_s[i])[:, None]
+    return (obs[j] - obs[i]) / span, (cum[j] - cum[i]) / span
+
+
+def _enough(t_s: np.ndarray, m: int) -> bool:
+    """At least 20 spans that do not overlap: 20 x FIT_SPAN_S of usable time (and 20 steps)."""
+    dt = np.diff(t_s)
+    ok = (dt > 0) & (dt < 1.0)
+    return m >= 20 and ok.sum() >= 20 and float(dt[ok].sum()) >= 20 * FIT_SPAN_S
+
+
+def _slope_corr(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    xx = float(x @ x)
+    if xx <= 1e-12 * len(x) or float(np.std(y)) == 0.0 or float(np.std(x)) == 0.0:
+        return float("nan"), float("nan")
+    return float(x @ y) / xx, float(np.corrcoef(x, y)[0, 1])
+
+
 def torque_fit(t_s: np.ndarray, rates: np.ndarray, u: np.ndarray, vehicle: VehicleParams):
     """Per body axis, does the servo torque predict the vehicle's angular acceleration?
 
-    Regresses the change of the autopilot's reported rates (a_obs) on the model's tau / I of
-    the held input (a_pred) over the selected samples: returns (slope k, correlation) per axis.
-    Used only to decide which input channels are trusted; observers never see the reference."""
-    dt = np.diff(t_s)
-    ok = (dt > 0) & (dt < 1.0) & np.isfinite(rates[1:]).all(axis=1) & np.isfinite(rates[:-1]).all(axis=1)
-    out = []
-    if ok.sum() < 20:
+    Regresses the change of the autopilot's reported rates over spans of FIT_SPAN_S
+    (:func:`span_fit`) on the model's tau / I of the held input over the same spans: returns
+    (slope k, correlation) per axis. Used only to decide which input channels are trusted;
+    observers never see the reference."""
+    a_obs, a_pred = span_fit(t_s, rates, u[:, S.U_TAU] / np.asarray(vehicle.inertia_kg_m2))
+    if not _enough(t_s, a_obs.shape[0]):
         return [(float("nan"), float("nan"))] * 3
-    a_obs = np.diff(rates, axis=0)[ok] / dt[ok, None]
-    a_pred = (u[:-1, S.U_TAU] / np.asarray(vehicle.inertia_kg_m2))[ok]
-    for j in range(3):
-        x, y = a_pred[:, j], a_obs[:, j]
-        xx = float(x @ x)
-        if xx <= 1e-12 * len(x) or float(np.std(y)) == 0.0 or float(np.std(x)) == 0.0:
-            out.append((float("nan"), float("nan")))
-            continue
-        out.append((float(x @ y) / xx, float(np.corrcoef(x, y)[0, 1])))
-    return out
+    return [_slope_corr(a_pred[:, j], a_obs[:, j]) for j in range(3)]
 
 
 def thrust_fit_dynamic(t_s: np.ndarray, y: np.ndarray, u: np.ndarray, vehicle: VehicleParams):
-    """(slope, correlation) of the change of the autopilot's vertical velocity against the
-    model's vertical acceleration cos(phi) cos(theta) U1 / m - g of the held input (NaN when
-    there are too few samples). Like :func:`torque_fit`, it only decides which inputs to trust."""
-    dt = np.diff(t_s)
-    vz = y[:, S.VZ]
-    ok = (dt > 0) & (dt < 1.0) & np.isfinite(vz[1:]) & np.isfinite(vz[:-1])
-    if ok.sum() < 20:
+    """(slope, correlation) of the change of the autopilot's vertical velocity over spans of
+    FIT_SPAN_S (:func:`span_fit`) against the model's vertical acceleration
+    cos(phi) cos(theta) U1 / m - g of the held input over the same spans (NaN when there are
+    too few). Like :func:`torque_fit`, it only decides which inputs to trust."""
+    tilt = np.cos(y[:, S.PHI]) * np.cos(y[:, S.THETA])
+    a_obs, a_pred = span_fit(t_s, y[:, S.VZ], tilt * u[:, S.U_THRUST] / vehicle.mass_kg - vehicle.g_m_s2)
+    if not _enough(t_s, a_obs.shape[0]):
         return float("nan"), float("nan")
-    a_obs = np.diff(vz)[ok] / dt[ok]
-    tilt = np.cos(y[:-1, S.PHI]) * np.cos(y[:-1, S.THETA])
-    a_pred = (tilt * u[:-1, S.U_THRUST] / vehicle.mass_kg - vehicle.g_m_s2)[ok]
-    xx = float(a_pred @ a_pred)
-    if xx == 0.0 or float(np.std(a_pred)) == 0.0 or float(np.std(a_obs)) == 0.0:
-        return float("nan"), float("nan")
-    return float(a_pred @ a_obs) / xx, float(np.corrcoef(a_pred, a_obs)[0, 1])
+    return _slope_corr(a_pred[:, 0], a_obs[:, 0])
 
 
 def gate_torques(t_s: np.ndarray, rates: np.ndarray, u: np.ndarray, vehicle: VehicleParams,
