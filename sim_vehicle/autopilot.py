@@ -35,6 +35,8 @@ MODE_NAMES = {STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", GUIDED: "GUIDED", LO
               RTL: "RTL", LAND: "LAND", GUIDED_NOGPS: "GUIDED_NOGPS"}
 ARMABLE = {STABILIZE, ALT_HOLD, GUIDED, LOITER, GUIDED_NOGPS}
 FORCE_CODE = 21196  # ArduPilot's magic param2 of MAV_CMD_COMPONENT_ARM_DISARM
+#: ArduCopter's LAND_DETECTOR_TRIGGER_SEC: on the ground this long -> land_complete
+LAND_DETECT_US = 1_000_000
 
 _TM = mavlink
 RATE_BITS = (_TM.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
@@ -62,7 +64,8 @@ class Autopilot:
         self.last_setpoint_us = None  # sim time of the last accepted GUIDED setpoint
         self.angle_timed_out = False
         self.vel_timed_out = False
-        self.land_since_us = None
+        self.land_since_us = None     # sim time the vehicle touched down (land detector)
+        self.land_complete = True     # ArduCopter's ap.land_complete: true while disarmed
         self.idle_since_us = None
         self.rtl_stage = None
         self.rc = {}                  # RC_CHANNELS_OVERRIDE channel -> PWM
@@ -110,6 +113,29 @@ class Autopilot:
 
     def landed(self) -> bool:
         return self.plant.on_ground
+
+    def _update_land_detector(self, t_us: int) -> None:
+        """ArduCopter's land detector (land_detector.cpp): land_complete is true while disarmed,
+        cleared at take-off (lift-off here; NAV_TAKEOFF clears it at once), and set again after
+        LAND_DETECTOR_TRIGGER_SEC (1 s) on the ground with the motors at their lower limit (no
+        upward demand: the kernel holds them at ground idle)."""
+        if not self.armed:
+            self.land_complete = True
+            self.land_since_us = None
+            return
+        if not self.landed():
+            self.land_complete = False
+            self.land_since_us = None
+            return
+        if self.land_complete:
+            return
+        if self.mode == GUIDED and self.submode == "takeoff" and self.plant.cst[K.S_OUT_THR] > 0.0:
+            self.land_since_us = None           # spooling up for a take-off: not landing
+            return
+        if self.land_since_us is None:
+            self.land_since_us = t_us
+        elif t_us - self.land_since_us >= LAND_DETECT_US:
+            self.land_complete = True
 
     def text(self, s: str) -> None:
         self.status_texts.append(s)
@@ -198,7 +224,6 @@ class Autopilot:
             return ACCEPTED
         self.mode = mode
         self.angle_timed_out = False
-        self.land_since_us = None
         self._apply_mode_targets(t_us)
         self.text(f"Mode {self.mode_name}")
         return ACCEPTED
@@ -215,6 +240,8 @@ class Autopilot:
                 return FAILED
             self.armed = True
             self.idle_since_us = t_us
+            # AP_Arming_Copter::arm: home moves to where the vehicle arms (RTL returns there)
+            self.home_nwu = np.array(self.plant.x[0:3], dtype=float)
             if self.in_guided() and self.submode == "angle":
                 self._tgt()[K.T_MODE] = K.M_ANGLE     # keep the streamed attitude target
             else:
@@ -223,7 +250,9 @@ class Autopilot:
             return ACCEPTED
         if not self.armed:
             return ACCEPTED
-        if not self.landed() and not force and self.mode not in (LAND,):
+        # AP_Arming_Copter::disarm: "do not allow disarm via mavlink if we think we are
+        # flying" (!ap.land_complete), in every mode, LAND included; 21196 skips the check
+        if not self.land_complete and not force:
             self.text("Disarm: not landed (use force)")
             return FAILED
         self.disarm("command")
@@ -242,6 +271,8 @@ class Autopilot:
         if not (math.isfinite(alt_m) and 0 < alt_m <= 1000):
             return DENIED
         self.submode = "takeoff"
+        self.land_complete = False             # ArduCopter: set_land_complete(false) at take-off
+        self.land_since_us = None
         self._hold_position()
         self._tgt()[K.T_POS + 2] = self.plant.x[2] + alt_m
         self.last_setpoint_us = t_us
@@ -406,6 +437,7 @@ class Autopilot:
     def update(self, t_us: int) -> None:
         """Slow tasks (called at every event, at least 10 Hz): GUIDED timeouts, takeoff done,
         landing detection, auto-disarm, RTL stages, GCS failsafe."""
+        self._update_land_detector(t_us)
         if self.in_guided() and self.last_setpoint_us is not None:
             late = t_us - self.last_setpoint_us > self.params["GUID_TIMEOUT"] * 1e6
             if late and self.submode == "angle" and not self.angle_timed_out:
@@ -423,13 +455,9 @@ class Autopilot:
         if self.armed and self.mode == RTL:
             self._rtl_update()
         if self.armed and (self.mode == LAND or (self.mode == RTL and self.rtl_stage == "land")):
-            if self.landed():
-                if self.land_since_us is None:
-                    self.land_since_us = t_us
-                elif t_us - self.land_since_us >= 1_000_000:
-                    self.disarm("landed")
-            else:
-                self.land_since_us = None
+            # mode_land.cpp: disarm once the land detector says landed (1 s after touch-down)
+            if self.land_complete:
+                self.disarm("landed")
         # auto-disarm when landed and idle for DISARM_DELAY s
         if self.armed:
             idle = self.landed() and self.plant.cst[K.S_OUT_THR] <= 0.0

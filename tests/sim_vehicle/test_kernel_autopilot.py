@@ -268,3 +268,39 @@ def test_a_held_setpoint_keeps_turning_by_its_body_rate_until_guid_timeout():
     run_for(sim, 1.2)                             # past GUID_TIMEOUT: levelled, rate zero
     assert sim.ap.angle_timed_out and sim.plant.tgt[K.T_ATT + 1] == 0.0
     assert sim.plant.tgt[K.T_RATE + 1] == 0.0
+
+
+def test_home_is_where_the_vehicle_armed():
+    sim = make_sim()
+    hp = sim.telem.build("HOME_POSITION", 0)
+    lat0, lon0, alt0 = sim.home
+    assert (hp.latitude, hp.longitude) == (round(lat0 * 1e7), round(lon0 * 1e7))
+    assert (hp.x, hp.y, hp.z) == (0.0, 0.0, 0.0)
+    sim.plant.x[0:3] = (3.0, 4.0, 0.0)           # model NWU: 3 m north, 4 m west
+    sim.ap.set_mode(AP.GUIDED, 0)
+    assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+    hp = sim.telem.build("HOME_POSITION", 0)
+    assert (hp.x, hp.y, hp.z) == pytest.approx((3.0, -4.0, 0.0))
+    assert hp.latitude > round(lat0 * 1e7) and hp.longitude < round(lon0 * 1e7)
+    assert sim.telem.build("GPS_GLOBAL_ORIGIN", 0).latitude == round(lat0 * 1e7)   # origin stays
+
+
+def test_land_complete_needs_a_second_on_the_ground():
+    sim = airborne(make_sim(), alt=2.0, settle_s=5.0)
+    sim.ap.update(sim.plant.t_us)
+    assert not sim.ap.land_complete
+    assert sim.ap.arm(False, False, sim.plant.t_us) == AP.FAILED
+    sim.ap.set_mode(AP.LAND, sim.plant.t_us)
+    t = sim.plant.t_us
+    while not sim.plant.on_ground:
+        t += 10_000
+        sim.plant.advance_to(t)
+        sim.ap.update(t)
+        assert not sim.ap.land_complete and sim.ap.armed
+    touch = t
+    while sim.ap.armed:
+        t += 10_000
+        sim.plant.advance_to(t)
+        sim.ap.update(t)
+    assert t - touch >= AP.LAND_DETECT_US                    # LAND disarmed at land_complete
+    assert sim.ap.land_complete
