@@ -282,8 +282,12 @@ def build(args):
     return Simulator(cfg, links=links, tlog=tlog, truth=truth, signing=signed)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM: unwinds like Ctrl-C (logs closed in ``finally``) but exits 128 + 15."""
+
+
 def _sigterm(signum, frame):
-    raise KeyboardInterrupt
+    raise Terminated
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -305,10 +309,12 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        term = isinstance(exc, Terminated)
         if sim is not None:
-            sim.say("interrupted; logs closed")
-        return 130
+            sim.close()
+            sim.say(("terminated" if term else "interrupted") + "; logs closed")
+        return 143 if term else 130
     except BrokenPipeError:
         return 0
     finally:
