@@ -45,6 +45,8 @@ FREE_RUN_MAX_X = 50.0
 PEER_HEARD_S = 2.0
 #: messages that do not end a command hold (sent on the wall clock, not in answer to anything)
 NOT_AN_ANSWER = frozenset({"HEARTBEAT", "RADIO_STATUS", "BAD_DATA"})
+#: distinct refusal reasons printed per counter (each once); later ones are only counted
+MAX_REASONS = 20
 
 
 @dataclass
@@ -90,6 +92,7 @@ class Simulator:
         self.stats: dict[str, int] = {"sent": 0, "received": 0, "bad": 0, "other_sysid": 0,
                                       "bad_setpoint": 0, "bad_command": 0, "unsupported": 0}
         self._logged: set[str] = set()
+        self._reasons: dict[str, set[str]] = {}   # counter -> refusal reasons already printed
         self.wall_unix0 = time.time()
         self.next_slow_us = 0
         self.pending_texts: list[str] = []
@@ -172,7 +175,7 @@ class Simulator:
             try:
                 ln.mav.send(msg)
             except struct.error as exc:      # a field out of its wire range: drop, count, go on
-                self._drop("telemetry_error", f"{msg.get_type()} not sent: {exc}")
+                self._drop("telemetry_error", f"{msg.get_type()} not sent: {exc}", msg.get_type())
                 return
             buf = msg.get_msgbuf()
         if buf is None and self.tlog is not None:
@@ -195,7 +198,7 @@ class Simulator:
                 msg = self.telem.build(n, t_us)
             except (ValueError, OverflowError, struct.error) as exc:
                 # defence in depth: a value no field can hold must not stop the vehicle
-                self._drop("telemetry_error", f"{n} not sent: {exc}")
+                self._drop("telemetry_error", f"{n} not sent: {exc}", n)
                 continue
             self.send(msg)
             sent.append(msg)
@@ -231,9 +234,20 @@ class Simulator:
                     self.handle(m, ln, peer)
         return got
 
-    def _drop(self, key: str, s: str) -> None:
+    def _drop(self, key: str, s: str, reason: str | None = None) -> None:
+        """Count a refusal under ``key`` and print it the first time its reason (``reason``,
+        or the message itself) is seen, up to MAX_REASONS distinct reasons per counter (a
+        stream of varying garbage must not flood the log)."""
         self.stats[key] = self.stats.get(key, 0) + 1
-        self.log_once(key, s)
+        seen = self._reasons.setdefault(key, set())
+        r = s if reason is None else reason
+        if r in seen:
+            return
+        if len(seen) >= MAX_REASONS:
+            self.log_once(key + ":more", f"{key}: more refusal reasons, not shown (counted)")
+            return
+        seen.add(r)
+        self.log_once(key + ":" + r, s)
 
     def handle(self, m, link, peer) -> None:
         t_us = self.plant.t_us
@@ -241,10 +255,10 @@ class Simulator:
         if mtype == "BAD_DATA" and self.signing is not None:
             refused = self.signing.classify(str(getattr(m, "reason", "")), m.data)
             if refused is not None:
-                self._drop(refused[0], f"{refused[1]} on {link.name} rejected")
+                self._drop(refused[0], f"{refused[1]} on {link.name} rejected", link.name)
                 return
         if mtype == "BAD_DATA":
-            self._drop("bad", f"bad data on {link.name}: {getattr(m, 'reason', '?')}")
+            self._drop("bad", f"bad data on {link.name}: {getattr(m, 'reason', '?')}", link.name)
             return
         self.stats["received"] += 1
         self._last_rx_wall = time.monotonic()
@@ -255,7 +269,7 @@ class Simulator:
             self.tlog.record(m.get_msgbuf(), self.unix_time_us(t_us))
         tgt = getattr(m, "target_system", None)
         if tgt is not None and tgt not in (0, self.sysid):
-            self._drop("other_sysid", f"{mtype} for system {tgt} ignored (this is system {self.sysid})")
+            self._drop("other_sysid", f"{mtype} for system {tgt} ignored (this is system {self.sysid})", "")
             return
         if m.get_srcSystem() == self.sysid and mtype == "HEARTBEAT":
             return
@@ -267,9 +281,9 @@ class Simulator:
         except AP.SetpointRejected as exc:
             self._drop("bad_setpoint", str(exc))
         except (ValueError, TypeError, OverflowError) as exc:
-            self._drop("bad_command", f"{mtype} dropped: {exc}")
+            self._drop("bad_command", f"{mtype} dropped: {exc}", mtype)
         except Exception as exc:  # last resort: a message must never stop the vehicle
-            self._drop("handler_error", f"{mtype} dropped after an internal error: {exc!r}")
+            self._drop("handler_error", f"{mtype} dropped after an internal error: {exc!r}", mtype)
 
     # message handlers -----------------------------------------------------------------------
     def _on_heartbeat(self, m, link, peer, t_us):
@@ -295,11 +309,17 @@ class Simulator:
             self.clock.on_setpoint((id(link), peer), int(tb_ms))
 
     def _on_set_mode(self, m, link, peer, t_us):
-        res = AP.FAILED
-        if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            res = self.ap.set_mode(int(m.custom_mode), t_us)
+        res = self._set_mode_common(int(m.base_mode), int(m.custom_mode), t_us)
         self.send(mavlink.MAVLink_command_ack_message(mavlink.MAVLINK_MSG_ID_SET_MODE, res), link)
         self._hold_for(link, peer)
+
+    def _set_mode_common(self, base_mode: int, custom_mode: int, t_us: int) -> int:
+        """GCS_MAVLINK::_set_mode_common, shared by SET_MODE and MAV_CMD_DO_SET_MODE: only
+        custom modes (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in base_mode); without the flag the
+        request is DENIED (ArduPilot's other case, the safety switch, does not exist here)."""
+        if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return AP.DENIED
+        return self.ap.set_mode(custom_mode, t_us)
 
     def _on_command_long(self, m, link, peer, t_us):
         self._command_and_ack(m, [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7],
@@ -331,11 +351,15 @@ class Simulator:
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
             if not all(math.isfinite(v) for v in p[:2]):
                 return AP.DENIED
-            return self.ap.arm(p[0] > 0.5, int(round(p[1])) == AP.FORCE_CODE, t_us)
+            # GCS_MAVLINK::handle_command_component_arm_disarm: param1 exactly 1 arms, exactly
+            # 0 disarms, anything else is UNSUPPORTED
+            if p[0] not in (0.0, 1.0):
+                return AP.UNSUPPORTED
+            return self.ap.arm(p[0] == 1.0, p[1] == AP.FORCE_CODE, t_us)
         if cmd == C.MAV_CMD_DO_SET_MODE:
-            if not math.isfinite(p[1]):
+            if not (math.isfinite(p[0]) and math.isfinite(p[1])):
                 return AP.DENIED
-            return self.ap.set_mode(int(p[1]), t_us)
+            return self._set_mode_common(int(p[0]), int(p[1]), t_us)
         if cmd == C.MAV_CMD_NAV_TAKEOFF:
             return self.ap.takeoff(float(p[6]), t_us)
         if cmd == C.MAV_CMD_NAV_LAND:
@@ -347,8 +371,16 @@ class Simulator:
         if cmd == C.MAV_CMD_GET_MESSAGE_INTERVAL:
             if not math.isfinite(p[0]):
                 return AP.DENIED
-            self._after_ack.append(mavlink.MAVLink_message_interval_message(
-                int(p[0]), self.telem.interval_of(int(p[0]))))
+            # GCS_MAVLINK::handle_command_get_message_interval: an id the reply cannot carry
+            # (>= 2^16) or one without a stream: MESSAGE_INTERVAL 0 (not available), FAILED
+            msgid = int(p[0]) & 0xFFFFFFFF
+            iv = self.telem.interval_of(msgid) if msgid < 1 << 16 else 0
+            self._after_ack.append(mavlink.MAVLink_message_interval_message(msgid & 0xFFFF, iv))
+            return AP.ACCEPTED if iv != 0 else AP.FAILED
+        if cmd == C.MAV_CMD_GET_HOME_POSITION:
+            # GCS_MAVLINK::handle_command_get_home_position: HOME_POSITION and GPS_GLOBAL_ORIGIN
+            self._after_ack.append(self.telem.build("HOME_POSITION", t_us))
+            self._after_ack.append(self.telem.build("GPS_GLOBAL_ORIGIN", t_us))
             return AP.ACCEPTED
         if cmd == C.MAV_CMD_REQUEST_MESSAGE:
             if not math.isfinite(p[0]):
@@ -404,7 +436,7 @@ class Simulator:
                 raise ValueError(f"param index {m.param_index} out of range")
             name = self.params.by_index(m.param_index).name
         if name not in self.params:
-            self._drop("bad_param", f"PARAM_REQUEST_READ of unknown '{name}'")
+            self._drop("bad_param", f"PARAM_REQUEST_READ of unknown '{name}'", "read unknown")
             return
         self.send(self._param_value(name), link)
         self._hold_for(link, peer)
@@ -412,12 +444,12 @@ class Simulator:
     def _on_param_set(self, m, link, peer, t_us):
         name = m.param_id
         if name not in self.params:
-            self._drop("bad_param", f"PARAM_SET of unknown '{name}' ignored")
+            self._drop("bad_param", f"PARAM_SET of unknown '{name}' ignored", "set unknown")
             return
         try:
             self.params.set(name, m.param_value)
         except ParamError as exc:
-            self._drop("bad_param", f"PARAM_SET refused: {exc}")
+            self._drop("bad_param", f"PARAM_SET refused: {exc}", f"set {name} refused")
         # ArduPilot answers with the (possibly unchanged) value
         self.send(self._param_value(name), link)
         self._hold_for(link, peer)

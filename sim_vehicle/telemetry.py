@@ -63,7 +63,8 @@ STREAMS = {
 }
 STREAMABLE = {n for g in STREAMS.values() for n in g} | {"HEARTBEAT"}
 ONE_SHOT = {"HOME_POSITION", "GPS_GLOBAL_ORIGIN", "AUTOPILOT_VERSION"}
-MIN_INTERVAL_US = 1000   # up to 1 kHz (>= 200 Hz required)
+MIN_INTERVAL_US = 1000   # up to 1 kHz (>= 200 Hz required); ArduPilot's floor is 1 ms too
+MAX_INTERVAL_US = 60_000_000   # GCS_MAVLINK::set_message_interval caps at 60 s
 
 EARTH_R = 6378137.0
 
@@ -97,7 +98,7 @@ class Telemetry:
             self.interval_us.pop(name, None)
             self.next_us.pop(name, None)
             return
-        iv = max(int(interval_us), MIN_INTERVAL_US)
+        iv = min(max(int(interval_us), MIN_INTERVAL_US), MAX_INTERVAL_US)
         self.interval_us[name] = iv
         self.next_us[name] = (t_us // iv + 1) * iv
 
@@ -107,20 +108,23 @@ class Telemetry:
         return int(round(1e6 / self.default_hz)) if self.default_hz > 0 else 0
 
     def handle_set_message_interval(self, msgid: float, interval: float, t_us: int) -> int:
-        """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 us (-1 off, 0 default)."""
+        """MAV_CMD_SET_MESSAGE_INTERVAL as GCS_MAVLINK::set_message_interval: param2 is cast
+        to int32 us; -1 stops the message, 0 restores its default rate (none: stopped), any
+        other value below 1 ms (other negatives too) is 1 ms, above 60 s is 60 s. Divergence:
+        intervals keep microsecond resolution (ArduPilot rounds down to whole ms)."""
         if not (math.isfinite(msgid) and math.isfinite(interval)):
             return M.MAV_RESULT_DENIED
         name = NAME.get(int(msgid))
         if name is None or name not in STREAMABLE:
-            return M.MAV_RESULT_UNSUPPORTED if name is None else M.MAV_RESULT_DENIED
-        if interval < 0:
+            # ArduPilot: an id it has no message for fails (set_mavlink_message_id_interval)
+            return M.MAV_RESULT_FAILED if name is None else M.MAV_RESULT_DENIED
+        iv = int(max(-2.0 ** 31, min(interval, 2.0 ** 31 - 1)))   # C's (int32_t) cast, saturated
+        if iv == -1:
             self.set_interval(name, 0, t_us)
-        elif interval == 0:
+        elif iv == 0:
             self.set_interval(name, self.default_interval_us(name), t_us)
         else:
-            if interval < MIN_INTERVAL_US:
-                return M.MAV_RESULT_DENIED
-            self.set_interval(name, int(interval), t_us)
+            self.set_interval(name, min(max(iv, MIN_INTERVAL_US), MAX_INTERVAL_US), t_us)
         return M.MAV_RESULT_ACCEPTED
 
     def handle_request_data_stream(self, stream_id: int, rate_hz: int, start: int, t_us: int) -> None:
@@ -316,9 +320,13 @@ class Telemetry:
         return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
 
     def _home_position(self, t_us):
-        lat, lon, alt = self.veh.home
-        return M.MAVLink_home_position_message(int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
-                                               0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)
+        """Home: where the vehicle last armed (the origin before the first arming), as
+        GCS_MAVLINK::send_home_position; x, y, z its NED position from the origin."""
+        ned = frames.vec_nwu_to_ned(self.veh.ap.home_nwu)
+        lat, lon, alt = self.latlon(ned)
+        return M.MAVLink_home_position_message(lat, lon, int(round(alt * 1000)),
+                                               *(float(v) for v in ned), [1.0, 0.0, 0.0, 0.0],
+                                               0.0, 0.0, 0.0, t_us)
 
     def _gps_global_origin(self, t_us):
         lat, lon, alt = self.veh.home
