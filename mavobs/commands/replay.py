@@ -4,12 +4,14 @@ recorded tlogs and compare them with the autopilot's own estimate (issue 5).
 Prints, per file, the damage found and how much of the log was usable, the inputs used, and a
 table of RMS, MSE, FPM, SPM per observer with the BQR verdict; optionally a CSV (--out) and a
 plot (--plot; the extension picks the format; with several files one plot per file, named
-PLOT-<file stem>.<ext>, as --help and the output line say).
+PLOT-<file stem>.<ext>, with parent folders where two logs share a name, as --help and the
+output line say; the CSV's 'file' column uses the same labels: :func:`file_labels`).
 """
 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 from mavobs.config import ConfigError
@@ -33,12 +35,14 @@ def add_parser(sub) -> None:
     p.add_argument("--sysid", type=int, default=None, metavar="N",
                    help="the vehicle's MAVLink system id (needed when the log holds several)")
     p.add_argument("--out", default=None, metavar="FILE.csv",
-                   help="write the CSV here (one CSV for all the logs, a 'file' column names each)")
+                   help="write the CSV here (one CSV for all the logs, a 'file' column names each: its "
+                   "name, with as many parent folders as tell logs of the same name apart)")
     p.add_argument("--plot", default=None, metavar="FILE.png",
                    help="write the plot here; the extension picks the format (png, pdf, svg, jpg, "
                    "... as matplotlib supports). With several logs, one plot per log named "
                    "FILE-<log name without .tlog>.png (e.g. --plot r.png a.tlog b.tlog writes "
-                   "r-a.png and r-b.png)")
+                   "r-a.png and r-b.png; logs of the same name add their folders: "
+                   "f1/mav.tlog f2/mav.tlog write r-f1-mav.png and r-f2-mav.png)")
     p.add_argument("--from", dest="t_from", type=float, default=None, metavar="S",
                    help="start at S seconds of autopilot time from the first sample")
     p.add_argument("--to", dest="t_to", type=float, default=None, metavar="S",
@@ -83,9 +87,44 @@ def _observers(text: str) -> list[str]:
     return names
 
 
-def _plot_path(plot: str, path: str, several: bool) -> Path:
+def file_labels(paths: list[str]) -> list[str]:
+    """A unique label per log: its name, or the shortest path suffix (parent folders) that
+    tells it apart from the others (MAVProxy writes flight1/mav.tlog, flight2/mav.tlog...).
+    The same file given twice gets '#2', '#3'..."""
+    parts = [Path(os.path.abspath(p)).parts for p in paths]
+    labels = []
+    for i, pi in enumerate(parts):
+        k = 1
+        while k < len(pi) and any(pj != pi and pj[-k:] == pi[-k:] for pj in parts):
+            k += 1
+        labels.append("/".join(pi[-k:]).lstrip("/") or str(paths[i]))
+    seen: dict[str, int] = {}
+    for i, lab in enumerate(labels):
+        seen[lab] = seen.get(lab, 0) + 1
+        if seen[lab] > 1:
+            labels[i] = f"{lab}#{seen[lab]}"
+    return labels
+
+
+def plot_paths(plot: str, labels: list[str]) -> list[Path]:
+    """Where each log's plot goes: ``plot`` itself for one log (.png added when it has no
+    extension, as matplotlib does), else PLOT-<label> with the label's folders joined by '-'
+    and .tlog dropped (r-flight1-mav.png, r-flight2-mav.png); never the same path twice."""
     p = Path(plot)
-    return p.with_name(f"{p.stem}-{Path(path).stem}{p.suffix or '.png'}") if several else p
+    ext = p.suffix or ".png"
+    if len(labels) == 1:
+        return [p if p.suffix else p.with_name(p.name + ext)]
+    out: list[Path] = []
+    for lab in labels:
+        stem = lab[:-5] if lab.lower().endswith(".tlog") else lab
+        stem = stem.replace("/", "-").replace("#", "-")
+        q = p.with_name(f"{p.stem}-{stem}{ext}")
+        n = 2
+        while q in out:
+            q = p.with_name(f"{p.stem}-{stem}-{n}{ext}")
+            n += 1
+        out.append(q)
+    return out
 
 
 def _check_plot_format(plot: str) -> None:
@@ -165,14 +204,19 @@ def run(args) -> int:
     for path in args.files:           # every input and output checked before the long work
         check_path(path)
     several = len(args.files) > 1
+    labels = file_labels(args.files)
     outs = [("--out", args.out)] if args.out is not None else []
+    plots: list[Path] = []
     if args.plot is not None:
         _check_plot_format(args.plot)
-        outs += [("--plot", str(_plot_path(args.plot, path, several))) for path in args.files]
+        if Path(args.plot).is_dir():          # not a name to add .png to
+            raise UserError(f"--plot {args.plot}: is a directory")
+        plots = plot_paths(args.plot, labels)
+        outs += [("--plot", str(pp)) for pp in plots]
     for opt, out in outs:
         _check_writable(opt, out)
     results = []
-    for path in args.files:
+    for n, path in enumerate(args.files):
         res = replay_file(path, observers, vehicle, sysid=args.sysid, position_source=args.position,
                           input_mode=args.inputs, gap_s=args.gap, mask=S.MASKS[args.mask],
                           t_from=args.t_from, t_to=args.t_to, keep_stale=args.keep_stale,
@@ -183,9 +227,9 @@ def run(args) -> int:
             print(f"note: {path}: no usable sample in the selected time range")
         results.append(res)
         if args.plot:
-            pp = _plot_path(args.plot, path, several)
+            pp = plots[n]
             try:
-                output.plot(pp, res.replay, title=f"{Path(path).name}: {', '.join(observers)} vs "
+                output.plot(pp, res.replay, title=f"{labels[n]}: {', '.join(observers)} vs "
                             f"autopilot, {output.INPUT_TITLE[res.replay.input_mode]}")
             except OSError as exc:
                 raise UserError(f"--plot {pp}: cannot write ({exc.strerror or exc})") from None
@@ -196,7 +240,7 @@ def run(args) -> int:
                                    if several else ""))
     if args.out:
         try:
-            rows = output.write_csv(args.out, [(Path(r.path).name, r.replay) for r in results])
+            rows = output.write_csv(args.out, [(lab, r.replay) for lab, r in zip(labels, results)])
         except OSError as exc:
             raise UserError(f"--out {args.out}: cannot write ({exc.strerror or exc})") from None
         print(f"csv: {args.out} ({rows} rows)")

@@ -72,6 +72,7 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
             bar.close()
     track = select_track(col.tracks(), path, sysid)
     check_window(track, path, t_from, t_to)
+    check_gap(track, path, gap_s)
     obar = _progress_bar(path, size, progress, total=track.n * len(observers), unit="step",
                          desc=f"{os.path.basename(path)}: {','.join(observers)}")
     try:
@@ -114,6 +115,22 @@ def check_window(track: Track, path: str, t_from: float | None, t_to: float | No
         opts = " ".join(f"{o} {_fmt_s(v)}" for o, v in (("--from", t_from), ("--to", t_to))
                         if v is not None)
         raise ReplayError(f"{opts}: no sample in that window; {have}")
+
+
+def check_gap(track: Track, path: str, gap_s: float) -> None:
+    """One clear ReplayError for a ``--gap`` shorter than the log's own sample period (median
+    ATTITUDE step): every step would count as a gap and restart the observers, so nothing
+    would be scored (it replayed 0 samples and exited 0)."""
+    dt = np.diff(time_axis(track))
+    dt = dt[dt > 0]
+    if not dt.size:
+        return
+    step = float(np.median(dt))
+    if gap_s < step:
+        raise ReplayError(f"--gap {gap_s:g}: shorter than the sample period of {path} (median "
+                          f"{step:.3g} s between ATTITUDE samples): every step would restart the "
+                          f"observers and nothing would be scored; give --gap above {step:.3g} s "
+                          f"(default 1)")
 
 
 def summary_lines(res: FileResult) -> list[str]:

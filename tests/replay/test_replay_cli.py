@@ -183,6 +183,59 @@ def test_several_files_share_one_csv_and_get_a_plot_each(tmp_path, capsys):
            f"logs is named p-<log>.png)" in text
 
 
+def test_logs_of_the_same_name_in_different_folders_keep_apart(tmp_path, capsys):
+    """MAVProxy writes flightN/mav.tlog: each log gets its own plot and its own CSV label (the
+    first plot was silently overwritten and both rows said mav.tlog)."""
+    a, b = tmp_path / "flight1" / "mav.tlog", tmp_path / "flight2" / "mav.tlog"
+    for p, src in ((a, SIM4), (b, SIM20)):
+        p.parent.mkdir()
+        p.write_bytes(src.read_bytes())
+    out, png = tmp_path / "r.csv", tmp_path / "r.png"
+    rc = cli.main(["replay", str(a), str(b), "--observer", "hgo", "--out", str(out),
+                   "--plot", str(png), "--to", "6"])
+    text = capsys.readouterr().out
+    assert rc == 0
+    p1, p2 = tmp_path / "r-flight1-mav.png", tmp_path / "r-flight2-mav.png"
+    assert p1.stat().st_size > 10_000 and p2.stat().st_size > 10_000
+    assert f"plot: {p1} " in text and f"plot: {p2} " in text
+    with open(out, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["file"] for r in rows} == {"flight1/mav.tlog", "flight2/mav.tlog"}
+    n1 = sum(r["file"] == "flight1/mav.tlog" for r in rows)
+    assert 0 < n1 < len(rows)
+
+
+def test_file_labels_are_the_shortest_distinguishing_suffix():
+    from mavobs.commands.replay import file_labels, plot_paths
+
+    assert file_labels(["x/a/m.tlog", "y/a/m.tlog", "b/m.tlog", "c/n.tlog"]) == \
+        ["x/a/m.tlog", "y/a/m.tlog", "b/m.tlog", "n.tlog"]
+    assert file_labels(["a/m.tlog", "a/m.tlog"]) == ["m.tlog", "m.tlog#2"]   # the same file twice
+    paths = plot_paths("r.png", ["a/x.tlog", "a-x.tlog"])          # both would be r-a-x.png
+    assert len(set(paths)) == 2
+
+
+def test_plot_without_extension_prints_the_file_it_writes(tmp_path, capsys):
+    png = tmp_path / "myplot"
+    assert cli.main(["replay", str(SIM4), "--observer", "hgo", "--plot", str(png), "--to", "6"]) == 0
+    text = capsys.readouterr().out
+    assert f"plot: {png}.png" in text.splitlines()
+    assert (tmp_path / "myplot.png").exists() and not png.exists()
+
+
+def test_a_gap_below_the_sample_period_is_one_clear_error(tmp_path, capsys):
+    """--gap 0.001 on a 20 Hz log made every step a gap: 0 samples scored, exit 0."""
+    out = tmp_path / "g.csv"
+    assert cli.main(["replay", str(SIM20), "--observer", "hgo", "--gap", "0.001",
+                     "--out", str(out)]) == 2
+    err = _one_error_line(capsys)
+    assert "--gap 0.001" in err and "median 0.05 s" in err and "nothing would be scored" in err
+    assert not out.exists()
+    # just above the period is the user's choice: it replays
+    assert cli.main(["replay", str(SIM20), "--observer", "hgo", "--gap", "0.06", "--to", "5"]) == 0
+    assert "scored on" in capsys.readouterr().out
+
+
 def test_help_says_several_logs_get_a_plot_each(capsys):
     with pytest.raises(SystemExit):
         cli.main(["replay", "--help"])
