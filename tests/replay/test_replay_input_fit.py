@@ -81,3 +81,39 @@ def test_span_fit_never_spans_a_gap_or_a_restart():
     v[2] = np.nan
     obs, _ = R.span_fit(t, v, np.zeros(t.size))
     assert obs.shape[0] == 2
+
+
+@pytest.mark.e2e
+@pytest.mark.slow
+def test_a_100hz_sim_flight_keeps_its_servo_inputs_and_tracks_the_truth(tmp_path, monkeypatch):
+    """A GUIDED flight recorded here from sim_vehicle in lock-step at 100 Hz telemetry
+    (tests/data/record_sim.py's plan and ground station, 12 s): auto uses the servo inputs, the
+    thrust fit over FIT_SPAN_S finds the model's slope about 1, and with those inputs hgo's
+    rates are closer to the true state than input-free."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "record_sim", Path(__file__).resolve().parents[1] / "data" / "record_sim.py")
+    rec = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rec)
+    monkeypatch.setattr(rec, "HERE", tmp_path)
+    rec.record("sim100", 12.0, 100.0, 1, 5)
+    tlog = tmp_path / "sim100.tlog"
+    res = replay_file(tlog, ["hgo"], VEHICLE, progress=False)
+    rep = res.replay
+    assert rep.idx.size > 1000 and np.median(np.diff(rep.t_s)) == pytest.approx(0.01, abs=1e-6)
+    assert rep.input_mode == "servo", rep.notes
+    k, c = R.thrust_fit_dynamic(rep.t_s, rep.y, rep.u, VEHICLE)
+    assert 0.8 < k < 1.2 and c > 0.9
+    tr = np.genfromtxt(tmp_path / "sim100-truth.csv", delimiter=",", names=True)
+    t = rep.track.t_us[rep.idx] / 1e6
+    truth = np.column_stack([np.interp(t, tr["t_s"], tr[n]) for n in S.STATE_NAMES])
+    free = replay_file(tlog, ["hgo"], VEHICLE, input_mode="none", progress=False).replay
+
+    def rate_rms(r):
+        ok = r.runs[0].scored
+        e = r.runs[0].x[ok][:, S.RATE] - truth[ok][:, S.RATE]
+        return np.sqrt(np.mean(e * e, axis=0))
+
+    with_servo, without = rate_rms(rep), rate_rms(free)
+    assert np.all(with_servo[:2] < without[:2]), (with_servo, without)
