@@ -148,9 +148,11 @@ def _pid(msg) -> str:
     return pid.rstrip("\x00")
 
 
-def param_read(link, name: str, timeout_s: float = 1.5, on_other=None, retries: int = 2) -> float | None:
+def param_read(link, name: str, timeout_s: float = 1.0, on_other=None, retries: int = 5) -> float | None:
     """PARAM_REQUEST_READ ``name``; its value, or None when the autopilot has no such parameter
-    or does not answer."""
+    or does not answer (ArduPilot does not answer an unknown name, so the two look alike).
+    Six tries a second apart: at 20 % loss each way a read is lost with probability 0.36, and
+    three tries failed together in one run in 20 (seen in CI-like runs)."""
     for _ in range(retries + 1):
         link.mav.param_request_read_send(link.target_system or 0, link.target_component or 0,
                                          name.encode("ascii"), -1)
@@ -161,8 +163,8 @@ def param_read(link, name: str, timeout_s: float = 1.5, on_other=None, retries: 
     return None
 
 
-def param_write(link, name: str, value: float, timeout_s: float = 1.5, on_other=None,
-                retries: int = 2) -> float:
+def param_write(link, name: str, value: float, timeout_s: float = 1.0, on_other=None,
+                retries: int = 5) -> float:
     """PARAM_SET and wait for the PARAM_VALUE echo; returns the value the autopilot holds.
     Raises :class:`RequestError` when it does not take the value."""
     for _ in range(retries + 1):
