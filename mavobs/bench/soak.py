@@ -416,8 +416,13 @@ def run(args) -> int:
         print(f"mavobs bench soak: {res['sim_seconds_flown']:.0f} s simulated under control in "
               f"{res['wall_s']:.0f} s wall ({res['speed_x']}x), faults {res['faults']}")
         for name, r in (("companion", c), ("sim_vehicle", s)):
-            print(f"  {name:12s} RSS {r['first']} -> {r['after_10pct']} (10 %) -> {r['end']} kB, "
-                  f"growth {r['growth_kb']} kB, slope {r['slope_kb_per_sim_h']} kB/sim h")
+            if r["growth_kb"] is None:
+                grow = "growth n/a (fewer than 4 samples: a longer --sim-seconds or a shorter --sample-s)"
+            else:
+                slope = r["slope_kb_per_sim_h"]
+                grow = (f"growth {r['growth_kb']} kB, slope "
+                        + (f"{slope:.0f} kB/sim h" if slope is not None else "n/a"))
+            print(f"  {name:12s} RSS {r['first']} -> {r['after_10pct']} (10 %) -> {r['end']} kB, {grow}")
         print(f"  max UDP queues (bytes): {res['max_udp_queue_bytes']}")
         print(f"  median UDP queues (bytes): {res['median_udp_queue_bytes']}")
         print(f"  telemetry-stale events (lock-step stalls): {res['stale_events']} "

@@ -80,6 +80,10 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
                    help="telemetry older than this (wall) is reported stale while flying (default 0.5)")
     p.add_argument("--link-timeout", type=float, default=10.0, metavar="S",
                    help="nothing received for this long: the link is lost (default 10)")
+    p.add_argument("--max-track-error", type=float, default=1.0, metavar="M",
+                   help="control mode: the vehicle farther than this from the reference for 2 s "
+                   "of flight (5 s of grace after control starts or resumes) is control lost: "
+                   "a flight fault, and we land (default 1 m; 0 never)")
     p.add_argument("--gust", type=float, default=6.0, metavar="N",
                    help="gust force along z during 'gust' phases (default 6 N, paper 1)")
     p.add_argument("--no-hover-refine", action="store_true", help="keep MOT_THST_HOVER fixed")
@@ -105,6 +109,7 @@ NUMERIC_RANGES = {
     "heartbeat_timeout": (0.1, 3600.0, "s"),
     "stale_timeout": (0.01, 60.0, "s"),
     "link_timeout": (0.1, 3600.0, "s"),
+    "max_track_error": (0.0, 1000.0, "m"),
     "duration": (0.001, 1e6, "s"),
     "gust": (0.0, 100.0, "N"),
 }
@@ -144,7 +149,7 @@ def options_from_args(args):
         gust_n=args.gust, hover_refine=not args.no_hover_refine, thrust_expo=args.thrust_expo,
         signing_key=args.signing_key, require_signed=args.require_signed,
         rate_ff=not args.no_rate_ff, frame=args.frame,
-        guid_timeout_s=args.guid_timeout or None,
+        guid_timeout_s=args.guid_timeout or None, max_track_error_m=args.max_track_error,
     )
 
 
@@ -157,11 +162,19 @@ def run(args) -> int:
     session = Session(opts)
     # SIGTERM (kill, timeout, systemd stop) and SIGHUP (terminal closed) as Ctrl-C: land,
     # disarm, restore, then exit 143 / 129
+    from mavobs.errors import UserError
+
     with terminate_as_interrupt():
         try:
             result = session.run()
         except Terminated as exc:
             print(f"mavobs: terminated ({exc.name})", file=sys.stderr)   # before anything flew
             return exc.exit_code
+        except UserError:
+            # a session that ends on an error (the link lost, mid-flight or while monitoring)
+            # still prints what it measured; the error itself is the last line
+            if session.loop is not None and session.loop.stats.measurements:
+                print(session.summary())
+            raise
         print(session.summary())
     return result.exit_code

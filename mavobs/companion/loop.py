@@ -26,6 +26,7 @@ the autopilot's inner loop realises different torques, so model-based observers 
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -67,9 +68,18 @@ class LoopConfig:
     #: telemetry sparser than this (s between accepted ATTITUDEs) is not flown on: a level
     #: hover setpoint answers it instead (a controller stepped at a few Hz throws the vehicle)
     max_control_dt_s: float = 0.15
+    #: control lost: the measured position farther than this (m; 0 = never) from the
+    #: reference for ``track_hold_s`` of controlled flight, not counting the first
+    #: ``track_grace_s`` after control starts or resumes (after a link fault the vehicle is
+    #: flown back from where the autopilot left it): :attr:`CompanionLoop.lost_track` says so
+    max_track_error_m: float = 1.0
+    track_hold_s: float = 2.0
+    track_grace_s: float = 5.0
     limits: SetpointLimits = field(default_factory=SetpointLimits)
 
     def __post_init__(self):
+        if not (math.isfinite(self.max_track_error_m) and self.max_track_error_m >= 0):
+            raise ValueError(f"max track error must be >= 0 m (0: off), got {self.max_track_error_m}")
         if not (math.isfinite(self.rate_hz) and 0 < self.rate_hz <= 1000):
             raise ValueError(f"setpoint rate must be in (0, 1000] Hz, got {self.rate_hz}")
         if self.inputs not in INPUT_SOURCES:
@@ -151,6 +161,12 @@ class CompanionLoop:
         self.u_cmd: np.ndarray | None = None
         self.controlling = False
         self.gave_up = False
+        self.lost_track: str | None = None      # why control was declared lost (see LoopConfig)
+        self._ctrl_since_us: int | None = None
+        self._track_last_us: int | None = None
+        self._far: collections.deque = collections.deque()   # (t_us, dt_s) of samples too far
+        self._far_s = 0.0
+        self._sparse_said = 0
         self.paused_until_us: int | None = None
         self.next_send_us: int | None = None
         self.last_ctrl_us: int | None = None
@@ -183,6 +199,11 @@ class CompanionLoop:
         self.last_ctrl_us = None
         self.controlling = True
         self.gave_up = False
+        self.lost_track: str | None = None      # why control was declared lost (see LoopConfig)
+        self._ctrl_since_us: int | None = None
+        self._track_last_us: int | None = None
+        self._far: collections.deque = collections.deque()   # (t_us, dt_s) of samples too far
+        self._far_s = 0.0
 
     def stop_control(self) -> None:
         self.controlling = False
@@ -403,7 +424,10 @@ class CompanionLoop:
         self.next_send_us = m.t_us + self.period_us - self.period_us // 4
         if m.dt_s is not None and m.dt_s > self.config.max_control_dt_s:
             self.stats.sparse_steps += 1
-            if self.stats.sparse_steps in (1, 10, 100, 1000, 10000):
+            # (not said while control is starting: the set-up's 4 Hz is still what arrives
+            # until the rate request for flight takes effect; START_WAIT_S bounds that wait)
+            self._sparse_said += 0 if self._starting else 1
+            if not self._starting and self._sparse_said in (1, 10, 100, 1000, 10000):
                 self.on_event(f"telemetry too sparse to fly on ({m.dt_s * 1e3:.0f} ms between "
                               f"samples at t={m.t_us * 1e-6:.2f} s): level hover setpoint "
                               f"({self.stats.sparse_steps} so far)")
@@ -418,6 +442,9 @@ class CompanionLoop:
                 self.mission.start(0.0, m.values[S.POS], float(m.values[S.PSI]))
             else:
                 self.on_event(f"control resumed at t={m.t_us * 1e-6:.2f} s")
+            self._ctrl_since_us = m.t_us
+            self._far.clear()
+            self._far_s = 0.0
             self.controller.reset()
             self.last_ctrl_us = None
         t_s = (m.t_us - self.t_ctrl0_us) * 1e-6
@@ -461,7 +488,35 @@ class CompanionLoop:
         self.stats.track_sq += e * e
         self.stats.track_n += 1
         self.stats.setpoints += 1
+        self._check_track(m, e)
         return sp
+
+    def _check_track(self, m: Measurement, e: np.ndarray) -> None:
+        """Control lost (see LoopConfig.max_track_error_m): farther than the bound for
+        ``track_hold_s`` in all within the last ``3 track_hold_s`` (so a growing swing, in and
+        out of the bound, counts as well as a steady drift); sets :attr:`lost_track`."""
+        cfg = self.config
+        lim = cfg.max_track_error_m
+        if lim <= 0 or self.lost_track is not None or self._ctrl_since_us is None:
+            return
+        prev, self._track_last_us = self._track_last_us, m.t_us
+        if m.t_us - self._ctrl_since_us < cfg.track_grace_s * 1e6:
+            self._far.clear()
+            self._far_s = 0.0
+            return
+        err = float(np.linalg.norm(e))
+        if math.isfinite(err) and err > lim and prev is not None and m.t_us > prev:
+            dt = min(m.t_us - prev, 200_000) * 1e-6
+            self._far.append((m.t_us, dt))
+            self._far_s += dt
+        window_us = 3.0 * cfg.track_hold_s * 1e6
+        while self._far and self._far[0][0] < m.t_us - window_us:
+            self._far_s -= self._far.popleft()[1]
+        if self._far_s >= cfg.track_hold_s - 1e-9:
+            self.lost_track = (f"control lost: the vehicle was more than {lim:g} m from the "
+                               f"reference for {self._far_s:.1f} s of the last "
+                               f"{3.0 * cfg.track_hold_s:g} s (now {err:.1f} m, "
+                               f"t={m.t_us * 1e-6:.2f} s)")
 
     def _hover_setpoint(self, m: Measurement) -> Setpoint:
         """Level attitude at the measured heading, hover thrust: what is sent while the

@@ -185,6 +185,7 @@ class SessionOptions:
     #: time, COM_OF_LOSS_T, is 1 s too)
     guid_timeout_s: float | None = 1.0
     link_timeout_s: float = 10.0
+    max_track_error_m: float = 1.0      # control lost beyond this for 2 s: land (0: off)
     quiet: bool = False
     gust_n: float = 6.0
     hover_refine: bool = True
@@ -251,7 +252,8 @@ class Session:
             self.loop_cfg = LoopConfig(rate_hz=opts.rate_hz, inputs=opts.inputs,
                                        thrust_expo=(ARDUCOPTER_THST_EXPO if opts.thrust_expo is None
                                                     else opts.thrust_expo),
-                                       limits=SetpointLimits(), rate_ff=opts.rate_ff)
+                                       limits=SetpointLimits(), rate_ff=opts.rate_ff,
+                                       max_track_error_m=opts.max_track_error_m)
         except ValueError as exc:
             raise UserError(str(exc)) from None
         tel = opts.telemetry_hz or max(100.0, 2.0 * opts.rate_hz)
@@ -289,6 +291,7 @@ class Session:
         self.taken_over: str | None = None
         self.interrupted = False
         self.terminated = False
+        self.link_lost = False         # nothing heard for link_timeout_s: no request can be answered
         self.term_signal = 15          # the signal that terminated us (SIGTERM or SIGHUP)
         self.flight_faults: list[str] = []
         self._ground_z: float | None = None
@@ -447,6 +450,7 @@ class Session:
             self.event(f"telemetry stale ({since:.1f} s without ATTITUDE): setpoints stopped, "
                        "the autopilot's GUID_TIMEOUT will level the vehicle")
         if link_age > self.opts.link_timeout_s:
+            self.link_lost = True
             raise LinkError(f"link lost: nothing received on {self.link.url} for "
                             f"{self.opts.link_timeout_s:g} s")
 
@@ -696,8 +700,9 @@ class Session:
         if gopt is None and self._signing_hint():
             raise UserError(self._signing_hint())
         if gopt is None:
-            raise rq.RequestError(f"autopilot on {opts.url} has no GUID_OPTIONS: not an ArduCopter "
-                                  "GUIDED-capable firmware")
+            raise rq.RequestError(f"autopilot on {opts.url} did not answer for GUID_OPTIONS in 6 "
+                                  "tries: not an ArduCopter GUIDED-capable firmware, or a link "
+                                  "losing most of its packets")
         if any(ph.gust for ph in self.phases) and not opts.gust_windows:
             # (probing an absent parameter costs its whole timeout: skipped when the gusts are
             # scheduled on the autopilot's clock anyway)
@@ -774,7 +779,9 @@ class Session:
             self.loop.stop_control()
             if self.gust_on and self.gust_param is not None:
                 self._set_gust(False)
-            if flying:
+            if flying and self.link_lost:
+                self._land_blind()
+            elif flying:
                 self._land()
 
     def _climb_phase(self) -> None:
@@ -875,6 +882,9 @@ class Session:
             if self.loop.gave_up:
                 self.flight_fault("control given up after repeated observer faults: landing")
                 break
+            if self.loop.lost_track is not None:
+                self.flight_fault(self.loop.lost_track + " (--max-track-error): landing")
+                break
             if self._ground_contact():
                 break
             if (self.loop.mission_pending
@@ -888,7 +898,8 @@ class Session:
             self.pump_once()
         self.loop.stop_control()
         self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
-        self.event(f"mission done at t={self.loop.last_meas.t_us * 1e-6:.2f} s")
+        self.event(f"mission {'stopped' if self.flight_faults else 'done'} at "
+                   f"t={self.loop.last_meas.t_us * 1e-6:.2f} s")
         self._request_telemetry(SETUP_HZ, quiet=True)
 
     def flight_fault(self, text: str) -> None:
@@ -925,14 +936,33 @@ class Session:
             return True
         return False
 
+    def _land_blind(self) -> None:
+        """The link is lost while flying: nothing we ask can be answered, so LAND is sent once
+        without waiting (it may still get through a link that died one way) and the vehicle is
+        left to the autopilot, whose GUID_TIMEOUT levels it and whose own failsafes act."""
+        try:
+            self.link.mav.command_long_send(self.link.target_system or 0,
+                                            self.link.target_component or 0,
+                                            mavlink2.MAV_CMD_DO_SET_MODE, 0,
+                                            float(mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+                                            float(rq.COPTER_MODES["LAND"]), 0, 0, 0, 0, 0)
+        except OSError:
+            pass
+        self.event("link lost while flying: LAND sent once, unacknowledged; the vehicle is the "
+                   "autopilot's now (GUID_TIMEOUT levels it, then its own failsafes)")
+
     def _land(self) -> None:
         self.phase_name = "land"
         link = self.link
         try:
             self._watch = "land"
-            if not rq.set_mode(link, "LAND", on_other=self.dispatch):
-                rq.command_long(link, mavlink2.MAV_CMD_NAV_LAND, on_other=self.dispatch)
-            self.event("landing")
+            if (not rq.set_mode(link, "LAND", on_other=self.dispatch)
+                    and rq.command_long(link, mavlink2.MAV_CMD_NAV_LAND, on_other=self.dispatch)
+                    != mavlink2.MAV_RESULT_ACCEPTED):
+                self.event("LAND refused or unanswered (mode and MAV_CMD_NAV_LAND): waiting to see "
+                           "the vehicle come down anyway")
+            else:
+                self.event("landing")
             z0 = self.loop.last_meas.values[S.Z] if self.loop.last_meas is not None else 0.0
             t_land0 = self.loop.last_meas.t_us if self.loop.last_meas is not None else 0
             hb0 = self._hb_count
@@ -966,7 +996,9 @@ class Session:
                         self.term_signal = exc.signum
                     self.event("interrupted: still landing, waiting for disarm before exit "
                                "(Ctrl-C again leaves the vehicle in LAND mode)")
-            self.event("landed and disarmed" + (" after a crash" if self.flight_faults else ""))
+            crashed = any(f.startswith("crash") for f in self.flight_faults)
+            self.event("landed and disarmed" + (" after a crash" if crashed else
+                                                " after a flight fault" if self.flight_faults else ""))
         except TakenOver as exc:
             self.taken_over = str(exc)
             self.flight_fault(str(exc))
@@ -978,7 +1010,11 @@ class Session:
     # -- the end ----------------------------------------------------------------------------
     def _finish(self, own_link: bool) -> None:
         self.console.done()
-        if self.guard is not None and self.link is not None:
+        if self.guard is not None and self.link is not None and self.link_lost and self.guard.saved:
+            self.event("could not restore parameters (link lost): "
+                       + ", ".join(f"{n} (was {v:g})" for n, v in self.guard.saved.items())
+                       + " left as we set them; set them back once the link is up")
+        elif self.guard is not None and self.link is not None:
             try:
                 failed = self.guard.restore()
                 if failed:

@@ -107,7 +107,7 @@ def run_session_against_sim(opts, sim_args: list[str], sim_log: str | None = Non
     the companion's socket is bound and its kernels compiled before the emulator starts, and
     the emulator is always stopped. Returns (session, result, sim exit code)."""
     from mavobs.companion.session import Session
-    from mavobs.mavlink.link import open_link
+    from mavobs.mavlink.link import LinkError, open_link
 
     sim = SimProcess(sim_args, log_path=sim_log)
     opts.url = sim.url
@@ -119,7 +119,12 @@ def run_session_against_sim(opts, sim_args: list[str], sim_log: str | None = Non
         session.prepare()
         sim.start()
         try:
-            result = session.run()
+            try:
+                result = session.run()
+            except LinkError:
+                # the emulator itself died (killed, crashed): say that, not "link lost"
+                sim.check_alive()
+                raise
         finally:
             code = sim.stop()
     finally:
