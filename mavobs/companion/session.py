@@ -394,6 +394,27 @@ class Session:
                    f"left in {self.ap_mode}")
         raise TakenOver(why)
 
+    def _disarm_on_the_ground(self, auto_wait_s: float = 3.0, timeout_s: float = 20.0) -> None:
+        """On the ground in LAND: ArduCopter disarms itself once its land detector trips (about
+        a second at idle on the ground), and refuses a GCS disarm until then ("Disarm: not
+        landed"). So wait for that first, then ask, again every 2 s, until a HEARTBEAT says
+        disarmed."""
+        hb = self._hb_count
+        t0 = time.monotonic()
+        asked = None
+        while not self._disarmed_since(hb):
+            now = time.monotonic()
+            if now - t0 > timeout_s:
+                raise UserError(f"timed out after {timeout_s:g} s waiting for the disarm on the "
+                                "ground (the vehicle is in LAND)")
+            if now - t0 >= auto_wait_s and (asked is None or now - asked >= 2.0):
+                asked = now
+                self.link.mav.command_long_send(self.link.target_system or 0,
+                                                self.link.target_component or 0,
+                                                mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                                0, 0, 0, 0, 0, 0, 0)
+            self.pump_once()
+
     def _landing_timeout_s(self, z_m: float) -> float:
         """Wall time allowed for a landing from model-frame height ``z_m``: a minute, or three
         times what ArduCopter's LAND takes at its slowest (LAND_SPEED 0.5 m/s all the way)."""
@@ -982,9 +1003,7 @@ class Session:
                 try:
                     self.pump_until(down, self._landing_timeout_s(z0), "landing")
                     if not self._disarmed_since(hb0):
-                        hb1 = self._hb_count
-                        rq.arm(link, False, on_other=self.dispatch)
-                        self.pump_until(lambda: self._disarmed_since(hb1), 10.0, "disarm")
+                        self._disarm_on_the_ground()
                     break
                 except KeyboardInterrupt as exc:
                     if self.interrupted:
