@@ -37,6 +37,16 @@ KEEP_FRAMES = 32
 #: wall seconds simulated time stands still after a command is acknowledged, free-running in
 #: lock-step, until the commander's next message (docs/lockstep.md rule 7)
 COMMAND_HOLD_S = 0.3
+#: after an arm's ACK: longer than a commander's 0.5 s retry (MAVSDK's and mavobs's), so a lost
+#: ACK is asked again within the hold instead of after 10-25 s of free-running, past
+#: DISARM_DELAY (the vehicle disarmed itself before its take-off). Only the arm: after other
+#: commands the commander often waits for telemetry next, which a hold stops, so every hold
+#: costs its whole length in wall time (0.6 s after the rate requests at control start was a
+#: 0.6 s stall)
+ARM_HOLD_S = 0.6
+#: during a hold, packets the output faults delay by up to this much simulated time are
+#: delivered at once (simulated time stands still meanwhile)
+HOLD_DELIVER_US = 2_000_000
 #: free-running in lock-step with someone there (a message from a peer in the last
 #: PEER_HEARD_S of wall time, or no --duration: an open-ended session someone will join),
 #: simulated time runs at most this many times the wall clock (docs/lockstep.md rule 9); a
@@ -324,16 +334,17 @@ class Simulator:
     def _on_command_long(self, m, link, peer, t_us):
         self._command_and_ack(m, [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7],
                               link, t_us)
-        self._hold_for(link, peer)
+        arm = m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and m.param1 == 1
+        self._hold_for(link, peer, ARM_HOLD_S if arm else COMMAND_HOLD_S)
 
     def _on_command_int(self, m, link, peer, t_us):
         self._command_and_ack(m, [m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z], link, t_us)
         self._hold_for(link, peer)
 
-    def _hold_for(self, link, peer) -> None:
+    def _hold_for(self, link, peer, hold_s: float = COMMAND_HOLD_S) -> None:
         if self.cfg.lockstep:
             key = (id(link), peer)
-            self._hold = (key, self._rx_serial.get(key, 0))
+            self._hold = (key, self._rx_serial.get(key, 0), hold_s)
 
     def _command_and_ack(self, m, p, link, t_us: int) -> None:
         """Run COMMAND_LONG / COMMAND_INT ``m`` with params ``p`` (7), ACK it to its sender."""
@@ -655,22 +666,29 @@ class Simulator:
         Without it a sim at ~450x ran 10 s (ArduCopter's DISARM_DELAY) between a companion's
         arm and its take-off whenever the companion took 22 ms to answer the ACK (a loaded
         machine): the vehicle disarmed itself and the take-off was refused."""
-        key, serial = self._hold
+        key, serial, hold_s = self._hold
         self._hold = None
         if self.clock.peer is not None:
             return                      # setpoint lock-step paces the run already
-        t_end = time.monotonic() + COMMAND_HOLD_S
+        t_end = time.monotonic() + hold_s
         while not self.stop and self._rx_serial.get(key, 0) == serial:
             rem = t_end - time.monotonic()
             if rem <= 0:
                 return
-            self.poll_links(rem)
+            # what the faults delay (--delay/--jitter, in simulated time, which stands still
+            # here) is delivered now: the ACK itself was queued behind its delay, and a
+            # commander retrying before the hold ends renewed the hold with its ACK stuck
+            # behind it again (an arm refused as 'no answer' at 20 % loss + 50 ms jitter)
+            if self.faults_out:
+                for ln in self.links:
+                    ln.pump(self.plant.t_us + HOLD_DELIVER_US)
+            self.poll_links(min(rem, 0.01))
             if self.pending_texts:
                 self.send_frame([], self.plant.t_us)
             if self._hold is not None:  # a command in the hold: hold for its answer instead
-                key, serial = self._hold
+                key, serial, hold_s = self._hold
                 self._hold = None
-                t_end = time.monotonic() + COMMAND_HOLD_S
+                t_end = time.monotonic() + hold_s
 
     def _resend_awaited_frame(self) -> None:
         clock = self.clock

@@ -162,6 +162,7 @@ class CompanionLoop:
         self.controlling = False
         self.gave_up = False
         self.lost_track: str | None = None      # why control was declared lost (see LoopConfig)
+        self.paused_for_link = False
         self._ctrl_since_us: int | None = None
         self._track_last_us: int | None = None
         self._far: collections.deque = collections.deque()   # (t_us, dt_s) of samples too far
@@ -193,6 +194,7 @@ class CompanionLoop:
         # the observer converges for settle_s under level hover setpoints; the mission (and
         # its clock) starts after that, where the vehicle then is
         self.paused_until_us = m.t_us + int(self.config.settle_s * 1e6)
+        self.paused_for_link = False
         self.t_ctrl0_us = self.paused_until_us
         self._starting = True
         self.next_send_us = None       # the first controlled sample sends and anchors the grid
@@ -298,12 +300,23 @@ class CompanionLoop:
         self.segment = m.segment
         self.est = None
 
-    def _pause(self, m: Measurement, why: str) -> None:
+    def _pause(self, m: Measurement, why: str, link: bool = False) -> None:
+        """Stop the setpoints for resume_after_s; ``link``: the pause is for lost telemetry (a
+        gap, a reboot), when the autopilot, not we, flies the vehicle meanwhile."""
         if not self.controlling:
             return  # counted in the builder's / loop's stats; reported only while flying
         self.on_event(why)
         if self.controlling:
             self.paused_until_us = m.t_us + int(self.config.resume_after_s * 1e6)
+            self.paused_for_link = link
+
+    @property
+    def flown_by_us(self) -> bool:
+        """Our setpoints fly the vehicle now, or would but for a pause of our own making (an
+        observer fault, a refused controller step): not while the autopilot flies it after lost
+        telemetry, nor before control or after giving up."""
+        return (self.controlling and not self.gave_up
+                and (self.paused_until_us is None or not self.paused_for_link))
 
     def on_measurement(self, m: Measurement) -> Setpoint | None:
         self.stats.measurements += 1
@@ -315,11 +328,11 @@ class CompanionLoop:
         if self.controller is not None and not self.controlling:
             return None   # control mode before/after the mission: the observer starts with it
         if self.initialised and m.segment != self.segment:
-            self._pause(m, f"autopilot rebooted (time_boot_ms went back): observer reset at "
+            self._pause(m, link=True, why=f"autopilot rebooted (time_boot_ms went back): observer reset at "
                         f"t={m.t_us * 1e-6:.2f} s")
             self.initialised = False
         elif self.initialised and (m.gap or m.dt_s is None):
-            self._pause(m, f"telemetry gap before t={m.t_us * 1e-6:.2f} s "
+            self._pause(m, link=True, why=f"telemetry gap before t={m.t_us * 1e-6:.2f} s "
                         f"(telemetry time): observer reset")
             self.initialised = False
         if not self.initialised:

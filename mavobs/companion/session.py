@@ -346,6 +346,12 @@ class Session:
         elif t == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "ignore")
             self.event(f"autopilot says: {text.strip()}")
+            if (self._watch == "armed" and text.strip().lower().startswith("disarming motors")
+                    and msg.get_srcSystem() == self.link.target_system):
+                # a disarm we did not send, known before the next HEARTBEAT (up to a second
+                # later, when the vehicle may already have fallen: not a crash of ours)
+                self.ap_armed = False
+                self._raise_taken_over()
         loop = self.loop
         n_before = loop.stats.measurements
         sp = loop.feed(msg)
@@ -380,8 +386,11 @@ class Session:
             return
         if ours and self.ap_armed:
             return
-        # not our doing: we send no mode change or disarm while watching. Stop the setpoints
-        # at once (this very message may be handled inside a request's wait)
+        self._raise_taken_over()
+
+    def _raise_taken_over(self) -> None:
+        """Not our doing: we send no mode change or disarm while watching. Stop the setpoints
+        at once (this very message may be handled inside a request's wait)."""
         self._watch = None
         self.loop.stop_control()
         m = self.loop.last_meas
@@ -941,7 +950,7 @@ class Session:
             self._airborne = True
         vz = float(m.values[S.VZ])
         loop = self.loop
-        flown = loop.controlling and loop.paused_until_us is None and not loop.gave_up
+        flown = loop.flown_by_us
         # contact while we fly it, or an impact (descending faster than CRASH_VZ_M_S) at any
         # time; found resting on the ground after a link fault (the autopilot's own GUID_TIMEOUT
         # flew it meanwhile) is reported, and the mission goes on (control resumes and climbs)

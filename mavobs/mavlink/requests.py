@@ -63,10 +63,11 @@ def _from_target(link, msg) -> bool:
     return link.target_system is None or msg.get_srcSystem() == link.target_system
 
 
-def command_long(link, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: float = 2.0,
-                 on_other=None, retries: int = 2) -> int | None:
+def command_long(link, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: float = 0.5,
+                 on_other=None, retries: int = 5) -> int | None:
     """Send COMMAND_LONG and wait for its COMMAND_ACK; the MAV_RESULT or None (no answer).
-    IN_PROGRESS acks are waited through."""
+    IN_PROGRESS acks are waited through. Six tries 0.5 s apart (MAVSDK's timeout): ArduPilot
+    acknowledges at once, and on a lossy link a lost ACK costs half a second, not three."""
     p = list(params) + [0] * (7 - len(params))
     for attempt in range(retries + 1):
         link.mav.command_long_send(link.target_system or 0, link.target_component or 0, command,
@@ -210,7 +211,7 @@ class ParamGuard:
 
 
 # --- modes and arming -------------------------------------------------------------------
-def set_mode(link, mode: str, timeout_s: float = 2.0, on_other=None) -> bool:
+def set_mode(link, mode: str, timeout_s: float = 0.5, on_other=None) -> bool:
     """ArduCopter mode by name via MAV_CMD_DO_SET_MODE; True when accepted."""
     num = COPTER_MODES[mode]
     res = command_long(link, mavlink2.MAV_CMD_DO_SET_MODE,
@@ -224,7 +225,7 @@ def set_mode(link, mode: str, timeout_s: float = 2.0, on_other=None) -> bool:
     return res == mavlink2.MAV_RESULT_ACCEPTED
 
 
-def arm(link, arm_it: bool = True, force: bool = False, timeout_s: float = 3.0, on_other=None) -> int | None:
+def arm(link, arm_it: bool = True, force: bool = False, timeout_s: float = 0.5, on_other=None) -> int | None:
     """MAV_CMD_COMPONENT_ARM_DISARM; the MAV_RESULT (ArduPilot's force code 21196 when force)."""
     return command_long(link, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM,
                         (1 if arm_it else 0, 21196 if force else 0), timeout_s=timeout_s,

@@ -13,8 +13,10 @@ pytestmark = pytest.mark.e2e
 
 def test_bench_link_json_rows(capsys):
     rc = main(["bench", "link", "--seconds", "0.5", "--observers", "hgo", "--json"])
-    rows = json.loads(capsys.readouterr().out)
-    assert rc == 0 and [r["name"] for r in rows] == ["hgo"]
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err                      # (a failed run prints no JSON: say why)
+    rows = json.loads(cap.out)
+    assert [r["name"] for r in rows] == ["hgo"]
     r = rows[0]
     assert set(r) == {"name", "p50_ms", "p99_ms", "cpu_percent"}
     assert all(math.isfinite(r[k]) and r[k] > 0 for k in ("p50_ms", "p99_ms", "cpu_percent"))

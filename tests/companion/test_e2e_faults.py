@@ -50,8 +50,8 @@ def test_20_percent_loss_and_50_ms_jitter_vehicle_stays_within_bounds(fly, tmp_p
     t_helix = float(re.search(r"mission phase helix \(helix\) at t=([\d.]+) s", ev).group(1))
     t_done = float(re.search(r"mission done at t=([\d.]+) s", ev).group(1))
     # (both times are those of the first sample heard in the new phase: under 20 % loss and
-    # 50 ms jitter that is up to a few samples late)
-    assert 4.95 < t_done - t_helix < 5.3, ev
+    # 50 ms jitter either can be a few samples late)
+    assert 4.8 < t_done - t_helix < 5.3, ev
     tr = f.score.phase_track
     for phase, bound in LOSSY_TRACK_M.items():
         assert np.all(tr[phase] < bound), (phase, tr[phase])

@@ -18,7 +18,7 @@ from pymavlink import mavutil
 from mavobs.cli import main
 from mavobs.companion.simproc import SimProcess, free_udp_port
 
-from .mavobs_proc import finish, read_until, start_run
+from .mavobs_proc import finish, read_until, spawn, start_run
 
 pytestmark = pytest.mark.e2e
 
@@ -333,9 +333,8 @@ def test_numeric_options_are_checked_before_anything(capsys, argv, needle):
 
 
 def test_sigterm_stops_the_demo_after_landing(tmp_path):
-    p = subprocess.Popen([sys.executable, "-m", "mavobs", "demo", "--helix", "30", "--hold", "5",
-                          "--out-dir", str(tmp_path / "demo"), "--quiet", "--realtime"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = spawn([sys.executable, "-m", "mavobs", "demo", "--helix", "30", "--hold", "5",
+               "--out-dir", str(tmp_path / "demo"), "--quiet", "--realtime"])
     lines = []
     try:
         assert read_until(p, lines, "mission phase helix", 90), "".join(lines)

@@ -177,6 +177,7 @@ def test_gap_and_divergence_stop_control_then_resume():
             loop.feed(m)
         t += 10
     assert loop.stats.hover_setpoints == 25 and loop.stats.setpoints == 30
+    assert loop.flown_by_us
     t += 3000                               # 3 s without telemetry
     t_gap_end = t
     sent_after = []
@@ -185,6 +186,10 @@ def test_gap_and_divergence_stop_control_then_resume():
             sp = loop.feed(m)
             if sp is not None:
                 sent_after.append((t, sp.type_mask))
+        if k == 0:
+            # paused for lost telemetry: the autopilot flew it meanwhile (ground contact now
+            # is no crash of ours)
+            assert loop.paused_until_us is not None and not loop.flown_by_us
         t += 10
     assert any("telemetry gap" in e for e in events)
     assert any("control resumed" in e for e in events)
@@ -200,6 +205,9 @@ def test_gap_and_divergence_stop_control_then_resume():
         loop.feed(m)
     assert loop.stats.observer_faults == n0 + 1
     assert any("diverged" in e for e in events)
+    # paused for our own observer fault: we still fly it (hover setpoints); a ground contact
+    # now is a crash (a gust test once reported one as 'after a link fault', exit 0)
+    assert loop.paused_until_us is not None and loop.flown_by_us
 
 
 def test_mission_spec_errors_are_config_errors():

@@ -112,7 +112,7 @@ def test_signed_flight_against_a_signed_sim_vehicle(tmp_path):
                      log_path=str(tmp_path / "sim.log"))
     opts = SessionOptions(url=sim.url, observer="hgo", controller="backstepping", mission="hold@2",
                           control=True, quiet=True, signing_key=str(key), require_signed=True,
-                          heartbeat_timeout_s=20.0)
+                          heartbeat_timeout_s=60.0)   # a cold numba cache under load: 20 s seen
     console = Console(quiet=True)
     with sim:
         session = Session(opts, console=console)
