@@ -141,14 +141,19 @@ class MissionRunner:
         r = MissionRunner(self.phases)
         r.start(0.0, np.zeros(3) if start_m is None else start_m, start_yaw_rad)
         end = 0.0
-        while not r.done:
+        for _ in range(len(self.phases) + 1):
+            if r.done:
+                break
             end = r.t0_phase + r._dur
             r.reference(end)
         return end
 
     def reference(self, t_s: float) -> Reference | None:
         """The reference at telemetry time ``t_s`` (None once every phase is done)."""
-        while not self.done and t_s - self.t0_phase >= self._dur:
+        # (t_s >= t0 + dur, not t_s - t0 >= dur: the next phase starts at t0 + dur, and with
+        # decimal durations (a + b) - a rounds below b, so asking for that very time never
+        # moved on: total_duration_s looped forever on hold@0.2+hold@0.5)
+        while not self.done and t_s >= self.t0_phase + self._dur:
             end = self._sample(self.t0_phase + self._dur)
             self._begin_next(self.t0_phase + self._dur, end.pos_m, end.yaw_rad)
         if self.done:

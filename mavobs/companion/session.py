@@ -117,8 +117,15 @@ def terminate_as_interrupt():
         def handler(signum, frame):
             if signum == signal.SIGHUP:
                 _detach_from_terminal()
+            if hasattr(signal, "SIGHUP"):
+                # a dropped ssh session can hang us up twice (bash passes it on, the kernel
+                # sends its own): only a real second Ctrl-C may abandon the landing
+                signal.signal(signal.SIGHUP, signal.SIG_IGN)
             raise Terminated(signum)
-        sigs = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+        sigs = [signal.SIGTERM]
+        # (under nohup, SIGHUP is ignored on purpose: leave it so)
+        if hasattr(signal, "SIGHUP") and signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:
+            sigs.append(signal.SIGHUP)
         old = {s: signal.signal(s, handler) for s in sigs}
         try:
             yield
@@ -907,7 +914,8 @@ class Session:
         # the mission clock starts when the settle ends (loop.t_ctrl0_us moves there; later
         # than planned when the telemetry was too sparse to fly on meanwhile, e.g. a lost rate
         # request): the end is taken from it on every pass, so a late start never cuts it short
-        while (self.loop.last_meas.t_us < self.loop.t_ctrl0_us + int(end_s * 1e6)
+        while ((self.loop.mission_pending
+                or self.loop.last_meas.t_us < self.loop.t_ctrl0_us + int(end_s * 1e6))
                and not self.loop.mission_done):
             if self.loop.gave_up:
                 self.flight_fault("control given up after repeated observer faults: landing")
@@ -930,7 +938,10 @@ class Session:
         self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
         self.event(f"mission {'stopped' if self.flight_faults else 'done'} at "
                    f"t={self.loop.last_meas.t_us * 1e-6:.2f} s")
-        self._request_telemetry(SETUP_HZ, quiet=True)
+        # the set-up rate again, without waiting for acks: the landing comes first (up to 15 s
+        # of acked requests on a lossy link used to delay it, after a fault too)
+        self._asked_hz = SETUP_HZ
+        rq.send_telemetry_request(self.link, self._rates(SETUP_HZ))
 
     def flight_fault(self, text: str) -> None:
         """A fault that fails the flight (non-zero exit, listed under faults). We land after
@@ -1031,7 +1042,9 @@ class Session:
             self.taken_over = str(exc)
             self.flight_fault(str(exc))
         except KeyboardInterrupt:
-            self.event("interrupted again: leaving the vehicle in LAND mode")
+            self.event("interrupted again: leaving the vehicle in LAND mode" if self.ap_mode == "LAND"
+                       else f"interrupted again before LAND took effect: the vehicle is left in "
+                       f"{self.ap_mode} (its GUID_TIMEOUT levels it when our setpoints stop)")
         finally:
             self._watch = None
 

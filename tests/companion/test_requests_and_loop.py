@@ -262,3 +262,37 @@ def test_mission_length_counts_the_leg_to_the_first_waypoint():
     r.start(0.0, np.array([3.0, 0.0, 2.0]), 0.0)
     assert r.reference(2.0).pos_m == pytest.approx([3.0, 0.0, 2.0])  # the waypoint phase begins here
     assert r.reference(far - 1e-6) is not None and r.reference(far + 1e-6) is None
+
+
+@pytest.mark.parametrize("spec, total", [("hold@0.2+hold@0.5", 0.7), ("hold@0.3+hold@0.4", 0.7),
+                                         ("hold@0.1+hold@4", 4.1), ("hold@27.2+helix@15+gust@14", 56.2)])
+def test_mission_length_with_decimal_durations_ends(spec, total):
+    """(a + b) - a rounds below b: asking for the next phase's start once never moved on, and
+    the length loop span forever with the vehicle in the air (the demo's aligned hold: ~30 %)."""
+    r = MissionRunner(parse_mission(spec))
+    assert r.total_duration_s((0.0, 0.0, 2.0)) == pytest.approx(total)
+    r.start(0.0, np.array([0.0, 0.0, 2.0]), 0.0)
+    assert r.reference(total - 1e-6) is not None and r.reference(total) is None
+
+
+def test_signals_nohup_is_respected_and_a_second_hangup_cannot_abandon_the_landing():
+    import os
+    import signal
+
+    from mavobs.companion.session import Terminated, terminate_as_interrupt
+    old = signal.getsignal(signal.SIGHUP)
+    try:
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)           # as nohup starts us
+        with terminate_as_interrupt():
+            assert signal.getsignal(signal.SIGHUP) is signal.SIG_IGN
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
+        with terminate_as_interrupt():
+            assert signal.getsignal(signal.SIGHUP) not in (signal.SIG_IGN, signal.SIG_DFL)
+            with pytest.raises(Terminated) as ei:
+                os.kill(os.getpid(), signal.SIGTERM)      # handled before kill() returns
+            assert ei.value.exit_code == 143 and ei.value.name == "SIGTERM"
+            # terminated once: a hang-up now (the ssh session's second one) is ignored
+            assert signal.getsignal(signal.SIGHUP) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGHUP) is signal.SIG_DFL   # put back on exit
+    finally:
+        signal.signal(signal.SIGHUP, old)
