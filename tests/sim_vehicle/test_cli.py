@@ -57,40 +57,23 @@ def test_truth_csv_and_duration_in_lockstep(tmp_path):
     assert float(rows[30]["z"]) >= 0.0
 
 
-def test_sigterm_exits_143_terminated_and_closes_the_tlog(tmp_path):
-    tlog = tmp_path / "term.tlog"
+@pytest.mark.parametrize("sig, rc_want, said, not_said", [
+    (signal.SIGINT, 130, "interrupted; logs closed", None),
+    (signal.SIGTERM, 143, "terminated; logs closed", "interrupted"),   # 128 + SIGTERM, not 130
+])
+def test_ctrl_c_and_sigterm_close_the_tlog_cleanly(tmp_path, sig, rc_want, said, not_said):
+    tlog = tmp_path / "sig.tlog"
     sim = SimProc(["--no-out", "--listen", "127.0.0.1:0", "--speedup", "20", "--stream-rate", "50",
                    "--tlog", str(tlog)])
     try:
         sim.read_line_with("link udpin", timeout=60)
         time.sleep(1.0)
-        sim.proc.send_signal(signal.SIGTERM)
+        sim.proc.send_signal(sig)
         rc = sim.wait(timeout=20)
     finally:
         out, err = sim.stop()
-    assert rc == 143 and "Traceback" not in err               # 128 + SIGTERM, not Ctrl-C's 130
-    assert "terminated; logs closed" in out and "interrupted" not in out
-    log = mavutil.mavlink_connection(str(tlog))
-    n = 0
-    while (m := log.recv_match()) is not None:
-        assert m.get_type() != "BAD_DATA"
-        n += 1
-    assert n > 100
-
-
-def test_ctrl_c_closes_the_tlog_cleanly(tmp_path):
-    tlog = tmp_path / "int.tlog"
-    sim = SimProc(["--no-out", "--listen", "127.0.0.1:0", "--speedup", "20", "--stream-rate", "50",
-                   "--tlog", str(tlog)])
-    try:
-        sim.read_line_with("link udpin", timeout=60)
-        time.sleep(1.0)
-        sim.proc.send_signal(signal.SIGINT)
-        rc = sim.wait(timeout=20)
-    finally:
-        out, err = sim.stop()
-    assert rc == 130 and "Traceback" not in err
-    assert "interrupted; logs closed" in out
+    assert rc == rc_want and "Traceback" not in err
+    assert said in out and (not_said is None or not_said not in out)
     log = mavutil.mavlink_connection(str(tlog))
     n = 0
     while (m := log.recv_match()) is not None:
