@@ -81,9 +81,10 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--link-timeout", type=float, default=10.0, metavar="S",
                    help="nothing received for this long: the link is lost (default 10)")
     p.add_argument("--max-track-error", type=float, default=1.0, metavar="M",
-                   help="control mode: the vehicle farther than this from the reference for 2 s "
-                   "of flight (5 s of grace after control starts or resumes) is control lost: "
-                   "a flight fault, and we land (default 1 m; 0 never)")
+                   help="control mode: the vehicle (its measured position) farther than this "
+                   "from the reference for 2 s in all within any 6 s of flight (not counting the "
+                   "first 5 s after control starts or resumes) is control lost: a flight fault, "
+                   "and we land (default 1 m; 0 never)")
     p.add_argument("--gust", type=float, default=6.0, metavar="N",
                    help="gust force along z during 'gust' phases (default 6 N, paper 1)")
     p.add_argument("--no-hover-refine", action="store_true", help="keep MOT_THST_HOVER fixed")

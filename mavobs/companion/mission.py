@@ -135,7 +135,8 @@ class MissionRunner:
             self._dur = DEFAULT_SECONDS["hold"]
 
     def total_duration_s(self, start_m=None, start_yaw_rad: float = 0.0) -> float:
-        """The whole mission's duration (s) flown from ``start_m`` (3,) (None: the origin):
+        """The whole mission's duration (s) flown from ``start_m`` (3,) model frame (z up), m
+        (None: the origin):
         phases chained as :meth:`reference` chains them, so a waypoint mission's leg from
         where the previous phase ended to its first waypoint is counted."""
         r = MissionRunner(self.phases)

@@ -5,9 +5,12 @@ GUID_OPTIONS back).
 
 Faults: telemetry stale beyond ``stale_s`` (wall clock) while controlling -> say so (no
 setpoint goes out without telemetry, so the autopilot's GUID_TIMEOUT levels it); nothing at all
-for ``link_timeout_s`` -> :class:`LinkError` (one line, exit code 3); observer faults are the
-loop's (:mod:`.loop`); Ctrl-C (or SIGTERM, :func:`terminate_as_interrupt`) while flying lands
-and disarms before returning, done when a HEARTBEAT sent after the landing began says disarmed.
+for ``link_timeout_s`` -> :class:`LinkError` (one line, exit code 3; flying, LAND is sent once
+unacknowledged and the parameters left changed are named); observer faults are the loop's
+(:mod:`.loop`); the vehicle farther than ``max_track_error_m`` from the reference -> control
+lost, a flight fault; Ctrl-C (or SIGTERM / SIGHUP, :func:`terminate_as_interrupt`) while flying
+lands and disarms before returning, done when a HEARTBEAT sent after the landing began says
+disarmed (on the ground, ArduCopter's own LAND disarm is waited for first).
 
 Someone else's decisions: an armed vehicle is refused before anything is written; while we fly,
 a HEARTBEAT out of GUIDED/GUIDED_NOGPS or disarmed (after one showed it armed in our mode) is a
@@ -61,8 +64,6 @@ CRASH_VZ_M_S = 0.5
 #: exit code when someone else took the vehicle over mid-flight (a pilot's or GCS's mode
 #: change out of GUIDED/GUIDED_NOGPS, or a disarm): control stopped, the vehicle left as it is
 EXIT_TAKEN_OVER = 5
-#: exit code after SIGTERM (128 + 15, as a shell reports it), once landed and disarmed
-EXIT_TERMINATED = 143
 #: the modes our setpoints are flown in
 OUR_MODES = frozenset({"GUIDED", "GUIDED_NOGPS"})
 #: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
