@@ -50,7 +50,10 @@ def test_pair_rejects_the_gust(fly, observer, controller):
 
 
 def test_crash_is_a_fault_and_a_failing_exit(fly):
-    f = _fly_gust(fly, "ekbf", "smc", gains="smc", observer_config="ekbf")
+    # the control-lost watchdog (--max-track-error) is off: with paper gains it may land the
+    # vehicle for drifting before the gust comes (CI saw 1.2 m at t=16 s), and this test is about
+    # the crash path; the watchdog has its own tests (test_e2e_control_lost.py)
+    f = _fly_gust(fly, "ekbf", "smc", gains="smc", observer_config="ekbf", max_track_error_m=0.0)
     assert f.result.exit_code == EXIT_FLIGHT_FAULT, f.events
     crash = [e for e in f.events if e.startswith("crash: ground contact")]
     assert crash, f.events
