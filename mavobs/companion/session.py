@@ -65,6 +65,8 @@ CRASH_VZ_M_S = 0.5
 #: change out of GUIDED/GUIDED_NOGPS, or a disarm): control stopped, the vehicle left as it is
 EXIT_TAKEN_OVER = 5
 #: the modes our setpoints are flown in
+#: wall seconds of a quiet link before Session.peer_alive (if any) is asked
+PEER_CHECK_S = 0.5
 OUR_MODES = frozenset({"GUIDED", "GUIDED_NOGPS"})
 #: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
 MAVLINK_IFLAG_SIGNED = 0x01
@@ -300,6 +302,10 @@ class Session:
         self.interrupted = False
         self.terminated = False
         self.link_lost = False         # nothing heard for link_timeout_s: no request can be answered
+        #: for a peer we started ourselves (mavobs demo's emulator): a callable that says
+        #: whether it still runs, asked once the link has been quiet for PEER_CHECK_S, so a
+        #: dead emulator is named at once instead of after link_timeout_s
+        self.peer_alive = None
         self.term_signal = 15          # the signal that terminated us (SIGTERM or SIGHUP)
         self.flight_faults: list[str] = []
         self._ground_z: float | None = None
@@ -487,6 +493,9 @@ class Session:
             self._stale_reported = True
             self.event(f"telemetry stale ({since:.1f} s without ATTITUDE): setpoints stopped, "
                        "the autopilot's GUID_TIMEOUT will level the vehicle")
+        if link_age > PEER_CHECK_S and self.peer_alive is not None and not self.peer_alive():
+            self.link_lost = True
+            raise LinkError(f"link lost: the emulator behind {self.link.url} has exited")
         if link_age > self.opts.link_timeout_s:
             self.link_lost = True
             raise LinkError(f"link lost: nothing received on {self.link.url} for "

@@ -49,7 +49,12 @@ class SimProcess:
             raise UserError(f"cannot start sim_vehicle: {exc}") from None
         return self
 
-    def check_alive(self) -> None:
+    def alive(self) -> bool:
+        """Not started yet, or still running."""
+        return self.proc is None or self.proc.poll() is None
+
+    def check_alive(self, error: type[UserError] = UserError) -> None:
+        """Raise ``error`` naming the exit code and the log's last line if it has exited."""
         if self.proc is not None and self.proc.poll() is not None:
             tail = ""
             if self.log_path:
@@ -59,7 +64,14 @@ class SimProcess:
                     tail = f": {lines[-1]}" if lines else ""
                 except OSError:
                     pass
-            raise UserError(f"sim_vehicle exited with code {self.proc.returncode}{tail}")
+            rc = self.proc.returncode
+            how = f"exited with code {rc}"
+            if rc < 0:
+                try:
+                    how = f"was killed by {signal.Signals(-rc).name} (exit code {rc})"
+                except ValueError:
+                    pass
+            raise error(f"sim_vehicle {how}{tail}")
 
     def stop(self, timeout_s: float = 5.0) -> int | None:
         p = self.proc
@@ -118,12 +130,14 @@ def run_session_against_sim(opts, sim_args: list[str], sim_log: str | None = Non
         session.link = link
         session.prepare()
         sim.start()
+        session.peer_alive = sim.alive
         try:
             try:
                 result = session.run()
             except LinkError:
-                # the emulator itself died (killed, crashed): say that, not "link lost"
-                sim.check_alive()
+                # the emulator itself died (killed, crashed): say that, not "link lost"; still
+                # the link's exit code (3), as for any autopilot that goes away
+                sim.check_alive(LinkError)
                 raise
         finally:
             code = sim.stop()
