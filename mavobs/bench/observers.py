@@ -12,9 +12,12 @@ Baseline ``filterpy_ekf``: filterpy.kalman.ExtendedKalmanFilter on the same 12-s
 one predict (F_d = I + F dt + F^2 dt^2/2 from the compiled true Jacobian, x by one compiled
 RK4 step) and one update (H = I12, R = paper 2's) per step; the ratio ekbf / filterpy_ekf is
 printed (goal <= 1.0, although the EKBF integrates its Riccati ODE in 4 sub-steps).
+Baseline ``filterpy_ukf``: filterpy.kalman.UnscentedKalmanFilter itself on the same model and
+config (mavobs.observers.ukf.FilterpyReferenceUKF, the reference the vectorised ``ukf`` is
+tested equal to); the ratio ukf / filterpy_ukf is printed.
 ``smfo`` runs with its shipped 1000-sample memory. Goals (one core): hgo, smo, backstepping,
 smc <= 30 us; ekbf ratio <= 1.0; smfo <= 50 us. ``--json`` prints rows {name, us_per_step}
-(the ekbf row also carries ratio_to_filterpy_ekf).
+(the ekbf row also carries ratio_to_filterpy_ekf, the ukf row ratio_to_filterpy_ukf).
 """
 
 from __future__ import annotations
@@ -74,7 +77,11 @@ def bench_observer(name: str, steps: int, repeat: int) -> float:
     from mavobs.model.params import load_vehicle
     from mavobs.observers import make_observer
     veh = load_vehicle(PAPER_VEHICLE.get(name, "ekbf_smc"))
-    obs = make_observer(name, veh)
+    if name == "filterpy_ukf":
+        from mavobs.observers.ukf import FilterpyReferenceUKF
+        obs = FilterpyReferenceUKF(vehicle=veh)
+    else:
+        obs = make_observer(name, veh)
     y, u = _stream(veh, steps)
     obs.reset(S.hover_state((0.0, 0.0, 1.0)))
     # fill any memory (smfo: 1000 samples) before the clock starts, then keep stepping
@@ -163,12 +170,18 @@ def measure(steps: int, repeat: int, only=None) -> list[dict]:
     if want is None or want & {"filterpy_ekf", "ekbf"}:
         base = bench_filterpy_ekf(steps, repeat)
         rows.append({"name": "filterpy_ekf", "us_per_step": round(base, 2)})
+    ukf_base = None
+    if want is None or want & {"filterpy_ukf", "ukf"}:
+        ukf_base = bench_observer("filterpy_ukf", steps, repeat)
+        rows.append({"name": "filterpy_ukf", "us_per_step": round(ukf_base, 2)})
     for name in OBSERVERS:
         if want is not None and name not in want:
             continue
         row = {"name": name, "us_per_step": round(bench_observer(name, steps, repeat), 2)}
         if name == "ekbf" and base:
             row["ratio_to_filterpy_ekf"] = round(row["us_per_step"] / base, 3)
+        if name == "ukf" and ukf_base:
+            row["ratio_to_filterpy_ukf"] = round(row["us_per_step"] / ukf_base, 3)
         rows.append(row)
     for name in _controller_names():
         if want is not None and name not in want:
@@ -192,7 +205,7 @@ def row_names() -> list[str]:
     ``controller:NAME``, as the table prints it)."""
     from mavobs.observers import OBSERVERS
     ctrl = _controller_names()
-    return list(dict.fromkeys(["filterpy_ekf", *OBSERVERS, *ctrl, *(f"controller:{c}" for c in ctrl)]))
+    return list(dict.fromkeys(["filterpy_ekf", "filterpy_ukf", *OBSERVERS, *ctrl, *(f"controller:{c}" for c in ctrl)]))
 
 
 def parse_only(text: str | None) -> list[str] | None:
@@ -244,5 +257,7 @@ def run(args) -> int:
         if "ratio_to_filterpy_ekf" in r:
             ratio = r["ratio_to_filterpy_ekf"]
             note = f"ratio to filterpy_ekf {ratio:.2f} (<= 1.0: {'met' if ratio <= 1.0 else 'NOT met'})"
+        if "ratio_to_filterpy_ukf" in r:
+            note = f"ratio to filterpy_ukf {r['ratio_to_filterpy_ukf']:.2f}"
         print(f"{r['name']:<26}{us:>10.1f}  {note}")
     return 0
