@@ -8,12 +8,28 @@ controller -> SET_ATTITUDE_TARGET) answering every frame; the stand-in matches e
 time_boot_ms to its frame and records the latency on its own monotonic clock. Companion CPU is
 this process's CPU time over the measured wall time. Goal (issue 4): p99 < 1 ms and < 25 % of a
 core at 250 Hz.
+
+Measured beside them in the same run, so that the machine's own share of the tail shows:
+
+- ``echo`` rows, before the first observer and after the last: the same stand-in, link and
+  pymavlink parsing/packing, but the companion answers each ATTITUDE with a constant
+  SET_ATTITUDE_TARGET (no builder, observer or controller). ``p99/echo`` is an observer's p99
+  over the mean of the two echo p99s: near 1 means the tail is the machine (scheduling,
+  preemption by other processes), not the companion's work.
+- ``compute p99``: ATTITUDE in -> setpoint out inside the companion; ``late p99``: how late the
+  stand-in's own sends were against their schedule (the sim side's preemption);
+  ``gc``: the companion's garbage collections during the measured window (count, longest).
+
+``--realtime`` runs both processes under SCHED_FIFO (as ``chrt -f`` would on a companion
+computer; needs CAP_SYS_NICE), so that other processes on the machine cannot preempt them.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -29,30 +45,47 @@ def add_arguments(p) -> None:
     p.add_argument("--observers", metavar="A,B", help="comma-separated observers (default: every one)")
     p.add_argument("--controller", default="backstepping", help="controller (default backstepping)")
     p.add_argument("--vehicle", default="ekbf_smc")
+    p.add_argument("--realtime", action="store_true",
+                   help="run the companion and the stand-in under SCHED_FIFO (needs CAP_SYS_NICE)")
+    p.add_argument("--no-echo", action="store_true", help="skip the echo baseline rows")
     p.add_argument("--json", action="store_true", help="rows {name, p50_ms, p99_ms, cpu_percent}")
 
 
 #: the longest measurement per observer (wall seconds)
 MAX_SECONDS = 3600.0
+#: SCHED_FIFO priority of both processes with --realtime (low: above every normal process only)
+RT_PRIORITY = 10
+WARM_S = 1.0
+T_MS0 = 1000
+
+
+def _set_realtime(on: bool) -> None:
+    if on:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    else:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 # --- the autopilot stand-in (child process) ---------------------------------------------
 def autopilot_main(argv=None) -> None:
-    """``python -c 'from mavobs.bench.link import autopilot_main; autopilot_main()' PORT HZ SECONDS WARMUP``"""
+    """``python -c 'from mavobs.bench.link import autopilot_main; autopilot_main()' PORT HZ SECONDS WARMUP [RT]``"""
     from mavobs.mavlink.link import open_link
     from pymavlink.dialects.v20 import ardupilotmega as m2
 
-    port, hz, secs, warm = sys.argv[1:5] if argv is None else argv
+    args = sys.argv[1:] if argv is None else list(argv)
+    port, hz, secs, warm = args[:4]
     hz, secs, warm = float(hz), float(secs), float(warm)
+    if len(args) > 4 and args[4] == "rt":
+        _set_realtime(True)
     link = open_link(f"udpout:127.0.0.1:{int(port)}", source_system=1, source_component=1,
                      heartbeat_hz=0)
     mav = link.mav
     period = 1.0 / hz
     sent: dict[int, float] = {}
     lat: list[float] = []
+    late: list[float] = []
     t0 = time.monotonic()
     n = 0
-    t_ms0 = 1000
     while True:
         now = time.monotonic()
         el = now - t0
@@ -61,13 +94,14 @@ def autopilot_main(argv=None) -> None:
         if n % int(hz) == 0:
             mav.heartbeat_send(m2.MAV_TYPE_QUADROTOR, m2.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                m2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m2.MAV_MODE_FLAG_SAFETY_ARMED, 4, 4)
-        t_ms = t_ms0 + int(round(n * period * 1000))
+        t_ms = T_MS0 + int(round(n * period * 1000))
         s = 0.05 * math.sin(0.5 * n * period)
         mav.local_position_ned_send(t_ms, s, -s, -2.0, 0.0, 0.0, 0.0)
         ts = time.monotonic()
         mav.attitude_send(t_ms, 0.01 * s, -0.01 * s, 0.0, 0.0, 0.0, 0.0)
         if el >= warm:
             sent[t_ms] = ts
+            late.append(now - (t0 + n * period))
         n += 1
         next_t = t0 + n * period
         while True:
@@ -82,16 +116,104 @@ def autopilot_main(argv=None) -> None:
                 if t_sent is not None:
                     lat.append(time.monotonic() - t_sent)
     link.close()
-    print(json.dumps({"latency_s": lat, "frames": int(secs * hz)}))
+    print(json.dumps({"latency_s": lat, "frames": int(secs * hz), "late_s": late}))
 
 
 # --- the companion side -----------------------------------------------------------------
-def measure(observer: str, controller: str, vehicle: str, rate: float, seconds: float) -> dict:
+class _GcWatch:
+    """Collections (and their pause) while ``on``, from gc.callbacks."""
+
+    def __init__(self):
+        self.on = False
+        self.pauses: list[float] = []
+        self._t = 0.0
+
+    def __call__(self, phase, info):
+        if phase == "start":
+            self._t = time.perf_counter()
+        elif self.on:
+            self.pauses.append(time.perf_counter() - self._t)
+
+
+def _serve(name: str, answer, rate: float, seconds: float, realtime: bool) -> dict:
+    """Run the stand-in against ``answer(msg, in_window) -> bool`` (True: a setpoint was
+    sent for this message) and return the row."""
+    from mavobs.companion.simproc import free_udp_port
+    from mavobs.mavlink.link import open_link
+
+    port = free_udp_port()
+    link = open_link(f"udpin:127.0.0.1:{port}", heartbeat_hz=0)
+    code = "from mavobs.bench.link import autopilot_main; autopilot_main()"
+    cmd = [sys.executable, "-c", code, str(port), str(rate), str(seconds), str(WARM_S)]
+    if realtime:
+        cmd.append("rt")
+    watch = _GcWatch()
+    gc.callbacks.append(watch)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if realtime:                        # after the fork: the child sets itself after its imports
+        _set_realtime(True)
+    try:
+        link.wait_heartbeat(timeout_s=20.0)
+        compute: list[float] = []
+        cpu0 = wall0 = None
+        t_win_ms = T_MS0 + WARM_S * 1000
+        t_end = time.monotonic() + WARM_S + seconds + 20.0
+        while proc.poll() is None and time.monotonic() < t_end:
+            msg = link.recv(timeout_s=0.05)
+            if msg is None:
+                continue
+            c0 = time.perf_counter()
+            if answer(link, msg) and wall0 is not None:
+                compute.append(time.perf_counter() - c0)
+            if wall0 is None and msg.get_type() == "ATTITUDE" and msg.time_boot_ms >= t_win_ms:
+                cpu0, wall0 = time.process_time(), time.monotonic()
+                watch.on = True
+        watch.on = False
+        cpu1, wall1 = time.process_time(), time.monotonic()
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if realtime:
+            _set_realtime(False)
+        gc.callbacks.remove(watch)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        link.close()
+    try:
+        res = json.loads(out.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        raise UserError(f"bench link: the autopilot stand-in failed: {err.strip()[-200:]}") from None
+    lat = np.array(res["latency_s"]) * 1e3
+    late = np.array(res["late_s"]) * 1e3
+    cpu = 100.0 * (cpu1 - cpu0) / (wall1 - wall0) if wall0 is not None and wall1 > wall0 else math.nan
+
+    def pct(a, q):
+        return float(np.percentile(a, q)) if len(a) else math.nan
+    return {"name": name, "p50_ms": pct(lat, 50), "p99_ms": pct(lat, 99), "cpu_percent": cpu,
+            "answered": int(lat.size), "frames": int(res["frames"]),
+            "compute_p99_ms": pct(np.array(compute) * 1e3, 99), "late_p99_ms": pct(late, 99),
+            "gc_count": len(watch.pauses),
+            "gc_max_ms": max(watch.pauses) * 1e3 if watch.pauses else 0.0}
+
+
+def measure_echo(rate: float, seconds: float, realtime: bool = False) -> dict:
+    """The baseline: answer each ATTITUDE with a constant SET_ATTITUDE_TARGET at once."""
+    q = [1.0, 0.0, 0.0, 0.0]
+
+    def answer(link, msg):
+        if msg.get_type() != "ATTITUDE":
+            return False
+        link.mav.set_attitude_target_send(msg.time_boot_ms, link.target_system or 0,
+                                          link.target_component or 0, 0, q, 0.0, 0.0, 0.0, 0.5)
+        return True
+    return _serve("echo", answer, rate, seconds, realtime)
+
+
+def measure(observer: str, controller: str, vehicle: str, rate: float, seconds: float,
+            realtime: bool = False) -> dict:
     from mavobs.companion.loop import CompanionLoop, LoopConfig
     from mavobs.companion.mission import MissionRunner, parse_mission
-    from mavobs.companion.simproc import free_udp_port
     from mavobs.controllers import make_controller
-    from mavobs.mavlink.link import open_link
     from mavobs.mavlink.measurement import MeasurementBuilder
     from mavobs.mavlink.setpoint import ThrustModel, send_setpoint
     from mavobs.model.params import load_vehicle
@@ -104,50 +226,18 @@ def measure(observer: str, controller: str, vehicle: str, rate: float, seconds: 
                          config=LoopConfig(rate_hz=rate, inputs="command", settle_s=0.0),
                          builder=MeasurementBuilder(sysid=1, compid=1))
     loop.warm_up()
-    port = free_udp_port()
-    link = open_link(f"udpin:127.0.0.1:{port}", heartbeat_hz=0)
-    warm = 1.0
-    code = "from mavobs.bench.link import autopilot_main; autopilot_main()"
-    proc = subprocess.Popen([sys.executable, "-c", code, str(port), str(rate), str(seconds), str(warm)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        link.wait_heartbeat(timeout_s=20.0)
-        started = False
-        compute: list[float] = []
-        cpu0 = wall0 = None
-        t_end = time.monotonic() + warm + seconds + 20.0
-        while proc.poll() is None and time.monotonic() < t_end:
-            msg = link.recv(timeout_s=0.05)
-            if msg is None:
-                continue
-            c0 = time.perf_counter()
-            sp = loop.feed(msg)
-            if sp is not None:
-                send_setpoint(link, sp)
-                if wall0 is not None:
-                    compute.append(time.perf_counter() - c0)
-            if not started and loop.last_meas is not None and loop.last_meas.have[loop.mask].all():
-                loop.start_control()
-                started = True
-            if wall0 is None and loop.last_meas is not None and loop.last_meas.t_us >= (1000 + warm * 1000) * 1000:
-                cpu0, wall0 = time.process_time(), time.monotonic()
-        cpu1, wall1 = time.process_time(), time.monotonic()
-        out, err = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        link.close()
-    try:
-        res = json.loads(out.strip().splitlines()[-1])
-    except (ValueError, IndexError):
-        raise UserError(f"bench link: the autopilot stand-in failed: {err.strip()[-200:]}") from None
-    lat = np.array(res["latency_s"]) * 1e3
-    cpu = 100.0 * (cpu1 - cpu0) / (wall1 - wall0) if wall0 is not None and wall1 > wall0 else math.nan
-    return {"name": observer, "p50_ms": float(np.percentile(lat, 50)) if lat.size else math.nan,
-            "p99_ms": float(np.percentile(lat, 99)) if lat.size else math.nan,
-            "cpu_percent": cpu, "answered": int(lat.size), "frames": int(res["frames"]),
-            "compute_p99_ms": float(np.percentile(compute, 99) * 1e3) if compute else math.nan}
+    started = False
+
+    def answer(link, msg):
+        nonlocal started
+        sp = loop.feed(msg)
+        if sp is not None:
+            send_setpoint(link, sp)
+        if not started and loop.last_meas is not None and loop.last_meas.have[loop.mask].all():
+            loop.start_control()
+            started = True
+        return sp is not None
+    return _serve(observer, answer, rate, seconds, realtime)
 
 
 def run(args) -> int:
@@ -163,17 +253,39 @@ def run(args) -> int:
     for n in names:
         if n not in OBSERVERS:
             raise UserError(f"unknown observer '{n}': choose one of {', '.join(OBSERVERS)}")
-    rows = [measure(n, args.controller, args.vehicle, args.rate, args.seconds) for n in names]
+    rt = getattr(args, "realtime", False)
+    echo = not getattr(args, "no_echo", False)
+    if rt:
+        try:
+            _set_realtime(True)
+            _set_realtime(False)
+        except (PermissionError, OSError, AttributeError) as exc:
+            raise UserError(f"--realtime: cannot use SCHED_FIFO here ({exc}); run without it "
+                            "or give the process CAP_SYS_NICE") from None
+    rows = []
+    if echo:
+        rows.append(measure_echo(args.rate, args.seconds, rt))
+    rows += [measure(n, args.controller, args.vehicle, args.rate, args.seconds, rt)
+             for n in names]
+    if echo:
+        rows.append(measure_echo(args.rate, args.seconds, rt))
+        base = np.nanmean([rows[0]["p99_ms"], rows[-1]["p99_ms"]])
+        for r in rows:
+            r["p99_over_echo"] = r["p99_ms"] / base if base > 0 else math.nan
     if args.json:
         print(json.dumps([{k: r[k] for k in ("name", "p50_ms", "p99_ms", "cpu_percent")} for r in rows]))
         return 0
     print(f"telemetry -> setpoint over UDP loopback at {args.rate:g} Hz, controller {args.controller}, "
-          f"{args.seconds:g} s each (goal: p99 < 1 ms, CPU < 25 % of a core)")
-    print(f"{'observer':<10} {'p50 ms':>8} {'p99 ms':>8} {'CPU %':>7} {'answered':>10} "
-          f"{'compute p99 ms':>15}")
+          f"{args.seconds:g} s each{', SCHED_FIFO' if rt else ''} "
+          f"(goal: p99 < 1 ms, CPU < 25 % of a core)")
+    print(f"{'observer':<10} {'p50 ms':>7} {'p99 ms':>7} {'p99/echo':>8} {'CPU %':>6} {'answered':>10} "
+          f"{'compute p99':>11} {'late p99':>8} {'gc n/max ms':>12}")
     for r in rows:
-        print(f"{r['name']:<10} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} {r['cpu_percent']:7.1f} "
-              f"{r['answered']:>5}/{r['frames']} {r['compute_p99_ms']:15.3f}")
-    print("compute = ATTITUDE in -> setpoint out inside the companion (builder, observer, "
-          "controller, packing); p50/p99 include both processes' UDP and scheduling")
+        ratio = f"{r['p99_over_echo']:8.2f}" if "p99_over_echo" in r else f"{'':>8}"
+        print(f"{r['name']:<10} {r['p50_ms']:7.3f} {r['p99_ms']:7.3f} {ratio} {r['cpu_percent']:6.1f} "
+              f"{r['answered']:>5}/{r['frames']:<4} {r['compute_p99_ms']:11.3f} {r['late_p99_ms']:8.3f} "
+              f"{r['gc_count']:>5}/{r['gc_max_ms']:<6.2f}")
+    print("compute = ATTITUDE in -> setpoint out inside the companion (builder, observer, controller, "
+          "packing); p50/p99 include both processes' UDP and scheduling; late = the stand-in's sends "
+          "behind schedule; echo = same link answering with a constant setpoint (the machine's floor)")
     return 0

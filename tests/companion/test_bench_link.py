@@ -10,16 +10,33 @@ from mavobs.cli import main
 
 pytestmark = pytest.mark.e2e
 
+KEYS = {"name", "p50_ms", "p99_ms", "cpu_percent"}
 
-def test_bench_link_json_rows(capsys):
+
+def _finite_positive(r):
+    return all(math.isfinite(r[k]) and r[k] > 0 for k in ("p50_ms", "p99_ms", "cpu_percent"))
+
+
+def test_bench_link_json_rows_with_echo_baseline_around(capsys):
     rc = main(["bench", "link", "--seconds", "0.5", "--observers", "hgo", "--json"])
     cap = capsys.readouterr()
     assert rc == 0, cap.err                      # (a failed run prints no JSON: say why)
     rows = json.loads(cap.out)
-    assert [r["name"] for r in rows] == ["hgo"]
-    r = rows[0]
-    assert set(r) == {"name", "p50_ms", "p99_ms", "cpu_percent"}
-    assert all(math.isfinite(r[k]) and r[k] > 0 for k in ("p50_ms", "p99_ms", "cpu_percent"))
+    assert [r["name"] for r in rows] == ["echo", "hgo", "echo"]
+    for r in rows:
+        assert set(r) == KEYS
+        assert _finite_positive(r), r
+
+
+def test_bench_link_no_echo_text_table(capsys):
+    rc = main(["bench", "link", "--seconds", "0.5", "--observers", "ukf", "--no-echo"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    lines = [ln.split() for ln in cap.out.splitlines()]
+    body = [ln for ln in lines if ln and ln[0] in ("ukf", "echo")]
+    assert [ln[0] for ln in body] == ["ukf"]
+    answered, frames = next(tok for tok in body[0] if "/" in tok).split("/")
+    assert int(frames) == 125 and 0 < int(answered) <= 125     # 0.5 s at 250 Hz
 
 
 def test_bench_link_unknown_observer_is_one_line(capsys):
