@@ -101,7 +101,7 @@ def autopilot_main(argv=None) -> None:
         mav.attitude_send(t_ms, 0.01 * s, -0.01 * s, 0.0, 0.0, 0.0, 0.0)
         if el >= warm:
             sent[t_ms] = ts
-            late.append(now - (t0 + n * period))
+            late.append(now - (t0 + n * period))      # one entry per frame in the window
         n += 1
         next_t = t0 + n * period
         while True:
@@ -116,7 +116,7 @@ def autopilot_main(argv=None) -> None:
                 if t_sent is not None:
                     lat.append(time.monotonic() - t_sent)
     link.close()
-    print(json.dumps({"latency_s": lat, "frames": int(secs * hz), "late_s": late}))
+    print(json.dumps({"latency_s": lat, "frames": len(late), "late_s": late}))
 
 
 # --- the companion side -----------------------------------------------------------------

@@ -6,10 +6,11 @@ The maths is filterpy's UnscentedKalmanFilter with Merwe scaled sigma points (fi
 weights), step for step: sigma points of (x, P) -> RK4 of each -> unscented transform (mean
 Wm . X, covariance with wrapped residuals, + Q_d) -> sigma points redrawn from (x^-, P^-) ->
 measurement transform (+ R_d), cross covariance, K = P_xz S^-1, x += K r, P -= K S K'.
-What differs is only how it is computed: the 25 sigma points propagate in one compiled loop
-and each sum over sigma points is one matrix product (filterpy loops in Python: ~1.1 ms a
-step, too slow for 250 Hz). :class:`FilterpyReferenceUKF` runs filterpy itself on the same
-model; a test holds the two equal to float rounding on a seeded run.
+What differs is only how it is computed: the whole step is one compiled kernel (numba, like
+the other observers' inner loops in :mod:`mavobs.observers._kernels`), each sum over sigma
+points one matrix product (filterpy loops in Python: 1.1-1.5 ms a step, too slow for 250 Hz).
+:class:`FilterpyReferenceUKF` runs filterpy itself on the same model; a test holds the two
+equal to float rounding on seeded runs.
 """
 
 from __future__ import annotations
@@ -35,6 +36,84 @@ def _propagate_rows(X, u, pv, dist, h, n_sub, k1, k2, k3, k4, tmp):
             rk4_into(row, u, pv, dist, h, k1, k2, k3, k4, tmp, row)
 
 
+@numba.njit(cache=True)
+def _wrap_cols(D, lo, hi):
+    """D[:, lo:hi] wrapped into [-pi, pi) in place (the formula of _common.wrap_angle)."""
+    for i in range(D.shape[0]):
+        for j in range(lo, hi):
+            D[i, j] = (D[i, j] + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@numba.njit(cache=True)
+def _sigmas_into(x, P, scale, X):
+    """Merwe sigma points into X (2n+1, n): x, x + U[k], x - U[k], U'U = scale P (U = L')."""
+    n = x.shape[0]
+    L = np.linalg.cholesky(scale * P)
+    for j in range(n):
+        X[0, j] = x[j]
+    for k in range(n):
+        for j in range(n):
+            X[k + 1, j] = x[j] + L[j, k]
+            X[n + k + 1, j] = x[j] - L[j, k]
+
+
+@numba.njit(cache=True)
+def _weighted_cov(A, B, W):
+    """sum_i W[i] outer(A[i], B[i])."""
+    Aw = A.copy()
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            Aw[i, j] *= W[i]
+    return np.ascontiguousarray(Aw.T) @ B
+
+
+@numba.njit(cache=True)
+def _ukf_step(x, P, u, pv, dist, h, n_sub, Wm, Wc, scale, qd, rd, meas, ang_lo, ang_hi,
+              ang_z, z, p_floor, k1, k2, k3, k4, tmp):
+    """One predict + update (filterpy's UnscentedKalmanFilter order), then FilterpyEKF's
+    floor on diag(P); returns (posterior mean, posterior covariance, innovation (12,) of z
+    against the prior, all finite). See the module docstring."""
+    n = x.shape[0]
+    m = meas.shape[0]
+    X = np.empty((2 * n + 1, n))
+    _sigmas_into(x, P, scale, X)
+    _propagate_rows(X, u, pv, dist, h, n_sub, k1, k2, k3, k4, tmp)
+    xm = Wm @ X
+    D = X - xm
+    _wrap_cols(D, ang_lo, ang_hi)
+    Pm = _weighted_cov(D, D, Wc) + qd
+    # update: sigma points redrawn from (x^-, P^-), as filterpy does
+    _sigmas_into(xm, Pm, scale, X)
+    Z = np.empty((2 * n + 1, m))
+    for i in range(2 * n + 1):
+        for j in range(m):
+            Z[i, j] = X[i, meas[j]]
+    zp = Wm @ Z
+    Dz = Z - zp
+    r = z - zp
+    for j in ang_z:
+        r[j] = (r[j] + np.pi) % (2.0 * np.pi) - np.pi
+        for i in range(2 * n + 1):
+            Dz[i, j] = (Dz[i, j] + np.pi) % (2.0 * np.pi) - np.pi
+    Sz = _weighted_cov(Dz, Dz, Wc) + rd
+    Dx = X - xm
+    _wrap_cols(Dx, ang_lo, ang_hi)
+    K = _weighted_cov(Dx, Dz, Wc) @ np.linalg.inv(Sz)
+    xp = xm + K @ r
+    Pp = Pm - K @ (Sz @ np.ascontiguousarray(K.T))
+    for i in range(n):                  # FilterpyEKF._floor_and_check: P + diag(floor - d)
+        d = Pp[i, i]
+        if d < p_floor:
+            Pp[i, i] = d + (p_floor - d)
+    innov = np.zeros(n)                 # FilterpyEKF._estimate: residual of z at the prior
+    for j in range(m):
+        innov[meas[j]] = z[j] - xm[meas[j]]
+    for j in ang_z:
+        innov[meas[j]] = (innov[meas[j]] + np.pi) % (2.0 * np.pi) - np.pi
+    ok = np.all(np.isfinite(xp)) and np.all(np.isfinite(Pp))
+    return xp, Pp, innov, ok
+
+
 class _Belief:
     """The filter's mean and covariance (what FilterpyEKF's helpers read as ``self._f``)."""
 
@@ -46,7 +125,7 @@ class _Belief:
 
 
 class FilterpyUKF(FilterpyEKF):
-    """UKF (filterpy's maths, vectorised) on the papers' model. See module docstring."""
+    """UKF (filterpy's maths, compiled) on the papers' model. See module docstring."""
 
     name = "ukf"
 
@@ -65,47 +144,24 @@ class FilterpyUKF(FilterpyEKF):
         self._f = _Belief(np.array(x0, dtype=float),
                           default_p0(x0) if P0 is None else check_p0(P0))
 
-    def _sigmas(self, x, P) -> np.ndarray:
-        """Merwe sigma points (2n+1, n): x, x + U[k], x - U[k] with U'U = (lambda + n) P."""
-        U = np.linalg.cholesky(self._scale * P).T       # upper factor, as scipy's cholesky
-        return np.concatenate((x[None, :], x + U, x - U))
-
     def step(self, y, u, dt) -> Estimate:
         y, u, dt = check_step_args(y, u, dt, self.mask)
         f = self._f
-        saved = (f.x.copy(), f.P.copy())
         qd, rd = self._discrete_qr(dt)
-        Wm, Wc, ang, ang_z, meas = self._Wm, self._Wc, S.ATT, self._ang_z, self._meas
         try:
-            # predict: propagate the sigma points, unscented transform (+ Q_d)
-            X = self._sigmas(f.x, f.P)
             n_sub = n_substeps(dt, self.config.max_substep_s)
-            _propagate_rows(X, np.ascontiguousarray(u, dtype=float), self._pv, self._dist,
-                            dt / n_sub, n_sub, *self._k)
-            xm = Wm @ X
-            D = X - xm
-            D[:, ang] = wrap_angle(D[:, ang])
-            Pm = (D.T * Wc) @ D + qd
-            prior = xm.copy()
-            # update: sigma points redrawn from (x^-, P^-), as filterpy does
-            X = self._sigmas(xm, Pm)
-            Z = X[:, meas]
-            zp = Wm @ Z
-            Dz = Z - zp
-            Dz[:, ang_z] = wrap_angle(Dz[:, ang_z])
-            Sz = (Dz.T * Wc) @ Dz + rd
-            Dx = X - xm
-            Dx[:, ang] = wrap_angle(Dx[:, ang])
-            K = ((Dx.T * Wc) @ Dz) @ np.linalg.inv(Sz)
-            r = self._residual(y[meas], zp)
-            f.x = xm + K @ r
-            f.P = Pm - K @ (Sz @ K.T)
-            x = self._floor_and_check()
+            x, P, innov, ok = _ukf_step(
+                f.x, f.P, np.ascontiguousarray(u, dtype=float), self._pv, self._dist,
+                dt / n_sub, n_sub, self._Wm, self._Wc, self._scale, qd, rd, self._meas,
+                S.ATT.start, S.ATT.stop, self._ang_z, y[self._meas], self.config.p_floor,
+                *self._k)
+            if not ok:
+                raise FloatingPointError
         except (FloatingPointError, np.linalg.LinAlgError):
-            f.x, f.P = saved
             raise ObserverInputError(f"{self.name}: filter diverged (sigma points); state "
                                      "left unchanged, call reset()") from None
-        return self._estimate(x, y, prior)
+        f.x, f.P = x, P
+        return Estimate(x=x.copy(), P=P.copy(), innovation=innov, disturbance=None)
 
 
 class FilterpyReferenceUKF(FilterpyEKF):

@@ -1,6 +1,8 @@
 """The vectorised UKF against filterpy's UnscentedKalmanFilter run on the same model
 (FilterpyReferenceUKF): equal to float rounding on seeded runs, angle wrap included."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -42,6 +44,20 @@ def test_matches_filterpy_on_a_seeded_run(mask):
         n += 1
     assert n > 100
     assert np.abs(fast.x - ref.x).max() < 1e-9 and not np.allclose(fast.x, xh)
+
+
+def test_matches_filterpy_with_the_covariance_floor_active():
+    cfg = dataclasses.replace(FilterpyUKF(vehicle=P).config, p_floor=1e-3)
+    fast = FilterpyUKF(config=cfg, vehicle=P)
+    ref = FilterpyReferenceUKF(config=cfg, vehicle=P)
+    fast.reset(X0)
+    ref.reset(X0)
+    floored = 0
+    for _, dtk, x, u in simulate(P, X0, 1.0, jitter=0.3, seed=4):
+        ea, eb = fast.step(x, u, dtk), ref.step(x, u, dtk)
+        _assert_same(ea, eb)
+        floored += np.isclose(np.diag(eb.P), 1e-3, rtol=1e-12, atol=0).sum()
+    assert floored > 0                           # the floor did bind on some steps
 
 
 def test_matches_filterpy_across_the_yaw_wrap():
