@@ -34,9 +34,20 @@ STABILIZE, ALT_HOLD, GUIDED, LOITER, RTL, LAND, GUIDED_NOGPS = 0, 2, 4, 5, 6, 9,
 MODE_NAMES = {STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", GUIDED: "GUIDED", LOITER: "LOITER",
               RTL: "RTL", LAND: "LAND", GUIDED_NOGPS: "GUIDED_NOGPS"}
 ARMABLE = {STABILIZE, ALT_HOLD, GUIDED, LOITER, GUIDED_NOGPS}
-FORCE_CODE = 21196  # ArduPilot's magic param2 of MAV_CMD_COMPONENT_ARM_DISARM
-#: ArduCopter's LAND_DETECTOR_TRIGGER_SEC: on the ground this long -> land_complete
+#: param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces (libraries/GCS_MAVLink/GCS.h, ArduPilot
+#: 4.x): magic_force_arm_disarm_value 21196 forces an arm or a disarm (the only value MAVLink
+#: defines); magic_force_arm_value 2989 still forces an arm, kept for backwards compatibility,
+#: but not a disarm (GCS_MAVLINK::handle_command_component_arm_disarm)
+FORCE_CODE = 21196
+FORCE_ARM_CODE = 2989
+#: ArduCopter's LAND_DETECTOR_TRIGGER_SEC: the landed criteria met this long -> land_complete
 LAND_DETECT_US = 1_000_000
+#: land_detector.cpp update_land_detector: the 1 Hz low-passed earth-frame acceleration (gravity
+#: removed, land_accel_ef_filter, LAND_DETECTOR_ACCEL_LPF_CUTOFF) at most LAND_DETECTOR_ACCEL_MAX,
+#: and the vertical speed under LAND_DETECTOR_VEL_Z_MAX
+LAND_ACCEL_LPF_HZ = 1.0
+LAND_ACCEL_MAX = 1.0        # m/s^2
+LAND_VEL_Z_MAX = 1.0        # m/s
 
 _TM = mavlink
 RATE_BITS = (_TM.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
@@ -64,8 +75,10 @@ class Autopilot:
         self.last_setpoint_us = None  # sim time of the last accepted GUIDED setpoint
         self.angle_timed_out = False
         self.vel_timed_out = False
-        self.land_since_us = None     # sim time the vehicle touched down (land detector)
+        self.land_since_us = None     # sim time the landed criteria were first met (land detector)
         self.land_complete = True     # ArduCopter's ap.land_complete: true while disarmed
+        self._acc_lpf = np.zeros(3)   # land_accel_ef_filter: low-passed world acceleration, m/s^2
+        self._acc_lpf_us = None       # sim time of its last sample
         self.idle_since_us = None
         self.rtl_stage = None
         self.rc = {}                  # RC_CHANNELS_OVERRIDE channel -> PWM
@@ -114,28 +127,59 @@ class Autopilot:
     def landed(self) -> bool:
         return self.plant.on_ground
 
+    def _filter_accel(self, t_us: int) -> None:
+        """land_detector.cpp update_land_and_crash_detectors: land_accel_ef_filter, a first-order
+        low pass (LowPassFilterVector3f, LAND_DETECTOR_ACCEL_LPF_CUTOFF 1 Hz) of the earth-frame
+        acceleration with gravity removed, here sampled at every autopilot update."""
+        acc = self.plant.cst[K.S_ACC:K.S_ACC + 3]
+        if self._acc_lpf_us is None:
+            self._acc_lpf[:] = acc
+        else:
+            dt = (t_us - self._acc_lpf_us) * 1e-6
+            if dt > 0:
+                alpha = dt / (dt + 1.0 / (2.0 * math.pi * LAND_ACCEL_LPF_HZ))
+                self._acc_lpf += alpha * (acc - self._acc_lpf)
+        self._acc_lpf_us = t_us
+
+    def motors_at_lower_limit(self) -> bool:
+        """motors->limit.throttle_lower && is_throttle_mix_min: the throttle output at its floor
+        (the kernel's ground idle, or the thrust clamped at zero). The throttle-mix condition
+        has no separate state here: the kernel idles the motors on the ground whenever nothing
+        asks to climb."""
+        return self.plant.cst[K.S_OUT_THR] <= 0.0
+
     def _update_land_detector(self, t_us: int) -> None:
-        """ArduCopter's land detector (land_detector.cpp): land_complete is true while disarmed,
-        cleared at take-off (lift-off here; NAV_TAKEOFF clears it at once), and set again after
-        LAND_DETECTOR_TRIGGER_SEC (1 s) on the ground with the motors at their lower limit (no
-        upward demand: the kernel holds them at ground idle)."""
+        """ArduCopter's Copter::update_land_detector (ArduCopter/land_detector.cpp):
+
+        - disarmed: land_complete;
+        - land_complete: cleared once the throttle output exceeds get_non_takeoff_throttle()
+          (MOT_THST_HOVER / 2, Attitude.cpp), on the ground or not (NAV_TAKEOFF also clears it);
+        - otherwise set after LAND_DETECTOR_TRIGGER_SEC (1 s) with the motors at their lower
+          limit, the low-passed acceleration <= 1 m/s^2 and |vertical speed| < 1 m/s, the count
+          starting again whenever one fails (no rangefinder here).
+
+        Touching the ground is not itself a criterion: a vehicle that GUIDED setpoints hold on
+        the ground with thrust above the lower limit is not landed, however long it sits."""
+        self._filter_accel(t_us)
         if not self.armed:
             self.land_complete = True
             self.land_since_us = None
             return
-        if not self.landed():
-            self.land_complete = False
-            self.land_since_us = None
-            return
         if self.land_complete:
+            if self.plant.cst[K.S_OUT_THR] > max(0.0, self.params["MOT_THST_HOVER"] / 2.0):
+                self.land_complete = False
+                self.land_since_us = None
             return
-        if self.mode == GUIDED and self.submode == "takeoff" and self.plant.cst[K.S_OUT_THR] > 0.0:
-            self.land_since_us = None           # spooling up for a take-off: not landing
-            return
-        if self.land_since_us is None:
+        still = (self.motors_at_lower_limit()
+                 and float(np.linalg.norm(self._acc_lpf)) <= LAND_ACCEL_MAX
+                 and abs(float(self.plant.x[5])) < LAND_VEL_Z_MAX)
+        if not still:
+            self.land_since_us = None
+        elif self.land_since_us is None:
             self.land_since_us = t_us
         elif t_us - self.land_since_us >= LAND_DETECT_US:
             self.land_complete = True
+            self.land_since_us = None
 
     def text(self, s: str) -> None:
         self.status_texts.append(s)
@@ -458,16 +502,7 @@ class Autopilot:
             # mode_land.cpp: disarm once the land detector says landed (1 s after touch-down)
             if self.land_complete:
                 self.disarm("landed")
-        # auto-disarm when landed and idle for DISARM_DELAY s
-        if self.armed:
-            idle = self.landed() and self.plant.cst[K.S_OUT_THR] <= 0.0
-            if idle and self.submode == "takeoff" and self.mode == GUIDED:
-                idle = False
-            if not idle:
-                self.idle_since_us = t_us
-            elif self.params["DISARM_DELAY"] > 0 and \
-                    t_us - (self.idle_since_us or t_us) > self.params["DISARM_DELAY"] * 1e6:
-                self.disarm("auto-disarm")
+        self._auto_disarm_check(t_us)
         # GCS failsafe
         fs = int(self.params["FS_GCS_ENABLE"])
         if fs and self.armed and self.last_gcs_hb_us is not None and not self.failsafe and \
@@ -478,6 +513,30 @@ class Autopilot:
         if self.failsafe and self.last_gcs_hb_us is not None and \
                 t_us - self.last_gcs_hb_us < self.params["FS_GCS_TIMEOUT"] * 1e6:
             self.failsafe = False
+
+    def pilot_throttle_zero(self) -> bool:
+        """ap.throttle_zero: the pilot's throttle (RC channel 3, 1000-2000 us as in
+        :meth:`_manual_targets`; no RC: low) at zero."""
+        return self.rc.get(3, 1000) <= 1000
+
+    def _auto_disarm_check(self, t_us: int) -> None:
+        """ArduCopter/motors.cpp Copter::auto_disarm_check: disarm after DISARM_DELAY s with
+        ap.land_complete and the pilot's throttle at zero (ap.throttle_zero; THR_BEHAVE's
+        sprung-stick option does not exist here); the timer restarts whenever either fails,
+        and while disarmed or with DISARM_DELAY 0. It needs land_complete, not the vehicle
+        merely sitting on the ground: 1 s after a touch-down the land detector trips, and the
+        delay counts from then."""
+        delay_us = int(min(max(self.params["DISARM_DELAY"], 0), 127)) * 1_000_000
+        if not self.armed or delay_us == 0:
+            self.idle_since_us = t_us
+            return
+        if not (self.land_complete and self.pilot_throttle_zero()):
+            self.idle_since_us = t_us
+        if self.idle_since_us is None:
+            self.idle_since_us = t_us
+        if t_us - self.idle_since_us >= delay_us:
+            self.disarm("auto-disarm")
+            self.idle_since_us = t_us
 
     def _rtl_update(self):
         t = self._tgt()

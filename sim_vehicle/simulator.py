@@ -362,11 +362,15 @@ class Simulator:
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
             if not all(math.isfinite(v) for v in p[:2]):
                 return AP.DENIED
-            # GCS_MAVLINK::handle_command_component_arm_disarm: param1 exactly 1 arms, exactly
-            # 0 disarms, anything else is UNSUPPORTED
+            # GCS_MAVLINK::handle_command_component_arm_disarm (GCS_Common.cpp): param1 exactly
+            # 1 arms, exactly 0 disarms, anything else is UNSUPPORTED; param2 21196
+            # (magic_force_arm_disarm_value) forces either, 2989 (magic_force_arm_value) forces
+            # an arm only (GCS.h), so a forced disarm needs 21196
             if p[0] not in (0.0, 1.0):
                 return AP.UNSUPPORTED
-            return self.ap.arm(p[0] == 1.0, p[1] == AP.FORCE_CODE, t_us)
+            arm = p[0] == 1.0
+            force = p[1] == AP.FORCE_CODE or (arm and p[1] == AP.FORCE_ARM_CODE)
+            return self.ap.arm(arm, force, t_us)
         if cmd == C.MAV_CMD_DO_SET_MODE:
             if not (math.isfinite(p[0]) and math.isfinite(p[1])):
                 return AP.DENIED
@@ -404,9 +408,12 @@ class Simulator:
         return AP.UNSUPPORTED
 
     def request_message(self, msgid: int, link, t_us: int) -> int:
+        """GCS_MAVLINK::handle_command_request_message (GCS_Common.cpp): an id that maps to no
+        ap_message (mavlink_id_to_ap_message_id gives MSG_LAST) is FAILED, not UNSUPPORTED (the
+        command itself is supported); here every id this vehicle cannot send is such an id."""
         name = MSG_NAME.get(msgid)
         if name is None or (name not in STREAMABLE and name not in ONE_SHOT):
-            return AP.UNSUPPORTED
+            return AP.FAILED
         self._after_ack.append(self.telem.build(name, t_us))
         return AP.ACCEPTED
 

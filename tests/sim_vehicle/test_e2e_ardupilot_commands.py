@@ -8,8 +8,10 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+import re
+
 from sv_flight import param, takeoff
-from sv_helpers import GUIDED, command, set_mode, wait_msg
+from sv_helpers import GUIDED, command, level_quat, send_att, set_interval, set_mode, wait_msg
 
 pytestmark = pytest.mark.e2e
 
@@ -32,6 +34,36 @@ def armed(hb) -> bool:
 
 def wait_disarmed(conn, timeout):
     return wait_msg(conn, "HEARTBEAT", timeout, cond=lambda m: not armed(m))
+
+
+def wait_text(conn, needle, timeout=10.0):
+    return wait_msg(conn, "STATUSTEXT", timeout, cond=lambda m: needle in m.text)
+
+
+def stream_thrust(conn, thrust, until, timeout, period_s=0.05):
+    """Send a level SET_ATTITUDE_TARGET with ``thrust`` every ``period_s`` wall s (GUID_TIMEOUT
+    must not end it) and read until ``until(msg)``; returns that message."""
+    t_end = time.monotonic() + timeout
+    next_send = 0.0
+    while time.monotonic() < t_end:
+        now = time.monotonic()
+        if now >= next_send:
+            send_att(conn, 0, level_quat(), thrust)
+            next_send = now + period_s
+        m = conn.recv_match(blocking=True, timeout=period_s)
+        if m is not None and until(m):
+            return m
+    raise AssertionError(f"condition not met within {timeout} s of streaming thrust {thrust:.3f}")
+
+
+def sim_time_of(sim, needle, timeout=10.0) -> float:
+    """Simulated time (s) sim-vehicle printed with the status line containing ``needle``."""
+    line = sim.read_line_with(needle, timeout)
+    return float(re.search(r"t=([0-9.]+)s", line).group(1))
+
+
+def is_lp(m):
+    return m.get_type() == "LOCAL_POSITION_NED"
 
 
 def test_unforced_disarm_in_flight_is_refused_and_forced_disarms(udp_sim):
@@ -173,3 +205,96 @@ def test_each_distinct_refusal_reason_is_printed_once_and_all_are_counted(udp_si
                    "PARAM_REQUEST_READ of unknown 'NO_SUCH_PARAM'", "PARAM_SET refused"):
         assert out.count(needle) == 1, (needle, out)
     assert "bad_setpoint=6" in out and "bad_param=4" in out
+
+
+def test_guided_thrust_above_the_lower_limit_on_the_ground_is_not_landed_and_land_disarms(udp_sim):
+    """land_detector.cpp update_land_detector: land_complete needs the motors at their lower
+    limit. GUIDED thrust of 0.8 hover puts the vehicle down and keeps the motors turning: not
+    landed however long it sits (no unforced disarm, no auto-disarm); LAND idles them and
+    ends disarmed by itself."""
+    sim, conn = udp_sim("--speedup", "4", lockstep=False)
+    assert param(conn, "GUID_OPTIONS", 8) == 8             # thrust is thrust
+    assert param(conn, "DISARM_DELAY", 2) == 2
+    hover = param(conn, "MOT_THST_HOVER")
+    takeoff(conn, 2.0)
+    thrust = 0.8 * hover
+    lp = stream_thrust(conn, thrust, lambda m: is_lp(m) and m.z > -0.02 and abs(m.vz) < 0.01, 60)
+    t0 = lp.time_boot_ms
+    # on the ground for the land detector's 1 s + DISARM_DELAY 2 s + 2 s
+    stream_thrust(conn, thrust, lambda m: is_lp(m) and m.time_boot_ms - t0 > 5000, 60)
+    hb = stream_thrust(conn, thrust, lambda m: m.get_type() == "HEARTBEAT", 10)
+    assert armed(hb)
+    assert command(conn, ARM, 0) == FAILED                 # flying, as far as it knows
+    lp = stream_thrust(conn, thrust, is_lp, 10)
+    assert lp.z > -0.02                                    # still on the ground
+    hb = stream_thrust(conn, thrust, lambda m: m.get_type() == "HEARTBEAT", 10)
+    assert armed(hb)
+    assert command(conn, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, LAND) == ACCEPTED
+    wait_text(conn, "Disarming motors (landed)", 20)
+    wait_disarmed(conn, 10)
+    out, _ = sim.stop()
+    assert "Disarm: not landed" in out and "auto-disarm" not in out
+
+
+def test_disarm_delay_runs_on_land_complete_even_with_the_motors_turning(udp_sim):
+    """motors.cpp auto_disarm_check: DISARM_DELAY s of land_complete with the pilot's throttle
+    at zero disarm, whatever the motors do: GUIDED thrust of 0.4 hover (under MOT_THST_HOVER / 2,
+    which would clear land_complete) on the ground disarms 2 s after arming."""
+    sim, conn = udp_sim("--speedup", "4", lockstep=False)
+    assert param(conn, "GUID_OPTIONS", 8) == 8
+    assert param(conn, "DISARM_DELAY", 2) == 2
+    hover = param(conn, "MOT_THST_HOVER")
+    pwm_min, pwm_max = param(conn, "MOT_PWM_MIN"), param(conn, "MOT_PWM_MAX")
+    pwm_idle = pwm_min + param(conn, "MOT_SPIN_ARM") * (pwm_max - pwm_min)
+    assert set_interval(conn, "SERVO_OUTPUT_RAW", 20) == ACCEPTED
+    assert set_mode(conn, GUIDED) == ACCEPTED
+    assert command(conn, ARM, 1) == ACCEPTED
+    t_arm = sim_time_of(sim, "Arming motors")
+    turning = []
+
+    def until(m):
+        if m.get_type() == "SERVO_OUTPUT_RAW" and m.servo1_raw > pwm_idle + 50:
+            turning.append(m.time_usec * 1e-6)             # above ground idle
+        return m.get_type() == "STATUSTEXT" and "Disarming motors (auto-disarm)" in m.text
+
+    stream_thrust(conn, 0.4 * hover, until, 30)
+    t_off = sim_time_of(sim, "Disarming motors (auto-disarm)")
+    assert t_off - t_arm == pytest.approx(2.0, abs=0.15)   # the autopilot's 10 Hz tick
+    assert turning and turning[-1] <= t_off and turning[-1] - turning[0] > 1.0
+    wait_disarmed(conn, 10)
+
+
+def test_force_arm_is_2989_or_21196_and_a_forced_disarm_needs_21196(udp_sim):
+    """GCS.h / GCS_Common.cpp handle_command_component_arm_disarm (ArduPilot 4.x): param2
+    magic_force_arm_value 2989 or magic_force_arm_disarm_value 21196 arm past the checks (here
+    LAND, which does not allow arming); only 21196 forces a disarm."""
+    sim, conn = udp_sim("--speedup", "4", lockstep=False)
+    assert command(conn, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, LAND) == ACCEPTED
+    assert command(conn, ARM, 1) == FAILED                 # Arm: Mode not armable
+    assert command(conn, ARM, 1, 1234) == FAILED           # not a magic value
+    for code in (2989, 21196):
+        assert command(conn, ARM, 1, code) == ACCEPTED, code
+        wait_text(conn, "Arming motors")
+        wait_text(conn, "Disarming motors (landed)")       # LAND on the ground: land_complete
+    takeoff(conn, 3.0)
+    assert command(conn, ARM, 0, 2989) == FAILED           # 2989 does not force a disarm
+    lp = wait_msg(conn, "LOCAL_POSITION_NED", 10)
+    assert lp.z < -2.5 and armed(fresh_hb(conn))
+    assert command(conn, ARM, 0, 21196) == ACCEPTED
+    assert not armed(fresh_hb(conn))
+    out, _ = sim.stop()
+    assert out.count("Arming motors") == 3 and out.count("Disarm: not landed") == 1
+
+
+def test_request_message_for_an_id_it_cannot_send_is_failed_as_ardupilot(udp_sim):
+    """GCS_Common.cpp handle_command_request_message: an id mapping to no ap_message is
+    MAV_RESULT_FAILED (the command is supported; UNSUPPORTED is for unknown commands)."""
+    sim, conn = udp_sim("--speedup", "4", lockstep=False)
+    req = mavlink.MAV_CMD_REQUEST_MESSAGE
+    for msgid in (12345, mavlink.MAVLINK_MSG_ID_WIND_COV, 2 ** 24 - 1, 0x7FFFFFFF):
+        assert command(conn, req, msgid) == FAILED, msgid
+    assert command(conn, req, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == ACCEPTED
+    wait_msg(conn, "AUTOPILOT_VERSION", 10)
+    assert command(conn, 31337) == UNSUPPORTED
+    out, _ = sim.stop()
+    assert "command 512 unsupported" not in out

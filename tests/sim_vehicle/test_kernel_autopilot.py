@@ -304,3 +304,131 @@ def test_land_complete_needs_a_second_on_the_ground():
         sim.ap.update(t)
     assert t - touch >= AP.LAND_DETECT_US                    # LAND disarmed at land_complete
     assert sim.ap.land_complete
+
+
+def _fly(sim, seconds, every_s=0.5, setpoint=None, log=None):
+    """Run ``seconds`` of simulated time in 10 ms steps (the autopilot updated at each), calling
+    ``setpoint(sim, t_us)`` every ``every_s`` s and ``log(sim, t_us)`` every step."""
+    t = sim.plant.t_us
+    end = t + int(seconds * 1e6)
+    next_sp = t
+    while t < end:
+        if setpoint is not None and t >= next_sp:
+            setpoint(sim, t)
+            next_sp = t + int(every_s * 1e6)
+        t += 10_000
+        sim.plant.advance_to(t)
+        sim.ap.update(t)
+        if log is not None:
+            log(sim, t)
+
+
+def _thrust_setpoint(thrust):
+    def sp(sim, t):
+        sim.ap.set_attitude_target(att_msg(thrust=thrust), t)
+    return sp
+
+
+def test_guided_thrust_above_the_lower_limit_on_the_ground_is_never_land_complete():
+    """land_detector.cpp: the landed criteria need the motors at their lower limit; touching
+    the ground at any thrust tripped ours after 1 s (and made an unforced disarm legal)."""
+    sim = airborne(make_sim(), alt=2.0, settle_s=5.0)
+    sim.params.set("GUID_OPTIONS", 8)
+    hover = sim.params["MOT_THST_HOVER"]
+    seen = {"touch": None, "lc": False}
+
+    def log(s, t):
+        if s.plant.on_ground and seen["touch"] is None:
+            seen["touch"] = t
+        seen["lc"] |= s.ap.land_complete
+
+    # below hover: it comes down and sits on the ground with the motors at 0.8 hover
+    _fly(sim, 6.0 + sim.params["DISARM_DELAY"], setpoint=_thrust_setpoint(0.8 * hover), log=log)
+    assert seen["touch"] is not None
+    assert sim.plant.t_us - seen["touch"] > 2e6 + sim.params["DISARM_DELAY"] * 1e6
+    assert sim.plant.on_ground and sim.ap.armed                   # no auto-disarm either
+    assert sim.plant.cst[K.S_OUT_THR] == pytest.approx(0.8 * hover)
+    assert not seen["lc"]
+    assert sim.ap.arm(False, False, sim.plant.t_us) == AP.FAILED  # flying, as far as it knows
+    # LAND brings the throttle to its lower limit on the ground: land_complete, then disarmed
+    sim.ap.set_mode(AP.LAND, sim.plant.t_us)
+    _fly(sim, 3.0)
+    assert not sim.ap.armed and "Disarming motors (landed)" in sim.ap.status_texts
+    assert sim.ap.land_complete
+
+
+def test_land_complete_is_cleared_by_throttle_above_half_hover_on_the_ground():
+    """land_detector.cpp: once land_complete, only a throttle output above
+    get_non_takeoff_throttle() (MOT_THST_HOVER / 2) clears it."""
+    for frac, want in ((0.4, True), (0.6, False)):
+        sim = make_sim()
+        sim.params.set("GUID_OPTIONS", 8)
+        sim.params.set("DISARM_DELAY", 0)
+        hover = sim.params["MOT_THST_HOVER"]
+        sim.ap.set_mode(AP.GUIDED, 0)
+        assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+        _fly(sim, 3.0, setpoint=_thrust_setpoint(frac * hover))
+        assert sim.plant.on_ground and sim.ap.armed
+        assert sim.ap.land_complete is want, frac
+
+
+def test_disarm_delay_counts_from_land_complete_not_touch_down():
+    """motors.cpp auto_disarm_check: the DISARM_DELAY timer runs while ap.land_complete (and
+    the pilot's throttle is zero); the land detector trips 1 s after the touch-down."""
+    sim = airborne(make_sim(), alt=2.0, settle_s=5.0)
+    sim.params.set("DISARM_DELAY", 3)
+    seen = {"touch": None, "lc": None, "off": None}
+
+    def log(s, t):
+        if s.plant.on_ground and seen["touch"] is None:
+            seen["touch"] = t
+        if s.ap.land_complete and seen["lc"] is None:
+            seen["lc"] = t
+        if not s.ap.armed and seen["off"] is None:
+            seen["off"] = t
+
+    # GUIDED: a position target 0.5 m below the ground puts it down; motors idle there
+    below = mavlink.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000, 0, 0, 0.5, 0, 0, 0, 0, 0, 0, 0, 0)
+    sim.ap.set_position_target_local_ned(below, sim.plant.t_us)
+    _fly(sim, 12.0, log=log)
+    assert None not in seen.values(), seen
+    assert seen["lc"] - seen["touch"] >= AP.LAND_DETECT_US
+    assert seen["off"] - seen["lc"] == pytest.approx(3e6, abs=20_000)
+    assert "Disarming motors (auto-disarm)" in sim.ap.status_texts
+
+
+def test_auto_disarm_with_land_complete_even_with_the_motors_turning():
+    """motors.cpp auto_disarm_check asks land_complete and a zero pilot throttle, not idle
+    motors: GUIDED thrust below MOT_THST_HOVER / 2 on the ground keeps land_complete (it never
+    lifts off) and disarms after DISARM_DELAY; above it, land_complete clears and it stays armed."""
+    for frac, disarms in ((0.4, True), (0.8, False)):
+        sim = make_sim()
+        sim.params.set("GUID_OPTIONS", 8)
+        sim.params.set("DISARM_DELAY", 2)
+        hover = sim.params["MOT_THST_HOVER"]
+        sim.ap.set_mode(AP.GUIDED, 0)
+        assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+        off = []
+        _fly(sim, 4.0, setpoint=_thrust_setpoint(frac * hover),
+             log=lambda s, t: off.append(t) if not s.ap.armed and not off else None)
+        assert sim.plant.on_ground
+        if disarms:
+            assert off and off[0] == pytest.approx(2e6, abs=20_000), off
+        else:
+            assert not off and sim.ap.armed
+
+
+def test_pilot_throttle_above_zero_holds_off_auto_disarm():
+    """ap.throttle_zero false (ALT_HOLD, stick centred) -> the DISARM_DELAY timer restarts."""
+    for ch3, disarms in ((1000, True), (1500, False)):
+        sim = make_sim()
+        sim.params.set("DISARM_DELAY", 2)
+        sim.ap.set_mode(AP.ALT_HOLD, 0)
+        sim.ap.set_rc_override({3: 1000}, 0)
+        _fly(sim, 0.5)
+        assert sim.ap.arm(True, False, sim.plant.t_us) == AP.ACCEPTED
+        sim.ap.set_rc_override({3: ch3}, sim.plant.t_us)
+        _fly(sim, 3.0)
+        assert sim.plant.on_ground and sim.ap.land_complete
+        assert sim.ap.armed is not disarms, ch3
