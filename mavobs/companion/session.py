@@ -1005,9 +1005,13 @@ class Session:
     def _land(self) -> None:
         self.phase_name = "land"
         link = self.link
+        land_acked = False
         try:
             self._watch = "land"
-            if (not rq.set_mode(link, "LAND", on_other=self.dispatch)
+            # an accepted DO_SET_MODE means ArduCopter is in LAND already (set_mode is done
+            # before the ACK); the HEARTBEAT that shows it can come up to a second later
+            land_acked = rq.set_mode(link, "LAND", on_other=self.dispatch)
+            if (not land_acked
                     and rq.command_long(link, mavlink2.MAV_CMD_NAV_LAND, on_other=self.dispatch)
                     != mavlink2.MAV_RESULT_ACCEPTED):
                 self.event("LAND refused or unanswered (mode and MAV_CMD_NAV_LAND): waiting to see "
@@ -1052,7 +1056,8 @@ class Session:
             self.taken_over = str(exc)
             self.flight_fault(str(exc))
         except KeyboardInterrupt:
-            self.event("interrupted again: leaving the vehicle in LAND mode" if self.ap_mode == "LAND"
+            in_land = self.ap_mode == "LAND" or (land_acked and self.ap_mode in OUR_MODES)
+            self.event("interrupted again: leaving the vehicle in LAND mode" if in_land
                        else f"interrupted again before LAND took effect: the vehicle is left in "
                        f"{self.ap_mode} (its GUID_TIMEOUT levels it when our setpoints stop)")
         finally:
