@@ -11,11 +11,11 @@ core at 250 Hz.
 
 Measured beside them in the same run, so that the machine's own share of the tail shows:
 
-- ``echo`` rows, before the first observer and after the last: the same stand-in, link and
-  pymavlink parsing/packing, but the companion answers each ATTITUDE with a constant
-  SET_ATTITUDE_TARGET (no builder, observer or controller). ``p99/echo`` is an observer's p99
-  over the mean of the two echo p99s: near 1 means the tail is the machine (scheduling,
-  preemption by other processes), not the companion's work.
+- an ``echo`` row just before each observer: the same stand-in, link and pymavlink
+  parsing/packing, but the companion answers each ATTITUDE with a constant SET_ATTITUDE_TARGET
+  (no builder, observer or controller). ``p99/echo`` is the observer's p99 over that echo's
+  p99, measured seconds apart (the machine's load drifts over a run): near 1 means the tail is
+  the machine (scheduling, preemption by other processes), not the companion's work.
 - ``compute p99``: ATTITUDE in -> setpoint out inside the companion; ``late p99``: how late the
   stand-in's own sends were against their schedule (the sim side's preemption);
   ``gc``: the companion's garbage collections during the measured window (count, longest).
@@ -47,7 +47,8 @@ def add_arguments(p) -> None:
     p.add_argument("--vehicle", default="ekbf_smc")
     p.add_argument("--realtime", action="store_true",
                    help="run the companion and the stand-in under SCHED_FIFO (needs CAP_SYS_NICE)")
-    p.add_argument("--no-echo", action="store_true", help="skip the echo baseline rows")
+    p.add_argument("--no-echo", action="store_true",
+                   help="skip the echo baseline measured before each observer")
     p.add_argument("--json", action="store_true", help="rows {name, p50_ms, p99_ms, cpu_percent}")
 
 
@@ -263,15 +264,14 @@ def run(args) -> int:
             raise UserError(f"--realtime: cannot use SCHED_FIFO here ({exc}); run without it "
                             "or give the process CAP_SYS_NICE") from None
     rows = []
-    if echo:
-        rows.append(measure_echo(args.rate, args.seconds, rt))
-    rows += [measure(n, args.controller, args.vehicle, args.rate, args.seconds, rt)
-             for n in names]
-    if echo:
-        rows.append(measure_echo(args.rate, args.seconds, rt))
-        base = np.nanmean([rows[0]["p99_ms"], rows[-1]["p99_ms"]])
-        for r in rows:
-            r["p99_over_echo"] = r["p99_ms"] / base if base > 0 else math.nan
+    for n in names:
+        if echo:
+            base = measure_echo(args.rate, args.seconds, rt)
+            rows.append(base)
+        r = measure(n, args.controller, args.vehicle, args.rate, args.seconds, rt)
+        if echo:
+            r["p99_over_echo"] = r["p99_ms"] / base["p99_ms"] if base["p99_ms"] > 0 else math.nan
+        rows.append(r)
     if args.json:
         print(json.dumps([{k: r[k] for k in ("name", "p50_ms", "p99_ms", "cpu_percent")} for r in rows]))
         return 0
@@ -285,6 +285,10 @@ def run(args) -> int:
         print(f"{r['name']:<10} {r['p50_ms']:7.3f} {r['p99_ms']:7.3f} {ratio} {r['cpu_percent']:6.1f} "
               f"{r['answered']:>5}/{r['frames']:<4} {r['compute_p99_ms']:11.3f} {r['late_p99_ms']:8.3f} "
               f"{r['gc_count']:>5}/{r['gc_max_ms']:<6.2f}")
+    obs = [r for r in rows if r["name"] != "echo"]
+    n_lat = sum(r["p99_ms"] < 1.0 for r in obs)
+    n_cpu = sum(r["cpu_percent"] < 25.0 for r in obs)
+    print(f"goal p99 < 1 ms: met by {n_lat}/{len(obs)}; CPU < 25 %: met by {n_cpu}/{len(obs)}")
     print("compute = ATTITUDE in -> setpoint out inside the companion (builder, observer, controller, "
           "packing); p50/p99 include both processes' UDP and scheduling; late = the stand-in's sends "
           "behind schedule; echo = same link answering with a constant setpoint (the machine's floor)")

@@ -17,12 +17,12 @@ def _finite_positive(r):
     return all(math.isfinite(r[k]) and r[k] > 0 for k in ("p50_ms", "p99_ms", "cpu_percent"))
 
 
-def test_bench_link_json_rows_with_echo_baseline_around(capsys):
-    rc = main(["bench", "link", "--seconds", "0.5", "--observers", "hgo", "--json"])
+def test_bench_link_json_rows_with_an_echo_baseline_before_each(capsys):
+    rc = main(["bench", "link", "--seconds", "0.5", "--observers", "hgo,smo", "--json"])
     cap = capsys.readouterr()
     assert rc == 0, cap.err                      # (a failed run prints no JSON: say why)
     rows = json.loads(cap.out)
-    assert [r["name"] for r in rows] == ["echo", "hgo", "echo"]
+    assert [r["name"] for r in rows] == ["echo", "hgo", "echo", "smo"]
     for r in rows:
         assert set(r) == KEYS
         assert _finite_positive(r), r
@@ -35,6 +35,7 @@ def test_bench_link_no_echo_text_table(capsys):
     lines = [ln.split() for ln in cap.out.splitlines()]
     body = [ln for ln in lines if ln and ln[0] in ("ukf", "echo")]
     assert [ln[0] for ln in body] == ["ukf"]
+    assert "goal p99 < 1 ms: met by" in cap.out
     answered, frames = next(tok for tok in body[0] if "/" in tok).split("/")
     assert 0 < int(answered) <= int(frames) <= 126      # 0.5 s at 250 Hz (+1 at the edge)
 
