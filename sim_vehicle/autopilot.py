@@ -27,6 +27,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavobs.mavlink import frames
+from mavobs.model import state as S
 from sim_vehicle import kernel as K
 from sim_vehicle.params import GUID_OPTIONS_THRUST_AS_THRUST
 
@@ -48,6 +49,12 @@ LAND_DETECT_US = 1_000_000
 LAND_ACCEL_LPF_HZ = 1.0
 LAND_ACCEL_MAX = 1.0        # m/s^2
 LAND_VEL_Z_MAX = 1.0        # m/s
+#: RC_Channel: ArduCopter gives the throttle channel a default dead zone of 30 us above RC3_MIN
+#: (here 1000 us); get_control_in() is 0 up to there (AP_Arming_Copter::arm_checks "too high")
+THR_DZ_US = 30
+#: _AutoTakeoff::run: the takeoff is complete near the altitude (here: within 10 % of the climb)
+#: and climbing at under half WPNAV_SPEED_UP
+TAKEOFF_DONE_FRAC = 0.9
 
 _TM = mavlink
 RATE_BITS = (_TM.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
@@ -72,6 +79,8 @@ class Autopilot:
         self.mode = STABILIZE
         self.armed = False
         self.submode = "pos"          # GUIDED: pos | vel | angle | takeoff
+        self.takeoff_complete = False  # ModeGuided::takeoff_complete (submode takeoff)
+        self._takeoff_from_m = 0.0    # altitude (NWU z) the GUIDED takeoff started from
         self.last_setpoint_us = None  # sim time of the last accepted GUIDED setpoint
         self.angle_timed_out = False
         self.vel_timed_out = False
@@ -256,9 +265,7 @@ class Autopilot:
             t[K.T_THRUST] = thr
         else:
             t[K.T_DIRECT] = 0.0
-            up, dn = self.params["WPNAV_SPEED_UP"] / 100.0, self.params["WPNAV_SPEED_DN"] / 100.0
-            c = thr - 0.5
-            t[K.T_CLIMB] = 0.0 if abs(c) < 0.05 else (2 * c * (up if c > 0 else dn))
+            t[K.T_CLIMB] = self.pilot_climb_rate()
 
     # --- commands --------------------------------------------------------------------------
     def set_mode(self, mode: int, t_us: int) -> int:
@@ -276,12 +283,11 @@ class Autopilot:
         if arm:
             if self.armed:
                 return ACCEPTED
-            if self.mode not in ARMABLE and not force:
-                self.text(f"Arm: Mode not armable ({self.mode_name})")
-                return FAILED
-            if self.mode == STABILIZE and self.rc.get(3, 1000) > 1100 and not force:
-                self.text("Arm: Throttle too high")
-                return FAILED
+            if not force:
+                why = self.arming_check_failure()
+                if why is not None:
+                    self.text(f"Arm: {why}")
+                    return FAILED
             self.armed = True
             self.idle_since_us = t_us
             # AP_Arming_Copter::arm: home moves to where the vehicle arms (RTL returns there)
@@ -302,23 +308,82 @@ class Autopilot:
         self.disarm("command")
         return ACCEPTED
 
+    def arming_check_failure(self) -> str | None:
+        """The first unforced arming check that fails (its message), or None.
+
+        ArduPilot (AP_Arming::arm, GCS_Common.cpp handle_command_component_arm_disarm): a
+        forced arm (param2 2989 / 21196, do_arming_checks false) skips pre_arm_checks() and
+        arm_checks() and runs only mandatory_checks() (AP_Arming_Copter::mandatory_checks:
+        mandatory_position_checks, alt_checks: AHRS ready, position / altitude estimate),
+        which this vehicle always passes (its estimate is the truth). So a forced arm skips
+        exactly the checks below, and nothing ArduPilot still runs when forced is modelled.
+
+        - pre_arm: gcs_failsafe_check ("GCS failsafe on");
+        - arm_checks, in ArduCopter's order (AP_Arming_Copter.cpp): the mode allows arming
+          ("<mode> mode not armable"), the lean angle (acos(cos roll cos pitch) above
+          ANGLE_MAX: "Leaning"), the throttle unless a GCS arms in GUIDED / GUIDED_NOGPS
+          (allows_GCS_or_SCR_arming_with_throttle_high): a positive pilot climb rate (the
+          throttle above ALT_HOLD's dead band) and, in STABILIZE (manual throttle), any
+          throttle above the channel's dead zone ("Throttle too high")."""
+        if self.failsafe:
+            return "GCS failsafe on"
+        if self.mode not in ARMABLE:
+            return f"{self.mode_name} mode not armable"
+        phi, theta = self.plant.x[S.ATT][0:2]
+        lean = math.acos(min(1.0, math.cos(phi) * math.cos(theta)))
+        if lean > math.radians(self.params["ANGLE_MAX"] / 100.0):
+            return "Leaning"
+        if not self.in_guided():
+            if self.pilot_climb_rate() > 0.0 or \
+                    (self.mode == STABILIZE and self.rc.get(3, 1000) > 1000 + THR_DZ_US):
+                return "Throttle too high"
+        return None
+
+    def pilot_climb_rate(self) -> float:
+        """get_pilot_desired_climb_rate: the climb rate ALT_HOLD makes of RC 3 (m/s; 0 in
+        the dead band around mid-stick, and with no RC)."""
+        thr = min(max((self.rc.get(3, 1000) - 1000) / 1000.0, 0.0), 1.0)
+        c = thr - 0.5
+        if abs(c) < 0.05:
+            return 0.0
+        up, dn = self.params["WPNAV_SPEED_UP"] / 100.0, self.params["WPNAV_SPEED_DN"] / 100.0
+        return 2 * c * (up if c > 0 else dn)
+
     def disarm(self, why: str):
         self.armed = False
         self._tgt()[K.T_MODE] = K.M_OFF
         self.text(f"Disarming motors ({why})")
 
     def takeoff(self, alt_m: float, t_us: int) -> int:
-        if self.mode != GUIDED or not self.armed:
-            return FAILED
-        if not self.landed():
-            return FAILED                      # ArduCopter: "already flying"
-        if not (math.isfinite(alt_m) and 0 < alt_m <= 1000):
+        """MAV_CMD_NAV_TAKEOFF (param7 = altitude above home, m) as ArduCopter's
+        takeoff.cpp Mode::do_user_takeoff answers it: FAILED unless armed, unless
+        ap.land_complete ("can't takeoff again": it does not matter that the vehicle touches
+        the ground, only that the land detector says landed), unless the mode has a user
+        takeoff, and when the altitude is not above the current one ("can't takeoff
+        downwards"). The motor-interlock condition is for helicopters / interlock switches,
+        which this vehicle has not. Of the modes with a user takeoff only GUIDED is modelled
+        (ArduCopter also takes off in LOITER, and in ALT_HOLD with param3 != 0)."""
+        if not math.isfinite(alt_m):
             return DENIED
+        if not self.armed:
+            return FAILED
+        if not self.land_complete:
+            return FAILED                      # "can't takeoff again!"
+        if self.mode != GUIDED:
+            return FAILED                      # has_user_takeoff(): not modelled here
+        x = self.plant.x
+        if alt_m <= x[2] - self.home_nwu[2]:
+            return FAILED                      # "can't takeoff downwards..."
+        if alt_m > 1000:
+            return DENIED                      # this vehicle's bound (ArduPilot has none)
         self.submode = "takeoff"
-        self.land_complete = False             # ArduCopter: set_land_complete(false) at take-off
+        self.takeoff_complete = False
+        self._takeoff_from_m = float(x[2])
+        self.land_complete = False             # _TakeOff / auto_takeoff: leaves the landed state
         self.land_since_us = None
         self._hold_position()
-        self._tgt()[K.T_POS + 2] = self.plant.x[2] + alt_m
+        # ModeGuided::do_user_takeoff_start: the altitude is above home
+        self._tgt()[K.T_POS + 2] = self.home_nwu[2] + alt_m
         self.last_setpoint_us = t_us
         self.text(f"Takeoff to {alt_m:.1f} m")
         return ACCEPTED
@@ -496,6 +561,8 @@ class Autopilot:
                 self._tgt()[K.T_USE_YAW_RATE] = 0.0
         if self.mode in (STABILIZE, ALT_HOLD):
             self._manual_targets()
+        if self.mode == GUIDED and self.submode == "takeoff" and not self.takeoff_complete:
+            self._takeoff_check()
         if self.armed and self.mode == RTL:
             self._rtl_update()
         if self.armed and (self.mode == LAND or (self.mode == RTL and self.rtl_stage == "land")):
@@ -513,6 +580,17 @@ class Autopilot:
         if self.failsafe and self.last_gcs_hb_us is not None and \
                 t_us - self.last_gcs_hb_us < self.params["FS_GCS_TIMEOUT"] * 1e6:
             self.failsafe = False
+
+    def _takeoff_check(self) -> None:
+        """mode_guided.cpp takeoff_run: takeoff_complete once _AutoTakeoff::run says complete
+        (near the altitude and climbing slowly). ArduCopter judges its ramped position target;
+        this vehicle steps the target, so the vehicle's own altitude and climb rate are used."""
+        x = self.plant.x
+        target = self._tgt()[K.T_POS + 2]
+        climb = target - self._takeoff_from_m
+        if x[2] - self._takeoff_from_m >= TAKEOFF_DONE_FRAC * climb and \
+                abs(float(x[5])) < 0.5 * self.params["WPNAV_SPEED_UP"] / 100.0:
+            self.takeoff_complete = True
 
     def pilot_throttle_zero(self) -> bool:
         """ap.throttle_zero: the pilot's throttle (RC channel 3, 1000-2000 us as in
@@ -559,5 +637,33 @@ class Autopilot:
             b |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         return b
 
+    def is_landing(self) -> bool:
+        """Mode::is_landing: ModeLand always, ModeRTL in its LAND stage."""
+        return self.mode == LAND or (self.mode == RTL and self.rtl_stage == "land")
+
+    def is_taking_off(self) -> bool:
+        """ModeGuided::is_taking_off: submode TakeOff and not takeoff_complete."""
+        return self.mode == GUIDED and self.submode == "takeoff" and not self.takeoff_complete
+
     def system_status(self) -> int:
-        return mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        """HEARTBEAT system_status, GCS_MAVLINK_Copter::vehicle_system_status: CRITICAL while a
+        failsafe is on (any_failsafe_triggered; here the GCS failsafe), STANDBY while
+        ap.land_complete (disarmed, or armed and landed), ACTIVE otherwise (initialised
+        from the start, so never BOOT)."""
+        if self.failsafe:
+            return mavlink.MAV_STATE_CRITICAL
+        if self.land_complete:
+            return mavlink.MAV_STATE_STANDBY
+        return mavlink.MAV_STATE_ACTIVE
+
+    def landed_state(self) -> int:
+        """EXTENDED_SYS_STATE landed_state, GCS_MAVLINK_Copter::landed_state: ON_GROUND while
+        ap.land_complete, else LANDING if the mode is landing, TAKEOFF if it is taking off,
+        IN_AIR otherwise."""
+        if self.land_complete:
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self.is_landing():
+            return mavlink.MAV_LANDED_STATE_LANDING
+        if self.is_taking_off():
+            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        return mavlink.MAV_LANDED_STATE_IN_AIR

@@ -349,15 +349,17 @@ class Simulator:
     def _command_and_ack(self, m, p, link, t_us: int) -> None:
         """Run COMMAND_LONG / COMMAND_INT ``m`` with params ``p`` (7), ACK it to its sender."""
         self._after_ack = []
-        res = self.command(int(m.command), p, link, t_us)
+        frame = int(m.frame) if m.get_type() == "COMMAND_INT" else None
+        res = self.command(int(m.command), p, link, t_us, frame)
         self.send(mavlink.MAVLink_command_ack_message(m.command, res, 0, 0,
                                                       m.get_srcSystem(), m.get_srcComponent()), link)
         for msg in self._after_ack:        # replies follow the ACK, as ArduPilot queues them
             self.send(msg, link)
         self._after_ack = []
 
-    def command(self, cmd: int, p, link, t_us: int) -> int:
-        """MAV_CMD_* -> MAV_RESULT; unknown commands are UNSUPPORTED."""
+    def command(self, cmd: int, p, link, t_us: int, frame: int | None = None) -> int:
+        """MAV_CMD_* -> MAV_RESULT; unknown commands are UNSUPPORTED. ``frame``: a
+        COMMAND_INT's frame (None for COMMAND_LONG)."""
         C = CMD
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
             if not all(math.isfinite(v) for v in p[:2]):
@@ -376,6 +378,11 @@ class Simulator:
                 return AP.DENIED
             return self._set_mode_common(int(p[0]), int(p[1]), t_us)
         if cmd == C.MAV_CMD_NAV_TAKEOFF:
+            # GCS_MAVLINK_Copter::handle_MAV_CMD_NAV_TAKEOFF: a COMMAND_INT in another frame
+            # than GLOBAL_RELATIVE_ALT is DENIED (COMMAND_LONG is taken as that frame,
+            # mav_frame_for_command_long); then Mode::do_user_takeoff decides
+            if frame is not None and frame != mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT:
+                return AP.DENIED
             return self.ap.takeoff(float(p[6]), t_us)
         if cmd == C.MAV_CMD_NAV_LAND:
             return self.ap.set_mode(AP.LAND, t_us)
@@ -402,6 +409,10 @@ class Simulator:
                 return AP.DENIED
             return self.request_message(int(p[0]), link, t_us)
         if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            # GCS_Common.cpp handle_command_request_autopilot_capabilities: param1 must be
+            # exactly 1 ("request autopilot capabilities"), anything else FAILED, nothing sent
+            if p[0] != 1.0:
+                return AP.FAILED
             return self.request_message(MSG_ID["AUTOPILOT_VERSION"], link, t_us)
         self.stats["unsupported"] += 1
         self.log_once(f"cmd{cmd}", f"command {cmd} unsupported (COMMAND_ACK UNSUPPORTED)")

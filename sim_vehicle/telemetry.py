@@ -316,8 +316,9 @@ class Telemetry:
         return M.MAVLink_vfr_hud_message(gs, gs, hdg, thr, self.veh.home[2] - d["pos"][2], -d["vel"][2])
 
     def _extended_sys_state(self, t_us):
-        landed = M.MAV_LANDED_STATE_ON_GROUND if self.veh.plant.on_ground else M.MAV_LANDED_STATE_IN_AIR
-        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
+        # GCS_Common.cpp send_extended_sys_state: vtol_state, landed_state() (Copter's, from
+        # ap.land_complete and the mode: see Autopilot.landed_state), not ground contact
+        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, self.veh.ap.landed_state())
 
     def _home_position(self, t_us):
         """Home: where the vehicle last armed (the origin before the first arming), as

@@ -298,3 +298,133 @@ def test_request_message_for_an_id_it_cannot_send_is_failed_as_ardupilot(udp_sim
     assert command(conn, 31337) == UNSUPPORTED
     out, _ = sim.stop()
     assert "command 512 unsupported" not in out
+
+
+# --- NAV_TAKEOFF, HEARTBEAT / EXTENDED_SYS_STATE, AUTOPILOT_CAPABILITIES, arming checks ---------
+
+TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+
+
+def command_int(conn, cmd, frame, *params, timeout=10.0):
+    p = list(params) + [0.0] * (7 - len(params))
+    conn.mav.command_int_send(conn.target_system or 1, 1, frame, cmd, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6])
+    return wait_msg(conn, "COMMAND_ACK", timeout, cond=lambda m: m.command == cmd).result
+
+
+def test_nav_takeoff_needs_land_complete_not_ground_contact(udp_sim):
+    """takeoff.cpp Mode::do_user_takeoff: armed and ap.land_complete ("can't takeoff again"),
+    not "on the ground". GUIDED thrust of 0.6 hover keeps the vehicle on the ground but is
+    above MOT_THST_HOVER / 2, which clears land_complete: FAILED (ours took off). With the
+    thrust at zero the land detector says landed again after 1 s and the takeoff is taken.
+    GCS_MAVLINK_Copter::handle_MAV_CMD_NAV_TAKEOFF: COMMAND_INT in a frame other than
+    GLOBAL_RELATIVE_ALT is DENIED."""
+    sim, conn = udp_sim("--speedup", "4", lockstep=False)
+    assert command(conn, TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0) == FAILED          # disarmed
+    assert param(conn, "GUID_OPTIONS", 8) == 8
+    hover = param(conn, "MOT_THST_HOVER")
+    assert set_interval(conn, "LOCAL_POSITION_NED", 20) == ACCEPTED
+    assert set_mode(conn, GUIDED) == ACCEPTED
+    assert command(conn, ARM, 1) == ACCEPTED
+    t0 = wait_msg(conn, "LOCAL_POSITION_NED", 10).time_boot_ms
+    lp = stream_thrust(conn, 0.6 * hover, lambda m: is_lp(m) and m.time_boot_ms - t0 > 2000, 30)
+    assert lp.z > -0.02                                                       # on the ground
+    assert command(conn, TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0) == FAILED          # but not landed
+    lp = stream_thrust(conn, 0.6 * hover, is_lp, 10)
+    assert lp.z > -0.02 and armed(fresh_hb(conn))
+    # thrust 0: the motors at their lower limit, land_complete 1 s later
+    t0 = stream_thrust(conn, 0.0, is_lp, 10).time_boot_ms
+    stream_thrust(conn, 0.0, lambda m: is_lp(m) and m.time_boot_ms - t0 > 2000, 30)
+    assert command_int(conn, TAKEOFF, mavlink.MAV_FRAME_LOCAL_NED, 0, 0, 0, 0, 0, 0, 3.0) == DENIED
+    assert command_int(conn, TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, 0, 0, 0, 3.0) == ACCEPTED
+    wait_msg(conn, "LOCAL_POSITION_NED", 30, cond=lambda m: m.z < -2.8)
+    assert command(conn, TAKEOFF, 0, 0, 0, 0, 0, 0, 6.0) == FAILED          # flying
+
+
+def test_heartbeat_system_status_and_landed_state_are_arducopters(udp_sim):
+    """GCS_MAVLINK_Copter::vehicle_system_status: CRITICAL in a failsafe, STANDBY while
+    land_complete (armed on the ground too), else ACTIVE; ::landed_state: ON_GROUND while
+    land_complete, LANDING in LAND, TAKEOFF in GUIDED's takeoff until complete, else IN_AIR.
+    Ours said ACTIVE whenever armed, never CRITICAL, and only ON_GROUND / IN_AIR from ground
+    contact."""
+    M = mavlink
+    sim, conn = udp_sim("--speedup", "4", lockstep=False)
+    assert set_interval(conn, "EXTENDED_SYS_STATE", 10) == ACCEPTED
+    assert set_interval(conn, "LOCAL_POSITION_NED", 10) == ACCEPTED
+    assert fresh_hb(conn).system_status == M.MAV_STATE_STANDBY
+    assert set_mode(conn, GUIDED) == ACCEPTED
+    assert command(conn, ARM, 1) == ACCEPTED
+    hb = fresh_hb(conn)
+    assert armed(hb) and hb.system_status == M.MAV_STATE_STANDBY            # armed, landed
+    assert wait_msg(conn, "EXTENDED_SYS_STATE", 10).landed_state == M.MAV_LANDED_STATE_ON_GROUND
+    assert command(conn, TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0) == ACCEPTED
+    seen = {"ext": [], "hb": []}
+
+    def record(m):
+        if m.get_type() == "EXTENDED_SYS_STATE":
+            seen["ext"].append(m.landed_state)
+        elif m.get_type() == "HEARTBEAT" and m.get_srcSystem() == conn.target_system:
+            seen["hb"].append((m.system_status, m.custom_mode, armed(m)))
+        return m
+
+    def until(pred, timeout):
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            m = conn.recv_match(blocking=True, timeout=0.2)
+            if m is not None and pred(record(m)):
+                return m
+        raise AssertionError(f"not within {timeout} s: {seen}")
+
+    until(lambda m: m.get_type() == "EXTENDED_SYS_STATE" and m.landed_state == M.MAV_LANDED_STATE_IN_AIR, 30)
+    lp = wait_msg(conn, "LOCAL_POSITION_NED", 10)
+    assert lp.z < -4.0                                                        # complete near 5 m
+    assert seen["ext"].count(M.MAV_LANDED_STATE_TAKEOFF) >= 10                # >= 1 s of take-off
+    assert set(seen["ext"]) == {M.MAV_LANDED_STATE_TAKEOFF, M.MAV_LANDED_STATE_IN_AIR}
+    assert seen["hb"] and all(s == M.MAV_STATE_ACTIVE for s, _, _ in seen["hb"])
+    seen["ext"].clear()
+    seen["hb"].clear()
+    assert command(conn, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, LAND) == ACCEPTED
+    until(lambda m: m.get_type() == "HEARTBEAT" and not armed(m), 60)
+    assert seen["ext"].count(M.MAV_LANDED_STATE_LANDING) >= 50                # the descent
+    assert seen["ext"][-1] == M.MAV_LANDED_STATE_ON_GROUND
+    assert seen["hb"][-1] == (M.MAV_STATE_STANDBY, LAND, False)
+    # GCS failsafe (FS_GCS_ENABLE 2: LAND): CRITICAL until the GCS is heard again
+    assert param(conn, "FS_GCS_ENABLE", 2) == 2
+    assert param(conn, "FS_GCS_TIMEOUT", 2) == 2
+    takeoff(conn, 3.0)
+    conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    hb = until(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == conn.target_system
+               and m.system_status == M.MAV_STATE_CRITICAL, 30)
+    assert hb.custom_mode == LAND and armed(hb)
+
+
+def test_request_autopilot_capabilities_needs_param1_1(udp_sim):
+    """GCS_Common.cpp handle_command_request_autopilot_capabilities: param1 must be 1, else
+    FAILED and no AUTOPILOT_VERSION (ours answered whatever param1 said)."""
+    sim, conn = udp_sim("--speedup", "4", lockstep=False)
+    cap = mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+    for p1 in (0, 2, 0.5):
+        assert command(conn, cap, p1) == FAILED, p1
+        fresh_hb(conn)                           # replies follow their ACK: none came before
+    assert command(conn, cap, 1) == ACCEPTED
+    av = wait_msg(conn, "AUTOPILOT_VERSION", 10)
+    assert av.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+def test_arming_refuses_a_high_throttle_and_a_forced_arm_skips_it(udp_sim):
+    """AP_Arming_Copter::arm_checks: "Throttle too high" for a positive pilot climb rate
+    outside GUIDED (a GCS arming in GUIDED skips it); a forced arm (2989) skips arm_checks.
+    Ours armed in ALT_HOLD at any throttle."""
+    sim, conn = udp_sim("--speedup", "4", lockstep=False)
+    alt_hold = 2
+    assert command(conn, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, alt_hold) == ACCEPTED
+    conn.mav.rc_channels_override_send(conn.target_system, 1, 0, 0, 1800, 0, 0, 0, 0, 0)
+    fresh_hb(conn)
+    assert command(conn, ARM, 1) == FAILED
+    wait_text(conn, "Arm: Throttle too high")
+    assert not armed(fresh_hb(conn))
+    assert command(conn, ARM, 1, 2989) == ACCEPTED
+    assert armed(fresh_hb(conn))
+    assert command(conn, ARM, 0, 21196) == ACCEPTED
+    assert set_mode(conn, GUIDED) == ACCEPTED
+    assert command(conn, ARM, 1) == ACCEPTED                                  # GUIDED from a GCS
+    assert armed(fresh_hb(conn))

@@ -432,3 +432,124 @@ def test_pilot_throttle_above_zero_holds_off_auto_disarm():
         _fly(sim, 3.0)
         assert sim.plant.on_ground and sim.ap.land_complete
         assert sim.ap.armed is not disarms, ch3
+
+
+# --- NAV_TAKEOFF, arming checks, system_status / landed_state (ArduCopter's conditions) ------
+
+def test_takeoff_needs_land_complete_not_ground_contact():
+    """takeoff.cpp Mode::do_user_takeoff: armed, ap.land_complete, a mode with a user takeoff,
+    an altitude above the current one. GUIDED thrust of 0.6 hover keeps the vehicle on the
+    ground but clears land_complete (above MOT_THST_HOVER / 2): ArduCopter refuses the
+    takeoff ("can't takeoff again"); ours took off because it was on the ground."""
+    sim = make_sim()
+    assert sim.ap.takeoff(5.0, 0) == AP.FAILED                    # disarmed
+    sim.params.set("GUID_OPTIONS", 8)
+    hover = sim.params["MOT_THST_HOVER"]
+    sim.ap.set_mode(AP.GUIDED, 0)
+    assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+    assert sim.ap.takeoff(0.0, 0) == AP.FAILED                    # not above the current altitude
+    assert sim.ap.takeoff(-1.0, 0) == AP.FAILED
+    _fly(sim, 2.0, setpoint=_thrust_setpoint(0.6 * hover))
+    assert sim.plant.on_ground and sim.ap.armed and not sim.ap.land_complete
+    assert sim.ap.takeoff(5.0, sim.plant.t_us) == AP.FAILED
+    assert sim.plant.on_ground
+
+
+def test_takeoff_altitude_is_above_home_and_refused_in_modes_without_user_takeoff():
+    sim = make_sim()
+    sim.ap.set_mode(AP.STABILIZE, 0)
+    assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+    assert sim.ap.takeoff(5.0, 0) == AP.FAILED                    # STABILIZE: no user takeoff
+    sim = airborne(make_sim(), alt=5.0)
+    assert sim.ap.takeoff(8.0, sim.plant.t_us) == AP.FAILED       # flying: can't take off again
+    # home 2 m below where the vehicle stands: the target is 3 m above home, 1 m up
+    sim = make_sim()
+    sim.ap.set_mode(AP.GUIDED, 0)
+    assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+    sim.ap.home_nwu[2] = -2.0
+    assert sim.ap.takeoff(2.0, 0) == AP.FAILED                    # 2 m above home is downwards
+    assert sim.ap.takeoff(3.0, 0) == AP.ACCEPTED
+    assert sim.plant.tgt[K.T_POS + 2] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_forced_arm_skips_exactly_the_pre_arm_and_arm_checks(seed):
+    """AP_Arming::arm with do_arming_checks false (param2 2989 / 21196) skips pre_arm_checks
+    (gcs_failsafe_check) and arm_checks (mode, lean angle, throttle); each of those refuses
+    an unforced arm, and a forced one arms past it."""
+    rng = np.random.default_rng(seed)
+    amax = math.radians(3000 / 100.0)
+    lean = amax + rng.uniform(0.02, 0.3)
+    phi = lean * rng.uniform(0.1, 0.9)
+    theta = math.acos(math.cos(lean) / math.cos(phi))      # tilt acos(cos phi cos theta) = lean
+    cases = {
+        "Leaning": lambda s: s.plant.x.__setitem__(slice(6, 8), (phi, theta)),
+        "Throttle too high": lambda s: (s.ap.set_mode(AP.ALT_HOLD, 0),
+                                        s.ap.set_rc_override({3: int(rng.integers(1560, 2001))}, 0)),
+        "STABILIZE throttle": lambda s: (s.ap.set_mode(AP.STABILIZE, 0),
+                                         s.ap.set_rc_override({3: int(rng.integers(1031, 1550))}, 0)),
+        "GCS failsafe on": lambda s: setattr(s.ap, "failsafe", True),
+        "LAND mode not armable": lambda s: s.ap.set_mode(AP.LAND, 0),
+    }
+    for name, setup in cases.items():
+        sim = make_sim()
+        sim.ap.set_mode(AP.LOITER, 0)
+        setup(sim)
+        assert sim.ap.arm(True, False, 0) == AP.FAILED, name
+        assert not sim.ap.armed
+        assert sim.ap.status_texts[-1].startswith("Arm: "), name
+        assert sim.ap.arm(True, True, 0) == AP.ACCEPTED, name
+        assert sim.ap.armed
+    # a lean within ANGLE_MAX, the throttle in the dead band / at its floor arm unforced
+    for mode, ch3 in ((AP.ALT_HOLD, int(rng.integers(1450, 1551))), (AP.STABILIZE, 1000 + AP.THR_DZ_US)):
+        sim = make_sim()
+        sim.plant.x[6] = amax * rng.uniform(0.1, 0.9)
+        sim.ap.set_mode(mode, 0)
+        sim.ap.set_rc_override({3: ch3}, 0)
+        assert sim.ap.arm(True, False, 0) == AP.ACCEPTED, (mode, ch3)
+    # GUIDED from a GCS: the throttle check is skipped (allows_GCS_or_SCR_arming_with_throttle_high)
+    sim = make_sim()
+    sim.ap.set_mode(AP.GUIDED, 0)
+    sim.ap.set_rc_override({3: 2000}, 0)
+    assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+
+
+def test_system_status_and_landed_state_follow_land_complete_and_the_mode():
+    """GCS_MAVLINK_Copter::vehicle_system_status (failsafe CRITICAL, land_complete STANDBY, else
+    ACTIVE) and ::landed_state (land_complete ON_GROUND, is_landing LANDING, is_taking_off
+    TAKEOFF, else IN_AIR) through a flight; ours said ACTIVE whenever armed and took
+    landed_state from ground contact (IN_AIR for the whole take-off and landing)."""
+    M = mavlink
+    sim = make_sim()
+    ap = sim.ap
+    states = lambda: (ap.system_status(), ap.landed_state())   # noqa: E731
+    assert states() == (M.MAV_STATE_STANDBY, M.MAV_LANDED_STATE_ON_GROUND)
+    ap.set_mode(AP.GUIDED, 0)
+    assert ap.arm(True, False, 0) == AP.ACCEPTED
+    _fly(sim, 0.5)
+    assert states() == (M.MAV_STATE_STANDBY, M.MAV_LANDED_STATE_ON_GROUND)   # armed, landed
+    assert ap.takeoff(5.0, sim.plant.t_us) == AP.ACCEPTED
+    seen = []
+    _fly(sim, 10.0, log=lambda s, t: seen.append((states(), s.plant.x[2])))
+    assert seen[0][0] == (M.MAV_STATE_ACTIVE, M.MAV_LANDED_STATE_TAKEOFF)
+    to = [z for st, z in seen if st[1] == M.MAV_LANDED_STATE_TAKEOFF]
+    assert max(to) > 4.0 and seen[-1][0] == (M.MAV_STATE_ACTIVE, M.MAV_LANDED_STATE_IN_AIR)
+    ap.set_mode(AP.LAND, sim.plant.t_us)
+    seen = []
+    _fly(sim, 15.0, log=lambda s, t: seen.append((states(), s.ap.armed, s.plant.on_ground)))
+    landing = [g for st, a, g in seen if st == (M.MAV_STATE_ACTIVE, M.MAV_LANDED_STATE_LANDING)]
+    assert landing and not landing[0] and landing[-1]   # descending, then on the ground (1 s)
+    assert not ap.armed and states() == (M.MAV_STATE_STANDBY, M.MAV_LANDED_STATE_ON_GROUND)
+    ap.failsafe = True
+    assert ap.system_status() == M.MAV_STATE_CRITICAL
+
+
+def test_request_autopilot_capabilities_needs_param1_1():
+    """GCS_Common.cpp handle_command_request_autopilot_capabilities: param1 != 1 -> FAILED and
+    no AUTOPILOT_VERSION; ours answered any param1."""
+    sim = make_sim()
+    C = mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+    for p1, want in ((0.0, AP.FAILED), (2.0, AP.FAILED), (0.999, AP.FAILED), (1.0, AP.ACCEPTED)):
+        sim._after_ack = []
+        assert sim.command(C, [p1, 0, 0, 0, 0, 0, 0], None, 0) == want, p1
+        assert [m.get_type() for m in sim._after_ack] == (["AUTOPILOT_VERSION"] if want == AP.ACCEPTED else [])
