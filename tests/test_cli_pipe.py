@@ -1,0 +1,53 @@
+"""Output that goes away (``mavobs ... | head``) never changes what a command does: it runs to
+the end, writes its files and exits with its own code; no traceback."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mavobs import cli
+import mavobs.commands.experiment as experiment_cmd
+
+FIXTURE = Path(__file__).resolve().parents[1].parent / "shared" / "fixtures" / "tlogs" / "real-3dr-arducopter-2015.tlog"
+
+
+def test_a_closed_pipe_keeps_the_commands_exit_code(monkeypatch):
+    def fake_run(args):
+        for i in range(2000):                 # far more than a pipe buffer holds
+            print(f"line {i} " + "x" * 60)
+        return 4
+    monkeypatch.setattr(experiment_cmd, "run", fake_run)
+    r, w = os.pipe()
+    os.close(r)                               # the reader (head) is gone before we write
+    stream = os.fdopen(w, "w", buffering=1)
+    monkeypatch.setattr(sys, "stdout", stream)
+    try:
+        assert cli.main(["experiment", "ireaco2013"]) == 4
+    finally:
+        monkeypatch.undo()
+        try:
+            stream.close()
+        except OSError:
+            pass
+
+
+@pytest.mark.skipif(not FIXTURE.exists(), reason="needs ../shared/fixtures")
+def test_replay_piped_to_head_still_writes_its_csv(tmp_path):
+    out = tmp_path / "r.csv"
+    p = subprocess.Popen([sys.executable, "-m", "mavobs", "replay", str(FIXTURE), "--observer", "hgo",
+                          "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        first = p.stdout.readline()           # `| head -1`
+        p.stdout.close()
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert first.startswith(b"== ")
+    assert p.returncode == 0, err
+    assert b"Traceback" not in err, err
+    assert out.exists() and out.stat().st_size > 1000
