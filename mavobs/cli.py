@@ -82,6 +82,8 @@ class PipeSafe:
                 self._break()
 
     def __getattr__(self, name):
+        if name == "_s":              # a copy made without __init__ (pickle): no recursion
+            raise AttributeError(name)
         return getattr(self._s, name)
 
 

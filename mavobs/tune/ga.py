@@ -42,11 +42,36 @@ class GaResult:
     evaluations: int
 
 
+class _Progress:
+    """The per-generation callback: best cost history and a tqdm bar. PyGAD pickles the GA
+    (callbacks included) for its worker processes; the bar holds the terminal's stream and
+    cannot go, so a pickled copy has none (only the main process calls back)."""
+
+    def __init__(self, generations: int, enabled: bool):
+        from tqdm import tqdm
+        self.history: list[float] = []
+        self._bar = tqdm(total=generations, desc="tune smc", unit="gen", disable=not enabled,
+                         leave=False)
+
+    def on_generation(self, ga) -> None:
+        best = -float(np.max(ga.last_generation_fitness))
+        self.history.append(best)
+        if self._bar is not None:
+            self._bar.set_postfix(J=f"{best:.4g}")
+            self._bar.update(1)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+    def __getstate__(self):
+        return {"history": [], "_bar": None}
+
+
 def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, generations: int,
              population: int, seed: int, workers: int = 1, progress: bool = True) -> GaResult:
     """Run the GA; returns the best parameters and the cost history."""
     import pygad
-    from tqdm import tqdm
 
     if generations < 1 or population < 2:
         raise ValueError("need generations >= 1 and population >= 2")
@@ -61,16 +86,8 @@ def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, genera
     def fitness(ga, solutions, idx):
         return -population_cost(np.atleast_2d(solutions), base, vehicle, scenario)
 
-    history: list[float] = []
-    bar = tqdm(total=generations, desc="tune smc", unit="gen", disable=not progress,
-               leave=False)
-
-    def on_generation(ga):
-        best = -float(np.max(ga.last_generation_fitness))
-        history.append(best)
-        bar.set_postfix(J=f"{best:.4g}")
-        bar.update(1)
-
+    progress_ = _Progress(generations, progress)
+    history = progress_.history
     t0 = time.perf_counter()
     c0 = time.process_time()
     ga = pygad.GA(
@@ -79,13 +96,13 @@ def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, genera
         gene_type=float, gene_space=[{"low": float(a), "high": float(b)} for a, b in zip(lo, hi)],
         parent_selection_type="tournament", K_tournament=3, keep_elitism=min(2, population - 1),
         crossover_type="uniform", mutation_type="random", mutation_probability=0.15,
-        random_seed=seed, on_generation=on_generation, suppress_warnings=True,
+        random_seed=seed, on_generation=progress_.on_generation, suppress_warnings=True,
         parallel_processing=None if workers == 1 else ["process", workers],
     )
     try:
         ga.run()
     finally:
-        bar.close()
+        progress_.close()
     wall = time.perf_counter() - t0
     cpu = time.process_time() - c0
     sol, fit, _ = ga.best_solution(pop_fitness=ga.last_generation_fitness)
