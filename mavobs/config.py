@@ -156,9 +156,12 @@ def build(cls: type[T], data: dict[str, Any], where: str = "config") -> T:
     try:
         obj = cls(**kwargs)
     except (ValueError, TypeError) as exc:
-        if isinstance(exc, ConfigError):
+        # the dataclass's own check names the key and the range; prefix the file (or table)
+        # unless the message already starts with it
+        msg = str(exc)
+        if isinstance(exc, ConfigError) and msg.startswith(where):
             raise
-        raise ConfigError(f"{where}: {exc}") from None
+        raise ConfigError(f"{where}: {msg}") from None
     return obj
 
 

@@ -76,6 +76,32 @@ def positive(value: float, where: str) -> float:
     return float(value)
 
 
+#: Sub-step bounds shared by every observer that integrates over the real dt. The floor keeps the
+#: work per second of telemetry bounded (1e5 sub-steps per second at most: a 10 ms sample is at
+#: most 1000 sub-steps; 1e-9 s made a single step run for minutes); the ceiling keeps the
+#: integration first-order accurate against the fastest dynamics we model (paper 4's Ts = 25 ms
+#: is the coarsest step a shipped config uses; 0.1 s is 4 of those).
+MIN_SUBSTEP_S = 1e-5
+MAX_SUBSTEP_S = 0.1
+
+
+def in_range(value: float, lo: float, hi: float, where: str, unit: str = "", why: str = "") -> float:
+    """``value`` if ``lo <= value <= hi``, else a one-line :class:`ConfigError` naming the key,
+    the accepted range and (``why``) what the range protects."""
+    v = float(value)
+    if not lo <= v <= hi:
+        u = f" {unit}" if unit else ""
+        w = f" ({why})" if why else ""
+        raise _config.ConfigError(f"{where}: must be in {lo:g}..{hi:g}{u}{w}, got {value:g}")
+    return v
+
+
+def substep_s(value: float, where: str) -> float:
+    """A sub-step bound in MIN_SUBSTEP_S..MAX_SUBSTEP_S seconds."""
+    return in_range(value, MIN_SUBSTEP_S, MAX_SUBSTEP_S, where, "s",
+                    "the floor bounds the work per sample, the ceiling the integration error")
+
+
 def n_substeps(dt: float, h_max: float) -> int:
     """Number of equal sub-steps so that each is <= h_max."""
     return max(1, int(np.ceil(dt / h_max - 1e-9)))

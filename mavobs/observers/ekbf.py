@@ -31,17 +31,24 @@ import numpy as np
 from mavobs import config as _config
 from mavobs.model import state as S
 from mavobs.observers import _kernels
-from mavobs.observers._common import (ANGLE_IDX, mask_or_default, n_substeps, positive,
-                                      resolve_config, resolve_vehicle)
+from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, n_substeps,
+                                      resolve_config, resolve_vehicle, substep_s)
 from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
 
 _PAPER2_DIAG = (1e-4,) * 7 + (1e-3,) * 5
+
+#: accepted q_diag / r_diag entries (spectral densities; the shipped ones are 1e-4 .. 10) and
+#: p_floor: 1e-300 in R made R^-1 inf; the sub-step is _common.MIN/MAX_SUBSTEP_S
+NOISE_RANGE = (1e-12, 1e6)
+P_FLOOR_RANGE = (1e-12, 1e3)
 
 
 @dataclass(frozen=True)
 class EKBFConfig:
     """q_diag, r_diag: 12 diagonal entries each, in ``order`` (a paper name of
-    state.PAPER_ORDERS, or "mavobs"). p_floor: lower bound of diag(P)."""
+    state.PAPER_ORDERS, or "mavobs"), each in NOISE_RANGE. p_floor: lower bound of diag(P)
+    (P_FLOOR_RANGE). max_substep_s: 1e-5 .. 0.1 s (1e-9 s made one 10 ms sample take
+    minutes: 10 million Riccati sub-steps)."""
 
     q_diag: tuple[float, ...] = _PAPER2_DIAG
     r_diag: tuple[float, ...] = _PAPER2_DIAG
@@ -55,11 +62,17 @@ class EKBFConfig:
             v = np.asarray(getattr(self, key), dtype=float)
             if v.shape != (S.N_STATE,) or not np.all(v > 0):
                 raise _config.ConfigError(f"ekbf.{key}: need {S.N_STATE} values > 0")
+            lo, hi = NOISE_RANGE
+            if not np.all((v >= lo) & (v <= hi)):
+                raise _config.ConfigError(
+                    f"ekbf.{key}: every value must be in {lo:g}..{hi:g} (R^-1 and the Riccati "
+                    f"rates stay within float range), got {v.min():g}..{v.max():g}")
         if self.order != "mavobs" and self.order not in S.PAPER_ORDERS:
             raise _config.ConfigError(
                 f"ekbf.order: '{self.order}' is not one of mavobs, {', '.join(S.PAPER_ORDERS)}")
-        positive(self.p_floor, "ekbf.p_floor")
-        positive(self.max_substep_s, "ekbf.max_substep_s")
+        in_range(self.p_floor, *P_FLOOR_RANGE, "ekbf.p_floor", "",
+                 "a lower bound of diag(P), in the units of Q s")
+        substep_s(self.max_substep_s, "ekbf.max_substep_s")
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """(Q, R), each (12, 12) in mavobs order."""

@@ -20,8 +20,8 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from mavobs.model import state as S
 from mavobs.model.kernels import jac_x_into, rk4_into
-from mavobs.observers._common import (ANGLE_IDX, mask_or_default, n_substeps, resolve_config,
-                                      resolve_vehicle, wrap_angle)
+from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, n_substeps,
+                                      resolve_config, resolve_vehicle, wrap_angle)
 from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
 from mavobs.observers.ekbf import EKBFConfig, check_p0, default_p0
 
@@ -35,6 +35,17 @@ class DiscreteKFConfig(EKBFConfig):
     sigma_alpha: float = 0.1
     sigma_beta: float = 2.0
     sigma_kappa: float = 0.0
+
+    def __post_init__(self):
+        super().__post_init__()
+        # Merwe scaled sigma points: lambda = alpha^2 (n + kappa) - n, weights need n + lambda
+        # = alpha^2 (n + kappa) > 0; alpha 1e-4..1 (1e-3 is the usual smallest), beta 0..10
+        # (2 is optimal for Gaussians)
+        n = S.N_STATE
+        in_range(self.sigma_alpha, 1e-4, 1.0, "sigma_alpha", "", "Merwe sigma point spread")
+        in_range(self.sigma_beta, 0.0, 10.0, "sigma_beta", "", "Merwe prior weight, 2 for Gaussians")
+        in_range(self.sigma_kappa, -n + 1.0, 100.0, "sigma_kappa", "",
+                 f"Merwe secondary scaling, > -{n} so that the weights exist")
 
 
 class ModelPropagator:

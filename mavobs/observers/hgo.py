@@ -20,15 +20,32 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from mavobs.model import state as S
-from mavobs.observers._common import (channel_vector, mask_or_default, positive,
+import numpy as np
+
+from mavobs import config as _config
+from mavobs.observers._common import (channel_vector, in_range, mask_or_default,
                                       resolve_config, resolve_vehicle)
 from mavobs.observers._injection import InjectionObserver
+
+
+#: accepted eps (s) and substep_eps (see HGOConfig)
+EPS_RANGE_S = (1e-3, 10.0)
+SUBSTEP_EPS_RANGE = (0.01, 0.5)
+#: |lambda h| RK4 stays stable at on the real axis (2.785), with margin
+RK4_STABLE = 2.5
 
 
 @dataclass(frozen=True)
 class HGOConfig:
     """eps (s, dimensionless time scale), a1, a2: six per-channel values in state.CHANNELS
-    order (phi, theta, psi, x, y, z) or one scalar for all."""
+    order (phi, theta, psi, x, y, z) or one scalar for all.
+
+    Ranges (refused otherwise, one line): eps in EPS_RANGE_S, 1 ms .. 10 s: poles at
+    -(roots of s^2 + a1 s + a2)/eps, so eps = 1 ms is 1000 1/s, as fast as the fastest
+    telemetry we ask for (1 kHz); a faster observer only copies the samples and multiplies
+    their noise by 1/eps^2, and the RK4 sub-step substep_eps * eps shrinks with it (1e-9 s
+    was minutes per sample). substep_eps in 0.01..0.5, and the fastest error pole times the
+    sub-step within RK4's real-axis stability limit (2.78, with margin: 2.5)."""
 
     eps: float = 0.05
     a1: tuple[float, ...] | float = 2.0
@@ -37,10 +54,19 @@ class HGOConfig:
     source: str = ""
 
     def __post_init__(self):
-        positive(self.eps, "hgo.eps")
-        positive(self.substep_eps, "hgo.substep_eps")
-        channel_vector(self.a1, "hgo.a1")
-        channel_vector(self.a2, "hgo.a2")
+        in_range(self.eps, *EPS_RANGE_S, "hgo.eps", "s",
+                 "error poles at -1/eps, up to the 1 kHz telemetry rate")
+        in_range(self.substep_eps, *SUBSTEP_EPS_RANGE, "hgo.substep_eps", "",
+                 "RK4 sub-step as a fraction of eps")
+        a1 = channel_vector(self.a1, "hgo.a1")
+        a2 = channel_vector(self.a2, "hgo.a2")
+        # fastest pole of s^2 + a1 s + a2 (in units of 1/eps) times the sub-step (in eps)
+        fastest = max(float(np.max(np.abs(np.roots([1.0, p, q])))) for p, q in zip(a1, a2))
+        if fastest * self.substep_eps > RK4_STABLE:
+            raise _config.ConfigError(
+                f"hgo.substep_eps: {self.substep_eps:g} times the fastest error pole "
+                f"{fastest:g}/eps (a1, a2) is {fastest * self.substep_eps:g}, above RK4's "
+                f"stability limit {RK4_STABLE:g}: lower substep_eps or a1, a2")
 
 
 class HGO(InjectionObserver):

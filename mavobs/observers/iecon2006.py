@@ -57,7 +57,7 @@ import numpy as np
 from mavobs import config as _config
 from mavobs.model import state as S
 from mavobs.observers import _kernels
-from mavobs.observers._common import (ANGLE_IDX, mask_or_default, positive, resolve_config,
+from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, resolve_config,
                                       resolve_vehicle)
 from mavobs.observers.base import Estimate, check_step_args, check_x0
 
@@ -70,7 +70,11 @@ DQ_ORDER = S.ORDER_IECON2006[6:]
 @dataclass(frozen=True)
 class IECON2006Config:
     """theta: high-gain parameter Theta; ts_s: the design period Ts (s); poles1, poles2: the
-    two poles of each channel in paper 3's order [X, Y, Z, psi, theta, phi], inside (0, 1)."""
+    two poles of each channel in paper 3's order [X, Y, Z, psi, theta, phi], inside (0, 1).
+
+    Ranges: theta 0.1..100 (the gains scale as theta and theta^2 / Ts: 100 with Ts = 1 ms is
+    1e7 1/s^2 already); ts_s 1 ms .. 1 s (the 1 kHz telemetry ceiling to a 1 Hz stream; the
+    gains are rescaled to the real dt, see correction_gains)."""
 
     theta: float = 5.0
     ts_s: float = 1.0 / 14.0
@@ -79,8 +83,8 @@ class IECON2006Config:
     source: str = ""
 
     def __post_init__(self):
-        positive(self.theta, "iecon2006.theta")
-        positive(self.ts_s, "iecon2006.ts_s")
+        in_range(self.theta, 0.1, 100.0, "iecon2006.theta", "", "high-gain parameter Theta")
+        in_range(self.ts_s, 1e-3, 1.0, "iecon2006.ts_s", "s", "design period Ts")
         for key in ("poles1", "poles2"):
             v = np.asarray(getattr(self, key), dtype=float)
             if v.shape != (6,) or not np.all((v > 0) & (v < 1)):

@@ -58,12 +58,18 @@ from scipy.linalg import solve_continuous_lyapunov
 from mavobs import config as _config
 from mavobs.model import dynamics, state as S
 from mavobs.observers import _kernels
-from mavobs.observers._common import (ANGLE_IDX, mask_or_default, positive,
+from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default,
                                       resolve_config, resolve_vehicle, wrap_angle)
 from mavobs.observers.base import (Estimate, ObserverInputError, check_step_args, check_x0)
 from mavobs.observers.linear_hover import hover_linear_model
 
 _F22S = (-2.0, -3.0, -4.0, -5.0, -6.0, -7.0, -8.0, -9.0, -10.0, -11.0, -3.0, -5.0)
+
+#: accepted F22s eigenvalues (1/s) and Euler sub-step (s): the sub-step floor is 0.1 ms (each
+#: sub-step is one kernel call, and for the SMFO one pass over its memory; the smfo2023
+#: experiment's finest check is 1 ms)
+F22S_RANGE = (-1e3, -1e-3)
+SUBSTEP_RANGE_S = (1e-4, 0.1)
 
 
 @dataclass(frozen=True)
@@ -88,11 +94,27 @@ class SMCOConfig:
         f = np.asarray(self.f22s_diag, dtype=float)
         if f.shape != (12,) or not np.all(f < 0):
             raise _config.ConfigError("f22s_diag: need 12 negative (stable) eigenvalues")
+        lo, hi = F22S_RANGE
+        if not np.all((f >= lo) & (f <= hi)):
+            raise _config.ConfigError(
+                f"f22s_diag: every eigenvalue must be in {lo:g}..{hi:g} 1/s (Q2 = 1/(2|s|) "
+                f"stays finite), got {f.min():g}..{f.max():g}")
         q = np.asarray(self.q2_diag, dtype=float)
         if q.size and (q.shape != (12,) or not np.all(q > 0)):
             raise _config.ConfigError("q2_diag: need 12 positive values, or [] to derive it")
-        for k in ("rho", "d2_norm", "tau_s", "max_substep_s"):
-            positive(getattr(self, k), k)
+        in_range(self.rho, 1e-6, 1e3, "rho", "state-derivative units",
+                 "injection magnitude, > ||D xi||; its chattering is about rho h")
+        in_range(self.d2_norm, 1e-6, 1e3, "d2_norm", "", "||D2||, Gnl = d2_norm I12")
+        in_range(self.tau_s, 1e-3, 100.0, "tau_s", "s", "disturbance filter time constant")
+        in_range(self.max_substep_s, *SUBSTEP_RANGE_S, "max_substep_s", "s",
+                 "forward Euler sub-step: the floor bounds the work per sample (one kernel "
+                 "call each)")
+        fmax = float(np.max(np.abs(f)))
+        if fmax * self.max_substep_s >= 2.0:
+            raise _config.ConfigError(
+                f"max_substep_s: {self.max_substep_s:g} s times the fastest F22s eigenvalue "
+                f"{fmax:g} 1/s is {fmax * self.max_substep_s:g}: forward Euler needs < 2 "
+                f"(|1 + h s| < 1)")
 
 
 def lyapunov_q2(f22s_diag) -> np.ndarray:

@@ -25,6 +25,17 @@ from mavobs.observers.fractional import gl_derivative_weights, truncation_bound
 from mavobs.observers.smco import SMCO, SMCOConfig
 
 
+#: memory cap: the ring buffer holds 12 float64 per sample plus one GL weight: 104 bytes a
+#: sample, so 1e6 samples (at Ts = 25 ms, 7 hours of history) are 104 MB; 1e9 was an 89 GiB
+#: MemoryError
+MEMORY_MAX = 1_000_000
+_MEM_BYTES = 104
+#: memory rows (12 multiply-adds each) summed per second of telemetry: memory / max_substep_s
+#: at most 4e7 (the memory cap with the shipped 25 ms sub-step; about 5e8 multiply-adds a
+#: second once the memory is full)
+WORK_MAX = 4e7
+
+
 @dataclass(frozen=True)
 class SMFOConfig(SMCOConfig):
     """SMCO's fields plus alpha (order of the RL integral, (0, 1]) and memory (samples)."""
@@ -36,8 +47,17 @@ class SMFOConfig(SMCOConfig):
         super().__post_init__()
         if not 0.0 < self.alpha <= 1.0:
             raise _config.ConfigError(f"smfo.alpha: must be in (0, 1], got {self.alpha}")
-        if self.memory < 1:
-            raise _config.ConfigError(f"smfo.memory: must be >= 1 sample, got {self.memory}")
+        if not 1 <= self.memory <= MEMORY_MAX:
+            raise _config.ConfigError(
+                f"smfo.memory: must be 1..{MEMORY_MAX} samples (the ring buffer costs "
+                f"{_MEM_BYTES} bytes a sample: {MEMORY_MAX} is "
+                f"{MEMORY_MAX * _MEM_BYTES // 10**6} MB), got {self.memory}")
+        if self.memory / self.max_substep_s > WORK_MAX:
+            raise _config.ConfigError(
+                f"smfo.memory: {self.memory} samples with max_substep_s {self.max_substep_s:g} s "
+                f"is {self.memory / self.max_substep_s:.3g} memory rows summed per second of "
+                f"telemetry, above {WORK_MAX:g} (every sub-step sums the whole memory): "
+                f"lower memory or raise max_substep_s")
 
 
 class SMFO(SMCO):

@@ -28,7 +28,7 @@ import numpy as np
 
 from mavobs import config as _config
 from mavobs.model import state as S
-from mavobs.observers._common import (channel_vector, mask_or_default, positive,
+from mavobs.observers._common import (channel_vector, mask_or_default, substep_s,
                                       resolve_config, resolve_vehicle)
 from mavobs.observers._injection import InjectionObserver
 
@@ -48,7 +48,7 @@ class SMOConfig:
     def __post_init__(self):
         channel_vector(self.lambda1, "smo.lambda1")
         channel_vector(self.lambda2, "smo.lambda2")
-        positive(self.max_substep_s, "smo.max_substep_s")
+        substep_s(self.max_substep_s, "smo.max_substep_s")
         b = _config.as_array(self.boundary_layer, 6, "smo.boundary_layer")
         if np.any(b < 0):
             raise _config.ConfigError("smo.boundary_layer: must be >= 0 (0 = off)")
