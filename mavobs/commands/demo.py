@@ -201,6 +201,9 @@ def run(args) -> int:
              f"{args.vehicle}", gust_window=gw, phases=result.phases)
     rows.append(("plot", plot))
     print(summary_table("mavobs demo (scored against sim_vehicle's truth)", rows))
+    if session.interrupted:
+        # Ctrl-C: landed and disarmed; what was flown is scored above, nothing to judge
+        return 130
     ok = bool(np.all(np.isfinite(sc.track_rms))) and float(np.max(sc.track_rms)) < 1.0
     if not ok:
         print("mavobs demo: tracking failed (RMS >= 1 m or no controlled samples)")

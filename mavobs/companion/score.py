@@ -9,6 +9,8 @@ import csv
 import math
 from dataclasses import dataclass, field
 
+import warnings
+
 import numpy as np
 
 from mavobs.errors import UserError
@@ -51,7 +53,10 @@ class Score:
 
 
 def _rms(a: np.ndarray, axis=0) -> np.ndarray:
-    with np.errstate(invalid="ignore"):
+    """NaN-ignoring RMS; NaN (no warning) where nothing is left (a flight interrupted before
+    control began)."""
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # "Mean of empty slice"
         return np.sqrt(np.nanmean(a * a, axis=axis))
 
 

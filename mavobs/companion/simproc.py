@@ -24,6 +24,17 @@ def free_udp_port() -> int:
         s.close()
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the parent dies (Linux prctl PR_SET_PDEATHSIG;
+    elsewhere nothing)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
 class SimProcess:
     """``python -m sim_vehicle ARGS`` sending to ``udpout:127.0.0.1:PORT``; a context manager
     that always stops it. ``url`` is what the companion connects to."""
@@ -43,8 +54,12 @@ class SimProcess:
         env = dict(os.environ)
         env.setdefault("PYTHONUNBUFFERED", "1")
         try:
+            # its own session: a Ctrl-C at the terminal goes to the companion alone, which
+            # lands the vehicle (the emulator must keep flying meanwhile) and then stops it;
+            # on Linux it is also told to stop if we die without stopping it
             self.proc = subprocess.Popen(self.cmd, stdout=self._log, stderr=subprocess.STDOUT,
-                                         stdin=subprocess.DEVNULL, env=env)
+                                         stdin=subprocess.DEVNULL, env=env,
+                                         start_new_session=True, preexec_fn=_die_with_parent)
         except OSError as exc:
             raise UserError(f"cannot start sim_vehicle: {exc}") from None
         return self

@@ -18,9 +18,11 @@ def start_run(sim, mission="hold@600", extra=(), arm=True):
     return spawn(argv + list(extra))
 
 
-def spawn(argv):
-    """A child with piped stdout/stderr whose stdout a thread reads (see read_until)."""
-    p = subprocess.Popen(list(argv), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def spawn(argv, **popen):
+    """A child with piped stdout/stderr whose stdout a thread reads (see read_until); ``popen``
+    goes to Popen (start_new_session=True: a process group to signal as a terminal does)."""
+    p = subprocess.Popen(list(argv), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         **popen)
     p.lines = queue.Queue()
 
     def pump():
