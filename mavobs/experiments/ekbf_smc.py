@@ -57,6 +57,22 @@ class Scenario:
             raise ValueError("estimate_start must be 'zero' or 'truth'")
         if len(self.noise_var_paper_order) != 12:
             raise ValueError("noise_var_paper_order needs 12 values")
+        common.check_timing(self, self.physics_dt_s,
+                            {"observer_dt_s": self.observer_dt_s,
+                             "control_dt_s": self.control_dt_s},
+                            {"duration_s": self.duration_s,
+                             "quick_duration_s": self.quick_duration_s})
+        common.check_ranges(self, {
+            "target_m": (-100.0, 100.0, "m"),
+            "rotational_start": (-math.pi / 2, math.pi / 2, "rad (tilted past 90 deg the "
+                                 "model's Euler angles are singular)"),
+            "noise_var_paper_order": (0.0, 1.0, "(state unit)^2"),
+            "settle_band": (1e-6, 1.0, "(fraction of the step)"),
+            "settle_limit_s": (0.0, self.duration_s, "s (within duration_s)"),
+            "pos_tol_m": (1e-6, 100.0, "m"),
+            "est_from_s": (0.0, min(self.duration_s, self.quick_duration_s), "s (before the "
+                           "end of the shorter run)"),
+        })
 
 
 def load(path=None) -> Scenario:

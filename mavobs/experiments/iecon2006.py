@@ -88,6 +88,26 @@ class Scenario:
         bad = [p for p in self.plants if p not in ("paper", "continuous")]
         if bad or not self.plants:
             raise ValueError(f"plants: choose from 'paper', 'continuous' (got {list(self.plants)})")
+        if not 1e-3 <= self.ts_s <= common.SAMPLE_DT_MAX_S:
+            raise ValueError(f"ts_s: the sample time must be in 0.001..{common.SAMPLE_DT_MAX_S:g} s, "
+                             f"got {self.ts_s:g}")
+        if not 1 <= self.physics_substeps <= 10_000:
+            raise ValueError(f"physics_substeps: must be in 1..10000, got {self.physics_substeps}")
+        common.check_timing(self, self.ts_s / self.physics_substeps, {},
+                            {"duration_s": self.duration_s,
+                             "quick_duration_s": self.quick_duration_s},
+                            physics_key="ts_s / physics_substeps")
+        common.check_ranges(self, {
+            "est_pos0_m": (-100.0, 100.0, "m"),
+            "est_vel0_m_s": (-100.0, 100.0, "m/s"),
+            "est_att0_deg": (-89.0, 89.0, "deg"),
+            "est_rate0_rad_s": (-100.0, 100.0, "rad/s"),
+            "noise_rel": (0.0, 1.0, "(fraction of each value)"),
+            "conv_frac": (1e-6, 1.0, "(fraction)"),
+            "track_from_frac": (0.0, 0.99, "(fraction of the run)"),
+            "track_tol_m": (1e-9, 100.0, "m"),
+            "noisy_track_tol_m": (1e-9, 100.0, "m"),
+        })
 
 
 def load(path=None) -> Scenario:

@@ -68,6 +68,31 @@ class Scenario:
     z_steady_drift_m: float = 0.01
     better_margin: float = 0.01
 
+    def __post_init__(self):
+        common.check_timing(self, self.physics_dt_s,
+                            {"observer_dt_s": self.observer_dt_s,
+                             "control_dt_s": self.control_dt_s},
+                            {"duration_s": self.duration_s,
+                             "quick_duration_s": self.quick_duration_s})
+        if len(self.estimate_offset) != 12:
+            raise ValueError(f"estimate_offset: needs 12 values, got {len(self.estimate_offset)}")
+        if not self.observers:
+            raise ValueError("observers: name at least one (hgo, smo)")
+        common.check_ranges(self, {
+            "gust_force_n": (-100.0, 100.0, "N"),
+            "gust_start_s": (0.0, self.duration_s, "s (within duration_s)"),
+            "quick_gust_start_s": (0.0, self.quick_duration_s, "s (within quick_duration_s)"),
+            "estimate_offset": (-10.0, 10.0, "(m, m/s, rad, rad/s)"),
+            "window_s": (self.observer_dt_s, min(self.gust_start_s, self.quick_gust_start_s),
+                         "s (a window before the gust)"),
+            "converge_est_tol": (1e-9, 100.0, ""),
+            "converge_track_tol_m": (1e-9, 100.0, "m"),
+            "xy_tol_m": (1e-9, 100.0, "m"),
+            "z_steady_max_m": (1e-9, 100.0, "m"),
+            "z_steady_drift_m": (1e-9, 100.0, "m"),
+            "better_margin": (0.0, 1.0, "(fraction)"),
+        })
+
 
 def load(path=None) -> Scenario:
     return common.load_scenario(Scenario, NAME, path)

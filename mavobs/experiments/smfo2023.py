@@ -93,6 +93,29 @@ class Scenario:
     conv_limit_s: float = 6.0
     substep_check_s: float = 0.001
 
+    def __post_init__(self):
+        common.check_timing(self, self.physics_dt_s, {"observer_dt_s": self.observer_dt_s},
+                            {"duration_s": self.duration_s,
+                             "quick_duration_s": self.quick_duration_s})
+        if len(self.estimate_offset) != 12:
+            raise ValueError(f"estimate_offset: needs 12 values, got {len(self.estimate_offset)}")
+        if not self.observers:
+            raise ValueError("observers: name at least one (smco, smfo)")
+        common.check_ranges(self, {
+            "channel": (0, 3, "(0 U1, 1 tau_x, 2 tau_y, 3 tau_z)"),
+            "amplitude": (-100.0, 100.0, "N or N m"),
+            "period_s": (2 * self.observer_dt_s, 600.0, "s (two samples at least)"),
+            "start_s": (0.0, self.duration_s, "s (within duration_s)"),
+            "start_pos_m": (-100.0, 100.0, "m"),
+            "estimate_offset": (-10.0, 10.0, "(m, m/s, rad, rad/s)"),
+            "conv_frac": (1e-6, 1.0, "(fraction)"),
+            "jump_guard_s": (0.0, self.period_s, "s (within one period)"),
+            "conv_limit_s": (0.0, self.duration_s, "s (within duration_s)"),
+        })
+        if self.substep_check_s != 0 and not 1e-4 <= self.substep_check_s <= self.observer_dt_s:
+            raise ValueError(f"substep_check_s: 0 (off) or 0.0001..{self.observer_dt_s:g} s "
+                             f"(observer_dt_s), got {self.substep_check_s:g}")
+
 
 def load(path=None) -> Scenario:
     return common.load_scenario(Scenario, NAME, path)

@@ -1,0 +1,64 @@
+"""Experiment scenario keys out of range are refused by the real CLI (``mavobs experiment NAME
+--config FILE``) in one line naming the file, the key and the range, exit 2, before anything
+runs (physics_dt_s = -0.001 or 10 was a ValueError traceback, duration_s = 1e9 a MemoryError
+traceback, physics_dt_s = 1e-9 a hang)."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from mavobs import cli
+from mavobs.config import CONFIG_DIR
+
+
+def _copy_with(tmp_path, name: str, key: str, value: str):
+    text = (CONFIG_DIR / "experiments" / f"{name}.toml").read_text()
+    new, n = re.subn(rf"(?m)^{key}\s*=[^#\n]*", f"{key} = {value}  ", text)
+    assert n == 1, f"{key} not in {name}.toml"
+    path = tmp_path / f"{name}_bad.toml"
+    path.write_text(new)
+    return path
+
+
+CASES = [
+    ("ekbf_smc", "physics_dt_s", "-0.001", "1e-05..0.01"),
+    ("ekbf_smc", "physics_dt_s", "10.0", "1e-05..0.01"),
+    ("ekbf_smc", "physics_dt_s", "1e-9", "1e-05..0.01"),
+    ("ekbf_smc", "duration_s", "1e9", "0.1..600"),
+    ("ekbf_smc", "observer_dt_s", "0.0015", "whole multiple"),
+    ("ekbf_smc", "rotational_start", "3.0", ".."),
+    ("ekbf_smc", "est_from_s", "1e6", ".."),
+    ("ireaco2013", "physics_dt_s", "1e-9", "1e-05..0.01"),
+    ("ireaco2013", "duration_s", "1e9", "0.1..600"),
+    ("ireaco2013", "gust_start_s", "-5.0", ".."),
+    ("ireaco2013", "control_dt_s", "100.0", "whole multiple"),
+    ("smfo2023", "physics_dt_s", "1e-9", "1e-05..0.01"),
+    ("smfo2023", "duration_s", "1e9", "0.1..600"),
+    ("smfo2023", "channel", "7", "0..3"),
+    ("smfo2023", "period_s", "0.0", ".."),
+    ("iecon2006", "ts_s", "1e-9", "0.001..1"),
+    ("iecon2006", "physics_substeps", "100000000", "1..10000"),
+    ("iecon2006", "duration_s", "1e9", "0.1..600"),
+    ("iecon2006", "noise_rel", "50.0", "0..1"),
+]
+
+
+@pytest.mark.parametrize("name,key,value,rng", CASES, ids=[f"{c[0]}-{c[1]}-{c[2]}" for c in CASES])
+def test_out_of_range_scenario_is_one_line_exit_2(tmp_path, capsys, name, key, value, rng):
+    path = _copy_with(tmp_path, name, key, value)
+    rc = cli.main(["experiment", name, "--config", str(path), "--quick"])
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert rc == 2, cap.err
+    assert len(lines) == 1 and lines[0].startswith("mavobs: "), cap.err
+    assert "Traceback" not in cap.err and cap.out == ""
+    assert str(path) in lines[0] and key.split("_dt")[0] in lines[0] and rng in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("name", ["ekbf_smc", "ireaco2013", "smfo2023", "iecon2006"])
+def test_shipped_scenarios_are_inside_their_ranges(name):
+    from mavobs.experiments import get
+
+    get(name).load()
