@@ -384,6 +384,7 @@ def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_
     ``baud``) with pymavlink. Raises :class:`LinkError` with one line naming the URL
     (:class:`LinkURLError`, exit 2, when the URL itself is wrong: see :func:`check_url`)."""
     url = check_url(url)
+    _check_udp_port_free(url)
     try:
         conn = mavutil.mavlink_connection(url, baud=baud, source_system=source_system,
                                           source_component=source_component, retries=1,
@@ -395,6 +396,44 @@ def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_
         raise LinkError(f"cannot open {url}: port is dead")
     _widen_receive_buffer(conn)
     return Link(conn, url, heartbeat_hz=heartbeat_hz)
+
+
+def _check_udp_port_free(url: str) -> None:
+    """A listening UDP URL (udpin:, udp:, bare HOST:PORT) whose port another program already
+    listens on is a :class:`LinkURLError` (exit 2: two programs on one port is a set-up
+    mistake). pymavlink binds with SO_REUSEADDR, and on Linux two
+    such sockets share a port, each getting part of the traffic; a second companion (or a
+    ground station) on the same port would silently take telemetry away from the first. A
+    probe bound without SO_REUSEADDR fails when anyone holds the port."""
+    import errno
+    import socket
+
+    low = url.lower()
+    for prefix in ("udpin:", "udp:"):
+        if low.startswith(prefix):
+            rest = url[len(prefix):]
+            break
+    else:
+        if is_serial_url(url) or ":" not in url or low.split(":", 1)[0] in (*NETWORK_SCHEMES, "mcast"):
+            return
+        rest = url
+    host, _, port = rest.rpartition(":")
+    try:
+        port_n = int(port)
+    except ValueError:
+        return
+    if port_n == 0:
+        return
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind((host or "0.0.0.0", port_n))
+    except OSError as exc:
+        if exc.errno == errno.EADDRINUSE:
+            raise LinkURLError(f"cannot open {url}: UDP port {port_n} is already in use (another "
+                            "mavobs, MAVProxy or ground station listening there would share "
+                            "the autopilot's telemetry with us)") from None
+    finally:
+        probe.close()
 
 
 #: socket receive buffer asked for (the kernel caps it at net.core.rmem_max)
