@@ -106,6 +106,12 @@ def _check_args(args) -> None:
         if not (math.isfinite(v) and 0 < v <= top):
             raise UserError(f"--{name} must be > 0 and <= {top:g} {unit}, got {v}")
     check_seed(args.seed)
+    from mavobs.companion.session import SessionOptions
+    lead = SessionOptions.gust_lead_s
+    if args.gust > 0 and args.hold <= lead:
+        raise UserError(f"--hold {args.hold:g}: the gust comes {lead:g} s into the hold, so a hold "
+                        f"of {lead:g} s or less never meets it; give --hold above {lead:g} s "
+                        "(or --gust 0 for none)")
     vehicle = load_vehicle(args.vehicle)
     limit = MAX_GUST_WEIGHTS * vehicle.hover_thrust_n
     if not (math.isfinite(args.gust) and 0 <= args.gust <= limit):
@@ -195,6 +201,8 @@ def run(args) -> int:
                      f"{num(gd['z_err_peak_m'], '+.3f')} m ({num(gd['t_peak_s'], '.2f')} s in), at the "
                      f"end {num(gd['z_err_end_m'], '+.3f')} m, after {num(gd['z_err_after_m'], '.3f')} m "
                      f"RMS; xy max {num(gd['xy_err_during_m'], '.3f')} m"))
+    elif args.gust == 0:
+        rows.append(("gust", "none (--gust 0)"))
     else:
         rows.append(("gust", "not met (see the events above)"))
     plot_run(plot, sc, read_csv(log), f"mavobs demo: {args.observer} + {args.controller}, vehicle "
