@@ -1,0 +1,64 @@
+"""Standard streams whose reader may go away (``mavobs run | head``, ``sim-vehicle | head``):
+used by both command lines so that a closed pipe never changes what a command does."""
+
+from __future__ import annotations
+
+import errno
+import os
+import sys
+
+
+class PipeSafe:
+    """A text stream whose reader may go away (``mavobs run | head``): the first broken pipe
+    points the descriptor at /dev/null and everything after is dropped, so the command goes on
+    (a flight is never cut short, its logs and plots are written) and exits with its own code."""
+
+    def __init__(self, stream):
+        self._s = stream
+        self.broken = False
+
+    def _break(self) -> None:
+        self.broken = True
+        try:
+            fd = self._s.fileno()
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, fd)         # what is still buffered goes there, at exit too
+            os.close(null)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def write(self, text: str) -> int:
+        if not self.broken:
+            try:
+                return self._s.write(text)
+            except OSError as exc:
+                if not (isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE):
+                    raise
+                self._break()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.broken:
+            try:
+                self._s.flush()
+            except OSError as exc:
+                if not (isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE):
+                    raise
+                self._break()
+
+    def __getattr__(self, name):
+        if name == "_s":              # a copy made without __init__ (pickle): no recursion
+            raise AttributeError(name)
+        return getattr(self._s, name)
+
+
+def install() -> tuple:
+    """Wrap sys.stdout and sys.stderr (once); returns the originals for :func:`restore`."""
+    out, err = sys.stdout, sys.stderr
+    sys.stdout = out if isinstance(out, PipeSafe) else PipeSafe(out)
+    sys.stderr = err if isinstance(err, PipeSafe) else PipeSafe(err)
+    return out, err
+
+
+def restore(saved: tuple) -> None:
+    sys.stdout, sys.stderr = saved
