@@ -222,6 +222,12 @@ def run(args) -> int:
                           t_from=args.t_from, t_to=args.t_to, keep_stale=args.keep_stale,
                           thrust_expo=args.thrust_expo, paper_configs=args.paper_configs,
                           progress=args.progress)
+        windowed = args.t_from is not None or args.t_to is not None
+        if windowed and res.scores and res.scores[0].n == 0:
+            # the window holds samples but none is scorable (no position fix, all stale...):
+            # a table "scored on 0 samples" with exit 0 was the answer
+            raise UserError(f"{path}: the --from/--to window holds {res.replay.idx.size} usable "
+                            f"samples and none can be scored (no reference there): widen it")
         print("\n".join(summary_lines(res)), flush=True)
         if res.replay.idx.size == 0:
             print(f"note: {path}: no usable sample in the selected time range")

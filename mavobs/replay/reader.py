@@ -181,9 +181,19 @@ def read_tlog(path: str, damage: Damage | None = None,
         dmg.decoded_bytes += decoded_bytes
         if progress is not None:
             progress(dmg.file_bytes)
-    if dmg.decoded < MIN_DECODED and dmg.decoded < 0.01 * max(dmg.records, 1):
-        raise NotATlogError(f"{path}: not a tlog: {dmg.decoded} MAVLink packets in "
-                            f"{dmg.records} records{_sniff(path)}")
+    # a handful of packets found by chance in random bytes (a CRC matches 1 in 65536) is not a
+    # log: fewer than MIN_DECODED packets that are under 1 % of the records OR of the file's
+    # bytes (a 2 MB PNG decoded 1 "packet" in 70 records, 237 bytes: it was "no vehicle sends
+    # ATTITUDE")
+    few = dmg.decoded < MIN_DECODED
+    if few and (dmg.decoded < 0.01 * max(dmg.records, 1)
+                or dmg.decoded_bytes < 0.01 * max(dmg.file_bytes, 1)):
+        what = ("no MAVLink packet found" if dmg.decoded == 0 else
+                f"{dmg.decoded} MAVLink packet{'s' if dmg.decoded != 1 else ''} "
+                f"({dmg.decoded_bytes} bytes, by chance)")
+        garbage = max(dmg.file_bytes - dmg.decoded_bytes, 0)
+        raise NotATlogError(f"{path}: not a tlog: {what} in {dmg.file_bytes} bytes, {garbage} "
+                            f"bytes of garbage{_sniff(path)}")
     dmg.finish_stamps()
 
 

@@ -91,6 +91,11 @@ def _fmt_s(v: float | None) -> str:
     return f"{v:g}"
 
 
+#: a --from/--to window must hold this many ATTITUDE samples (one observer step is between two;
+#: --to 0 selected the first sample alone and "scored on 0 samples", exit 0)
+MIN_WINDOW_SAMPLES = 2
+
+
 def check_window(track: Track, path: str, t_from: float | None, t_to: float | None) -> None:
     """One clear ReplayError, naming the log's autopilot-time range, for a ``--from/--to``
     that is not a finite number, ends before it starts, or selects no sample of the log."""
@@ -111,10 +116,13 @@ def check_window(track: Track, path: str, t_from: float | None, t_to: float | No
         sel &= t >= t_from
     if t_to is not None:
         sel &= t <= t_to
-    if (t_from is not None or t_to is not None) and not sel.any():
+    if (t_from is not None or t_to is not None) and sel.sum() < MIN_WINDOW_SAMPLES:
         opts = " ".join(f"{o} {_fmt_s(v)}" for o, v in (("--from", t_from), ("--to", t_to))
                         if v is not None)
-        raise ReplayError(f"{opts}: no sample in that window; {have}")
+        n = int(sel.sum())
+        got = ("no sample in that window" if n == 0 else
+               f"only {n} sample in that window (an observer step needs {MIN_WINDOW_SAMPLES})")
+        raise ReplayError(f"{opts}: {got}; {have}")
 
 
 def check_gap(track: Track, path: str, gap_s: float) -> None:
