@@ -26,6 +26,22 @@ from mavobs.trajectories.base import check_point, check_time, wrap_pi
 from mavobs.trajectories.quintic import PointToPoint, duration_for
 
 
+#: fastest mission speed accepted (m/s): 50 m/s is past any multirotor these papers model
+#: (ArduCopter's own WPNAV_SPEED stops at 20 m/s); 1e9 was accepted and made every segment
+#: its 0.5 s floor, whatever its length
+MAX_SPEED_M_S = 50.0
+#: longest hold and segment (s): a day, as mission.MAX_PHASE_S caps @SECONDS (1e12 was
+#: accepted; longer is a typo and overflows microsecond clocks)
+MAX_HOLD_S = 86400.0
+#: most waypoints in one file
+MAX_WAYPOINTS = 10_000
+
+
+def _seconds(value: float, key: str) -> None:
+    if not 0.0 <= value <= MAX_HOLD_S:
+        raise ValueError(f"{key}: must be in 0..{MAX_HOLD_S:g} s (a day), got {value:g}")
+
+
 @dataclass(frozen=True)
 class Waypoint:
     pos_m: tuple[float, float, float]
@@ -35,8 +51,10 @@ class Waypoint:
 
     def __post_init__(self):
         check_point(self.pos_m, "pos_m")
-        if self.hold_s < 0 or self.duration_s < 0:
-            raise ValueError("hold_s and duration_s must be >= 0")
+        _seconds(self.hold_s, "hold_s")
+        _seconds(self.duration_s, "duration_s")
+        if not -3600.0 <= self.yaw_deg <= 3600.0:
+            raise ValueError(f"yaw_deg: must be in -3600..3600 deg, got {self.yaw_deg:g}")
 
 
 @dataclass(frozen=True)
@@ -49,8 +67,11 @@ class Mission:
     def __post_init__(self):
         if not self.waypoints:
             raise ValueError("a mission needs at least one waypoint")
-        if not self.max_speed_m_s > 0:
-            raise ValueError(f"max_speed_m_s must be > 0, got {self.max_speed_m_s}")
+        if len(self.waypoints) > MAX_WAYPOINTS:
+            raise ValueError(f"waypoints: at most {MAX_WAYPOINTS}, got {len(self.waypoints)}")
+        if not 0.0 < self.max_speed_m_s <= MAX_SPEED_M_S:
+            raise ValueError(f"max_speed_m_s: must be > 0 and at most {MAX_SPEED_M_S:g} m/s, "
+                             f"got {self.max_speed_m_s:g}")
 
 
 def load_mission(name_or_path: str | Path) -> Mission:
