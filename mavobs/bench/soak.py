@@ -43,6 +43,13 @@ GUST_FIRST_S = 50.0
 GUST_DUR_S = 8.0
 DEFAULT_FAULTS = "loss=0.05,jitter=20,duplicate=0.02,reorder=0.02,corrupt=0.002"
 FAULT_KEYS = ("loss", "delay", "jitter", "duplicate", "reorder", "corrupt", "blackout")
+#: the ranges sim_vehicle applies to its fault flags (sim_vehicle/link_faults.py, FaultSpec:
+#: probabilities 0..1, delay and jitter 0..60000 ms; blackout START:LEN, START >= 0, LEN > 0),
+#: checked here before either program starts (loss=2 started both, then "sim_vehicle exited
+#: early"); tests/test_cli_validation.py holds the two in step
+FAULT_RANGES = {"loss": (0.0, 1.0, "a probability"), "duplicate": (0.0, 1.0, "a probability"),
+                "reorder": (0.0, 1.0, "a probability"), "corrupt": (0.0, 1.0, "a probability"),
+                "delay": (0.0, 60_000.0, "milliseconds"), "jitter": (0.0, 60_000.0, "milliseconds")}
 
 
 def add_arguments(p) -> None:
@@ -80,8 +87,19 @@ def parse_faults(spec: str) -> list[str]:
                 v = float(val)
             except ValueError:
                 raise UserError(f"--faults '{part}': {val} is not a number") from None
-            if not math.isfinite(v) or v < 0:
-                raise UserError(f"--faults '{part}': want a finite value >= 0")
+            lo, hi, what = FAULT_RANGES[key]
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise UserError(f"--faults '{part}': {key} is {what}, {lo:g}..{hi:g}")
+        else:
+            a, colon, b = val.partition(":")
+            try:
+                start, length = float(a), float(b)
+            except ValueError:
+                start = length = float("nan")
+            if not (colon and math.isfinite(start) and math.isfinite(length) and start >= 0
+                    and length > 0):
+                raise UserError(f"--faults '{part}': want blackout=START:LEN seconds, START >= 0, "
+                                f"LEN > 0 (e.g. blackout=30:5)")
         out += [f"--{key}", val]
     return out
 
