@@ -80,7 +80,9 @@ def positive(value: float, where: str) -> float:
 #: work per second of telemetry bounded (1e5 sub-steps per second at most: a 10 ms sample is at
 #: most 1000 sub-steps; 1e-9 s made a single step run for minutes); the ceiling keeps the
 #: integration first-order accurate against the fastest dynamics we model (paper 4's Ts = 25 ms
-#: is the coarsest step a shipped config uses; 0.1 s is 4 of those).
+#: is the coarsest step a shipped config uses; 0.1 s is 4 of those). Measured at the floor on
+#: one 10 ms sample (this box, one run): ekbf 7.0 ms, ekf 2.3 ms, smo 1.2 ms, hgo at its own
+#: floor (eps 1 ms, substep_eps 0.01) 1.1 ms: slow, but each sample ends.
 MIN_SUBSTEP_S = 1e-5
 MAX_SUBSTEP_S = 0.1
 
