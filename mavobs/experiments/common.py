@@ -116,6 +116,24 @@ def check_timing(sc, physics_dt_s: float, sample_dts: dict, durations: dict,
                 f"minutes of CPU): shorten it or raise {physics_key}")
 
 
+def check_names(observers=(), controllers=(), allowed_observers=None) -> None:
+    """Observer and controller names a scenario file gives are known (ConfigError naming the
+    key and the choices): an unknown one in a user's --config was a table of 'blocked' claims
+    and exit 0. ``allowed_observers``: the ones this experiment can use."""
+    from mavobs.controllers import CONTROLLERS
+    from mavobs.observers import OBSERVERS
+
+    choices = tuple(allowed_observers or OBSERVERS)
+    for key, name in observers:
+        if name not in choices:
+            raise config.ConfigError(f"{key}: unknown observer '{name}' for this experiment: "
+                                     f"choose one of {', '.join(choices)}")
+    for key, name in controllers:
+        if name not in CONTROLLERS:
+            raise config.ConfigError(f"{key}: unknown controller '{name}': choose one of "
+                                     f"{', '.join(CONTROLLERS)}")
+
+
 def load_scenario(cls, name: str, path: str | Path | None = None):
     """The scenario dataclass ``cls`` from configs/experiments/<name>.toml, or ``path``."""
     return config.load(cls, "experiments", path if path is not None else name)

@@ -62,6 +62,7 @@ class Scenario:
                              "control_dt_s": self.control_dt_s},
                             {"duration_s": self.duration_s,
                              "quick_duration_s": self.quick_duration_s})
+        common.check_names([("observer", self.observer)], [("controller", self.controller)])
         common.check_ranges(self, {
             "target_m": (-100.0, 100.0, "m"),
             "rotational_start": (-math.pi / 2, math.pi / 2, "rad (tilted past 90 deg the "

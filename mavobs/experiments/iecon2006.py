@@ -97,6 +97,7 @@ class Scenario:
                             {"duration_s": self.duration_s,
                              "quick_duration_s": self.quick_duration_s},
                             physics_key="ts_s / physics_substeps")
+        common.check_names([("observer", self.observer)], [("controller", self.controller)])
         common.check_ranges(self, {
             "est_pos0_m": (-100.0, 100.0, "m"),
             "est_vel0_m_s": (-100.0, 100.0, "m/s"),

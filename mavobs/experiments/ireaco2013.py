@@ -78,6 +78,7 @@ class Scenario:
             raise ValueError(f"estimate_offset: needs 12 values, got {len(self.estimate_offset)}")
         if not self.observers:
             raise ValueError("observers: name at least one (hgo, smo)")
+        common.check_names([("observers", o) for o in self.observers], [("controller", self.controller)])
         common.check_ranges(self, {
             "gust_force_n": (-100.0, 100.0, "N"),
             "gust_start_s": (0.0, self.duration_s, "s (within duration_s)"),

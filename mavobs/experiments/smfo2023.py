@@ -101,6 +101,7 @@ class Scenario:
             raise ValueError(f"estimate_offset: needs 12 values, got {len(self.estimate_offset)}")
         if not self.observers:
             raise ValueError("observers: name at least one (smco, smfo)")
+        common.check_names([("observers", o) for o in self.observers], [], allowed_observers=("smco", "smfo"))
         common.check_ranges(self, {
             "channel": (0, 3, "(0 U1, 1 tau_x, 2 tau_y, 3 tau_z)"),
             "amplitude": (-100.0, 100.0, "N or N m"),

@@ -42,10 +42,14 @@ CASES = [
     ("iecon2006", "physics_substeps", "100000000", "1..10000"),
     ("iecon2006", "duration_s", "1e9", "0.1..600"),
     ("iecon2006", "noise_rel", "50.0", "0..1"),
+    # unknown names in a user's scenario were 'blocked' claims and exit 0
+    ("ekbf_smc", "observer", '"nosuch"', "choose one of"),
+    ("ireaco2013", "controller", '"nosuch"', "choose one of"),
+    ("smfo2023", "observers", '["ekbf"]', "choose one of smco, smfo"),
 ]
 
 
-@pytest.mark.parametrize("name,key,value,rng", CASES, ids=[f"{c[0]}-{c[1]}-{c[2]}" for c in CASES])
+@pytest.mark.parametrize("name,key,value,rng", CASES, ids=["-".join((c[0], c[1], c[2].strip('[]"'))) for c in CASES])
 def test_out_of_range_scenario_is_one_line_exit_2(tmp_path, capsys, name, key, value, rng):
     path = _copy_with(tmp_path, name, key, value)
     rc = cli.main(["experiment", name, "--config", str(path), "--quick"])
