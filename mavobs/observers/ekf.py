@@ -37,6 +37,11 @@ class DiscreteKFConfig(EKBFConfig):
     sigma_kappa: float = 0.0
 
     def __post_init__(self):
+        # the sub-steps only propagate the model (the covariance step is discrete, once per
+        # sample), so the floor is 0.1 ms, not the EKBF's 10 us: at 10 us one 10 ms sample cost
+        # the ekf 2.3 ms and the ukf (25 sigma points) 26 ms, slower than a 100 Hz stream
+        in_range(self.max_substep_s, 1e-4, 0.1, "max_substep_s", "s",
+                 "model propagation sub-step; the floor bounds the work per sample")
         super().__post_init__()
         # Merwe scaled sigma points: lambda = alpha^2 (n + kappa) - n, weights need n + lambda
         # = alpha^2 (n + kappa) > 0; alpha 1e-4..1 (1e-3 is the usual smallest), beta 0..10

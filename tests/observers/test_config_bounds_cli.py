@@ -30,7 +30,8 @@ CASES = [
     ("ekbf", "max_substep_s", "1e-9", "1e-05..0.1"),   # was a hang
     ("ekbf", "r_diag", "[1e-300, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3]",
      "1e-12..1e+06"),
-    ("ekf", "max_substep_s", "1e-9", "1e-05..0.1"),
+    ("ekf", "max_substep_s", "1e-9", "0.0001..0.1"),
+    ("ukf", "max_substep_s", "5e-5", "0.0001..0.1"),      # 26 ms a 10 ms sample at 1e-5
     ("ekf", "sigma_alpha", "0.0", "0.0001..1"),
     ("smo", "max_substep_s", "1e-9", "1e-05..0.1"),
     ("smco", "max_substep_s", "1e-9", "0.0001..0.1"),
