@@ -4,7 +4,9 @@ MAVLink like ArduCopter. Argument parsing only; :func:`main` is called by the te
 from __future__ import annotations
 
 import argparse
+import errno
 import math
+import os
 import signal
 import sys
 
@@ -112,12 +114,51 @@ def parse_input_dist(s: str, vehicle=None) -> InputDisturbance:
                             nums[2] if len(nums) > 2 else 0.0)
 
 
-def parse_home(s: str) -> tuple[float, float, float]:
-    form = "LAT,LON,ALT (degrees, degrees, metres AMSL) e.g. -35.363261,149.165230,584"
-    v = _floats(s, 3, 3, "--home", form)
+HOME_FORM = ("LAT,LON,ALT[,HEADING] (degrees, degrees, metres AMSL, compass degrees the vehicle "
+             "faces) e.g. -35.363261,149.165230,584,353")
+
+
+def parse_home(s: str) -> tuple[tuple[float, float, float], float]:
+    """SITL's ``--home LAT,LON,ALT[,HEADING]`` -> ((lat, lon, alt), heading_deg): the origin
+    of the GPS and the vehicle's initial yaw (compass degrees, 0 north, 90 east; default 0)."""
+    v = _floats(s, 3, 4, "--home", HOME_FORM)
     if not (-90 <= v[0] <= 90 and -180 <= v[1] <= 180 and -1000 <= v[2] <= 10000):
-        raise UserError(f"--home '{s}': expected {form}, |lat| <= 90, |lon| <= 180")
-    return (v[0], v[1], v[2])
+        raise UserError(f"--home '{s}': expected {HOME_FORM}, |lat| <= 90, |lon| <= 180, -1000 <= alt <= 10000")
+    heading = v[3] if len(v) > 3 else 0.0
+    if not 0 <= heading <= 360:
+        raise UserError(f"--home '{s}': heading {heading:g} must be 0..360 compass degrees")
+    return (v[0], v[1], v[2]), heading
+
+
+#: options whose value is a list of numbers that may start with '-' (``--home -35.36,149.16,584``):
+#: argparse would take such a value for an option, so it is joined to its option first
+NUMBER_LIST_OPTIONS = ("--home", "--gust", "--wind")
+
+
+def _looks_like_numbers(s: str) -> bool:
+    try:
+        [float(p) for p in s.split(",")]
+    except ValueError:
+        return False
+    return s.startswith("-")
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``--home -35.36,149.16,584`` -> ``--home=-35.36,149.16,584`` (as SITL and the help write
+    it); anything else, and everything after ``--``, unchanged."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a == "--":
+            out.extend(argv[i:])
+            break
+        if a in NUMBER_LIST_OPTIONS and i + 1 < len(argv) and _looks_like_numbers(argv[i + 1]):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -134,13 +175,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "FRAME_TYPE 6), x (ArduPilot's QUAD X, FRAME_TYPE 1), plus_ardupilot "
                         "(ArduPilot's '+', FRAME_TYPE 0)")
     p.add_argument("--out", action="append", default=None, metavar="URL",
-                   help="UDP output like SITL --out: udpout:HOST:PORT or HOST:PORT (send there, answer "
-                   "replies) or udpin:HOST:PORT (bind). Repeatable. Default udpout:127.0.0.1:14550 unless "
-                   "--listen/--serial/--no-out is given")
+                   help="UDP output like SITL's and MAVProxy's --out: udpout:HOST:PORT, udp:HOST:PORT or "
+                   "HOST:PORT (send there, answer replies), udpbcast:HOST:PORT (send to a broadcast address, "
+                   "then answer whoever replies), udpin:HOST:PORT (bind that port, answer whoever sends). "
+                   "Repeatable. Default udpout:127.0.0.1:14550 unless --listen/--serial/--no-out is given")
     p.add_argument("--no-out", action="store_true", help="no default UDP output")
     p.add_argument("--listen", action="append", default=[], metavar="URL",
-                   help="bind a fixed local UDP port (udpin:HOST:PORT or HOST:PORT) and answer whoever sends. "
-                   "Repeatable")
+                   help="bind a fixed local UDP port (udpin:HOST:PORT, udp:HOST:PORT or HOST:PORT) and answer "
+                   "whoever sends; a port already in use is refused. Repeatable")
     p.add_argument("--serial", action="store_true",
                    help="also open a pseudo-terminal; its path (/dev/pts/N) is printed: open it at any baud")
     p.add_argument("--speedup", type=float, default=1.0, help="real-time factor (default 1)")
@@ -174,8 +216,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth", metavar="PATH", help="write the true state, inputs and disturbances to a CSV")
     p.add_argument("--truth-rate", type=float, default=50.0, metavar="HZ", help="truth CSV rate (default 50)")
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id 1..255 (default 1)")
-    p.add_argument("--home", default="-35.363261,149.165230,584", metavar="LAT,LON,ALT",
-                   help="home location (default ArduPilot SITL's CMAC)")
+    p.add_argument("--home", default="-35.363261,149.165230,584", metavar="LAT,LON,ALT[,HEADING]",
+                   help="home location as SITL's --home: degrees, degrees, metres AMSL and optionally the "
+                   "initial heading in compass degrees, e.g. --home -35.363261,149.165230,584,353 "
+                   "(default ArduPilot SITL's CMAC, heading 0 = north)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--physics-hz", type=int, default=1000, help="RK4 steps per second (default 1000)")
     p.add_argument("--loop-hz", type=int, default=400, help="inner attitude/rate loop rate (default 400)")
@@ -258,7 +302,7 @@ def build(args):
     wind = parse_wind(args.wind, args.seed) if args.wind else Wind(seed=args.seed)
     gusts = [parse_gust(s, vehicle.hover_thrust_n) for s in args.gust]
     idists = [parse_input_dist(s, vehicle) for s in args.input_dist]
-    home = parse_home(args.home)
+    home, heading_deg = parse_home(args.home)
     faults = parse_faults(args)
     signed = SignedLinks(args.signing_key, args.sysid) if args.signing_key else None
     signer = signed.signer if signed else None
@@ -274,7 +318,8 @@ def build(args):
                           inbound=FaultPath(faults, args.seed, i, 1) if args.faults != "out" else None)
     tlog = TlogWriter(args.tlog) if args.tlog else None
     truth = TruthWriter(args.truth, args.truth_rate) if args.truth else None
-    cfg = SimConfig(vehicle=vehicle, sysid=args.sysid, home=home, physics_hz=args.physics_hz,
+    cfg = SimConfig(vehicle=vehicle, sysid=args.sysid, home=home, heading_deg=heading_deg,
+                    physics_hz=args.physics_hz,
                     loop_hz=args.loop_hz, lockstep=args.lockstep, lockstep_timeout_s=args.lockstep_timeout,
                     lockstep_start_wait_s=args.lockstep_start_wait,
                     speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
@@ -290,8 +335,62 @@ def _sigterm(signum, frame):
     raise Terminated
 
 
+class PipeSafe:
+    """A text stream whose reader may go away (``sim-vehicle ... | head -1``): the first broken
+    pipe points the descriptor at /dev/null and everything after is dropped, so the run goes on
+    to its end (truth CSV and tlog complete) and exits with its own code. (mavobs.cli.PipeSafe
+    does the same for ``mavobs``.)"""
+
+    def __init__(self, stream):
+        self._s = stream
+        self.broken = False
+
+    def _break(self) -> None:
+        self.broken = True
+        try:
+            fd = self._s.fileno()
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, fd)         # what is still buffered goes there, at exit too
+            os.close(null)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def _guard(self, fn, *a):
+        if self.broken:
+            return None
+        try:
+            return fn(*a)
+        except OSError as exc:
+            if not (isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE):
+                raise
+            self._break()
+            return None
+
+    def write(self, text: str) -> int:
+        n = self._guard(self._s.write, text)
+        return len(text) if n is None else n
+
+    def flush(self) -> None:
+        self._guard(self._s.flush)
+
+    def __getattr__(self, name):
+        if name == "_s":              # a copy made without __init__ (pickle): no recursion
+            raise AttributeError(name)
+        return getattr(self._s, name)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    out, err = sys.stdout, sys.stderr
+    sys.stdout = out if isinstance(out, PipeSafe) else PipeSafe(out)
+    sys.stderr = err if isinstance(err, PipeSafe) else PipeSafe(err)
+    try:
+        return _main(argv)
+    finally:
+        sys.stdout, sys.stderr = out, err
+
+
+def _main(argv: list[str] | None) -> int:
+    args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     sim = None
     try:
         sim = build(args)
@@ -315,8 +414,6 @@ def main(argv: list[str] | None = None) -> int:
             sim.close()
             sim.say(("terminated" if term else "interrupted") + "; logs closed")
         return 143 if term else 130
-    except BrokenPipeError:
-        return 0
     finally:
         if sim is not None:
             sim.close()

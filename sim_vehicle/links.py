@@ -3,8 +3,16 @@ the tlog writer. Framing, CRC and parsing are pymavlink's: each link (and each U
 ``MAVLink`` object whose file-like writer is the link; input goes through ``parse_buffer`` in
 robust mode, so garbage, truncated packets and bad CRCs come back as BAD_DATA and are counted.
 
-URL forms: ``udpout:HOST:PORT`` or bare ``HOST:PORT`` (send there, answer whoever replies),
-``udpin:HOST:PORT`` / ``udp:HOST:PORT`` (bind HOST:PORT, answer whoever sends).
+URL forms of ``--out``, as MAVProxy's ``--out`` (``mavutil.mavlink_connection(url, input=False)``):
+``udpout:HOST:PORT``, ``udp:HOST:PORT`` or bare ``HOST:PORT`` (send there, answer whoever
+replies), ``udpbcast:HOST:PORT`` (send there with SO_BROADCAST, e.g. to 192.168.1.255; once
+someone replies, answer only the repliers, as pymavlink does) and ``udpin:HOST:PORT`` (bind
+HOST:PORT, answer whoever sends). ``--listen`` always binds (``udpin:``, ``udp:`` or bare).
+
+A listening socket is bound without SO_REUSEADDR: on Linux two sockets that both set it share
+the port, each getting part of the traffic, so a second sim-vehicle (or a ground station) on the
+same port would silently take commands away from the first. Without it the bind fails and the
+user is told "UDP port P is already in use".
 """
 
 from __future__ import annotations
@@ -131,21 +139,29 @@ class _Writer:
 
 class UdpLink(_Faults):
     """One UDP socket. ``out=(host, port)``: SITL ``--out`` (send there from an ephemeral
-    port; replies are answered too). ``listen=(host, port)``: bind there, answer senders."""
+    port; replies are answered too). ``listen=(host, port)``: bind there (no SO_REUSEADDR: a
+    port someone holds is refused), answer senders. ``broadcast``: ``out`` is a broadcast
+    address (SO_BROADCAST); after the first reply only the repliers are answered."""
 
     def __init__(self, sysid: int, compid: int = 1, out=None, listen=None, mav1: bool = False, name="",
-                 signer=None):
+                 signer=None, broadcast: bool = False):
         self.signer = signer
         self.set_faults()
         self.name = name or (f"udpout:{out[0]}:{out[1]}" if out else f"udpin:{listen[0]}:{listen[1]}")
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.broadcast = bool(broadcast and out)
+        if self.broadcast:
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
         try:
             if listen:
                 self.sock.bind(listen)
             else:
                 self.sock.bind(("0.0.0.0", 0))
         except OSError as exc:
+            self.sock.close()
+            if exc.errno == errno.EADDRINUSE:
+                raise LinkError(f"{self.name}: UDP port {listen[1]} is already in use (another sim-vehicle, "
+                                "SITL or ground station listens there)") from None
             raise LinkError(f"{self.name}: cannot bind ({exc.strerror})") from None
         self.sock.setblocking(False)
         self.sysid, self.compid, self.mav1 = sysid, compid, mav1
@@ -154,6 +170,7 @@ class UdpLink(_Faults):
             try:
                 self.dest = socket.getaddrinfo(out[0], out[1], socket.AF_INET, socket.SOCK_DGRAM)[0][4]
             except socket.gaierror:
+                self.sock.close()
                 raise LinkError(f"{self.name}: unknown host '{out[0]}'") from None
         self.peers: dict = {}          # addr -> parser MAVLink
         self.send_errors = 0
@@ -186,6 +203,10 @@ class UdpLink(_Faults):
             self.send_errors += 1   # nobody listening yet (ICMP refused), buffer full...
 
     def _new_parser(self, addr):
+        if self.broadcast and addr != self.dest:
+            # pymavlink's mavudp(broadcast=True): the first reply ends the broadcast; from
+            # then on the repliers are answered (no second copy via the broadcast address)
+            self.dest, self.broadcast = None, False
         p = _mav(_Writer(lambda b, a=addr: self.send_to(b, a)), self.sysid, self.compid, self.mav1,
                  self.signer)
         self.peers[addr] = p
@@ -340,21 +361,40 @@ class TlogWriter:
             pass
 
 
+#: what ``--out`` accepts (one line of the errors and of --help)
+OUT_FORMS = "udpout:HOST:PORT, udp:HOST:PORT or HOST:PORT (send), udpbcast:HOST:PORT (broadcast), udpin:HOST:PORT (bind)"
+
+
 def make_udp_links(outs, listens, sysid, mav1=False, signer=None):
-    """UdpLinks for ``--out`` URLs (udpout:HOST:PORT or bare HOST:PORT: send there;
-    udpin:/udp:HOST:PORT: bind) and ``--listen`` URLs (always bind)."""
+    """UdpLinks for ``--out`` URLs as MAVProxy's ``--out`` reads them (udpout:/udp:HOST:PORT or
+    bare HOST:PORT: send there; udpbcast:HOST:PORT: broadcast there; udpin:HOST:PORT: bind)
+    and ``--listen`` URLs (always bind). On a mistake the links made so far are closed."""
     links = []
-    for o in outs:
-        scheme, _, rest = o.partition(":")
-        if scheme == "udpout":
-            links.append(UdpLink(sysid, out=parse_hostport(rest, "--out"), mav1=mav1, name=o, signer=signer))
-        elif scheme in ("udpin", "udp"):
-            links.append(UdpLink(sysid, listen=parse_hostport(rest, "--out"), mav1=mav1, name=o, signer=signer))
-        elif scheme in ("tcp", "tcpin", "serial", "file"):
-            raise LinkError(f"--out '{o}': only udpout:HOST:PORT, udpin:HOST:PORT or HOST:PORT are accepted "
-                            "(use --serial for a serial port)")
-        else:
-            links.append(UdpLink(sysid, out=parse_hostport(o, "--out"), mav1=mav1, name=o, signer=signer))
+    try:
+        for o in outs:
+            scheme, _, rest = o.partition(":")
+            if scheme in ("udpout", "udp"):
+                links.append(UdpLink(sysid, out=parse_hostport(rest, "--out"), mav1=mav1, name=o, signer=signer))
+            elif scheme == "udpbcast":
+                links.append(UdpLink(sysid, out=parse_hostport(rest, "--out"), mav1=mav1, name=o, signer=signer,
+                                     broadcast=True))
+            elif scheme == "udpin":
+                links.append(UdpLink(sysid, listen=parse_hostport(rest, "--out"), mav1=mav1, name=o, signer=signer))
+            elif scheme in ("tcp", "tcpin", "serial", "file", "mcast", "udpmcast", "ws", "wsserver"):
+                raise LinkError(f"--out '{o}': only {OUT_FORMS} are accepted (use --serial for a serial port)")
+            elif rest.count(":") == 1:      # SCHEME:HOST:PORT with a scheme not above
+                raise LinkError(f"--out '{o}': unknown scheme '{scheme}:'; accepted: {OUT_FORMS}")
+            else:
+                links.append(UdpLink(sysid, out=parse_hostport(o, "--out"), mav1=mav1, name=o, signer=signer))
+        _add_listens(links, listens, sysid, mav1, signer)
+    except BaseException:
+        for ln in links:
+            ln.close()
+        raise
+    return links
+
+
+def _add_listens(links, listens, sysid, mav1, signer):
     for li in listens:
         scheme, _, rest = li.partition(":")
         hp = rest if scheme in ("udpin", "udp") else li

@@ -24,10 +24,12 @@ _SHAPES = {"sine": 0, "square": 1, "sawtooth": 2}
 class Plant:
     """Truth state + rotor speeds + the controller arrays of :mod:`sim_vehicle.kernel`.
 
-    ``physics_hz`` fixed RK4 steps per second (>= 500), ``loop_hz`` inner-loop rate."""
+    ``physics_hz`` fixed RK4 steps per second (>= 500), ``loop_hz`` inner-loop rate; ``yaw_rad``
+    the initial heading (model psi: NWU, positive left), at rest on the ground."""
 
     def __init__(self, vehicle: VehicleParams, physics_hz: int = 1000, loop_hz: int = 400,
-                 wind: Wind | None = None, gusts: list[Gust] = (), input_dists: list[InputDisturbance] = ()):
+                 wind: Wind | None = None, gusts: list[Gust] = (), input_dists: list[InputDisturbance] = (),
+                 yaw_rad: float = 0.0):
         if physics_hz < 500 or 1_000_000 % physics_hz:
             raise ValueError(f"physics rate {physics_hz} Hz: choose >= 500 Hz dividing 1 MHz")
         if not 50 <= loop_hz <= physics_hz:
@@ -35,7 +37,7 @@ class Plant:
         self.dt_us = 1_000_000 // physics_hz
         self.loop_us = float(round(1e6 / loop_hz))
         self.t_us = 0
-        self.x = hover_state()
+        self.x = hover_state(yaw_rad=yaw_rad)
         self.w = np.zeros(4)
         self.pv = vehicle.vector()
         self.lim = np.zeros(3)
@@ -44,6 +46,8 @@ class Plant:
         self.tgt = np.zeros(K.NTGT)
         self.cst = np.zeros(K.NCST)
         self.cst[K.S_GROUND] = 1.0
+        self.tgt[K.T_ATT + 2] = yaw_rad          # the yaw target and the one in use: the heading
+        self.cst[K.S_OUT_ATT + 2] = yaw_rad
         self.env = np.zeros(K.NENV)
         self.set_vehicle(vehicle)
         self.wind_state = WindState(wind or Wind())

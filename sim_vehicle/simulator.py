@@ -64,6 +64,7 @@ class SimConfig:
     vehicle: VehicleParams
     sysid: int = 1
     home: tuple[float, float, float] = (-35.363261, 149.165230, 584.0)
+    heading_deg: float = 0.0        # initial heading, compass degrees (SITL --home's 4th field)
     physics_hz: int = 1000
     loop_hz: int = 400
     lockstep: bool = False
@@ -93,7 +94,8 @@ class Simulator:
         w = cfg.wind
         self.params = default_table(cfg.vehicle, sysid=cfg.sysid, noise=cfg.noise,
                                     wind_speed=w.speed_m_s, wind_dir=w.from_dir_deg, wind_turb=w.turbulence_m_s)
-        self.plant = Plant(cfg.vehicle, cfg.physics_hz, cfg.loop_hz, cfg.wind, cfg.gusts, cfg.input_dists)
+        self.plant = Plant(cfg.vehicle, cfg.physics_hz, cfg.loop_hz, cfg.wind, cfg.gusts, cfg.input_dists,
+                           yaw_rad=frames.euler_ned_to_model(0.0, 0.0, math.radians(cfg.heading_deg))[2])
         self.sensors = Sensors(self.params, seed=cfg.seed)
         self.ap = AP.Autopilot(self.plant, self.params, log=self._status)
         self.telem = Telemetry(self, default_hz=cfg.stream_hz)
