@@ -9,7 +9,8 @@ import sys
 
 
 class PipeSafe:
-    """A text stream whose reader may go away (``mavobs run | head``): the first broken pipe
+    """A text stream whose reader may go away (``mavobs run | head``, ``sim-vehicle | head``):
+    the first broken pipe
     points the descriptor at /dev/null and everything after is dropped, so the command goes on
     (a flight is never cut short, its logs and plots are written) and exits with its own code."""
 

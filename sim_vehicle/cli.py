@@ -4,12 +4,11 @@ MAVLink like ArduCopter. Argument parsing only; :func:`main` is called by the te
 from __future__ import annotations
 
 import argparse
-import errno
 import math
-import os
 import signal
 import sys
 
+from mavobs import pipesafe
 from mavobs.config import check_seed
 from mavobs.errors import UserError
 from mavobs.model.disturbances import Gust, InputDisturbance, Wind
@@ -335,58 +334,13 @@ def _sigterm(signum, frame):
     raise Terminated
 
 
-class PipeSafe:
-    """A text stream whose reader may go away (``sim-vehicle ... | head -1``): the first broken
-    pipe points the descriptor at /dev/null and everything after is dropped, so the run goes on
-    to its end (truth CSV and tlog complete) and exits with its own code. (mavobs.cli.PipeSafe
-    does the same for ``mavobs``.)"""
-
-    def __init__(self, stream):
-        self._s = stream
-        self.broken = False
-
-    def _break(self) -> None:
-        self.broken = True
-        try:
-            fd = self._s.fileno()
-            null = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(null, fd)         # what is still buffered goes there, at exit too
-            os.close(null)
-        except (OSError, ValueError, AttributeError):
-            pass
-
-    def _guard(self, fn, *a):
-        if self.broken:
-            return None
-        try:
-            return fn(*a)
-        except OSError as exc:
-            if not (isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE):
-                raise
-            self._break()
-            return None
-
-    def write(self, text: str) -> int:
-        n = self._guard(self._s.write, text)
-        return len(text) if n is None else n
-
-    def flush(self) -> None:
-        self._guard(self._s.flush)
-
-    def __getattr__(self, name):
-        if name == "_s":              # a copy made without __init__ (pickle): no recursion
-            raise AttributeError(name)
-        return getattr(self._s, name)
-
-
 def main(argv: list[str] | None = None) -> int:
-    out, err = sys.stdout, sys.stderr
-    sys.stdout = out if isinstance(out, PipeSafe) else PipeSafe(out)
-    sys.stderr = err if isinstance(err, PipeSafe) else PipeSafe(err)
+    # a reader that goes away (| head) drops the output, not the run (truth CSV, tlog, exit code)
+    saved = pipesafe.install()
     try:
         return _main(argv)
     finally:
-        sys.stdout, sys.stderr = out, err
+        pipesafe.restore(saved)
 
 
 def _main(argv: list[str] | None) -> int:

@@ -15,6 +15,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from mavobs import pipesafe
 from sim_vehicle import cli
 from sim_vehicle.links import UdpLink, make_udp_links
 from sv_flight import takeoff
@@ -264,7 +265,7 @@ def test_piped_to_head_1(tmp_path):
 def test_pipesafe_drops_output_after_the_first_broken_pipe():
     r, w = os.pipe()
     f = os.fdopen(w, "w")
-    s = cli.PipeSafe(f)
+    s = pipesafe.PipeSafe(f)
     os.close(r)
     assert s.write("x\n") == 2
     s.flush()
