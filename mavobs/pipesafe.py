@@ -10,9 +10,9 @@ import sys
 
 class PipeSafe:
     """A text stream whose reader may go away (``mavobs run | head``, ``sim-vehicle | head``):
-    the first broken pipe
-    points the descriptor at /dev/null and everything after is dropped, so the command goes on
-    (a flight is never cut short, its logs and plots are written) and exits with its own code."""
+    the first broken pipe points the descriptor at /dev/null and everything after is dropped,
+    so the command goes on (a flight is never cut short, its logs and plots are written) and
+    exits with its own code."""
 
     def __init__(self, stream):
         self._s = stream
