@@ -56,9 +56,14 @@ class PipeSafe:
 def install() -> tuple:
     """Wrap sys.stdout and sys.stderr (once); returns the originals for :func:`restore`."""
     out, err = sys.stdout, sys.stderr
-    sys.stdout = out if isinstance(out, PipeSafe) else PipeSafe(out)
-    sys.stderr = err if isinstance(err, PipeSafe) else PipeSafe(err)
+    sys.stdout, sys.stderr = _wrap(out), _wrap(err)
     return out, err
+
+
+def _wrap(stream):
+    # None: started with the descriptor closed (`>&-`, some launchers); print() then writes
+    # nothing, as it should
+    return stream if stream is None or isinstance(stream, PipeSafe) else PipeSafe(stream)
 
 
 def restore(saved: tuple) -> None:

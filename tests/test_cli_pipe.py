@@ -51,3 +51,16 @@ def test_replay_piped_to_head_still_writes_its_csv(tmp_path):
     assert p.returncode == 0, err
     assert b"Traceback" not in err, err
     assert out.exists() and out.stat().st_size > 1000
+
+
+@pytest.mark.parametrize("argv", [["-m", "mavobs", "experiment", "smfo2023", "--quick"],
+                                  ["-m", "mavobs", "--help"],
+                                  ["-m", "sim_vehicle", "--lockstep", "--no-out", "--duration", "1"]])
+def test_started_with_stdout_closed_no_traceback(argv):
+    """`cmd >&-` (or a launcher with no stdout): Python's sys.stdout is None; print() must
+    still be silent, as it is without our wrapper."""
+    p = subprocess.run([sys.executable, *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                       text=True, timeout=120, pass_fds=(), close_fds=True,
+                       preexec_fn=lambda: os.close(1))
+    assert "Traceback" not in p.stderr, p.stderr
+    assert p.returncode in (0, 2), p.stderr

@@ -64,9 +64,9 @@ CRASH_VZ_M_S = 0.5
 #: exit code when someone else took the vehicle over mid-flight (a pilot's or GCS's mode
 #: change out of GUIDED/GUIDED_NOGPS, or a disarm): control stopped, the vehicle left as it is
 EXIT_TAKEN_OVER = 5
-#: the modes our setpoints are flown in
 #: wall seconds of a quiet link before Session.peer_alive (if any) is asked
 PEER_CHECK_S = 0.5
+#: the modes our setpoints are flown in
 OUR_MODES = frozenset({"GUIDED", "GUIDED_NOGPS"})
 #: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
 MAVLINK_IFLAG_SIGNED = 0x01
