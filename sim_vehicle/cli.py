@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 
@@ -334,6 +335,24 @@ def _sigterm(signum, frame):
     raise Terminated
 
 
+def die_with_parent() -> None:
+    """SIM_VEHICLE_PARENT_PID=PID in the environment (set by mavobs demo and the tests, which
+    start us in a session of our own so that a terminal's Ctrl-C reaches only them): SIGTERM
+    to ourselves when that parent dies, so an emulator is never left running (Linux prctl
+    PR_SET_PDEATHSIG; elsewhere nothing). Set in this process after exec, not in a
+    preexec_fn, which is unsafe in a parent with threads."""
+    pid = os.environ.get("SIM_VEHICLE_PARENT_PID", "")
+    if not pid.isdigit() or not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != int(pid):          # it died before the prctl took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
 def main(argv: list[str] | None = None) -> int:
     # a reader that goes away (| head) drops the output, not the run (truth CSV, tlog, exit code)
     saved = pipesafe.install()
@@ -358,6 +377,7 @@ def _main(argv: list[str] | None) -> int:
                 sim.say(f"link {ln.name} (local port {ln.local_port})")
         if threading_main():
             signal.signal(signal.SIGTERM, _sigterm)
+            die_with_parent()
         return sim.run()
     except UserError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)

@@ -24,17 +24,6 @@ def free_udp_port() -> int:
         s.close()
 
 
-def _die_with_parent() -> None:
-    """In the child before exec: SIGTERM when the parent dies (Linux prctl PR_SET_PDEATHSIG;
-    elsewhere nothing)."""
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-
-
 class SimProcess:
     """``python -m sim_vehicle ARGS`` sending to ``udpout:127.0.0.1:PORT``; a context manager
     that always stops it. ``url`` is what the companion connects to."""
@@ -53,13 +42,14 @@ class SimProcess:
         self._log = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL
         env = dict(os.environ)
         env.setdefault("PYTHONUNBUFFERED", "1")
+        env["SIM_VEHICLE_PARENT_PID"] = str(os.getpid())     # it stops if we die (Linux)
         try:
             # its own session: a Ctrl-C at the terminal goes to the companion alone, which
             # lands the vehicle (the emulator must keep flying meanwhile) and then stops it;
-            # on Linux it is also told to stop if we die without stopping it
+            # SIM_VEHICLE_PARENT_PID has it stop if we die without stopping it
             self.proc = subprocess.Popen(self.cmd, stdout=self._log, stderr=subprocess.STDOUT,
                                          stdin=subprocess.DEVNULL, env=env,
-                                         start_new_session=True, preexec_fn=_die_with_parent)
+                                         start_new_session=True)
         except OSError as exc:
             raise UserError(f"cannot start sim_vehicle: {exc}") from None
         return self

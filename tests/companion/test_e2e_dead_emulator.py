@@ -2,7 +2,10 @@
 code and the last line of its log; the link's exit code, 3) within a second or so, not after
 --link-timeout."""
 
+import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -56,3 +59,42 @@ def test_killed_emulator_is_named_long_before_the_link_timeout(tmp_path, monkeyp
     # the link-timeout path would take 60 s; the peer check answers after 0.5 s of quiet
     assert noticed - killed_at[0] < 10.0, noticed - killed_at[0]
     assert any("link lost while flying: LAND sent once" in e for e in console.events), console.events
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"     # a zombie has exited
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_the_emulator_stops_when_the_companion_is_killed(tmp_path):
+    """The demo starts its emulator in a session of its own (so a terminal's Ctrl-C reaches the
+    companion only); if the companion is SIGKILLed, the emulator must not run on forever."""
+    log = tmp_path / "sim.log"
+    code = ("import sys, time\n"
+            "from mavobs.companion.simproc import SimProcess\n"
+            f"s = SimProcess(['--lockstep', '--no-out'], log_path={str(log)!r}, udp=False)\n"
+            "s.start(); print(s.proc.pid, flush=True); time.sleep(120)\n")
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    child = None
+    try:
+        child = int(parent.stdout.readline())
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and "vehicle " not in (log.read_text() if log.exists() else ""):
+            time.sleep(0.1)
+        parent.kill()
+        parent.wait(10)
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and _running(child):
+            time.sleep(0.1)
+        assert not _running(child), "the emulator outlived its killed parent"
+        assert "terminated; logs closed" in log.read_text()
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+        if child is not None and _running(child):
+            os.kill(child, signal.SIGKILL)
