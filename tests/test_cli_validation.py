@@ -82,11 +82,11 @@ MAVOBS_CASES = [
     (["tune", "smc", "--generations", "1000000"], "--generations <= 10000"),
     # 8. soak fault specs, checked before either program starts (loss=2 started both, then
     # "sim_vehicle exited early")
-    (["bench", "soak", "--faults", "loss=2", "--out-dir", "OUT"], "loss is a probability, 0..1"),
-    (["bench", "soak", "--faults", "corrupt=1.5", "--out-dir", "OUT"], "0..1"),
-    (["bench", "soak", "--faults", "jitter=1e9", "--out-dir", "OUT"], "jitter is milliseconds, 0..60000"),
-    (["bench", "soak", "--faults", "delay=-1", "--out-dir", "OUT"], "0..60000"),
-    (["bench", "soak", "--faults", "blackout=30", "--out-dir", "OUT"], "blackout=START:LEN"),
+    (["bench", "soak", "--faults", "loss=2", "--out-dir", "OUT"], "--loss 2.0: a probability must be between 0 and 1"),
+    (["bench", "soak", "--faults", "corrupt=1.5", "--out-dir", "OUT"], "between 0 and 1"),
+    (["bench", "soak", "--faults", "jitter=1e9", "--out-dir", "OUT"], "--jitter 1000000000.0: milliseconds from 0 to 60000"),
+    (["bench", "soak", "--faults", "delay=-1", "--out-dir", "OUT"], "0 to 60000"),
+    (["bench", "soak", "--faults", "blackout=30", "--out-dir", "OUT"], "want START:LEN"),
     (["bench", "soak", "--faults", "blackout=-1:5", "--out-dir", "OUT"], "START >= 0"),
     (["bench", "soak", "--faults", "blackout=30:0", "--out-dir", "OUT"], "LEN > 0"),
 ]
@@ -236,19 +236,20 @@ def test_no_traceback_in_a_subprocess(module, argv, words):
     assert "Traceback" not in p.stderr + p.stdout and len(p.stderr.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize("key", ["loss", "duplicate", "reorder", "corrupt", "delay", "jitter"])
-def test_soak_fault_ranges_are_sim_vehicles(key):
+@pytest.mark.parametrize("key,lo,hi", [("loss", 0.0, 1.0), ("duplicate", 0.0, 1.0),
+                                        ("reorder", 0.0, 1.0), ("corrupt", 0.0, 1.0),
+                                        ("delay", 0.0, 60_000.0), ("jitter", 0.0, 60_000.0)])
+def test_soak_fault_ranges_are_sim_vehicles(key, lo, hi):
     """bench soak's up-front check accepts exactly what sim_vehicle's FaultSpec accepts at
     each end of the range, and refuses just beyond it as sim_vehicle would."""
-    from mavobs.bench.soak import FAULT_RANGES, parse_faults
+    from mavobs.bench.soak import parse_faults
     from sim_vehicle.link_faults import FaultSpec
 
     field = {"delay": "delay_ms", "jitter": "jitter_ms"}.get(key, key)
-    lo, hi, _ = FAULT_RANGES[key]
     for v in (lo, hi):
         assert parse_faults(f"{key}={v!r}") == [f"--{key}", repr(v)]
         FaultSpec(**{field: v})
-    for v in (lo - 1e-6, hi * 1.000001 + 1e-6):
+    for v in (lo - 1e-6, hi * 1.000001 + 1e-6, float("nan")):
         with pytest.raises(UserError):
             parse_faults(f"{key}={v!r}")
         with pytest.raises(UserError):

@@ -47,10 +47,6 @@ FAULT_KEYS = ("loss", "delay", "jitter", "duplicate", "reorder", "corrupt", "bla
 #: probabilities 0..1, delay and jitter 0..60000 ms; blackout START:LEN, START >= 0, LEN > 0),
 #: checked here before either program starts (loss=2 started both, then "sim_vehicle exited
 #: early"); tests/test_cli_validation.py holds the two in step
-FAULT_RANGES = {"loss": (0.0, 1.0, "a probability"), "duplicate": (0.0, 1.0, "a probability"),
-                "reorder": (0.0, 1.0, "a probability"), "corrupt": (0.0, 1.0, "a probability"),
-                "delay": (0.0, 60_000.0, "milliseconds"), "jitter": (0.0, 60_000.0, "milliseconds")}
-
 
 def add_arguments(p) -> None:
     p.add_argument("--sim-hours", type=float, default=1.0, metavar="H",
@@ -74,33 +70,32 @@ def add_arguments(p) -> None:
 
 
 def parse_faults(spec: str) -> list[str]:
-    """'loss=0.05,jitter=20,blackout=30:5' -> sim_vehicle flags; UserError on anything else."""
+    """'loss=0.05,jitter=20,blackout=30:5' -> sim_vehicle flags; UserError on anything else,
+    before either program starts: values are checked by sim_vehicle's own FaultSpec."""
+    from sim_vehicle.link_faults import FaultSpec
+
     if spec is None or spec.strip().lower() in ("", "none"):
         return []
-    out = []
+    out, kw, blackouts = [], {}, []
     for part in spec.split(","):
         key, eq, val = part.strip().partition("=")
         if not eq or key not in FAULT_KEYS or not val:
             raise UserError(f"--faults '{part}': want KEY=VALUE with KEY one of {', '.join(FAULT_KEYS)}")
-        if key != "blackout":
-            try:
-                v = float(val)
-            except ValueError:
-                raise UserError(f"--faults '{part}': {val} is not a number") from None
-            lo, hi, what = FAULT_RANGES[key]
-            if not (math.isfinite(v) and lo <= v <= hi):
-                raise UserError(f"--faults '{part}': {key} is {what}, {lo:g}..{hi:g}")
-        else:
-            a, colon, b = val.partition(":")
-            try:
-                start, length = float(a), float(b)
-            except ValueError:
-                start = length = float("nan")
-            if not (colon and math.isfinite(start) and math.isfinite(length) and start >= 0
-                    and length > 0):
-                raise UserError(f"--faults '{part}': want blackout=START:LEN seconds, START >= 0, "
-                                f"LEN > 0 (e.g. blackout=30:5)")
+        try:
+            if key == "blackout":
+                blackouts.append(FaultSpec.parse_blackout(val))
+            else:
+                try:
+                    v = float(val)
+                except ValueError:
+                    raise UserError(f"{val} is not a number") from None
+                field = {"delay": "delay_ms", "jitter": "jitter_ms"}.get(key, key)
+                FaultSpec(**{field: v})          # its range check, on this value alone
+                kw[field] = v
+        except UserError as exc:
+            raise UserError(f"--faults '{part}': {exc}") from None
         out += [f"--{key}", val]
+    FaultSpec(**kw, blackout=tuple(blackouts))
     return out
 
 
