@@ -181,7 +181,7 @@ class Autopilot:
             return
         still = (self.motors_at_lower_limit()
                  and float(np.linalg.norm(self._acc_lpf)) <= LAND_ACCEL_MAX
-                 and abs(float(self.plant.x[5])) < LAND_VEL_Z_MAX)
+                 and abs(float(self.plant.x[S.VZ])) < LAND_VEL_Z_MAX)
         if not still:
             self.land_since_us = None
         elif self.land_since_us is None:
@@ -206,7 +206,7 @@ class Autopilot:
         t[K.T_POS_XY] = 1.0
         t[K.T_POS_Z] = 1.0 if z_too else 0.0
         t[K.T_VEL:K.T_VEL + 3] = 0.0
-        t[K.T_ATT + 2] = x[8]
+        t[K.T_ATT + 2] = x[S.PSI]
         t[K.T_USE_YAW_RATE] = 0.0
 
     def _level_climb(self, climb_m_s: float = 0.0, yaw: float | None = None):
@@ -230,7 +230,7 @@ class Autopilot:
             self._hold_position()
         elif self.mode == GUIDED_NOGPS:
             self.submode = "angle"
-            self._level_climb(0.0, yaw=self.plant.x[8])
+            self._level_climb(0.0, yaw=self.plant.x[S.PSI])
             self.last_setpoint_us = t_us
         elif self.mode == LOITER:
             self._hold_position()
@@ -240,7 +240,7 @@ class Autopilot:
         elif self.mode == RTL:
             self.rtl_stage = "climb"
             self._hold_position()
-            self._tgt()[K.T_POS + 2] = max(self.plant.x[2], self.params["RTL_ALT"] / 100.0)
+            self._tgt()[K.T_POS + 2] = max(self.plant.x[S.Z], self.params["RTL_ALT"] / 100.0)
         elif self.mode in (STABILIZE, ALT_HOLD):
             self._manual_targets()
 
@@ -257,7 +257,7 @@ class Autopilot:
         t[K.T_ATT] = phi
         t[K.T_ATT + 1] = theta
         if t[K.T_ATT_VALID] < 0.5:
-            t[K.T_ATT + 2] = self.plant.x[8]
+            t[K.T_ATT + 2] = self.plant.x[S.PSI]
         t[K.T_ATT_VALID] = 1.0
         t[K.T_RATE:K.T_RATE + 3] = 0.0
         if self.mode == STABILIZE:
@@ -372,13 +372,13 @@ class Autopilot:
         if self.mode != GUIDED:
             return FAILED                      # has_user_takeoff(): not modelled here
         x = self.plant.x
-        if alt_m <= x[2] - self.home_nwu[2]:
+        if alt_m <= x[S.Z] - self.home_nwu[2]:
             return FAILED                      # "can't takeoff downwards..."
         if alt_m > 1000:
             return DENIED                      # this vehicle's bound (ArduPilot has none)
         self.submode = "takeoff"
         self.takeoff_complete = False
-        self._takeoff_from_m = float(x[2])
+        self._takeoff_from_m = float(x[S.Z])
         self.land_complete = False             # _TakeOff / auto_takeoff: leaves the landed state
         self.land_since_us = None
         self._hold_position()
@@ -481,7 +481,7 @@ class Autopilot:
             raise SetpointRejected("SET_POSITION_TARGET_LOCAL_NED: neither position nor velocity given"
                                    + ("" if acc_ign else " (acceleration-only targets not supported)"))
         x = self.plant.x
-        psi = x[8]
+        psi = x[S.PSI]
         body = fr in (mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED)
         offset = fr != mavlink.MAV_FRAME_LOCAL_NED
 
@@ -588,8 +588,8 @@ class Autopilot:
         x = self.plant.x
         target = self._tgt()[K.T_POS + 2]
         climb = target - self._takeoff_from_m
-        if x[2] - self._takeoff_from_m >= TAKEOFF_DONE_FRAC * climb and \
-                abs(float(x[5])) < 0.5 * self.params["WPNAV_SPEED_UP"] / 100.0:
+        if x[S.Z] - self._takeoff_from_m >= TAKEOFF_DONE_FRAC * climb and \
+                abs(float(x[S.VZ])) < 0.5 * self.params["WPNAV_SPEED_UP"] / 100.0:
             self.takeoff_complete = True
 
     def pilot_throttle_zero(self) -> bool:
@@ -619,7 +619,7 @@ class Autopilot:
     def _rtl_update(self):
         t = self._tgt()
         x = self.plant.x
-        if self.rtl_stage == "climb" and x[2] >= t[K.T_POS + 2] - 0.2:
+        if self.rtl_stage == "climb" and x[S.Z] >= t[K.T_POS + 2] - 0.2:
             self.rtl_stage = "return"
             t[K.T_POS:K.T_POS + 2] = self.home_nwu[0:2]
         elif self.rtl_stage == "return" and np.hypot(*(x[0:2] - self.home_nwu[0:2])) < 0.5:
