@@ -81,8 +81,9 @@ def positive(value: float, where: str) -> float:
 #: most 1000 sub-steps; 1e-9 s made a single step run for minutes); the ceiling keeps the
 #: integration first-order accurate against the fastest dynamics we model (paper 4's Ts = 25 ms
 #: is the coarsest step a shipped config uses; 0.1 s is 4 of those). Measured at the floor on
-#: one 10 ms sample (this box, one run): ekbf 7.0 ms, ekf 2.3 ms, smo 1.2 ms, hgo at its own
-#: floor (eps 1 ms, substep_eps 0.01) 1.1 ms: slow, but each sample ends.
+#: one 10 ms sample (this box, one run): ekbf 7.0 ms, smo 1.2 ms, hgo at its own floor (eps
+#: 1 ms, substep_eps 0.01) 1.1 ms: slow, but each sample ends. ekf and ukf have a floor of their
+#: own, 1e-4 s (at 1e-5 the ukf took 26 ms a sample, the ekf 2.3 ms).
 MIN_SUBSTEP_S = 1e-5
 MAX_SUBSTEP_S = 0.1
 

@@ -19,10 +19,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from mavobs.model import state as S
 import numpy as np
 
 from mavobs import config as _config
+from mavobs.model import state as S
 from mavobs.observers._common import (channel_vector, in_range, mask_or_default,
                                       resolve_config, resolve_vehicle)
 from mavobs.observers._injection import InjectionObserver
