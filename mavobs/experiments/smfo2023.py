@@ -185,7 +185,9 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
                 if substep is not None:
                     cfg = dataclasses.replace(obs.config, max_substep_s=substep)
                     obs = common.observer(name, veh, mask=MASK_FULL, cfg=cfg)
-            except (common.Missing, AttributeError, TypeError) as exc:
+            except (common.Missing, AttributeError, TypeError, UserError) as exc:
+                # UserError: the sub-step check's finer step is beyond what this observer's
+                # config allows (smfo: memory / sub-step above its work bound): that row says so
                 idx[shape][name] = str(exc)
                 continue
             res = simulate(veh, obs, None, None, x0, x_hat0, T, physics_dt=sc.physics_dt_s,
@@ -282,7 +284,8 @@ def table3(idx, sc: Scenario, T: float, note: str = "") -> str:
             lines.append(f"{'':14s}xi^   {'':21s} {c['fpm_signal']:>10.4g}/{f['fpm_signal']:<10.4g} "
                          f"{c['spm_signal']:>10.4g}/{f['spm_signal']:<10.4g}  (moments of xi_hat)")
         else:
-            lines.append(f"{'':14s}ours  (blocked)")
+            why = "; ".join(f"{n}: {r[n]}" for n in ("smco", "smfo") if isinstance(r.get(n), str))
+            lines.append(f"{'':14s}ours  (blocked{': ' + why if why else ''})")
     lines.append("ours: MSE, FPM, SPM of the error xi_hat - xi (mavobs.metrics); xi^: FPM, SPM of "
                  "the reconstruction itself (the paper's SPM > MSE suggests this reading)")
     return "\n".join(lines)
