@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from pathlib import Path
 
 from mavobs.config import ConfigError
@@ -215,23 +216,35 @@ def run(args) -> int:
         outs += [("--plot", str(pp)) for pp in plots]
     for opt, out in outs:
         _check_writable(opt, out)
-    results = []
+    results, kept_labels, skipped = [], [], []
     for n, path in enumerate(args.files):
-        res = replay_file(path, observers, vehicle, sysid=args.sysid, position_source=args.position,
-                          input_mode=args.inputs, gap_s=args.gap, mask=S.MASKS[args.mask],
-                          t_from=args.t_from, t_to=args.t_to, keep_stale=args.keep_stale,
-                          thrust_expo=args.thrust_expo, paper_configs=args.paper_configs,
-                          progress=args.progress)
-        windowed = args.t_from is not None or args.t_to is not None
-        if windowed and res.scores and res.scores[0].n == 0:
-            # the window holds samples but none is scorable (no position fix, all stale...):
-            # a table "scored on 0 samples" with exit 0 was the answer
-            raise UserError(f"{path}: the --from/--to window holds {res.replay.idx.size} usable "
-                            f"samples and none can be scored (no reference there): widen it")
+        try:
+            res = replay_file(path, observers, vehicle, sysid=args.sysid,
+                              position_source=args.position, input_mode=args.inputs,
+                              gap_s=args.gap, mask=S.MASKS[args.mask], t_from=args.t_from,
+                              t_to=args.t_to, keep_stale=args.keep_stale,
+                              thrust_expo=args.thrust_expo, paper_configs=args.paper_configs,
+                              progress=args.progress)
+            windowed = args.t_from is not None or args.t_to is not None
+            if windowed and res.scores and res.scores[0].n == 0:
+                # the window holds samples but none is scorable (no position fix, all
+                # stale...): a table "scored on 0 samples" with exit 0 was the answer
+                raise UserError(f"{path}: the --from/--to window holds {res.replay.idx.size} "
+                                f"usable samples and none can be scored (no reference there): "
+                                "widen it")
+        except UserError as exc:
+            if not several:
+                raise
+            # one bad log of several: said, skipped, and the exit code says so at the end;
+            # the other logs' tables, plots and CSV are still written
+            print(f"mavobs: {exc} (skipped)", file=sys.stderr, flush=True)
+            skipped.append(path)
+            continue
         print("\n".join(summary_lines(res)), flush=True)
         if res.replay.idx.size == 0:
             print(f"note: {path}: no usable sample in the selected time range")
         results.append(res)
+        kept_labels.append(labels[n])
         if args.plot:
             pp = plots[n]
             try:
@@ -244,10 +257,13 @@ def run(args) -> int:
             print(f"plot: {pp}" + (f" (one plot per log: --plot {args.plot} with several logs is "
                                    f"named {Path(args.plot).stem}-<log>{Path(pp).suffix})"
                                    if several else ""))
-    if args.out:
+    if args.out and results:
         try:
-            rows = output.write_csv(args.out, [(lab, r.replay) for lab, r in zip(labels, results)])
+            rows = output.write_csv(args.out, [(lab, r.replay) for lab, r in zip(kept_labels, results)])
         except OSError as exc:
             raise UserError(f"--out {args.out}: cannot write ({exc.strerror or exc})") from None
         print(f"csv: {args.out} ({rows} rows)")
+    if skipped:
+        raise UserError(f"{len(skipped)} of {len(args.files)} logs skipped (see above): "
+                        + ", ".join(skipped))
     return 0

@@ -58,3 +58,17 @@ def test_random_bytes_are_not_a_tlog(tmp_path, capsys):
     assert cli.main(["replay", str(p), "--observer", "hgo"]) == 2
     err = _one_error_line(capsys)
     assert "not a tlog" in err and "bytes of garbage" in err
+
+
+def test_one_bad_log_of_several_is_skipped_and_the_others_are_kept(capsys, tmp_path):
+    """A garbage file among good logs: said and skipped; the good log's table and CSV are still
+    written, and the exit code (2) says something was skipped."""
+    bad = tmp_path / "bad.tlog"
+    bad.write_bytes(b"not a log " * 400)
+    out = tmp_path / "both.csv"
+    assert cli.main(["replay", str(SIM20), str(bad), "--observer", "hgo", "--out", str(out)]) == 2
+    cap = capsys.readouterr()
+    assert "scored on" in cap.out and "Traceback" not in cap.err
+    assert "not a tlog" in cap.err and "(skipped)" in cap.err and "1 of 2 logs skipped" in cap.err
+    rows = out.read_text().splitlines()
+    assert len(rows) > 100 and not any("bad" in r.split(",")[0] for r in rows[1:])
