@@ -24,6 +24,10 @@ from mavobs.model import state as S
 
 pytestmark = pytest.mark.e2e
 
+#: wait for the first HEARTBEAT of a sim just started: it returns on the first one, and a start
+#: under load (a busy CI box) has taken over 10 s, the default
+HB_WAIT_S = 60.0
+
 SIM = ["--lockstep", "--seed", "5", "--stream-rate", "0"]
 
 
@@ -68,7 +72,7 @@ def test_flight_over_the_pty_serial_link(tmp_path):
         pty = line.split("serial ", 1)[1].split()[0]
         opts = SessionOptions(url=pty, baud=115200, observer="hgo", controller="backstepping",
                               mission="hold@3", control=True, log=str(tmp_path / "c.csv"),
-                              quiet=True)
+                              quiet=True, heartbeat_timeout_s=HB_WAIT_S)
         console = Console(quiet=True)
         res = Session(opts, console=console).run()
     assert res.exit_code == 0 and "landed and disarmed" in console.events
@@ -81,7 +85,7 @@ def test_monitor_mode_sends_only_heartbeats_and_stream_requests(tmp_path):
     tlog = tmp_path / "sim.tlog"
     sim = SimProcess(SIM + ["--tlog", str(tlog)], log_path=str(tmp_path / "sim.log"))
     opts = SessionOptions(url=sim.url, observer="smo", control=False, duration_s=3.0, quiet=True,
-                          tlog=str(tmp_path / "companion.tlog"))
+                          tlog=str(tmp_path / "companion.tlog"), heartbeat_timeout_s=HB_WAIT_S)
     console = Console(quiet=True)
     with sim:
         res = Session(opts, console=console).run()
@@ -170,7 +174,8 @@ def test_telemetry_loss_mid_flight_stops_setpoints_sim_levels_link_picked_up(tmp
                                 "--truth", str(truth), "--truth-rate", "100"],
                          log_path=str(tmp_path / "sim.log"), udp=False)
         opts = SessionOptions(url=f"udpin:127.0.0.1:{cport}", observer="hgo", controller="backstepping",
-                              mission="hold@16", control=True, quiet=True)
+                              mission="hold@16", control=True, quiet=True,
+                              heartbeat_timeout_s=HB_WAIT_S)
         console = Console(quiet=True)
         with sim:
             res = Session(opts, console=console).run()
@@ -298,7 +303,7 @@ def test_estimates_are_published_on_the_link(tmp_path, mode, msg_type):
     tlog = tmp_path / "sim.tlog"
     sim = SimProcess(SIM + ["--tlog", str(tlog)], log_path=str(tmp_path / "sim.log"))
     opts = SessionOptions(url=sim.url, observer="hgo", control=False, duration_s=2.0, quiet=True,
-                          publish=mode, log=str(tmp_path / "m.csv"))
+                          publish=mode, log=str(tmp_path / "m.csv"), heartbeat_timeout_s=HB_WAIT_S)
     with sim:
         res = Session(opts, console=Console(quiet=True)).run()
     assert res.exit_code == 0

@@ -33,7 +33,9 @@ class Gcs:
                                             source_component=190)
         self.hb = None
 
-    def heartbeat(self, timeout=10.0):
+    def heartbeat(self, timeout=60.0):
+        # generous: returns on the first one; a sim just started under load (numba kernels
+        # loaded, a busy CI box) took over 10 s once
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self.m.mav.heartbeat_send(6, 8, 0, 0, 4)      # GCS, autopilot invalid

@@ -64,7 +64,9 @@ def test_emulator_waits_for_a_slow_client_then_drops_it(udp_sim):
         time.sleep(0.1)                            # a slow companion: 100 ms wall per frame
         # nothing newer than the frame we are answering may have been sent meanwhile
         extra = conn.recv_match(type="ATTITUDE", blocking=False)
-        assert extra is None, (m.time_boot_ms, extra.time_boot_ms, answered)
+        # (a repeat of the frame itself, sent while the emulator waits, is not newer)
+        assert extra is None or extra.time_boot_ms <= m.time_boot_ms, \
+            (m.time_boot_ms, extra.time_boot_ms, answered)
         send_att(conn, m.time_boot_ms, level_quat(), 0.5)
         answered.append(m.time_boot_ms)
     assert answered == [20, 40, 60, 80, 100, 120]   # every 20 ms frame waited for, none skipped
