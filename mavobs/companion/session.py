@@ -64,6 +64,9 @@ CRASH_VZ_M_S = 0.5
 #: exit code when someone else took the vehicle over mid-flight (a pilot's or GCS's mode
 #: change out of GUIDED/GUIDED_NOGPS, or a disarm): control stopped, the vehicle left as it is
 EXIT_TAKEN_OVER = 5
+#: wall seconds to wait for a HEARTBEAT that shows the vehicle armed when no arm ack came
+#: (HEARTBEATs come at 1 Hz; two of them)
+ARM_HEARTBEAT_WAIT_S = 2.5
 #: wall seconds of a quiet link before Session.peer_alive (if any) is asked
 PEER_CHECK_S = 0.5
 #: the modes our setpoints are flown in
@@ -457,6 +460,16 @@ class Session:
         raise TakenOver(f"pilot took over during our landing (mode {self.ap_mode}){t}: the "
                         f"vehicle is left in {self.ap_mode}, no disarm sent")
 
+    def _armed_since(self, hb_count: int, wait_s: float) -> bool:
+        """A HEARTBEAT sent after ``hb_count`` of them reports the vehicle armed, waiting up to
+        ``wait_s`` wall seconds for one (they come at 1 Hz)."""
+        try:
+            self.pump_until(lambda: self._hb_count > hb_count and self.ap_armed, wait_s,
+                            "an armed HEARTBEAT")
+        except UserError:
+            return False
+        return True
+
     def _disarmed_since(self, hb_count: int) -> bool:
         """A HEARTBEAT sent after ``hb_count`` of them reports the vehicle disarmed."""
         return self._hb_count > hb_count and not self.ap_armed
@@ -789,7 +802,13 @@ class Session:
             if not rq.set_mode(link, mode, on_other=self.dispatch):
                 raise rq.RequestError(f"autopilot refused mode {mode}")
             self.event(f"mode {mode}")
+            hb0 = self._hb_count
             res = rq.arm(link, True, on_other=self.dispatch)
+            if res is None and self._armed_since(hb0, ARM_HEARTBEAT_WAIT_S):
+                # every ack lost (a lossy link, a starved autopilot): its HEARTBEAT decides,
+                # as MAVProxy's and QGroundControl's armed flags do
+                self.event("arm unanswered, but the autopilot's HEARTBEAT says armed (lost acks)")
+                res = mavlink2.MAV_RESULT_ACCEPTED
             if res != mavlink2.MAV_RESULT_ACCEPTED:
                 why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
                 raise rq.RequestError(f"autopilot refused to arm ({why})")
