@@ -43,11 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    saved = pipesafe.install()
-    try:
+    with pipesafe.protected():      # a reader that goes away (| head) drops output, not the run
         return _main(argv)
-    finally:
-        pipesafe.restore(saved)
 
 
 def _main(argv: list[str] | None) -> int:

@@ -3,6 +3,7 @@ used by both command lines so that a closed pipe never changes what a command do
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import sys
@@ -51,6 +52,17 @@ class PipeSafe:
         if name == "_s":              # a copy made without __init__ (pickle): no recursion
             raise AttributeError(name)
         return getattr(self._s, name)
+
+
+@contextlib.contextmanager
+def protected():
+    """``with protected(): return main(argv)``: a command line's whole run with both streams
+    wrapped, restored after (tests call main() in-process)."""
+    saved = install()
+    try:
+        yield
+    finally:
+        restore(saved)
 
 
 def install() -> tuple:

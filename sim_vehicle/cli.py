@@ -354,12 +354,8 @@ def die_with_parent() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    # a reader that goes away (| head) drops the output, not the run (truth CSV, tlog, exit code)
-    saved = pipesafe.install()
-    try:
+    with pipesafe.protected():      # a reader that goes away (| head) drops output, not the run
         return _main(argv)
-    finally:
-        pipesafe.restore(saved)
 
 
 def _main(argv: list[str] | None) -> int:
