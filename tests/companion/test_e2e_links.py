@@ -3,11 +3,8 @@ loss mid-flight, and user mistakes. sim_vehicle runs as a lock-stepped child pro
 
 import math
 import re
-import select
-import socket
 import subprocess
 import sys
-import threading
 
 import numpy as np
 import pytest
@@ -21,6 +18,8 @@ from mavobs.companion.session import Session, SessionOptions
 from mavobs.companion.simproc import (SimProcess, free_udp_port,
                                       wait_for_file_line)
 from mavobs.model import state as S
+
+from .relay import UdpRelay
 
 pytestmark = pytest.mark.e2e
 
@@ -103,67 +102,29 @@ def test_monitor_mode_sends_only_heartbeats_and_stream_requests(tmp_path):
     assert {"ATTITUDE", "LOCAL_POSITION_NED", "HEARTBEAT", "COMMAND_LONG"} <= own
 
 
-class Relay:
-    """UDP relay sim <-> companion that drops everything the sim sends while the sim's
-    time_boot_ms is inside [first setpoint + start_s, first setpoint + end_s) (a telemetry
-    blackout mid-flight in simulated time), then lets the link through again."""
+class Relay(UdpRelay):
+    """Drops everything the sim sends while the sim's time_boot_ms is inside [first setpoint +
+    start_s, first setpoint + end_s) (a telemetry blackout mid-flight in simulated time), then
+    lets the link through again."""
 
     def __init__(self, companion_port, start_s=3.0, end_s=9.0):
-        self.sim_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sim_side.bind(("127.0.0.1", 0))
-        self.port = self.sim_side.getsockname()[1]
-        self.comp_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.comp_side.bind(("127.0.0.1", 0))
-        self.companion = ("127.0.0.1", companion_port)
-        self.sim_addr = None
+        super().__init__(companion_port)
         self.start_s, self.end_s = start_s, end_s
         self.t_first_sp = None
         self.window = None
-        self.dropped = 0
         self.t_sim = 0.0
-        self._p_sim = mavlink2.MAVLink(None)
-        self._p_comp = mavlink2.MAVLink(None)
-        self._p_sim.robust_parsing = self._p_comp.robust_parsing = True
-        self.stop = threading.Event()
-        self.th = threading.Thread(target=self._run, daemon=True)
 
-    def _times(self, parser, data, kind):
-        try:
-            msgs = parser.parse_buffer(data) or []
-        except Exception:  # noqa: BLE001 - the relay only peeks
-            return
+    def keep_from_sim(self, msgs) -> bool:
         for m in msgs:
-            if kind == "sim" and m.get_type() == "ATTITUDE":
+            if m.get_type() == "ATTITUDE":
                 self.t_sim = m.time_boot_ms * 1e-3
-            if kind == "comp" and m.get_type() == "SET_ATTITUDE_TARGET" and self.t_first_sp is None:
+        return not (self.window and self.window[0] <= self.t_sim < self.window[1])
+
+    def seen_from_companion(self, msgs) -> None:
+        for m in msgs:
+            if m.get_type() == "SET_ATTITUDE_TARGET" and self.t_first_sp is None:
                 self.t_first_sp = m.time_boot_ms * 1e-3
                 self.window = (self.t_first_sp + self.start_s, self.t_first_sp + self.end_s)
-
-    def _run(self):
-        while not self.stop.is_set():
-            r, _, _ = select.select([self.sim_side, self.comp_side], [], [], 0.05)
-            for s in r:
-                data, addr = s.recvfrom(65536)
-                if s is self.sim_side:
-                    self.sim_addr = addr
-                    self._times(self._p_sim, data, "sim")
-                    if self.window and self.window[0] <= self.t_sim < self.window[1]:
-                        self.dropped += 1
-                        continue
-                    self.comp_side.sendto(data, self.companion)
-                elif self.sim_addr is not None:
-                    self._times(self._p_comp, data, "comp")
-                    self.sim_side.sendto(data, self.sim_addr)
-
-    def __enter__(self):
-        self.th.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.stop.set()
-        self.th.join(2)
-        self.sim_side.close()
-        self.comp_side.close()
 
 
 def test_telemetry_loss_mid_flight_stops_setpoints_sim_levels_link_picked_up(tmp_path):
