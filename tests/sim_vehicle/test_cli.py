@@ -26,6 +26,13 @@ from sv_helpers import SimProc
     (["--out", "127.0.0.1:notaport"], "is not a number"),
     (["--sysid", "0"], "--sysid 0: choose 1..255"),
     (["--physics-hz", "300"], "--physics-hz 300"),
+    # negative values after a space (the help's own --home example), SITL's heading field
+    (["--home", "-35.36,149.16"], "--home '-35.36,149.16': expected LAT,LON,ALT[,HEADING]"),
+    (["--home", "-35.36,149.16,584,361"], "heading 361 must be 0..360"),
+    (["--home", "-35.36,149.16,584,-1"], "heading -1 must be 0..360"),
+    (["--home", "-95,149.16,584"], "|lat| <= 90"),
+    (["--home", "-35.36,149.16,584,90,1"], "expected LAT,LON,ALT[,HEADING]"),
+    (["--wind", "-5,90"], "speed >= 0"),
 ])
 def test_user_mistakes_are_one_line_exit_2(argv, needle, capsys):
     assert cli.main(argv + ["--lockstep", "--duration", "1", "--no-out"]) == 2

@@ -181,20 +181,6 @@ def test_the_help_example_of_home_runs(tmp_path, capsys):
     assert math.degrees(-float(rows[-1]["psi"])) % 360 == pytest.approx(heading)
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--home", "-35.36,149.16"], "--home '-35.36,149.16': expected LAT,LON,ALT[,HEADING]"),
-    (["--home", "-35.36,149.16,584,361"], "heading 361 must be 0..360"),
-    (["--home", "-35.36,149.16,584,-1"], "heading -1 must be 0..360"),
-    (["--home", "-95,149.16,584"], "|lat| <= 90"),
-    (["--home", "-35.36,149.16,584,90,1"], "expected LAT,LON,ALT[,HEADING]"),
-    (["--wind", "-5,90"], "speed >= 0"),
-])
-def test_home_mistakes_with_a_space_are_one_line(argv, needle, capsys):
-    assert cli.main(argv + RUN + ["--no-out"]) == 2
-    line = _one_error_line(capsys)
-    assert needle in line, line
-
-
 @pytest.mark.e2e
 def test_heading_is_the_attitude_and_held_through_takeoff(udp_sim):
     """ArduPilot SITL ``--home LAT,LON,ALT,353``: the vehicle faces 353 deg; ATTITUDE and
