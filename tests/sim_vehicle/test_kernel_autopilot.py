@@ -357,16 +357,22 @@ def test_guided_thrust_above_the_lower_limit_on_the_ground_is_never_land_complet
     assert sim.ap.land_complete
 
 
+def _armed_on_the_ground_in_guided(disarm_delay_s):
+    """A fresh sim armed in GUIDED on the ground, thrust meaning thrust (GUID_OPTIONS bit 3);
+    returns (sim, MOT_THST_HOVER)."""
+    sim = make_sim()
+    sim.params.set("GUID_OPTIONS", 8)
+    sim.params.set("DISARM_DELAY", disarm_delay_s)
+    sim.ap.set_mode(AP.GUIDED, 0)
+    assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+    return sim, sim.params["MOT_THST_HOVER"]
+
+
 def test_land_complete_is_cleared_by_throttle_above_half_hover_on_the_ground():
     """land_detector.cpp: once land_complete, only a throttle output above
     get_non_takeoff_throttle() (MOT_THST_HOVER / 2) clears it."""
     for frac, want in ((0.4, True), (0.6, False)):
-        sim = make_sim()
-        sim.params.set("GUID_OPTIONS", 8)
-        sim.params.set("DISARM_DELAY", 0)
-        hover = sim.params["MOT_THST_HOVER"]
-        sim.ap.set_mode(AP.GUIDED, 0)
-        assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+        sim, hover = _armed_on_the_ground_in_guided(disarm_delay_s=0)
         _fly(sim, 3.0, setpoint=_thrust_setpoint(frac * hover))
         assert sim.plant.on_ground and sim.ap.armed
         assert sim.ap.land_complete is want, frac
@@ -403,12 +409,7 @@ def test_auto_disarm_with_land_complete_even_with_the_motors_turning():
     motors: GUIDED thrust below MOT_THST_HOVER / 2 on the ground keeps land_complete (it never
     lifts off) and disarms after DISARM_DELAY; above it, land_complete clears and it stays armed."""
     for frac, disarms in ((0.4, True), (0.8, False)):
-        sim = make_sim()
-        sim.params.set("GUID_OPTIONS", 8)
-        sim.params.set("DISARM_DELAY", 2)
-        hover = sim.params["MOT_THST_HOVER"]
-        sim.ap.set_mode(AP.GUIDED, 0)
-        assert sim.ap.arm(True, False, 0) == AP.ACCEPTED
+        sim, hover = _armed_on_the_ground_in_guided(disarm_delay_s=2)
         off = []
         _fly(sim, 4.0, setpoint=_thrust_setpoint(frac * hover),
              log=lambda s, t: off.append(t) if not s.ap.armed and not off else None)
