@@ -924,12 +924,15 @@ class Session:
         opts = self.opts
         self._align_gust()
         self.loop.start_control()
-        planned_us = self.loop.t_ctrl0_us
         # raise the telemetry rate only now: the first setpoints lock a lock-stepped autopilot
         # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
         # keep flowing through dispatch)
         self._request_telemetry(quiet=True)
         m0 = self.loop.last_meas
+        # the start wait counts from the answered request: its resends are paced in wall time,
+        # and a lock-stepped autopilot on a lossy link ran 10 s of telemetry time meanwhile
+        # (CI: "still too sparse" 0.45 s after the request was answered)
+        planned_us = m0.t_us
         total = self.loop.mission.total_duration_s(m0.values[S.POS], float(m0.values[S.PSI]))
         # the mission ends itself (mission_done); its planned length from here, plus a margin
         # (the settle moves the start a little, and a waypoint leg with it), is a backstop;
