@@ -627,9 +627,15 @@ class Simulator:
             now = time.monotonic()
             rem = t_end - now
             if rem <= 0:
+                frame_ms = clock.waiting_ms
                 clock.drop()
-                self.log_once("lockstep_timeout", "lock-step peer silent for "
-                              f"{clock.timeout_s:g} s: dropped, free-running")
+                # each with its time (a timeout mid-flight and one at the landing differ), up to
+                # MAX_REASONS; the total is in the stats line
+                if clock.timeouts <= MAX_REASONS:
+                    self.say(f"t={self.plant.t_us / 1e6:.3f}s lock-step peer silent for "
+                             f"{clock.timeout_s:g} s after frame t={frame_ms / 1e3:.3f}s: dropped, "
+                             "free-running" + (" (further ones only counted)"
+                                               if clock.timeouts == MAX_REASONS else ""))
                 return
             if now >= t_resend:
                 t_resend = now + LOCKSTEP_RESEND_S
