@@ -1,0 +1,50 @@
+"""One scored companion flight against a lock-stepped sim_vehicle child: the ``fly`` fixture
+of the end-to-end tests and tests/companion/measure_lossy.py both fly through :func:`fly`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mavobs.companion.report import Console
+from mavobs.companion.score import score_run
+from mavobs.companion.session import SessionOptions
+from mavobs.companion.simproc import run_session_against_sim
+
+
+def tilt_deg(phi, theta):
+    """Tilt of the body z axis from the vertical (degrees) for Euler roll ``phi`` and pitch
+    ``theta`` (rad, arrays)."""
+    return np.degrees(np.arccos(np.clip(np.cos(phi) * np.cos(theta), -1, 1)))
+
+
+class Flight:
+    def __init__(self, session, result, code, score, events, sim_log):
+        self.session, self.result, self.sim_code, self.score, self.events = session, result, code, score, events
+        self.sim_log = sim_log
+
+    def sim_log_text(self) -> str:
+        """The emulator's own log (its lock-step timeouts, faults and stats): for messages."""
+        try:
+            return Path(self.sim_log).read_text()
+        except OSError as exc:
+            return f"(no sim log: {exc})"
+
+
+def fly(out_dir, observer="hgo", controller="backstepping", mission="hold@3", sim_args=(), seed=3,
+        **kw) -> Flight:
+    """Fly ``mission`` with ``observer`` + ``controller`` in-process over loopback UDP against
+    ``sim-vehicle --lockstep --seed SEED *sim_args``; logs in ``out_dir``; scored vs truth."""
+    out_dir = Path(out_dir)
+    truth = out_dir / f"truth_{observer}_{controller}.csv"
+    log = out_dir / f"log_{observer}_{controller}.csv"
+    sim_log = out_dir / "sim.log"
+    opts = SessionOptions(url="", observer=observer, controller=controller, mission=mission,
+                          control=True, log=str(log), quiet=True, heartbeat_timeout_s=20.0, **kw)
+    args = ["--lockstep", "--seed", str(seed), "--truth", str(truth), "--truth-rate", "100",
+            "--stream-rate", "0", "--lockstep-timeout", "1.0", *sim_args]
+    console = Console(quiet=True)
+    session, result, code = run_session_against_sim(opts, args, sim_log=str(sim_log), console=console)
+    sc = score_run(str(log), str(truth), phases=result.phases, gust_window=session._gust_window)
+    return Flight(session, result, code, sc, console.events, str(sim_log))
