@@ -14,22 +14,25 @@ from mavobs.companion.score import read_csv
 from mavobs.mavlink.setpoint import SetpointLimits
 from mavobs.model import state as S
 
+from .flight import tilt_deg
+
 pytestmark = pytest.mark.e2e
 
-# stated bounds under 20 % loss + 50 ms jitter (hgo + backstepping, hold 3 s then helix 5 s),
-# measured over seeds 3 and others at about half of these: tracking RMS of the true position
-# per phase and axis, estimate RMS, worst true tilt while the companion flies (the setpoint tilt
-# limit is 35 degrees; the autopilot's attitude loop overshoots it by a few degrees when the
-# jitter-noisy rate estimates keep the controller on its bound), worst distance from the
-# reference.
-LOSSY_TRACK_M = {"hold": 0.08, "helix": 0.15}
+# stated bounds under 20 % loss + 50 ms jitter (hgo + backstepping, hold 3 s then helix 5 s):
+# tracking RMS of the true position per phase and axis, estimate RMS, worst true tilt while
+# the companion flies (the setpoint tilt limit is 35 degrees; the autopilot's attitude loop
+# overshoots it by a few degrees when the jitter-noisy rate estimates keep the controller on its
+# bound), worst distance from the reference. The seed is fixed but runs differ (the loss draws
+# shift with the packets sent during set-up, which depend on timing), and load widens the
+# spread. Measured 2026-12-18 with tests/companion/measure_lossy.py, 16 runs on an idle machine
+# and 39 at load average 4-6 (three at once beside CPU burners): hold RMS <= 0.091 idle, 0.122
+# loaded; helix <= 0.077 idle, 0.158 loaded (a CI run: 0.177); estimate <= 0.020 m; worst
+# distance <= 0.51 m. The bounds are about twice the worst seen; the old ones (0.08, 0.15,
+# 0.4 m, set from a few idle runs) failed 8 runs in 24 at load.
+LOSSY_TRACK_M = {"hold": 0.25, "helix": 0.35}
 LOSSY_EST_POS_M = 0.05
 LOSSY_MAX_TILT_DEG = 50.0
-LOSSY_MAX_DEV_M = 0.4
-
-
-def _tilt_deg(phi, theta):
-    return np.degrees(np.arccos(np.clip(np.cos(phi) * np.cos(theta), -1, 1)))
+LOSSY_MAX_DEV_M = 1.0
 
 
 def test_20_percent_loss_and_50_ms_jitter_vehicle_stays_within_bounds(fly, tmp_path):
@@ -54,11 +57,11 @@ def test_20_percent_loss_and_50_ms_jitter_vehicle_stays_within_bounds(fly, tmp_p
     assert 4.8 < t_done - t_helix < 5.3, ev
     tr = f.score.phase_track
     for phase, bound in LOSSY_TRACK_M.items():
-        assert np.all(tr[phase] < bound), (phase, tr[phase])
+        assert np.all(tr[phase] < bound), (phase, tr[phase], f.sim_log_text())
     assert np.max(f.score.est_rms[S.POS]) < LOSSY_EST_POS_M, f.score.est_rms
     sel = f.score.controlled
     tx = f.score.truth[sel]
-    assert np.max(_tilt_deg(tx[:, S.PHI], tx[:, S.THETA])) < LOSSY_MAX_TILT_DEG
+    assert np.max(tilt_deg(tx[:, S.PHI], tx[:, S.THETA])) < LOSSY_MAX_TILT_DEG
     dev = np.linalg.norm(tx[:, S.POS] - f.score.ref[sel], axis=1)
     assert np.nanmax(dev) < LOSSY_MAX_DEV_M, np.nanmax(dev)
     log = read_csv(str(tmp_path / "log_hgo_backstepping.csv"))
@@ -116,7 +119,7 @@ def test_5_s_blackout_levels_the_vehicle_and_the_companion_recovers(fly, tmp_pat
     t = truth["t_s"]
     lev = (t > b0 + GUID_TIMEOUT_S + 0.5) & (t < b1)
     assert lev.sum() > 50
-    assert np.max(_tilt_deg(truth["phi"][lev], truth["theta"][lev])) < 3.0   # levelled
+    assert np.max(tilt_deg(truth["phi"][lev], truth["theta"][lev])) < 3.0   # levelled
     hold = np.nanmedian(f.score.ref[f.score.controlled], axis=0)
     dark = (t >= b0) & (t <= b1)
     xy = np.c_[truth["x"][dark], truth["y"][dark]]
