@@ -15,7 +15,6 @@ from mavobs.mavlink import requests as rq
 from mavobs.mavlink.link import memory_link
 from mavobs.mavlink.measurement import MeasurementBuilder
 from mavobs.mavlink.setpoint import ThrustModel
-from mavobs.model import state as S
 from mavobs.model.params import load_vehicle
 from mavobs.observers import make_observer
 

@@ -4,7 +4,6 @@ in memory against a signing fake autopilot, and end to end against a signed sim_
 import hashlib
 
 import pytest
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavobs.cli import main
 from mavobs.companion.report import Console

@@ -2,7 +2,7 @@
 
 import pytest
 
-from ctrl_sim import closed_loop, settling_time  # noqa: F401
+from ctrl_sim import closed_loop
 
 
 @pytest.fixture

@@ -3,7 +3,6 @@ continuous nominal plant with the input held over each sample: the helix is foll
 gains' poles are the paper's; resampled gains keep the continuous-time poles; the paper's own
 Euler attitude inversion shows the period-2 torque oscillation our default removes."""
 
-import math
 
 import numpy as np
 import pytest

@@ -2,7 +2,6 @@
 (all rotational states at pi/4, target (2, 2, 2)), the reaching law ds = -K sw(s) the derived
 signs give, and sign-switching vs boundary-layer configs."""
 
-import dataclasses
 import math
 
 import numpy as np

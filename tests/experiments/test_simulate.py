@@ -1,6 +1,5 @@
 """mavobs.simulate: the closed-loop runner, checked with test doubles against closed forms."""
 
-import math
 
 import numpy as np
 import pytest

@@ -7,7 +7,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavobs.mavlink.measurement import MeasurementBuilder, inputs_from_servo
-from mavobs.model import dynamics, mixing, state as S
+from mavobs.model import mixing, state as S
 from mavobs.model.params import load_vehicle
 
 MAV = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)

@@ -102,7 +102,7 @@ def test_observer_keeps_no_reference_to_callers_arrays(name):
         y, u = _inputs(k)
         ya, ua = y.copy(), u.copy()
         ea = a.step(ya, ua, 0.02)
-        eb = b.step(y, u, 0.02)
+        b.step(y, u, 0.02)
         ya[:] = 99.0                       # the caller reuses its buffers
         ua[:] = 0.0
         ea.x[:] = -5.0                     # and scribbles on the estimate

@@ -2,7 +2,6 @@
 callbacks included, for its worker processes; it used to fail on the bar's stream (9
 tracebacks, exit 1, no file). The parallel run must give the serial run's result."""
 
-import sys
 
 from mavobs import cli
 from mavobs.controllers import load_controller_config
