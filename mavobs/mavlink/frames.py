@@ -11,7 +11,10 @@ Z-Y-X Euler angles: roll_model = roll_ned, pitch_model = -pitch_ned, yaw_model =
 q_flu = -q_frd, r_flu = -r_frd. Euler rates from body rates by paper 1 eq. 7,
 Omega = M(phi, theta) d(phi, theta, psi)/dt.
 
-All functions take and return plain floats or numpy arrays, SI (m, m/s, rad, rad/s).
+All functions take and return plain floats or numpy arrays, SI (m, m/s, rad, rad/s). The
+``*_xyz`` variants take and return plain float tuples, for the per-frame path (a numpy call on
+a 3-vector costs about a microsecond, the scalar expressions a tenth of that); they are the same
+formulas as their array counterparts (tests/companion/test_perf_equivalence_frames.py pins them).
 """
 
 from __future__ import annotations
@@ -26,6 +29,11 @@ _D = np.array([1.0, -1.0, -1.0])
 def vec_ned_to_nwu(v_ned) -> np.ndarray:
     """A world vector (position, velocity, force) NED -> NWU."""
     return np.asarray(v_ned, dtype=float) * _D
+
+
+def vec_ned_to_nwu_xyz(north: float, east: float, down: float) -> tuple[float, float, float]:
+    """:func:`vec_ned_to_nwu` on floats: D = diag(1, -1, -1)."""
+    return float(north), -float(east), -float(down)
 
 
 def vec_nwu_to_ned(v_nwu) -> np.ndarray:
@@ -43,7 +51,13 @@ vec_flu_to_frd = vec_frd_to_flu
 
 def euler_ned_to_model(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """MAVLink ATTITUDE angles (FRD in NED) -> model [phi, theta, psi] (FLU in NWU)."""
-    return np.array([roll_rad, -pitch_rad, wrap_pi(-yaw_rad)])
+    return np.array(euler_ned_to_model_xyz(roll_rad, pitch_rad, yaw_rad))
+
+
+def euler_ned_to_model_xyz(roll_rad: float, pitch_rad: float,
+                           yaw_rad: float) -> tuple[float, float, float]:
+    """:func:`euler_ned_to_model` on floats (the one copy of its formula)."""
+    return float(roll_rad), -float(pitch_rad), wrap_pi(-float(yaw_rad))
 
 
 def euler_model_to_ned(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -64,23 +78,44 @@ def body_rates_from_euler_rates(att_rad, euler_rates) -> np.ndarray:
     return euler_rate_matrix(att_rad[0], att_rad[1]) @ np.asarray(euler_rates, dtype=float)
 
 
+def body_rates_from_euler_rates_xyz(phi: float, theta: float, dphi: float, dtheta: float,
+                                    dpsi: float) -> tuple[float, float, float]:
+    """:func:`body_rates_from_euler_rates` on floats: M(phi, theta) @ (dphi, dtheta, dpsi)
+    with the zero entries of M left out."""
+    sp, cp = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    return dphi - st * dpsi, cp * dtheta + ct * sp * dpsi, -sp * dtheta + cp * ct * dpsi
+
+
 def euler_rates_from_body_rates(att_rad, body_rates) -> np.ndarray:
     """Inverse of :func:`body_rates_from_euler_rates` (singular at pitch = +-90 deg; there the
     result is clipped by using cos(theta) >= 1e-6)."""
     phi, theta = float(att_rad[0]), float(att_rad[1])
+    p, q, r = (float(v) for v in body_rates)
+    return np.array(euler_rates_from_body_rates_xyz(phi, theta, p, q, r))
+
+
+def euler_rates_from_body_rates_xyz(phi: float, theta: float, p: float, q: float,
+                                    r: float) -> tuple[float, float, float]:
+    """:func:`euler_rates_from_body_rates` on floats (the one copy of its formula)."""
     sp, cp = math.sin(phi), math.cos(phi)
     ct = math.cos(theta)
     if abs(ct) < 1e-6:
         ct = math.copysign(1e-6, ct)
     tt = math.sin(theta) / ct
-    p, q, r = (float(v) for v in body_rates)
-    return np.array([p + sp * tt * q + cp * tt * r, cp * q - sp * r, (sp * q + cp * r) / ct])
+    return p + sp * tt * q + cp * tt * r, cp * q - sp * r, (sp * q + cp * r) / ct
 
 
 def body_rates_frd_to_model_euler_rates(att_model_rad, pqr_frd) -> np.ndarray:
     """MAVLink ATTITUDE rollspeed/pitchspeed/yawspeed (FRD) -> model Euler rates
     [dphi, dtheta, dpsi] given the model attitude."""
     return euler_rates_from_body_rates(att_model_rad, vec_frd_to_flu(pqr_frd))
+
+
+def body_rates_frd_to_model_euler_rates_xyz(phi: float, theta: float, p_frd: float, q_frd: float,
+                                            r_frd: float) -> tuple[float, float, float]:
+    """:func:`body_rates_frd_to_model_euler_rates` on floats (FRD -> FLU: q and r change sign)."""
+    return euler_rates_from_body_rates_xyz(phi, theta, float(p_frd), -float(q_frd), -float(r_frd))
 
 
 def model_euler_rates_to_body_rates_frd(att_model_rad, euler_rates) -> np.ndarray:
@@ -90,15 +125,20 @@ def model_euler_rates_to_body_rates_frd(att_model_rad, euler_rates) -> np.ndarra
 
 def quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """[w, x, y, z] of the Z-Y-X Euler rotation (MAVLink's quaternion order)."""
+    return np.array(quat_from_euler_xyz(roll, pitch, yaw))
+
+
+def quat_from_euler_xyz(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """:func:`quat_from_euler` as a float tuple (the one copy of its formula)."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return np.array([
+    return (
         cr * cp * cy + sr * sp * sy,
         sr * cp * cy - cr * sp * sy,
         cr * sp * cy + sr * cp * sy,
         cr * cp * sy - sr * sp * cy,
-    ])
+    )
 
 
 def euler_from_quat(q) -> np.ndarray:
@@ -118,6 +158,13 @@ def quat_ned_frd_from_model_euler(phi: float, theta: float, psi: float) -> np.nd
     for a model attitude."""
     r, p, y = euler_model_to_ned(phi, theta, psi)
     return quat_from_euler(r, p, y)
+
+
+def quat_ned_frd_from_model_euler_xyz(phi: float, theta: float,
+                                      psi: float) -> tuple[float, float, float, float]:
+    """:func:`quat_ned_frd_from_model_euler` on floats (model -> NED angles as
+    :func:`euler_model_to_ned`)."""
+    return quat_from_euler_xyz(phi, -theta, wrap_pi(-psi))
 
 
 def model_euler_from_quat_ned_frd(q) -> np.ndarray:

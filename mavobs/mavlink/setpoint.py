@@ -176,26 +176,46 @@ def bound_rate_ff(rates_frd, tilt_target_rad: float, limits: SetpointLimits,
     """Body rates (p, q, r) FRD as sent, and whether the hold bound cut them (the module
     docstring): per-axis clip, low-pass towards ``rates_frd`` from ``prev_rates_frd`` (the rates
     last sent) over ``dt_s``, then the bound on what holding them for ``limits.hold_s`` does."""
-    w = np.clip(np.asarray(rates_frd, dtype=float), -limits.max_rate_ff_rad_s, limits.max_rate_ff_rad_s)
-    if limits.rate_ff_tau_s > 0 and prev_rates_frd is not None and dt_s is not None and dt_s > 0:
-        prev = np.asarray(prev_rates_frd, dtype=float)
-        if np.all(np.isfinite(prev)):
+    p, q, r = _floats3(rates_frd)
+    p, q, r, cut = _bound_rate_ff_xyz(p, q, r, tilt_target_rad, limits, prev_rates_frd, dt_s)
+    return np.array([p, q, r]), cut
+
+
+def _bound_rate_ff_xyz(p: float, q: float, r: float, tilt_target_rad: float, limits: SetpointLimits,
+                       prev, dt_s: float | None) -> tuple[float, float, float, bool]:
+    """:func:`bound_rate_ff` on floats; the one copy of the bound (scalar ``math``: numpy on a
+    3-vector costs more than the arithmetic)."""
+    m = limits.max_rate_ff_rad_s
+    p, q, r = min(max(p, -m), m), min(max(q, -m), m), min(max(r, -m), m)   # np.clip per axis
+    if limits.rate_ff_tau_s > 0 and prev is not None and dt_s is not None and dt_s > 0:
+        p0, q0, r0 = _floats3(prev)
+        if math.isfinite(p0) and math.isfinite(q0) and math.isfinite(r0):
             a = dt_s / (limits.rate_ff_tau_s + dt_s)
-            w = prev + a * (w - prev)
+            p, q, r = p0 + a * (p - p0), q0 + a * (q - q0), r0 + a * (r - r0)
     cut = False
     if math.isfinite(limits.hold_s):
         # tilt reached if held: the body z axis turns at |(p, q)|, r turns the heading only
         room = max(0.0, min(limits.hold_tilt_rad, limits.max_tilt_rad - tilt_target_rad))
         pq_max = room / limits.hold_s
-        pq = math.hypot(w[0], w[1])
+        pq = math.hypot(p, q)
         if pq > pq_max:
-            w[:2] *= pq_max / pq
+            k = pq_max / pq
+            p, q = p * k, q * k
             cut = True
         r_max = limits.hold_yaw_rad / limits.hold_s
-        if abs(w[2]) > r_max:
-            w[2] = math.copysign(r_max, w[2])
+        if abs(r) > r_max:
+            r = math.copysign(r_max, r)
             cut = True
-    return w, cut
+    return p, q, r, cut
+
+
+def _floats3(v) -> tuple[float, float, float]:
+    """A 3-vector (ndarray, list or tuple) as three Python floats."""
+    if isinstance(v, np.ndarray):
+        a, b, c = v.tolist()
+        return float(a), float(b), float(c)
+    a, b, c = v
+    return float(a), float(b), float(c)
 
 
 def build_setpoint(cmd: Command, time_boot_ms: int, thrust: ThrustModel,
@@ -204,28 +224,38 @@ def build_setpoint(cmd: Command, time_boot_ms: int, thrust: ThrustModel,
     """The SET_ATTITUDE_TARGET content for a controller command (see the module docstring).
     ``prev_rates_frd`` / ``dt_s``: the body rates last sent and the time since, for the
     feed-forward low-pass (None: unfiltered). Non-finite command entries raise ValueError (the
-    caller stops controlling)."""
-    att = np.asarray(cmd.att_target_rad, dtype=float)
-    rff = np.asarray(cmd.rate_ff_rad_s, dtype=float)
-    if not (np.all(np.isfinite(att)) and math.isfinite(float(cmd.thrust_n))):
+    caller stops controlling).
+
+    Runs once per setpoint (250 Hz in ``bench link``), so it is scalar ``math`` on floats: the
+    frames.*_xyz forms of the quaternion and Euler-rate conversions, bounds on floats; the
+    arrays of the Setpoint are made once at the end."""
+    a_phi, a_theta, a_psi = _floats3(cmd.att_target_rad)
+    thrust_n = float(cmd.thrust_n)
+    if not (math.isfinite(a_phi) and math.isfinite(a_theta) and math.isfinite(a_psi)
+            and math.isfinite(thrust_n)):
         raise ValueError("controller command is not finite")
-    phi, theta, tilt_lim = limit_tilt(float(att[0]), float(att[1]), limits.max_tilt_rad)
-    psi = frames.wrap_pi(float(att[2]))
-    q = frames.quat_ned_frd_from_model_euler(phi, theta, psi)
-    q = q / np.linalg.norm(q)
+    phi, theta, tilt_lim = limit_tilt(a_phi, a_theta, limits.max_tilt_rad)
+    psi = frames.wrap_pi(a_psi)
+    qw, qx, qy, qz = frames.quat_ned_frd_from_model_euler_xyz(phi, theta, psi)
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)      # np.linalg.norm of the 4-vector
+    q = np.array([qw / n, qx / n, qy / n, qz / n])
     rate_lim = False
-    if rate_ff and np.all(np.isfinite(rff)):
-        rates = frames.model_euler_rates_to_body_rates_frd((phi, theta, psi), rff)
-        rates, rate_lim = bound_rate_ff(rates, tilt_rad(phi, theta), limits, prev_rates_frd, dt_s)
+    rff = _floats3(cmd.rate_ff_rad_s) if rate_ff else None
+    if rff is not None and math.isfinite(rff[0]) and math.isfinite(rff[1]) and math.isfinite(rff[2]):
+        bp, bq, br = frames.body_rates_from_euler_rates_xyz(phi, theta, *rff)   # model FLU
+        # FLU -> FRD (frames.vec_flu_to_frd: q and r change sign)
+        bp, bq, br, rate_lim = _bound_rate_ff_xyz(bp, -bq, -br, tilt_rad(phi, theta), limits,
+                                                  prev_rates_frd, dt_s)
+        rates = np.array([bp, bq, br])
         mask = 0
     else:
         rates = np.zeros(3)
         mask = IGNORE_BODY_RATES
     cos_tilt = math.cos(phi) * math.cos(theta)
-    tn = thrust.norm_from_newtons(float(cmd.thrust_n), cos_tilt)
+    tn = thrust.norm_from_newtons(thrust_n, cos_tilt)
     tn_b = min(limits.thrust_max_norm, max(limits.thrust_min_norm, tn))
     return Setpoint(
-        time_boot_ms=int(time_boot_ms), q_ned_frd=q, body_rates_frd=np.asarray(rates, dtype=float),
+        time_boot_ms=int(time_boot_ms), q_ned_frd=q, body_rates_frd=rates,
         thrust_norm=float(tn_b), type_mask=mask, att_model_rad=np.array([phi, theta, psi]),
         thrust_n=thrust.newtons_from_norm(tn_b, cos_tilt), tilt_limited=tilt_lim,
         thrust_limited=tn_b != tn, rate_limited=rate_lim,
@@ -236,7 +266,6 @@ def send_setpoint(link, sp: Setpoint) -> None:
     """Send ``sp`` as SET_ATTITUDE_TARGET to the link's target system and component."""
     link.mav.set_attitude_target_send(
         int(sp.time_boot_ms) & 0xFFFFFFFF, link.target_system or 0, link.target_component or 0,
-        sp.type_mask, [float(v) for v in sp.q_ned_frd],
-        float(sp.body_rates_frd[0]), float(sp.body_rates_frd[1]), float(sp.body_rates_frd[2]),
-        float(sp.thrust_norm),
+        sp.type_mask, np.asarray(sp.q_ned_frd, dtype=float).tolist(),
+        *np.asarray(sp.body_rates_frd, dtype=float).tolist(), float(sp.thrust_norm),
     )
