@@ -111,7 +111,10 @@ class TelemetryStats:
 
 
 def _finite(*vals) -> bool:
-    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals)
+    for v in vals:   # (a loop, not all() over a generator: this runs for every message)
+        if not (isinstance(v, (int, float)) and math.isfinite(v)):
+            return False
+    return True
 
 
 #: physical bounds beyond which a field is corrupt or hostile, not a measurement
@@ -141,8 +144,15 @@ DENSER_RATIO = 1.5
 ALIGN_MAX_MS = 500
 
 
+#: True for every state entry (sliced with S.POS etc. to set the builder's have/fresh lists)
+_TRUE = (True,) * S.N_STATE
+
+
 def _within(vals, bound) -> bool:
-    return all(abs(v) <= bound for v in vals)
+    for v in vals:
+        if not abs(v) <= bound:
+            return False
+    return True
 
 
 class MeasurementBuilder:
@@ -186,9 +196,9 @@ class MeasurementBuilder:
         self._g2l_active: np.ndarray | None = None   # the offset applied during a fallback
         self.stats = TelemetryStats()
         self.segment = 0
-        self._values = np.full(S.N_STATE, np.nan)
-        self._have = np.zeros(S.N_STATE, dtype=bool)
-        self._fresh = np.zeros(S.N_STATE, dtype=bool)
+        self._values = [math.nan] * S.N_STATE   # a list of floats: made an array per measurement
+        self._have = [False] * S.N_STATE    # lists too (slice-set per message)
+        self._fresh = [False] * S.N_STATE
         self._last_att_ms: int | None = None
         self._back_run = 0
         self._local_ms: int | None = None
@@ -252,7 +262,7 @@ class MeasurementBuilder:
             self._drop("LOCAL_POSITION_NED", "old")
             return
         self._local_ms = m.time_boot_ms
-        pv = np.concatenate([frames.vec_ned_to_nwu(vals[:3]), frames.vec_ned_to_nwu(vals[3:])])
+        pv = np.array(frames.vec_ned_to_nwu_xyz(*vals[:3]) + frames.vec_ned_to_nwu_xyz(*vals[3:]))
         self._local_pos = pv
         if self._global_pos is not None and self._global_ms is not None and \
                 0 <= m.time_boot_ms - self._global_ms <= ALIGN_MAX_MS:
@@ -375,10 +385,11 @@ class MeasurementBuilder:
     def _set_pos(self, pv: np.ndarray, src: str, count_switch: bool = True) -> None:
         if count_switch and self._src != "none" and src != self._src:
             self.stats.source_switches += 1
-        self._values[S.POS] = pv[:3]
-        self._values[S.VEL] = pv[3:]
-        self._have[S.POS] = self._have[S.VEL] = True
-        self._fresh[S.POS] = self._fresh[S.VEL] = True
+        pvl = pv.tolist()
+        self._values[S.POS] = pvl[:3]
+        self._values[S.VEL] = pvl[3:]
+        self._have[S.POS] = self._fresh[S.POS] = _TRUE[S.POS]
+        self._have[S.VEL] = self._fresh[S.VEL] = _TRUE[S.VEL]
         self._src = src
 
     def _on_attitude(self, m) -> Measurement | None:
@@ -420,23 +431,23 @@ class MeasurementBuilder:
                     self.stats.gaps += 1
                     gap = True
         self._last_att_ms = t_ms
-        att = frames.euler_ned_to_model(m.roll, m.pitch, m.yaw)
+        phi, theta, psi = frames.euler_ned_to_model_xyz(vals[0], vals[1], vals[2])
         if self.unwrap_yaw:
             if self._psi_last is not None:
-                att[2] = self._psi_last + frames.wrap_pi(att[2] - self._psi_last)
-            self._psi_last = float(att[2])
-        rates = frames.body_rates_frd_to_model_euler_rates(att, (m.rollspeed, m.pitchspeed, m.yawspeed))
-        self._values[S.ATT] = att
+                psi = self._psi_last + frames.wrap_pi(psi - self._psi_last)
+            self._psi_last = psi
+        rates = frames.body_rates_frd_to_model_euler_rates_xyz(phi, theta, vals[3], vals[4], vals[5])
+        self._values[S.ATT] = (phi, theta, psi)
         self._values[S.RATE] = rates
-        self._have[S.ATT] = self._have[S.RATE] = True
-        self._fresh[S.ATT] = self._fresh[S.RATE] = True
+        self._have[S.ATT] = self._fresh[S.ATT] = _TRUE[S.ATT]
+        self._have[S.RATE] = self._fresh[S.RATE] = _TRUE[S.RATE]
         self.stats.accepted["ATTITUDE"] += 1
         meas = Measurement(
-            t_us=t_ms * 1000, values=self._values.copy(), fresh=self._fresh.copy(),
-            have=self._have.copy(), segment=self.segment, gap=gap,
+            t_us=t_ms * 1000, values=np.array(self._values), fresh=np.array(self._fresh, dtype=bool),
+            have=np.array(self._have, dtype=bool), segment=self.segment, gap=gap,
             dt_s=None if gap else dt_s, position_source=self._src,
         )
-        self._fresh[:] = False
+        self._fresh = [False] * S.N_STATE
         return meas
 
 
