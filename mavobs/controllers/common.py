@@ -3,7 +3,8 @@ gives desired attitudes their derivatives, the thrust-direction inversion (paper
 paper 2 eq. 15-16: virtual inputs Ux, Uy to desired roll and pitch) and the rotor-limited
 wrench allocation.
 
-All scalar ``math`` code on floats (a controller step is a few tens of microseconds).
+All scalar ``math`` code on floats (a controller step is a few tens of microseconds); the
+allocation's inner loops are numba-compiled (as the observers' kernels), the same operations.
 :class:`Cascade` is the frame paper 1's backstepping and paper 2's SMC share: translational
 laws -> thrust and desired tilt, filtered; attitude laws -> torques with the gyroscopic and
 friction terms; allocation.
@@ -14,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from mavobs.controllers.base import Reference
@@ -148,35 +150,57 @@ class Allocator:
         self.thrust_min_n = max(limits.thrust_min_frac * tmax, 4 * self.b * self.w2min)
         self.thrust_max_n = min(limits.thrust_max_frac * tmax, 4 * self.b * self.w2max)
         self.cols = [[float(self.minv[i, j]) for j in range(4)] for i in range(4)]
+        self._minv_rows = np.ascontiguousarray(self.minv, dtype=float)   # for the kernel
         self._lb = vehicle.arm_m * self.b
         self._d = vehicle.drag_coeff_n_m_s2
 
-    def _scale(self, base, delta) -> float:
-        s = 1.0
-        for i in range(4):
-            d = delta[i]
-            if d > 0.0:
-                s = min(s, (self.w2max - base[i]) / d)
-            elif d < 0.0:
-                s = min(s, (self.w2min - base[i]) / d)
-        return max(0.0, s)
-
     def allocate(self, thrust_n: float, tx: float, ty: float, tz: float):
         """-> (wrench (4,) ndarray [U1, tau_x, tau_y, tau_z] achievable, omega_r rad/s)."""
-        u1 = min(max(thrust_n, self.thrust_min_n), self.thrust_max_n)
-        c = self.cols
-        base = [c[i][0] * u1 for i in range(4)]
-        drp = [c[i][1] * tx + c[i][2] * ty for i in range(4)]
-        s = self._scale(base, drp)
-        base = [base[i] + s * drp[i] for i in range(4)]
-        dy = [c[i][3] * tz for i in range(4)]
-        sy = self._scale(base, dy)
-        lo, hi = self.w2min, self.w2max
-        w1, w2, w3, w4 = (min(max(base[i] + sy * dy[i], lo), hi) for i in range(4))
-        # = mixer_matrix(p) @ w^2, written out (paper 2 eq. 7)
-        wrench = np.array([self.b * (w1 + w2 + w3 + w4), self._lb * (w4 - w2),
-                           self._lb * (w3 - w1), self._d * (w2 + w4 - w1 - w3)])
-        return wrench, math.sqrt(w2) + math.sqrt(w4) - math.sqrt(w1) - math.sqrt(w3)
+        *wrench, om = _allocate_kernel(self._minv_rows, self.thrust_min_n, self.thrust_max_n,
+                                       self.w2min, self.w2max, self.b, self._lb, self._d,
+                                       float(thrust_n), float(tx), float(ty), float(tz))
+        return np.array(wrench), om
+
+
+@numba.njit(cache=True)
+def _rotor_scale(w2min, w2max, base, delta):
+    """The largest s in [0, 1] that keeps every base + s delta (squared rotor speeds) within
+    [w2min, w2max]."""
+    s = 1.0
+    for i in range(4):
+        d = delta[i]
+        if d > 0.0:
+            s = min(s, (w2max - base[i]) / d)
+        elif d < 0.0:
+            s = min(s, (w2min - base[i]) / d)
+    return max(0.0, s)
+
+
+@numba.njit(cache=True)
+def _allocate_kernel(minv, thrust_min_n, thrust_max_n, w2min, w2max, b, lb, drag, thrust_n, tx, ty, tz):
+    """:meth:`Allocator.allocate` compiled (it ran every control step at ~15 us in Python, 1/3
+    of the controller; the same IEEE operations in the same order, so the same bits:
+    tests/companion/test_perf_equivalence_loop.py runs it beside the plain Python).
+    ``minv`` (4, 4) the inverse mixer, row r = rotor r. -> (U1, tau_x, tau_y, tau_z, Om)."""
+    u1 = min(max(thrust_n, thrust_min_n), thrust_max_n)
+    base = np.empty(4)
+    drp = np.empty(4)
+    dy = np.empty(4)
+    for i in range(4):
+        base[i] = minv[i, 0] * u1
+        drp[i] = minv[i, 1] * tx + minv[i, 2] * ty
+    s = _rotor_scale(w2min, w2max, base, drp)          # roll/pitch torques scaled together
+    for i in range(4):
+        base[i] = base[i] + s * drp[i]
+        dy[i] = minv[i, 3] * tz
+    sy = _rotor_scale(w2min, w2max, base, dy)          # yaw in the margin left
+    w1 = min(max(base[0] + sy * dy[0], w2min), w2max)
+    w2 = min(max(base[1] + sy * dy[1], w2min), w2max)
+    w3 = min(max(base[2] + sy * dy[2], w2min), w2max)
+    w4 = min(max(base[3] + sy * dy[3], w2min), w2max)
+    # = mixer_matrix(p) @ w^2, written out (paper 2 eq. 7)
+    return (b * (w1 + w2 + w3 + w4), lb * (w4 - w2), lb * (w3 - w1), drag * (w2 + w4 - w1 - w3),
+            math.sqrt(w2) + math.sqrt(w4) - math.sqrt(w1) - math.sqrt(w3))
 
 
 def wrap_pi(a: float) -> float:
@@ -211,7 +235,9 @@ class Cascade:
         self.alloc = Allocator(vehicle, config.limits)
         self.max_tilt = math.radians(config.limits.max_tilt_deg)
         self.filter = CommandFilter(2, config.att_filter_rad_s)
-        self._pv = vehicle.vector()
+        # the parameter vector as Python floats: the laws index it per step, and arithmetic
+        # on numpy scalars costs several times that on floats (the same IEEE results)
+        self._pv = vehicle.vector().tolist()
         self.reset()
 
     def reset(self) -> None:
