@@ -93,6 +93,48 @@ class LoopConfig:
         return dataclasses.replace(self, limits=dataclasses.replace(self.limits, hold_s=float(guid_timeout_s)))
 
 
+def _beyond(values: list[float], limit: float) -> bool:
+    """np.max(values) > limit, NaN included (np.max of a list with a NaN is NaN, never beyond;
+    Python's max() would depend on where the NaN is). The values are >= 0, so their sum is NaN
+    exactly when one is."""
+    return max(values) > limit and not math.isnan(sum(values))
+
+
+try:
+    # the LAPACK gesv gufunc np.linalg.solve calls for a matrix and a vector (so the same
+    # bits), without the wrapper's type checks and errstate, which cost twice the solve itself
+    from numpy.linalg._umath_linalg import solve1 as _solve1
+
+    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _solve1(a, b, signature="dd->d")
+except ImportError:   # (a numpy without it)
+    _solve = np.linalg.solve
+
+
+class _RotorMixer:
+    """Om (rad/s) of the rotor speeds realising a wrench: mixing.rotor_speeds_from_inputs then
+    mixing.rotor_residual, the same operations (so the same bits: a rotor at its minimum speed
+    makes sqrt amplify any rounding difference of its squared speed to ~1e-6 rad/s) with the
+    vehicle's mixer matrix and rotor signs built once instead of per frame."""
+
+    def __init__(self, vehicle: VehicleParams):
+        self.m = mixing.mixer_matrix(vehicle)
+        np.linalg.inv(self.m)     # LinAlgError here for a singular mixer, as solve would per frame
+        self.w2_min = vehicle.rotor_speed_min_rad_s**2
+        self.w2_max = vehicle.rotor_speed_max_rad_s**2
+        self.plus = vehicle.frame == "plus"
+        self.signs = mixing.rotor_signs(vehicle)
+
+    def residual(self, wrench) -> float:
+        w2 = _solve(self.m, np.asarray(wrench, dtype=float)[:4])
+        lo, hi = self.w2_min, self.w2_max
+        # np.clip and np.sqrt on floats (sqrt is correctly rounded in both)
+        w = [math.sqrt(min(max(v, lo), hi)) for v in w2.tolist()]
+        if self.plus:   # mixing.rotor_residual's papers' "+" expression
+            return w[1] + w[3] - w[0] - w[2]
+        return float(self.signs @ np.array(w))
+
+
 @dataclass
 class LoopStats:
     measurements: int = 0
@@ -151,6 +193,11 @@ class CompanionLoop:
         self.stats = LoopStats()
         self.period_us = int(round(1e6 / config.rate_hz))
         self.hover_u = np.array([vehicle.hover_thrust_n, 0.0, 0.0, 0.0, 0.0])
+        # per-frame constants (the divergence check and the rotor mixing run on floats)
+        self._pos_idx = [i for i in range(S.N_STATE)[S.POS] if self.mask[i]]
+        self._att_idx = [i for i in range(S.N_STATE)[S.ATT] if self.mask[i]]
+        self._att_set = frozenset(range(S.N_STATE)[S.ATT])
+        self._mixer = _RotorMixer(vehicle) if vehicle.frame in mixing.LAYOUTS else None
         # state
         self.initialised = False
         self.segment = -1
@@ -322,7 +369,7 @@ class CompanionLoop:
         self.stats.measurements += 1
         self.last_meas = m
         y = m.values
-        if not np.all(m.have[self.mask]):
+        if not m.have[self.mask].all():
             self.stats.skipped_no_position += 1
             return None
         if self.controller is not None and not self.controlling:
@@ -338,7 +385,7 @@ class CompanionLoop:
         if not self.initialised:
             # (re)start from a sample whose measured channels are all fresh: after a gap the
             # ATTITUDE that ends it may still carry the position from before
-            if np.all(m.fresh[self.mask]) or self.stats.observer_resets == 0:
+            if m.fresh[self.mask].all() or self.stats.observer_resets == 0:
                 self._reset_observer(m, "start")
             return self._answer_unflown(m)
         u = self._input()
@@ -378,23 +425,29 @@ class CompanionLoop:
         return self._hover_setpoint(m)
 
     def _diverged(self, x: np.ndarray, y: np.ndarray) -> str | None:
+        """Why the estimate ``x`` has diverged from the measurement ``y``, or None. On Python
+        floats (numpy on these 3-vectors was 13 % of a frame); np.max's rule that a NaN
+        compares as not beyond the limit is kept (_beyond)."""
         c = self.config
-        if not np.all(np.isfinite(x)):
-            return "estimate is NaN or inf"
-        mp = self.mask[S.POS]
-        if mp.any() and np.max(np.abs(x[S.POS][mp] - y[S.POS][mp])) > c.divergence_pos_m:
+        xl = x.tolist()
+        for v in xl:
+            if not math.isfinite(v):
+                return "estimate is NaN or inf"
+        yl = y.tolist()
+        if self._pos_idx and _beyond([abs(xl[i] - yl[i]) for i in self._pos_idx], c.divergence_pos_m):
             return f"diverged: position off the measurement by more than {c.divergence_pos_m:g} m"
-        ma = self.mask[S.ATT]
-        if ma.any():
-            d = np.abs((x[S.ATT] - y[S.ATT] + math.pi) % (2 * math.pi) - math.pi)
-            d[~ma] = 0.0
-            if np.max(d) > c.divergence_att_rad:
-                k = int(np.argmax(d))
+        if self._att_idx:
+            d = [0.0, 0.0, 0.0]
+            i0 = S.ATT.start
+            for i in self._att_idx:
+                d[i - i0] = abs((xl[i] - yl[i] + math.pi) % (2 * math.pi) - math.pi)
+            if _beyond(d, c.divergence_att_rad):
+                k = d.index(max(d))
                 return (f"diverged: {S.STATE_NAMES[S.PHI + k]} {d[k]:.2f} rad off the measurement "
                         f"(limit {c.divergence_att_rad:g})")
-        if np.max(np.abs(x[S.VEL])) > c.divergence_vel_m_s:
+        if max(abs(v) for v in xl[S.VEL]) > c.divergence_vel_m_s:
             return f"diverged: velocity estimate beyond {c.divergence_vel_m_s:g} m/s"
-        if np.max(np.abs(x[S.RATE])) > c.divergence_rate_rad_s:
+        if max(abs(v) for v in xl[S.RATE]) > c.divergence_rate_rad_s:
             return f"diverged: rate estimate beyond {c.divergence_rate_rad_s:g} rad/s"
         return None
 
@@ -414,11 +467,22 @@ class CompanionLoop:
         self._reset_observer(m, "fault")
 
     def _score(self, x: np.ndarray, y: np.ndarray) -> None:
-        ok = np.isfinite(y)
-        d = x - y
-        d[S.ATT] = (d[S.ATT] + math.pi) % (2 * math.pi) - math.pi
-        self.stats.est_sq[ok] += d[ok] ** 2
-        self.stats.est_n[ok] += 1
+        """est_sq[ok] += d[ok]**2, est_n[ok] += 1 with ok = y finite and d = x - y (angles
+        wrapped), on floats (the numpy form was ~15 small-array calls a frame); adding 0.0 where
+        y is not finite leaves a sum unchanged."""
+        xl, yl = x.tolist(), y.tolist()
+        sq = [0.0] * S.N_STATE
+        n = [0.0] * S.N_STATE
+        for i in range(S.N_STATE):
+            yv = yl[i]
+            if math.isfinite(yv):
+                d = xl[i] - yv
+                if i in self._att_set:
+                    d = (d + math.pi) % (2 * math.pi) - math.pi
+                sq[i] = d * d
+                n[i] = 1.0
+        self.stats.est_sq += sq
+        self.stats.est_n += n
 
     # -- control -------------------------------------------------------------------------
     def _control(self, m: Measurement, est) -> Setpoint | None:
@@ -490,11 +554,14 @@ class CompanionLoop:
             self.stats.controller_errors += 1
             self._pause(m, f"controller refused ({exc}): setpoints stopped")
             return None
-        w = mixing.rotor_speeds_from_inputs(cmd.wrench, self.vehicle)
         u = np.empty(S.N_INPUT)
         u[:4] = cmd.wrench
         u[S.U_THRUST] = sp.thrust_n
-        u[S.U_OMEGA_R] = mixing.rotor_residual(w, self.vehicle)   # the layout w was solved in
+        if self._mixer is not None:
+            u[S.U_OMEGA_R] = self._mixer.residual(cmd.wrench)
+        else:   # no rotor layout: mixing says so (ConfigError), as before
+            w = mixing.rotor_speeds_from_inputs(cmd.wrench, self.vehicle)
+            u[S.U_OMEGA_R] = mixing.rotor_residual(w, self.vehicle)   # the layout w was solved in
         self.u_cmd = u
         self.last_ref, self.last_cmd, self.last_sp = ref, cmd, sp
         e = m.values[S.POS] - ref.pos_m
@@ -517,7 +584,7 @@ class CompanionLoop:
             self._far.clear()
             self._far_s = 0.0
             return
-        err = float(np.linalg.norm(e))
+        err = math.sqrt(float(e.dot(e)))   # = np.linalg.norm(e), without its checks
         if math.isfinite(err) and err > lim and prev is not None and m.t_us > prev:
             dt = min(m.t_us - prev, 200_000) * 1e-6
             self._far.append((m.t_us, dt))
