@@ -20,6 +20,11 @@ Measured beside them in the same run, so that the machine's own share of the tai
   stand-in's own sends were against their schedule (the sim side's preemption);
   ``gc``: the companion's garbage collections during the measured window (count, longest).
 
+``--stages`` measures instead, in this process and without UDP, the CPU microseconds per frame
+of each stage of the same chain (builder, observer, the loop's divergence check and scoring,
+mission reference, controller, setpoint building, rotor mixing, SET_ATTITUDE_TARGET packing)
+on the stand-in's frames: where a frame's time goes, free of the link and the other process.
+
 ``--realtime`` runs both processes under SCHED_FIFO (as ``chrt -f`` would on a companion
 computer; needs CAP_SYS_NICE), so that other processes on the machine cannot preempt them.
 """
@@ -49,6 +54,8 @@ def add_arguments(p) -> None:
                    help="run the companion and the stand-in under SCHED_FIFO (needs CAP_SYS_NICE)")
     p.add_argument("--no-echo", action="store_true",
                    help="skip the echo baseline measured before each observer")
+    p.add_argument("--stages", action="store_true",
+                   help="instead: CPU us per frame of each stage, in-process without UDP")
     p.add_argument("--json", action="store_true", help="rows {name, p50_ms, p99_ms, cpu_percent}")
 
 
@@ -212,11 +219,132 @@ def measure_echo(rate: float, seconds: float, realtime: bool = False) -> dict:
 
 def measure(observer: str, controller: str, vehicle: str, rate: float, seconds: float,
             realtime: bool = False) -> dict:
+    from mavobs.mavlink.setpoint import send_setpoint
+
+    _, feed = _chain(observer, controller, vehicle, rate)
+
+    def answer(link, msg):
+        sp = feed(msg)
+        if sp is not None:
+            send_setpoint(link, sp)
+        return sp is not None
+    return _serve(observer, answer, rate, seconds, realtime)
+
+
+#: --stages: the stages timed, in the order of a frame
+STAGES = ("builder", "observer", "diverged", "score", "reference", "controller", "setpoint",
+          "mixing", "pack")
+
+
+def _stand_in_frames(rate: float, n: int) -> list:
+    """The stand-in's LOCAL_POSITION_NED + ATTITUDE frames (autopilot_main), packed and
+    decoded by pymavlink as the link would deliver them."""
+    from pymavlink.dialects.v20 import ardupilotmega as m2
+
+    enc = m2.MAVLink(None, srcSystem=1, srcComponent=1)
+    dec = m2.MAVLink(None)
+    period = 1.0 / rate
+    out = []
+    for k in range(n):
+        t_ms = T_MS0 + int(round(k * period * 1000))
+        s = 0.05 * math.sin(0.5 * k * period)
+        for msg in (m2.MAVLink_local_position_ned_message(t_ms, s, -s, -2.0, 0.0, 0.0, 0.0),
+                    m2.MAVLink_attitude_message(t_ms, 0.01 * s, -0.01 * s, 0.0, 0.0, 0.0, 0.0)):
+            out.append(dec.decode(bytearray(msg.pack(enc))))
+    return out
+
+
+class _NullLink:
+    """What send_setpoint needs of a link; the packed bytes go nowhere."""
+
+    class _Sink:
+        def write(self, b):
+            return len(b)
+
+    def __init__(self):
+        from pymavlink.dialects.v20 import ardupilotmega as m2
+        self.mav = m2.MAVLink(self._Sink(), srcSystem=255, srcComponent=191)
+        self.target_system = self.target_component = 1
+
+
+def measure_stages(observer: str, controller: str, vehicle: str, rate: float, seconds: float) -> dict:
+    """CPU us per frame (thread CPU time) of each of STAGES and of the whole frame, over
+    ``seconds`` of frames at ``rate`` after one second of warm-up: {name, total_us, <stage>_us}.
+    The whole frame is timed in a pass of its own (the per-stage timers cost ~1 us each)."""
+    import mavobs.companion.loop as loop_mod
+    import mavobs.mavlink.setpoint as setpoint_mod
+
+    n_warm = int(rate * WARM_S)
+    n = max(1, int(rate * seconds))
+    frames = _stand_in_frames(rate, n_warm + n)
+    sink = _NullLink()
+    clock = time.thread_time
+    row = {"name": observer}
+
+    def chain():
+        loop, feed = _chain(observer, controller, vehicle, rate)
+
+        def answer(msg):
+            sp = feed(msg)
+            if sp is not None:
+                setpoint_mod.send_setpoint(sink, sp)
+        for msg in frames[:2 * n_warm]:
+            answer(msg)
+        return loop, answer
+
+    def timed(acc, key, f):
+        def g(*a, **kw):
+            t0 = clock()
+            try:
+                return f(*a, **kw)
+            finally:
+                acc[key] = acc.get(key, 0.0) + clock() - t0
+        return g
+
+    gc.collect()
+    gc.disable()
+    try:
+        loop, answer = chain()
+        body = frames[2 * n_warm:]          # both passes: a fresh chain, the same frames
+        t0 = clock()
+        for msg in body:
+            answer(msg)
+        row["total_us"] = (clock() - t0) / n * 1e6
+        loop, answer = chain()
+        acc: dict = {}
+        saved = [(loop_mod, "build_setpoint", loop_mod.build_setpoint),
+                 (setpoint_mod, "send_setpoint", setpoint_mod.send_setpoint)]
+        loop.builder.feed = timed(acc, "builder", loop.builder.feed)
+        loop.observer.step = timed(acc, "observer", loop.observer.step)
+        loop._diverged = timed(acc, "diverged", loop._diverged)
+        loop._score = timed(acc, "score", loop._score)
+        loop.mission.reference = timed(acc, "reference", loop.mission.reference)
+        loop.controller.update = timed(acc, "controller", loop.controller.update)
+        if getattr(loop, "_mixer", None) is not None:
+            loop._mixer.residual = timed(acc, "mixing", loop._mixer.residual)
+        loop_mod.build_setpoint = timed(acc, "setpoint", loop_mod.build_setpoint)
+        setpoint_mod.send_setpoint = timed(acc, "pack", setpoint_mod.send_setpoint)
+        try:
+            for msg in body:
+                answer(msg)
+        finally:
+            for mod, name, f in saved:
+                setattr(mod, name, f)
+    finally:
+        gc.enable()
+    for k in STAGES:
+        row[f"{k}_us"] = acc.get(k, 0.0) / n * 1e6
+    return row
+
+
+def _chain(observer: str, controller: str, vehicle: str, rate: float):
+    """(loop, feed(msg) -> Setpoint to send or None): the companion chain of :func:`measure`;
+    control starts once every measured channel has arrived."""
     from mavobs.companion.loop import CompanionLoop, LoopConfig
     from mavobs.companion.mission import MissionRunner, parse_mission
     from mavobs.controllers import make_controller
     from mavobs.mavlink.measurement import MeasurementBuilder
-    from mavobs.mavlink.setpoint import ThrustModel, send_setpoint
+    from mavobs.mavlink.setpoint import ThrustModel
     from mavobs.model.params import load_vehicle
     from mavobs.observers import make_observer
 
@@ -229,16 +357,27 @@ def measure(observer: str, controller: str, vehicle: str, rate: float, seconds: 
     loop.warm_up()
     started = False
 
-    def answer(link, msg):
+    def feed(msg):
         nonlocal started
         sp = loop.feed(msg)
-        if sp is not None:
-            send_setpoint(link, sp)
         if not started and loop.last_meas is not None and loop.last_meas.have[loop.mask].all():
             loop.start_control()
             started = True
-        return sp is not None
-    return _serve(observer, answer, rate, seconds, realtime)
+        return sp
+    return loop, feed
+
+
+def run_stages(args, names) -> int:
+    rows = [measure_stages(n, args.controller, args.vehicle, args.rate, args.seconds) for n in names]
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"CPU us per frame in-process (no UDP) at {args.rate:g} Hz, controller {args.controller}, "
+          f"{args.seconds:g} s of frames each (stages timed in a second pass)")
+    print(f"{'observer':<10} {'total':>7} " + " ".join(f"{k:>10}" for k in STAGES))
+    for r in rows:
+        print(f"{r['name']:<10} {r['total_us']:7.1f} " + " ".join(f"{r[k + '_us']:10.1f}" for k in STAGES))
+    return 0
 
 
 def run(args) -> int:
@@ -254,6 +393,8 @@ def run(args) -> int:
     for n in names:
         if n not in OBSERVERS:
             raise UserError(f"unknown observer '{n}': choose one of {', '.join(OBSERVERS)}")
+    if getattr(args, "stages", False):
+        return run_stages(args, names)
     rt = getattr(args, "realtime", False)
     echo = not getattr(args, "no_echo", False)
     if rt:
