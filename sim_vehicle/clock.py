@@ -45,15 +45,29 @@ class Lockstep:
     time_boot_ms, clamped to [1, 1000] ms (20 ms until two have arrived). After a telemetry
     frame carrying ATTITUDE whose time_boot_ms >= t_last + P, the simulation waits (wall
     clock, ``timeout_s``) for a setpoint from that peer with time_boot_ms >= the frame's.
-    On timeout the peer is dropped until it sends a setpoint again."""
+    On timeout the peer is dropped until it sends a setpoint again.
+
+    ``lossy`` (output link faults on): P is the shortest of the last PERIOD_WINDOW intervals
+    and of the 20 ms default, instead of the last interval. A lost or overtaken frame makes
+    one interval twice the peer's period; taken as P, the sim did not wait on the next frame
+    the peer answered, and that answer was applied at whatever simulated time the sim had
+    reached when it arrived (a wall-clock race: 36 ms late on average idle, up to 380 ms at
+    load average 3.6). A rule-3b step (P too short: the peer is slower than estimated) forgets
+    the intervals and the default."""
 
     lockstep = True
     DEFAULT_PERIOD_MS = 20
+    #: intervals kept for the lossy period estimate: all of them longer than the period (a
+    #: frame lost or overtaken each time) has probability ~0.34**16 at 20 % loss + 50 ms jitter
+    PERIOD_WINDOW = 16
 
-    def __init__(self, timeout_s: float = 1.0):
+    def __init__(self, timeout_s: float = 1.0, lossy: bool = False):
         self.timeout_s = float(timeout_s)
+        self.lossy = bool(lossy)
         self.peer = None
         self.sp_ms: list[int] = []
+        self.intervals_ms: list[int] = []   # lossy: the last PERIOD_WINDOW setpoint intervals
+        self.default_refuted = False        # lossy: a rule-3b step showed the peer is slower
         self.waiting_ms: int | None = None
         self.waits = 0
         self.timeouts = 0
@@ -65,6 +79,11 @@ class Lockstep:
         pass
 
     def period_ms(self) -> int:
+        if self.lossy:
+            cands = self.intervals_ms if self.default_refuted else [*self.intervals_ms, self.DEFAULT_PERIOD_MS]
+            if not cands:
+                return self.DEFAULT_PERIOD_MS
+            return min(max(min(cands), 1), 1000)
         if len(self.sp_ms) < 2:
             return self.DEFAULT_PERIOD_MS
         return min(max(self.sp_ms[-1] - self.sp_ms[-2], 1), 1000)
@@ -73,11 +92,16 @@ class Lockstep:
         if peer != self.peer:
             self.peer = peer
             self.sp_ms = []
+            self.intervals_ms = []
+            self.default_refuted = False
         t = int(time_boot_ms)
         # a repeated answer (a duplicated packet, or the peer re-sending its answer on a
         # re-sent frame) or a late one says nothing of the period: with it counted, two equal
         # times made P = 1 ms and the next frame, which the peer does not answer, a stall
         if not self.sp_ms or t > self.sp_ms[-1]:
+            if self.sp_ms:
+                self.intervals_ms.append(t - self.sp_ms[-1])
+                del self.intervals_ms[:-self.PERIOD_WINDOW]
             self.sp_ms.append(t)
             del self.sp_ms[:-2]
         elif t == self.sp_ms[-1]:
@@ -103,6 +127,8 @@ class Lockstep:
         self.waiting_ms = None
         self.step_next = True
         self.steps += 1
+        self.intervals_ms = []      # the shortest interval seen is shorter than the peer's period
+        self.default_refuted = True
 
     @property
     def waiting(self) -> bool:
@@ -117,5 +143,7 @@ class Lockstep:
         """Free-running again, the peer having left (rule 8), or timed out."""
         self.peer = None
         self.sp_ms = []
+        self.intervals_ms = []
+        self.default_refuted = False
         self.waiting_ms = None
         self.step_next = False

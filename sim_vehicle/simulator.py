@@ -99,7 +99,9 @@ class Simulator:
         self.sensors = Sensors(self.params, seed=cfg.seed)
         self.ap = AP.Autopilot(self.plant, self.params, log=self._status)
         self.telem = Telemetry(self, default_hz=cfg.stream_hz)
-        self.clock = Lockstep(cfg.lockstep_timeout_s) if cfg.lockstep else RealTime(cfg.speedup)
+        self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
+        self.clock = (Lockstep(cfg.lockstep_timeout_s, lossy=self.faults_out) if cfg.lockstep
+                      else RealTime(cfg.speedup))
         self.params.on_change(self._on_param)
         self.stats: dict[str, int] = {"sent": 0, "received": 0, "bad": 0, "other_sysid": 0,
                                       "bad_setpoint": 0, "bad_command": 0, "unsupported": 0}
@@ -118,7 +120,6 @@ class Simulator:
         self._was_guided = False
         self._last_rx_wall = None            # wall time of the last message from any peer
         self._pace0 = None                   # (wall, sim us) anchor of the free-run pacing
-        self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
         self.faulty = self.faults_out or any(getattr(ln, "faults_in", None) is not None for ln in self.links)
         for ln in self.links:
             ln.now_us = self.link_now_us
@@ -317,8 +318,23 @@ class Simulator:
             self._lockstep_setpoint(link, peer, m.time_boot_ms)
 
     def _lockstep_setpoint(self, link, peer, tb_ms):
-        if self.clock.lockstep:
-            self.clock.on_setpoint((id(link), peer), int(tb_ms))
+        clock = self.clock
+        if clock.lockstep:
+            key, tb = (id(link), peer), int(tb_ms)
+            if (key == clock.peer and not clock.waiting and clock.sp_ms and tb > clock.sp_ms[-1]
+                    and (link, peer, tb) not in self._just_delivered(link)):
+                # a new answer to a frame the sim did not wait on (not one just delivered, whose
+                # wait was about to begin): applied at whatever simulated time the sim reached
+                # meanwhile, which depends on the wall clock; counted, the worst lag kept
+                st = self.stats
+                st["lockstep_unawaited"] = st.get("lockstep_unawaited", 0) + 1
+                lag = self.plant.t_us // 1000 - tb
+                st["lockstep_unawaited_lag_ms"] = max(st.get("lockstep_unawaited_lag_ms", 0), lag)
+            clock.on_setpoint(key, tb)
+
+    @staticmethod
+    def _just_delivered(link) -> set:
+        return {(link, dest, tb) for dest, tb in getattr(link, "delivered_attitude", ())}
 
     def _on_set_mode(self, m, link, peer, t_us):
         res = self._set_mode_common(int(m.base_mode), int(m.custom_mode), t_us)
@@ -530,7 +546,12 @@ class Simulator:
             # (commands are serviced meanwhile), so a closed-loop run is deterministic from boot
             t_end = time.monotonic() + self.cfg.lockstep_start_wait_s
             while clock.peer is None and not self.stop and (rem := t_end - time.monotonic()) > 0:
-                self.poll_links(rem)
+                # as in a command hold: simulated time stands still, so what the output faults
+                # delay (the set-up's ACKs) is delivered now, or never before the first setpoint
+                if self.faults_out:
+                    for ln in self.links:
+                        ln.pump(self.plant.t_us + HOLD_DELIVER_US)
+                self.poll_links(min(rem, 0.01) if self.faults_out else rem)
                 if self.pending_texts:
                     self.send_frame([], self.plant.t_us)
         while not self.stop:

@@ -116,3 +116,57 @@ def test_a_peer_not_due_at_the_awaited_frame_moves_the_wait_to_the_next_frame():
     ls.on_setpoint("a", 1030)
     assert not ls.waiting and ls.period_ms() == 30
     assert not ls.frame_sent(1050) and ls.frame_sent(1060)
+
+
+def test_lossy_period_is_the_shortest_recent_interval_so_a_lost_frame_does_not_skip_a_wait():
+    # 20 % loss: the frame at 40 was lost, the peer answered 60; taken as P, 40 ms made the sim
+    # run past the frame at 80, which the peer answers, and apply that answer late
+    plain, lossy = Lockstep(), Lockstep(lossy=True)
+    for ls in (plain, lossy):
+        for t in (0, 20, 60):
+            ls.on_setpoint("a", t)
+    assert plain.period_ms() == 40 and not plain.frame_sent(80)
+    assert lossy.period_ms() == 20 and lossy.frame_sent(80)
+
+
+def test_lossy_period_before_two_setpoints_and_after_a_long_gap():
+    ls = Lockstep(lossy=True)
+    ls.on_setpoint("a", 1000)
+    assert ls.period_ms() == Lockstep.DEFAULT_PERIOD_MS
+    ls.on_setpoint("a", 1040)                      # the first frame after the first answer lost
+    assert ls.period_ms() == 20                    # the default is still a candidate
+    ls.on_setpoint("a", 1060)
+    ls.on_setpoint("a", 9000)                      # a long gap says nothing of the period
+    assert ls.period_ms() == 20
+    ls.on_setpoint("a", 9000)                      # a repeat: no interval
+    assert ls.intervals_ms == [40, 20, 7940]
+
+
+def test_lossy_window_forgets_old_intervals():
+    ls = Lockstep(lossy=True)
+    t = 0
+    ls.on_setpoint("a", t)
+    ls.step_to_next_frame()                        # a 30 ms peer refuted the 20 ms default
+    for _ in range(Lockstep.PERIOD_WINDOW + 1):
+        t += 30
+        ls.on_setpoint("a", t)
+    assert ls.period_ms() == 30
+    for _ in range(Lockstep.PERIOD_WINDOW):        # the peer slowed down to 60 ms
+        t += 60
+        ls.on_setpoint("a", t)
+    assert ls.period_ms() == 60
+
+
+def test_lossy_rule_3b_step_forgets_the_intervals_and_the_default():
+    # a 30 Hz peer on 50 Hz frames answers every 40 ms: P = 20 waits on a frame it does not answer
+    ls = Lockstep(lossy=True)
+    ls.on_setpoint("a", 1000)
+    assert ls.frame_sent(1020)
+    ls.on_setpoint("a", 1000)                      # its last setpoint again: not due
+    ls.step_to_next_frame()
+    assert ls.frame_sent(1040)
+    ls.on_setpoint("a", 1040)
+    assert not ls.waiting and ls.period_ms() == 40
+    assert not ls.frame_sent(1060) and ls.frame_sent(1080)
+    ls.on_setpoint("b", 0)                         # a new peer starts from the default again
+    assert ls.period_ms() == Lockstep.DEFAULT_PERIOD_MS and not ls.default_refuted
