@@ -18,7 +18,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sv_helpers import LockstepDriver, SimProc, connect, free_udp_port, level_quat, send_att, wait_msg
+from sv_helpers import LockstepDriver, SimProc, connect, free_udp_port, level_quat, send_att
 from sv_security import command_retry, stats_of
 
 pytestmark = pytest.mark.e2e
@@ -28,18 +28,21 @@ MSG = mavlink
 
 def lossy_closed_loop(tmp_path, tag, loaded: bool):
     port = free_udp_port()
-    conn = connect(f"udpin:127.0.0.1:{port}")
     truth = tmp_path / f"truth_{tag}.csv"
-    sim = SimProc(["--lockstep", "--lockstep-start-wait", "30", "--out", f"127.0.0.1:{port}",
+    # the client sends first (the sim listens): the set-up does not hang on whether the one
+    # HEARTBEAT the sim sends at t = 0, during --lockstep-start-wait, gets through the loss
+    sim = SimProc(["--lockstep", "--lockstep-start-wait", "30", "--no-out", "--listen", f"127.0.0.1:{port}",
                    "--stream-rate", "0", "--seed", "3", "--duration", "6", "--truth", str(truth),
                    "--truth-rate", "100", "--loss", "0.2", "--jitter", "50"])
     rng = random.Random(tag)
+    conn = connect(f"udpout:127.0.0.1:{port}")
     try:
-        wait_msg(conn, "HEARTBEAT", 60)
         conn.target_system = 1
+        conn.mav.heartbeat_send(MSG.MAV_TYPE_GCS, MSG.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         for name in ("ATTITUDE", "LOCAL_POSITION_NED"):
             msgid = getattr(MSG, f"MAVLINK_MSG_ID_{name}")
-            command_retry(conn, MSG.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, 1e6 / 50)
+            # (the first tries may come before the sim has bound its port)
+            command_retry(conn, MSG.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, 1e6 / 50, tries=30)
             if loaded:      # more set-up traffic (each ACK a packet through the faults)
                 for _ in range(3):
                     command_retry(conn, MSG.MAV_CMD_GET_MESSAGE_INTERVAL, msgid)
