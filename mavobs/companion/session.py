@@ -69,6 +69,12 @@ EXIT_TAKEN_OVER = 5
 ARM_HEARTBEAT_WAIT_S = 2.5
 #: wall seconds of a quiet link before Session.peer_alive (if any) is asked
 PEER_CHECK_S = 0.5
+#: wall seconds without an ATTITUDE, while the autopilot's other messages (HEARTBEATs) still
+#: arrive, after which the telemetry is asked for again, and again every as many seconds: its
+#: streams stopped (a reboot forgets every SET_MESSAGE_INTERVAL; another client turned them
+#: off). Longer than a lock-stepped emulator's command hold (0.6 s), during which no telemetry
+#: time passes
+STREAMS_STOPPED_S = 2.0
 #: the modes our setpoints are flown in
 OUR_MODES = frozenset({"GUIDED", "GUIDED_NOGPS"})
 #: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
@@ -288,6 +294,12 @@ class Session:
         self._last_rerequest_us = -(1 << 62)
         self._requesting = False
         self.rerequests = 0
+        #: the streams are watched (asked for again when they stop) from the monitor's or the
+        #: mission's start: before, a lock-stepped emulator holds its time still between
+        #: set-up commands and sends no telemetry meanwhile
+        self._watch_streams = False
+        self._streams_asked_wall: float | None = None   # last re-request after they stopped
+        self._segment_seen: int | None = None
         self.guard: rq.ParamGuard | None = None
         self.log: CsvLog | None = None
         self.loop: CompanionLoop | None = None
@@ -374,10 +386,12 @@ class Session:
         sp = loop.feed(msg)
         if loop.stats.measurements != n_before:
             now = time.monotonic()
-            if self._stale_reported:
+            if self._stale_reported or self._streams_asked_wall is not None:
                 self.event(f"telemetry back after {now - self._last_att_wall:.1f} s without it")
                 self._stale_reported = False
+                self._streams_asked_wall = None
             self._last_att_wall = now
+            self._on_segment(loop.last_meas.segment)
             self.meas_rate.add(loop.last_meas.t_us * 1e-6)
             self._rate_watchdog()
             self._publish()
@@ -497,6 +511,36 @@ class Session:
             self.log.tick()
         self.console.status(lambda: status_text(self.loop, self.meas_rate, self.sp_rate, self.phase_name))
 
+    def _on_segment(self, segment: int) -> None:
+        """A new time_boot_ms segment: the autopilot rebooted and forgot our message
+        intervals (as MAVProxy and MAVSDK do, they are asked for again)."""
+        if self._segment_seen is not None and segment != self._segment_seen and self._asked_hz:
+            self.rerequests += 1
+            self.event("autopilot rebooted (its time_boot_ms went back): telemetry asked for "
+                       f"again at {self._asked_hz:g} Hz")
+            rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
+        self._segment_seen = segment
+
+    def _streams_stopped(self, since: float, link_age: float, now: float) -> None:
+        """No ATTITUDE for ``since`` s while other messages still arrive (``link_age`` s ago):
+        the streams stopped. Asked for again every STREAMS_STOPPED_S; a monitor gives up
+        after ``link_timeout_s`` (a flight goes on: the autopilot still takes its LAND)."""
+        if (not self._watch_streams or self._last_att_wall is None or since <= STREAMS_STOPPED_S
+                or link_age >= since or not self._asked_hz or self._requesting):
+            return
+        if self._streams_asked_wall is None or now - self._streams_asked_wall > STREAMS_STOPPED_S:
+            if self._streams_asked_wall is None:
+                self.event(f"no ATTITUDE for {since:.1f} s while the autopilot's other messages "
+                           "arrive (its streams stopped: a reboot, or another client turned them "
+                           f"off): asked again at {self._asked_hz:g} Hz")
+            self._streams_asked_wall = now
+            self.rerequests += 1
+            rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
+        if not self.opts.control and since > self.opts.link_timeout_s:
+            raise LinkError(f"telemetry lost: no ATTITUDE from {self.link.url} for "
+                            f"{self.opts.link_timeout_s:g} s although the autopilot's HEARTBEATs "
+                            "arrive, and asking again did not bring it back")
+
     def _health(self) -> None:
         now = time.monotonic()
         since = link_age = self.link.seconds_since_rx()
@@ -506,6 +550,7 @@ class Session:
             self._stale_reported = True
             self.event(f"telemetry stale ({since:.1f} s without ATTITUDE): setpoints stopped, "
                        "the autopilot's GUID_TIMEOUT will level the vehicle")
+        self._streams_stopped(since, link_age, now)
         if link_age > PEER_CHECK_S and self.peer_alive is not None and not self.peer_alive():
             self.link_lost = True
             raise LinkError(f"link lost: the emulator behind {self.link.url} has exited")
@@ -707,12 +752,22 @@ class Session:
         self.phase_name = "monitor"
         self.event(f"monitor mode: observer {self.opts.observer} only, no setpoint, mode, arm "
                    "or parameter write will be sent")
-        t_end = None
-        if self.opts.duration_s is not None:
-            t_end = self.loop.last_meas.t_us + int(self.opts.duration_s * 1e6)
+        self._watch_streams = True
+        dur_us = None if self.opts.duration_s is None else int(self.opts.duration_s * 1e6)
         wall_end = None if self.opts.duration_s is None else time.monotonic() + self.opts.duration_s * 2 + 30
+        # --duration is telemetry time monitored, summed over time_boot_ms segments (after a
+        # reboot the autopilot's clock starts again near 0)
+        m = self.loop.last_meas
+        seg, t_seg0, t_last, done_us = m.segment, m.t_us, m.t_us, 0
         try:
-            while t_end is None or self.loop.last_meas.t_us < t_end:
+            while True:
+                m = self.loop.last_meas
+                if m.segment != seg:
+                    done_us += t_last - t_seg0
+                    seg, t_seg0 = m.segment, m.t_us
+                t_last = m.t_us
+                if dur_us is not None and done_us + m.t_us - t_seg0 >= dur_us:
+                    break
                 if wall_end is not None and time.monotonic() > wall_end:
                     self.event("monitor: telemetry time advanced slower than the wall clock allowed; stopping")
                     break
@@ -924,6 +979,7 @@ class Session:
         opts = self.opts
         self._align_gust()
         self.loop.start_control()
+        self._watch_streams = True
         # raise the telemetry rate only now: the first setpoints lock a lock-stepped autopilot
         # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
         # keep flowing through dispatch)
