@@ -414,7 +414,10 @@ def run(args) -> int:
             r["p99_over_echo"] = r["p99_ms"] / base["p99_ms"] if base["p99_ms"] > 0 else math.nan
         rows.append(r)
     if args.json:
-        print(json.dumps([{k: r[k] for k in ("name", "p50_ms", "p99_ms", "cpu_percent")} for r in rows]))
+        # a figure that could not be measured (no frame answered in the window: a loaded
+        # machine) is null, not NaN, which is no JSON (jq and JSON.parse refuse it)
+        print(json.dumps([{k: (None if isinstance(r[k], float) and not math.isfinite(r[k]) else r[k])
+                           for k in ("name", "p50_ms", "p99_ms", "cpu_percent")} for r in rows]))
         return 0
     print(f"telemetry -> setpoint over UDP loopback at {args.rate:g} Hz, controller {args.controller}, "
           f"{args.seconds:g} s each{', SCHED_FIFO' if rt else ''} "

@@ -13,18 +13,28 @@ pytestmark = pytest.mark.e2e
 KEYS = {"name", "p50_ms", "p99_ms", "cpu_percent"}
 
 
+def _no_nan(token):
+    raise AssertionError(f"{token} in the JSON")
+
+
 def _finite_positive(r):
-    return all(math.isfinite(r[k]) and r[k] > 0 for k in ("p50_ms", "p99_ms", "cpu_percent"))
+    return all(r[k] is not None and math.isfinite(r[k]) and r[k] > 0
+               for k in ("p50_ms", "p99_ms", "cpu_percent"))
 
 
 def test_bench_link_json_rows_with_an_echo_baseline_before_each(capsys):
     rc = main(["bench", "link", "--seconds", "0.5", "--observers", "hgo,smo", "--json"])
     cap = capsys.readouterr()
     assert rc == 0, cap.err                      # (a failed run prints no JSON: say why)
-    rows = json.loads(cap.out)
+    rows = json.loads(cap.out, parse_constant=_no_nan)     # strict JSON: no NaN tokens
     assert [r["name"] for r in rows] == ["echo", "hgo", "echo", "smo"]
     for r in rows:
         assert set(r) == KEYS
+    # a row whose window saw no answered frame has null latencies (seen once at load 10, in a
+    # 0.5 s window); the others are figures
+    measured = [r for r in rows if r["p50_ms"] is not None]
+    assert len(measured) >= 3, rows
+    for r in measured:
         assert _finite_positive(r), r
 
 
