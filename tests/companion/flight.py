@@ -13,6 +13,13 @@ from mavobs.companion.session import SessionOptions
 from mavobs.companion.simproc import run_session_against_sim
 
 
+#: wall seconds the sim waits for an answer before it drops the companion from lock-step: a
+#: companion starved of CPU for 1 s (load 10 on the 2 cores) was dropped mid-helix once and its
+#: late setpoints cost the lossy-link test its bound. A healthy run never waits this long (a
+#: lost frame or answer is re-sent every 0.2 s), so a longer timeout costs nothing there
+LOCKSTEP_TIMEOUT_S = 3.0
+
+
 def tilt_deg(phi, theta):
     """Tilt of the body z axis from the vertical (degrees) for Euler roll ``phi`` and pitch
     ``theta`` (rad, arrays)."""
@@ -43,7 +50,7 @@ def fly(out_dir, observer="hgo", controller="backstepping", mission="hold@3", si
     opts = SessionOptions(url="", observer=observer, controller=controller, mission=mission,
                           control=True, log=str(log), quiet=True, heartbeat_timeout_s=20.0, **kw)
     args = ["--lockstep", "--seed", str(seed), "--truth", str(truth), "--truth-rate", "100",
-            "--stream-rate", "0", "--lockstep-timeout", "1.0", *sim_args]
+            "--stream-rate", "0", "--lockstep-timeout", str(LOCKSTEP_TIMEOUT_S), *sim_args]
     console = Console(quiet=True)
     session, result, code = run_session_against_sim(opts, args, sim_log=str(sim_log), console=console)
     sc = score_run(str(log), str(truth), phases=result.phases, gust_window=session._gust_window)

@@ -4,6 +4,8 @@ applied the torques itself, on the helix) is caught by the tracking watchdog
 (--max-track-error): a flight fault, and the vehicle is landed, instead of swinging through
 the whole mission and reporting 'faults none'."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -17,10 +19,13 @@ def test_a_controller_that_loses_the_vehicle_is_stopped_and_landed(fly):
     assert "control lost: the vehicle was more than 1 m from the reference" in ev, ev
     assert "landed and disarmed after a flight fault" in ev, ev
     assert "mission stopped at" in ev and "mission done" not in ev, ev
-    # it was stopped early: well before the helix's 15 s were flown
-    sel = f.score.controlled
-    assert np.any(sel)
-    assert f.score.t[sel].max() - f.score.t[sel].min() < 15.0
+    # it was stopped early: well before the helix's 15 s were flown (counted from the helix's
+    # start: the controlled hover before the mission lasts as long as the telemetry takes to
+    # come up to rate, which is wall-paced; 16 s of it once at load 10)
+    assert np.any(f.score.controlled)
+    t_helix = float(re.search(r"mission phase helix \(helix\) at t=([\d.]+) s", ev).group(1))
+    t_stop = float(re.search(r"mission stopped at t=([\d.]+) s", ev).group(1))
+    assert 0.0 < t_stop - t_helix < 12.0, (t_helix, t_stop)
 
 
 def test_the_watchdog_stays_quiet_on_a_good_flight_and_can_be_turned_off(fly):

@@ -28,7 +28,9 @@ pytestmark = pytest.mark.e2e
 # and 39 at load average 4-6 (three at once beside CPU burners): hold RMS <= 0.091 idle, 0.122
 # loaded; helix <= 0.077 idle, 0.158 loaded (a CI run: 0.177); estimate <= 0.020 m; worst
 # distance <= 0.51 m. The bounds are about twice the worst seen; the old ones (0.08, 0.15,
-# 0.4 m, set from a few idle runs) failed 8 runs in 24 at load.
+# 0.4 m, set from a few idle runs) failed 8 runs in 24 at load. Since sim_vehicle's lossy
+# lock-step period estimate and keyed fault draws (commits 34c37a0, dcb84cf), 12 runs at load
+# 0.5-5: hold <= 0.033, helix <= 0.127 (the rest <= 0.104), distance <= 0.43 m.
 LOSSY_TRACK_M = {"hold": 0.25, "helix": 0.35}
 LOSSY_EST_POS_M = 0.05
 LOSSY_MAX_TILT_DEG = 50.0
