@@ -1026,10 +1026,6 @@ class Session:
         self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
         self.event(f"mission {'stopped' if self.flight_faults else 'done'} at "
                    f"t={self.loop.last_meas.t_us * 1e-6:.2f} s")
-        # the set-up rate again, without waiting for acks: the landing comes first (up to 15 s
-        # of acked requests on a lossy link used to delay it, after a fault too)
-        self._asked_hz = SETUP_HZ
-        rq.send_telemetry_request(self.link, self._rates(SETUP_HZ))
 
     def flight_fault(self, text: str) -> None:
         """A fault that fails the flight (non-zero exit, listed under faults). We land after
@@ -1083,6 +1079,15 @@ class Session:
     def _land(self) -> None:
         self.phase_name = "land"
         link = self.link
+        # the set-up rate again, without waiting for acks: the landing comes first (up to 15 s
+        # of acked requests on a lossy link used to delay it, after a fault too). On every way
+        # here (mission end, fault, Ctrl-C): after a Ctrl-C the flight rate stayed on, and a
+        # lock-stepped emulator free-running in LAND at 50x sent 100 Hz of telemetry time,
+        # ~5,000 messages a second, past which the parameter restores' echoes were not seen
+        # in their six tries (a CI-like run at load 10: "parameters restored" missing)
+        if self._asked_hz != SETUP_HZ:
+            self._asked_hz = SETUP_HZ
+            rq.send_telemetry_request(link, self._rates(SETUP_HZ))
         land_acked = False
         try:
             self._watch = "land"

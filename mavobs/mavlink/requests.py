@@ -167,16 +167,29 @@ def param_read(link, name: str, timeout_s: float = 1.0, on_other=None, retries: 
 def param_write(link, name: str, value: float, timeout_s: float = 1.0, on_other=None,
                 retries: int = 5) -> float:
     """PARAM_SET and wait for the PARAM_VALUE echo; returns the value the autopilot holds.
-    Raises :class:`RequestError` when it does not take the value."""
+    Raises :class:`RequestError` when it does not take the value.
+
+    A PARAM_VALUE of the old value is not a refusal at once: it may be the late answer to an
+    earlier read of the same name (a lossy or loaded link; seen in a run at load 10: "kept
+    GUID_TIMEOUT=3, refused 1" while the write had been taken). Refused means two tries in a
+    row answered with another value and none with ours."""
+    kept_tries = 0
     for _ in range(retries + 1):
         link.mav.param_set_send(link.target_system or 0, link.target_component or 0,
                                 name.encode("ascii"), float(value), mavlink2.MAV_PARAM_TYPE_REAL32)
-        m = wait_for(link, lambda m: m.get_type() == "PARAM_VALUE" and _pid(m) == name
-                     and _from_target(link, m), timeout_s, on_other)
-        if m is not None:
+        deadline = time.monotonic() + timeout_s
+        kept = None
+        while (left := deadline - time.monotonic()) > 0:
+            m = wait_for(link, lambda m: m.get_type() == "PARAM_VALUE" and _pid(m) == name
+                         and _from_target(link, m), left, on_other)
+            if m is None:
+                break
             if abs(float(m.param_value) - float(value)) <= 1e-6 * max(1.0, abs(value)):
                 return float(m.param_value)
-            raise RequestError(f"autopilot kept {name}={m.param_value:g}, refused {value:g}")
+            kept = float(m.param_value)
+        kept_tries = kept_tries + 1 if kept is not None else 0
+        if kept_tries >= 2:
+            raise RequestError(f"autopilot kept {name}={kept:g}, refused {value:g}")
     raise RequestError(f"no answer setting parameter {name} on {link.url}")
 
 
