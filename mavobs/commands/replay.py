@@ -153,6 +153,23 @@ def _check_plot_format(plot: str) -> None:
                         f"use .png") from None
 
 
+def check_distinct(inputs: list[str], outputs: list[tuple[str, str]]) -> None:
+    """Input paths and (option, path) outputs: one clear error when an output names an input
+    (it would destroy the log) or another output (the two would interleave in one file). An
+    input given twice is fine (replayed twice)."""
+    ins = {os.path.realpath(p): p for p in inputs}
+    outs: dict[str, str] = {}
+    for opt, path in outputs:
+        key = os.path.realpath(path)
+        if key in ins:
+            raise UserError(f"{opt} {path}: that is the input {ins[key]}; it would be "
+                            "overwritten. Choose another name")
+        if key in outs:
+            raise UserError(f"{opt} {path}: the same file as {outs[key]}; the two would be "
+                            "mixed in one file. Choose another name")
+        outs[key] = f"{opt} {path}"
+
+
 def _check_writable(opt: str, out: str) -> None:
     """One clear error before the long work for an output that cannot be written: a missing
     directory, a directory, or a place the user cannot create the file in (opened for append
@@ -214,6 +231,7 @@ def run(args) -> int:
             raise UserError(f"--plot {args.plot}: is a directory")
         plots = plot_paths(args.plot, labels)
         outs += [("--plot", str(pp)) for pp in plots]
+    check_distinct(args.files, outs)
     for opt, out in outs:
         _check_writable(opt, out)
     results, kept_labels, skipped = [], [], []

@@ -134,6 +134,8 @@ def options_from_args(args):
     from mavobs.companion.session import SessionOptions
 
     _check_numbers(args)
+    from mavobs.commands.replay import check_distinct
+    check_distinct([], [(o, p) for o, p in (("--log", args.log), ("--tlog", args.tlog)) if p])
     if args.thrust_expo is not None and not 0.0 <= args.thrust_expo <= 1.0:
         raise UserError(f"--thrust-expo must be in 0..1, got {args.thrust_expo}")
     if not (math.isfinite(args.guid_timeout) and (args.guid_timeout == 0 or 0.1 <= args.guid_timeout <= 5.0)):

@@ -176,12 +176,14 @@ CASES = [
     (["demo", "--observer", "nope", "--out-dir", "OUT"], "unknown observer 'nope'"),
     (["run", "--connect", "PLACEHOLDER", "--arm", "--guid-timeout", "9"], "--guid-timeout must be 0"),
     (["run", "--connect", "PLACEHOLDER", "--arm", "--guid-timeout", "nan"], "--guid-timeout must be 0"),
+    (["run", "--connect", "PLACEHOLDER", "--log", "OUT/s.out", "--tlog", "OUT/./s.out"],
+     "the same file as --log"),
 ]
 
 
 @pytest.mark.parametrize("argv, words", CASES)
 def test_mistakes_are_one_line_via_main(argv, words, capsys, tmp_path):
-    argv = [_port_url() if a == "PLACEHOLDER" else str(tmp_path) if a == "OUT" else a for a in argv]
+    argv = [_port_url() if a == "PLACEHOLDER" else a.replace("OUT", str(tmp_path)) for a in argv]
     rc = main(argv)
     err = capsys.readouterr().err.strip()
     assert rc != 0 and words in err and len(err.splitlines()) == 1, err

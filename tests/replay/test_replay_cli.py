@@ -155,6 +155,16 @@ def test_bad_outputs_are_refused_before_the_run(opt, value, needle, tmp_path, ca
     assert not Path(value).exists()
 
 
+def test_an_output_over_the_input_log_is_refused_and_the_log_kept(tmp_path, capsys):
+    log = tmp_path / "flight.tlog"
+    log.write_bytes(SIM4.read_bytes())
+    before = log.read_bytes()
+    for out in (str(log), str(tmp_path / "." / "flight.tlog")):
+        assert cli.main(["replay", str(log), "--observer", "hgo", "--out", out]) == 2
+        assert "that is the input" in _one_error_line(capsys)
+    assert log.read_bytes() == before
+
+
 def test_plot_format_follows_the_extension(tmp_path, capsys):
     svg = tmp_path / "r.svg"
     assert cli.main(["replay", str(SIM4), "--observer", "hgo", "--plot", str(svg)]) == 0
