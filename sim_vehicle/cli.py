@@ -368,7 +368,9 @@ def _main(argv: list[str] | None) -> int:
                 f"{args.physics_hz} Hz, inner loop {args.loop_hz} Hz")
         for ln in sim.links:
             if hasattr(ln, "path"):
-                sim.say(f"serial {ln.path}")
+                # printed even with --quiet: the pty's name is known only now, and without it
+                # nobody can connect (what --quiet drops is status, not this)
+                print(f"{PROG}: serial {ln.path}", file=sim.out, flush=True)
             else:
                 sim.say(f"link {ln.name} (local port {ln.local_port})")
         if threading_main():

@@ -12,7 +12,9 @@ pytestmark = pytest.mark.e2e
 
 
 def test_guided_flight_over_pty_serial():
-    sim = SimProc(["--lockstep", "--serial", "--no-noise", "--stream-rate", "0", "--lockstep-timeout", "1.0"])
+    # --quiet: the pty's path is printed all the same (nobody could connect without it)
+    sim = SimProc(["--lockstep", "--serial", "--no-noise", "--stream-rate", "0", "--lockstep-timeout", "1.0",
+                   "--quiet"])
     conn = None
     try:
         line = sim.read_line_with("serial /dev/")
