@@ -378,11 +378,47 @@ def check_url(url: str) -> str:
     return url
 
 
+#: MAVSDK's connection URLs (v1 and v2) -> pymavlink's scheme; udp:// and tcpin:// listen
+_MAVSDK_SCHEMES = {"udp": "udpin", "udpin": "udpin", "udpout": "udpout", "tcp": "tcp",
+                   "tcpout": "tcp", "tcpin": "tcpin"}
+
+
+def normalize_url(url: str) -> tuple[str, int | None]:
+    """The connection strings of MAVSDK and MAVProxy in pymavlink's form, with the baud rate
+    a URL carries (else None): ``udp://:14540`` and ``udpin://0.0.0.0:14540`` ->
+    ``udpin:0.0.0.0:14540``; ``udpout://HOST:P`` -> ``udpout:HOST:P``; ``tcp://HOST:P`` ->
+    ``tcp:HOST:P``; ``serial:///dev/ttyUSB0:57600`` and MAVProxy's ``/dev/ttyUSB0,57600`` ->
+    ``/dev/ttyUSB0`` at 57600. Anything else is returned as given (stripped)."""
+    u = (url or "").strip()
+    scheme, sep, rest = u.partition("://")
+    if sep:
+        scheme = scheme.lower()
+        if scheme == "serial":
+            dev, colon, b = rest.rpartition(":")
+            if colon and b.isdigit():
+                return dev, int(b)
+            return rest, None
+        if scheme not in _MAVSDK_SCHEMES:
+            raise LinkURLError(f"unknown connection string '{url}' ({_TRY})")
+        host, colon, port = rest.rpartition(":")
+        if not colon:
+            raise LinkURLError(f"cannot open {url}: expected {scheme}://HOST:PORT ({_TRY})")
+        ours = _MAVSDK_SCHEMES[scheme]
+        host = host or ("0.0.0.0" if ours in ("udpin", "tcpin") else "127.0.0.1")
+        return f"{ours}:{host}:{port}", None
+    dev, comma, b = u.rpartition(",")
+    if comma and b.isdigit() and is_serial_url(dev):
+        return dev, int(b)
+    return u, None
+
+
 def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_SYSTEM,
               source_component: int = DEFAULT_SOURCE_COMPONENT, heartbeat_hz: float = 1.0) -> Link:
     """Open ``url`` (udpin:, udpout:, udp:, tcp:, tcpin:, HOST:PORT or a serial device with
-    ``baud``) with pymavlink. Raises :class:`LinkError` with one line naming the URL
+    ``baud``; MAVSDK's and MAVProxy's forms too, see :func:`normalize_url`) with pymavlink. Raises :class:`LinkError` with one line naming the URL
     (:class:`LinkURLError`, exit 2, when the URL itself is wrong: see :func:`check_url`)."""
+    url, url_baud = normalize_url(url)
+    baud = url_baud or baud
     url = check_url(url)
     _check_udp_port_free(url)
     try:

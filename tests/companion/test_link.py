@@ -8,7 +8,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from mavobs.mavlink.link import LinkError, memory_link, open_link
+from mavobs.mavlink.link import LinkError, LinkURLError, memory_link, normalize_url, open_link
 
 
 def free_udp_port():
@@ -24,12 +24,44 @@ def free_udp_port():
     ("/dev/does-not-exist-42", "no such serial device"),
     ("flight.tlog", "log file"),
     ("tcp:127.0.0.1:1", "cannot open tcp:127.0.0.1:1"),
+    ("serial:///dev/does-not-exist-42:57600", "/dev/does-not-exist-42: no such serial device"),
+    ("/dev/does-not-exist-42,57600", "/dev/does-not-exist-42: no such serial device"),
+    ("quic://127.0.0.1:14540", "unknown connection string 'quic://127.0.0.1:14540'"),
+    ("udp://14540", "expected udp://HOST:PORT"),
 ])
 def test_bad_urls_are_one_clear_line(url, words):
     with pytest.raises(LinkError) as ei:
         open_link(url)
     msg = str(ei.value)
     assert words in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize("url, ours, baud", [
+    ("udp://:14540", "udpin:0.0.0.0:14540", None),                 # MAVSDK v1: listen
+    ("udp://127.0.0.1:14540", "udpin:127.0.0.1:14540", None),
+    ("udpin://0.0.0.0:14540", "udpin:0.0.0.0:14540", None),        # MAVSDK v2
+    ("udpout://10.0.0.2:14550", "udpout:10.0.0.2:14550", None),
+    ("tcp://127.0.0.1:5760", "tcp:127.0.0.1:5760", None),
+    ("tcpout://127.0.0.1:5760", "tcp:127.0.0.1:5760", None),
+    ("tcpin://:5760", "tcpin:0.0.0.0:5760", None),
+    ("serial:///dev/ttyUSB0:57600", "/dev/ttyUSB0", 57600),
+    ("serial:///dev/ttyACM0", "/dev/ttyACM0", None),
+    ("/dev/ttyUSB0,921600", "/dev/ttyUSB0", 921600),               # MAVProxy --master
+    (" udpin:0.0.0.0:14550 ", "udpin:0.0.0.0:14550", None),        # ours, as given
+])
+def test_mavsdk_and_mavproxy_urls_in_pymavlinks_form(url, ours, baud):
+    assert normalize_url(url) == (ours, baud)
+
+
+def test_a_mavsdk_udp_url_listens():
+    port = free_udp_port()
+    link = open_link(f"udp://:{port}", heartbeat_hz=0)
+    try:
+        assert link.url == f"udpin:0.0.0.0:{port}"
+        with pytest.raises(LinkURLError, match=f"UDP port {port} is already in use"):
+            open_link(f"udpin://127.0.0.1:{port}")
+    finally:
+        link.close()
 
 
 def test_no_heartbeat_names_the_url():
