@@ -497,15 +497,21 @@ class Session:
     def pump_once(self, timeout_s: float = 0.05) -> None:
         link = self.link
         link.tick()
-        msg = link.recv(timeout_s=timeout_s)
-        if msg is not None:
-            self.dispatch(msg)
-            # drain what is already there without waiting
-            for _ in range(200):
-                msg = link.recv(0.0)
-                if msg is None:
-                    break
+        try:
+            msg = link.recv(timeout_s=timeout_s)
+            if msg is not None:
                 self.dispatch(msg)
+                # drain what is already there without waiting
+                for _ in range(200):
+                    msg = link.recv(0.0)
+                    if msg is None:
+                        break
+                    self.dispatch(msg)
+        except LinkError:
+            # the port itself died (a serial device unplugged, its pty closed): as after a
+            # silent link, nothing we ask can be answered (LAND is sent once, blind)
+            self.link_lost = True
+            raise
         self._health()
         if self.log is not None:
             self.log.tick()

@@ -430,8 +430,28 @@ def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_
         raise LinkError(f"cannot open {url}: {msg}") from None
     if getattr(conn, "portdead", False):
         raise LinkError(f"cannot open {url}: port is dead")
+    _quiet_dead_serial(conn)
     _widen_receive_buffer(conn)
     return Link(conn, url, heartbeat_hz=heartbeat_hz)
+
+
+def _quiet_dead_serial(conn) -> None:
+    """pymavlink's mavserial.write prints "Device X is dead" on stdout, unprefixed, the first
+    time a write fails (the device unplugged, the pty's other end gone) and marks the port
+    dead. The same here, silently: :meth:`Link.recv` then raises one LinkError naming the
+    URL, which the companion reports in its own words."""
+    if not isinstance(conn, mavutil.mavserial):
+        return
+
+    def write(buf):
+        if conn.portdead:
+            return -1
+        try:
+            return conn.port.write(bytes(buf))
+        except Exception:  # noqa: BLE001 - pyserial's and the OS's errors alike: the port is gone
+            conn.portdead = True
+            return -1
+    conn.write = write
 
 
 def _check_udp_port_free(url: str) -> None:
