@@ -1215,7 +1215,8 @@ class Session:
         faults = [e for e in self.result.events
                   if not e.startswith("MAVLink 2 signing on")
                   and ("stale" in e or "diverged" in e or "refused" in e or "gap" in e
-                       or "rebooted" in e or e in self.flight_faults)]
+                       or "rebooted" in e or "link lost" in e or "streams stopped" in e
+                       or e in self.flight_faults)]
         # the same text repeated (a stale link reported at every dropout) is listed once, counted
         grouped: dict[str, list] = {}
         for e in faults:

@@ -38,6 +38,7 @@ def test_a_serial_link_that_dies_mid_flight_is_a_link_loss_in_our_words(tmp_path
     assert "Traceback" not in text + err
     assert "is dead" not in text + err, text + err           # pymavlink's own print
     assert "link lost while flying: LAND sent once" in text, text + err
-    assert "link lost" in err or "link lost" in text
+    summary = text[text.index("mavobs run summary"):]
+    assert "faults               link lost while flying" in summary, summary
     assert p.returncode == 3, text + err
     assert took < 20, took
