@@ -78,7 +78,7 @@ class ParamTable:
 
     def set(self, name: str, value: float, notify: bool = True) -> float:
         """Set ``name``; raises :class:`ParamError` naming the accepted range. Returns the
-        stored value (integers rounded)."""
+        stored value (integers as ArduPilot stores them: see below)."""
         if name not in self._p:
             raise ParamError(f"unknown parameter '{name}'")
         v = float(value)
@@ -86,7 +86,10 @@ class ParamTable:
         if not math.isfinite(v):
             raise ParamError(f"{name}: value must be finite, got {value!r}")
         if p.ptype != REAL32:
-            v = float(round(v))
+            # AP_Param::set_float for integer types: v + 0.01 (away from zero), then C's
+            # truncation, so 3.7 -> 3 and 3.995 -> 4 (a float sent for an integer parameter
+            # is usually an integer a hair off after a float round trip)
+            v = float(math.trunc(v + math.copysign(0.01, v)))
         if not p.lo <= v <= p.hi:
             raise ParamError(f"{name}: {v:g} out of range [{p.lo:g}, {p.hi:g}]")
         old = p.value
