@@ -162,6 +162,11 @@ def run(args) -> int:
     from mavobs.companion.session import Session, Terminated, terminate_as_interrupt
 
     opts = options_from_args(args)
+    flight_only = [o for o, given in (("--mission", args.mission != "hold"), ("--gains", args.gains),
+                                      ("--controller", args.controller != "backstepping")) if given]
+    if flight_only and not args.arm and not args.quiet:
+        print(f"mavobs: note: {', '.join(flight_only)} fly nothing without --arm (monitor mode: "
+              "the observer only)", flush=True)
     session = Session(opts)
     # SIGTERM (kill, timeout, systemd stop) and SIGHUP (terminal closed) as Ctrl-C: land,
     # disarm, restore, then exit 143 / 129

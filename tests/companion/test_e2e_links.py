@@ -277,3 +277,13 @@ def test_estimates_are_published_on_the_link(tmp_path, mode, msg_type):
                      else {"EST_VEL", "EST_RATE"})
     log = read_csv(str(tmp_path / "m.csv"))
     assert np.isfinite(log["x_vx"]).all() and "P_x" in log and np.isnan(log["P_x"]).all()
+
+
+def test_flight_options_without_arm_get_a_note(capsys):
+    rc = main(["run", "--connect", _port_url(), "--mission", "helix", "--controller", "smc",
+               "--heartbeat-timeout", "0.3"])
+    cap = capsys.readouterr()
+    assert rc == 3                                   # no autopilot there
+    assert "note: --mission, --controller fly nothing without --arm" in cap.out, cap.out
+    rc = main(["run", "--connect", _port_url(), "--heartbeat-timeout", "0.3"])
+    assert "note:" not in capsys.readouterr().out    # the defaults: no note
