@@ -53,6 +53,9 @@ def run(args) -> int:
     plot_dir = None
     if args.plot:
         plot_dir = Path(args.plot)
+        if plot_dir.exists() and not plot_dir.is_dir():
+            raise UserError(f"--plot {args.plot}: is a file; --plot names a directory for the "
+                            "figures")
         try:
             plot_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:

@@ -63,3 +63,12 @@ def test_all_quick_runs_every_experiment(capsys):
     assert {r["experiment"] for r in rows} == {"ireaco2013", "ekbf_smc", "iecon2006", "smfo2023"}
     # every part has landed: no row may be blocked
     assert not [r for r in rows if r["measured"].startswith("blocked:")]
+
+
+def test_plot_naming_a_file_is_one_line(tmp_path, capsys):
+    f = tmp_path / "figs"
+    f.write_text("not a directory")
+    assert cli.main(["experiment", "ireaco2013", "--plot", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "is a file; --plot names a directory" in err and len(err.splitlines()) == 1
+    assert f.read_text() == "not a directory"
