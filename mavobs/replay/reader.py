@@ -16,6 +16,7 @@ A file that decodes to no MAVLink at all is one clear :class:`NotATlogError`.
 from __future__ import annotations
 
 import os
+import stat
 from collections.abc import Callable, Iterator
 
 from pymavlink import mavutil
@@ -117,6 +118,11 @@ def check_path(path: str) -> None:
         raise ReplayError(f"{path}: is a directory, not a tlog")
     if not os.access(path, os.R_OK):
         raise ReplayError(f"{path}: not readable")
+    if not stat.S_ISREG(os.stat(path).st_mode):
+        # a FIFO or process substitution <(...) has no size and reads once: "empty file" was
+        # the answer
+        raise ReplayError(f"{path}: is a pipe or device, not a file; save the log to a file "
+                          "first (replay reads it more than once)")
     if os.path.getsize(path) == 0:
         raise NotATlogError(f"{path}: empty file, not a tlog")
 

@@ -2,6 +2,7 @@
 segments, time windows, CSV/PNG, the golden CSV, and one-line errors."""
 
 import csv
+import os
 from pathlib import Path
 
 import numpy as np
@@ -163,6 +164,13 @@ def test_an_output_over_the_input_log_is_refused_and_the_log_kept(tmp_path, caps
         assert cli.main(["replay", str(log), "--observer", "hgo", "--out", out]) == 2
         assert "that is the input" in _one_error_line(capsys)
     assert log.read_bytes() == before
+
+
+def test_a_fifo_is_one_line(tmp_path, capsys):
+    fifo = tmp_path / "pipe.tlog"
+    os.mkfifo(fifo)
+    assert cli.main(["replay", str(fifo), "--observer", "hgo"]) == 2
+    assert "is a pipe or device, not a file" in _one_error_line(capsys)
 
 
 def test_plot_format_follows_the_extension(tmp_path, capsys):
