@@ -75,6 +75,10 @@ PEER_CHECK_S = 0.5
 #: off). Longer than a lock-stepped emulator's command hold (0.6 s), during which no telemetry
 #: time passes
 STREAMS_STOPPED_S = 2.0
+#: no message at all for this long is a link dropout, not stopped streams (HEARTBEATs come at
+#: 1 Hz): the streams count as stopped only once the link has lived again, without ATTITUDE,
+#: for the whole threshold (a radio at the edge of range ends each dropout with a HEARTBEAT)
+LINK_GAP_S = 1.5
 #: the modes our setpoints are flown in
 OUR_MODES = frozenset({"GUIDED", "GUIDED_NOGPS"})
 #: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
@@ -299,7 +303,15 @@ class Session:
         #: set-up commands and sends no telemetry meanwhile
         self._watch_streams = False
         self._streams_asked_wall: float | None = None   # last re-request after they stopped
+        self._streams_first_ask_wall: float | None = None
+        self._rx_prev_wall: float | None = None          # any message: for link dropouts
+        self._alive_since_wall = -math.inf               # the end of the last dropout
         self._segment_seen: int | None = None
+        #: telemetry time counted over time_boot_ms segments (monitor --duration across a
+        #: reboot): the finished segments' sum, and where the counting started in this one
+        self._counted_us = 0
+        self._count_t0_us: int | None = None
+        self._meas_t_last_us: int | None = None
         self.guard: rq.ParamGuard | None = None
         self.log: CsvLog | None = None
         self.loop: CompanionLoop | None = None
@@ -369,6 +381,10 @@ class Session:
 
     # -- message pump ---------------------------------------------------------------------
     def dispatch(self, msg) -> None:
+        w = time.monotonic()
+        if self._rx_prev_wall is not None and w - self._rx_prev_wall > LINK_GAP_S:
+            self._alive_since_wall = w
+        self._rx_prev_wall = w
         t = msg.get_type()
         if t == "HEARTBEAT" and self.link.is_autopilot(msg) and msg.get_srcSystem() == self.link.target_system:
             self._on_autopilot_heartbeat(msg)
@@ -389,9 +405,9 @@ class Session:
             if self._stale_reported or self._streams_asked_wall is not None:
                 self.event(f"telemetry back after {now - self._last_att_wall:.1f} s without it")
                 self._stale_reported = False
-                self._streams_asked_wall = None
+                self._streams_asked_wall = self._streams_first_ask_wall = None
             self._last_att_wall = now
-            self._on_segment(loop.last_meas.segment)
+            self._on_segment(loop.last_meas.segment, loop.last_meas.t_us)
             self.meas_rate.add(loop.last_meas.t_us * 1e-6)
             self._rate_watchdog()
             self._publish()
@@ -517,32 +533,52 @@ class Session:
             self.log.tick()
         self.console.status(lambda: status_text(self.loop, self.meas_rate, self.sp_rate, self.phase_name))
 
-    def _on_segment(self, segment: int) -> None:
-        """A new time_boot_ms segment: the autopilot rebooted and forgot our message
-        intervals (as MAVProxy and MAVSDK do, they are asked for again)."""
-        if self._segment_seen is not None and segment != self._segment_seen and self._asked_hz:
-            self.rerequests += 1
-            self.event("autopilot rebooted (its time_boot_ms went back): telemetry asked for "
-                       f"again at {self._asked_hz:g} Hz")
-            rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
+    def _on_segment(self, segment: int, t_us: int) -> None:
+        """Every measurement's segment and time. A new time_boot_ms segment: the autopilot
+        rebooted and forgot our message intervals (as MAVProxy and MAVSDK do, they are asked
+        for again), and the telemetry time counted goes on from the new clock's start."""
+        if self._segment_seen is not None and segment != self._segment_seen:
+            if self._count_t0_us is not None and self._meas_t_last_us is not None:
+                self._counted_us += self._meas_t_last_us - self._count_t0_us
+                self._count_t0_us = t_us
+            if self._asked_hz:
+                self.rerequests += 1
+                self.event("autopilot rebooted (its time_boot_ms went back): telemetry asked "
+                           f"for again at {self._asked_hz:g} Hz")
+                rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
         self._segment_seen = segment
+        self._meas_t_last_us = t_us
+
+    def telemetry_time_counted_us(self) -> int:
+        """Telemetry time since :attr:`_count_t0_us` was set, summed over reboots."""
+        if self._count_t0_us is None or self._meas_t_last_us is None:
+            return 0
+        return self._counted_us + self._meas_t_last_us - self._count_t0_us
 
     def _streams_stopped(self, since: float, link_age: float, now: float) -> None:
-        """No ATTITUDE for ``since`` s while other messages still arrive (``link_age`` s ago):
-        the streams stopped. Asked for again every STREAMS_STOPPED_S; a monitor gives up
-        after ``link_timeout_s`` (a flight goes on: the autopilot still takes its LAND)."""
-        if (not self._watch_streams or self._last_att_wall is None or since <= STREAMS_STOPPED_S
-                or link_age >= since or not self._asked_hz or self._requesting):
+        """No ATTITUDE for ``since`` s while other messages kept arriving (the last
+        ``link_age`` s ago, none missing for LINK_GAP_S since the last ATTITUDE or the end of a
+        dropout): the streams stopped. The threshold is STREAMS_STOPPED_S or five periods of
+        the rate asked for, whichever is longer. Asked for again every threshold; a monitor
+        gives up after ``link_timeout_s``, once a re-request has had that long to be answered
+        (a flight goes on: the autopilot still takes its LAND)."""
+        if not self._watch_streams or self._last_att_wall is None or not self._asked_hz:
             return
-        if self._streams_asked_wall is None or now - self._streams_asked_wall > STREAMS_STOPPED_S:
+        wait_s = max(STREAMS_STOPPED_S, 5.0 / self._asked_hz)
+        alive_for = now - max(self._last_att_wall, self._alive_since_wall)
+        if alive_for <= wait_s or link_age >= LINK_GAP_S or self._requesting:
+            return
+        if self._streams_asked_wall is None or now - self._streams_asked_wall > wait_s:
             if self._streams_asked_wall is None:
+                self._streams_first_ask_wall = now
                 self.event(f"no ATTITUDE for {since:.1f} s while the autopilot's other messages "
                            "arrive (its streams stopped: a reboot, or another client turned them "
                            f"off): asked again at {self._asked_hz:g} Hz")
             self._streams_asked_wall = now
             self.rerequests += 1
             rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
-        if not self.opts.control and since > self.opts.link_timeout_s:
+        if (not self.opts.control and since > self.opts.link_timeout_s
+                and now - self._streams_first_ask_wall > wait_s):
             raise LinkError(f"telemetry lost: no ATTITUDE from {self.link.url} for "
                             f"{self.opts.link_timeout_s:g} s although the autopilot's HEARTBEATs "
                             "arrive, and asking again did not bring it back")
@@ -762,17 +798,12 @@ class Session:
         dur_us = None if self.opts.duration_s is None else int(self.opts.duration_s * 1e6)
         wall_end = None if self.opts.duration_s is None else time.monotonic() + self.opts.duration_s * 2 + 30
         # --duration is telemetry time monitored, summed over time_boot_ms segments (after a
-        # reboot the autopilot's clock starts again near 0)
-        m = self.loop.last_meas
-        seg, t_seg0, t_last, done_us = m.segment, m.t_us, m.t_us, 0
+        # reboot the autopilot's clock starts again near 0; see _on_segment)
+        self._count_t0_us = self._meas_t_last_us = self.loop.last_meas.t_us
+        self._counted_us = 0
         try:
             while True:
-                m = self.loop.last_meas
-                if m.segment != seg:
-                    done_us += t_last - t_seg0
-                    seg, t_seg0 = m.segment, m.t_us
-                t_last = m.t_us
-                if dur_us is not None and done_us + m.t_us - t_seg0 >= dur_us:
+                if dur_us is not None and self.telemetry_time_counted_us() >= dur_us:
                     break
                 if wall_end is not None and time.monotonic() > wall_end:
                     self.event("monitor: telemetry time advanced slower than the wall clock allowed; stopping")

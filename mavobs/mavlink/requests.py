@@ -164,6 +164,10 @@ def param_read(link, name: str, timeout_s: float = 1.0, on_other=None, retries: 
     return None
 
 
+#: after a PARAM_VALUE with another value than ours, how long our own echo is still awaited
+KEPT_WAIT_S = 0.3
+
+
 def param_write(link, name: str, value: float, timeout_s: float = 1.0, on_other=None,
                 retries: int = 5) -> float:
     """PARAM_SET and wait for the PARAM_VALUE echo; returns the value the autopilot holds.
@@ -171,9 +175,11 @@ def param_write(link, name: str, value: float, timeout_s: float = 1.0, on_other=
 
     A PARAM_VALUE of the old value is not a refusal at once: it may be the late answer to an
     earlier read of the same name (a lossy or loaded link; seen in a run at load 10: "kept
-    GUID_TIMEOUT=3, refused 1" while the write had been taken). Refused means two tries in a
-    row answered with another value and none with ours."""
+    GUID_TIMEOUT=3, refused 1" while the write had been taken). After one, our echo is awaited
+    KEPT_WAIT_S more; refused means two tries in a row answered with another value and none
+    with ours, or every try that was answered at all (a lost answer on a lossy link)."""
     kept_tries = 0
+    kept_last = None
     for _ in range(retries + 1):
         link.mav.param_set_send(link.target_system or 0, link.target_component or 0,
                                 name.encode("ascii"), float(value), mavlink2.MAV_PARAM_TYPE_REAL32)
@@ -186,10 +192,13 @@ def param_write(link, name: str, value: float, timeout_s: float = 1.0, on_other=
                 break
             if abs(float(m.param_value) - float(value)) <= 1e-6 * max(1.0, abs(value)):
                 return float(m.param_value)
-            kept = float(m.param_value)
+            kept = kept_last = float(m.param_value)
+            deadline = min(deadline, time.monotonic() + KEPT_WAIT_S)
         kept_tries = kept_tries + 1 if kept is not None else 0
         if kept_tries >= 2:
             raise RequestError(f"autopilot kept {name}={kept:g}, refused {value:g}")
+    if kept_last is not None:
+        raise RequestError(f"autopilot kept {name}={kept_last:g}, refused {value:g}")
     raise RequestError(f"no answer setting parameter {name} on {link.url}")
 
 

@@ -5,6 +5,7 @@ which forgets every interval), `mavobs run` in monitor mode as a subprocess. The
 says so, asks again and carries on; when asking never brings it back, a monitor gives up with
 one line (exit 3) instead of waiting silently."""
 
+import re
 import threading
 import time
 
@@ -126,3 +127,20 @@ def test_an_autopilot_reboot_is_seen_and_the_telemetry_asked_for_again(tmp_path)
     # 10 s of telemetry over both boots (from the first boot's clock alone the second would
     # have had to run to its t = 13 s)
     assert 9.0 < sum(spans) < 11.0, spans
+
+
+def test_a_link_dropout_is_not_taken_for_stopped_streams(tmp_path):
+    """Everything lost for 3 s (a radio at the edge of range), then back: the first packets
+    after the dropout are often a HEARTBEAT alone; that is no sign the streams stopped."""
+    # (10.13 s: a review found the first packet after this dropout to be a HEARTBEAT alone,
+    # and the old check then said "its streams stopped")
+    sim = SimProcess(["--seed", "5", "--blackout", "10.13:3"], log_path=str(tmp_path / "sim.log"))
+    with sim:
+        p = spawn(["python", "-m", "mavobs", "run", "--connect", sim.url, "--observer", "hgo",
+                   "--telemetry-rate", "4", "--duration", "16"])
+        out, err = finish(p, 90)
+    assert "Traceback" not in out + err
+    n_att = re.search(r"telemetry +(\d+) ATTITUDE", out)
+    assert n_att and int(n_att.group(1)) < 16 * 4 - 8, out   # the dropout took 3 s of them
+    assert "streams stopped" not in out, out
+    assert p.returncode == 0, out + err

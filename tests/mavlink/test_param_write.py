@@ -60,3 +60,10 @@ def test_silence_is_no_answer():
     with pytest.raises(rq.RequestError, match="no answer setting parameter GUID_TIMEOUT"):
         rq.param_write(link, "GUID_TIMEOUT", 1.0, timeout_s=0.05, retries=2)
     assert ap.n == 3
+
+
+def test_a_refusal_whose_answers_are_sometimes_lost_is_still_a_refusal():
+    link, ap = _link(lambda n, v: [3.0] if n % 2 == 0 else [])
+    with pytest.raises(rq.RequestError, match="kept GUID_TIMEOUT=3, refused 1"):
+        rq.param_write(link, "GUID_TIMEOUT", 1.0, timeout_s=0.05, retries=3)
+    assert ap.n == 4
