@@ -33,7 +33,10 @@ def lossy_closed_loop(tmp_path, tag, loaded: bool):
     # HEARTBEAT the sim sends at t = 0, during --lockstep-start-wait, gets through the loss
     sim = SimProc(["--lockstep", "--lockstep-start-wait", "30", "--no-out", "--listen", f"127.0.0.1:{port}",
                    "--stream-rate", "0", "--seed", "3", "--duration", "6", "--truth", str(truth),
-                   "--truth-rate", "100", "--loss", "0.2", "--jitter", "50"])
+                   "--truth-rate", "100", "--loss", "0.2", "--jitter", "50",
+                   # a client starved of CPU for 1 s on a loaded box would be dropped from
+                   # lock-step at the default timeout, and the two runs differ for that alone
+                   "--lockstep-timeout", "3"])
     rng = random.Random(tag)
     conn = connect(f"udpout:127.0.0.1:{port}")
     try:
