@@ -7,11 +7,12 @@ Each run flies hgo + backstepping, hold 3 s then helix 5 s, against ``sim-vehicl
 --seed 3 --loss 0.2 --jitter 50`` (or SIM_ARGS) and prints one line: tracking RMS of the true
 position per phase and axis, the estimate's position RMS, the worst distance from the
 reference, setpoints sent and the sim's lock-step timeouts; then the worst of each over the
-runs. The seed is fixed, yet runs differ: the loss pattern is drawn per packet sent, and how
-many packets are sent before the flight (command retries, wall-clock heartbeats, re-sent
-lock-step frames) depends on the machine's timing; with jitter, so does the simulated time at
-which the sim applies an answer that arrives between two awaited frames. Load widens the
-spread: run it beside a CPU burner to see the tail."""
+runs. The seed is fixed, yet runs differ: the companion's set-up (mode, arm, take-off, rate
+requests) is paced in wall time while the sim free-runs, so the flight starts at a different
+simulated time in each run (t = 13 to 190 s seen) and meets a different stretch of noise and
+faults (each packet's fate is keyed on its send time: docs/lockstep.md). Before the sim's lossy
+period estimate (commit 34c37a0) answers were also applied at wall-clock-dependent times, and
+load widened the spread 2x; run it beside a CPU burner to check that it no longer does."""
 
 from __future__ import annotations
 

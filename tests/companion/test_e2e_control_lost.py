@@ -23,8 +23,10 @@ def test_a_controller_that_loses_the_vehicle_is_stopped_and_landed(fly):
     # start: the controlled hover before the mission lasts as long as the telemetry takes to
     # come up to rate, which is wall-paced; 16 s of it once at load 10)
     assert np.any(f.score.controlled)
-    t_helix = float(re.search(r"mission phase helix \(helix\) at t=([\d.]+) s", ev).group(1))
-    t_stop = float(re.search(r"mission stopped at t=([\d.]+) s", ev).group(1))
+    m_helix = re.search(r"mission phase helix \(helix\) at t=([\d.]+) s", ev)
+    m_stop = re.search(r"mission stopped at t=([\d.]+) s", ev)
+    assert m_helix and m_stop, ev
+    t_helix, t_stop = float(m_helix.group(1)), float(m_stop.group(1))
     assert 0.0 < t_stop - t_helix < 12.0, (t_helix, t_stop)
 
 
