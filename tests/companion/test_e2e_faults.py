@@ -22,19 +22,18 @@ pytestmark = pytest.mark.e2e
 # tracking RMS of the true position per phase and axis, estimate RMS, worst true tilt while
 # the companion flies (the setpoint tilt limit is 35 degrees; the autopilot's attitude loop
 # overshoots it by a few degrees when the jitter-noisy rate estimates keep the controller on its
-# bound), worst distance from the reference. The seed is fixed but runs differ (the loss draws
-# shift with the packets sent during set-up, which depend on timing), and load widens the
-# spread. Measured 2026-12-18 with tests/companion/measure_lossy.py, 16 runs on an idle machine
-# and 39 at load average 4-6 (three at once beside CPU burners): hold RMS <= 0.091 idle, 0.122
-# loaded; helix <= 0.077 idle, 0.158 loaded (a CI run: 0.177); estimate <= 0.020 m; worst
-# distance <= 0.51 m. The bounds are about twice the worst seen; the old ones (0.08, 0.15,
-# 0.4 m, set from a few idle runs) failed 8 runs in 24 at load. Since sim_vehicle's lossy
-# lock-step period estimate and keyed fault draws (commits 34c37a0, dcb84cf), 12 runs at load
-# 0.5-5: hold <= 0.033, helix <= 0.127 (the rest <= 0.104), distance <= 0.43 m.
-LOSSY_TRACK_M = {"hold": 0.25, "helix": 0.35}
-LOSSY_EST_POS_M = 0.05
+# bound), worst distance from the reference. The seed is fixed but runs differ: the set-up is
+# wall-paced, so the flight starts at a different simulated time and meets other noise and
+# faults. Measured 2026-12-18 with tests/companion/measure_lossy.py after sim_vehicle's lossy
+# lock-step period estimate and keyed fault draws (34c37a0, dcb84cf), 32 runs at load 0.5-5
+# plus 16 by the helper who made the fix (load 5-8): hold RMS <= 0.050, helix <= 0.127 (all
+# but one <= 0.104), estimate <= 0.014 m, worst distance <= 0.43 m, tilt <= 31 deg. The bounds
+# are about twice the worst. (Before the fix, answers were applied at wall-clock-dependent
+# times and load doubled the tail: helix up to 0.158 m at load 4-6, 0.177 in a CI run.)
+LOSSY_TRACK_M = {"hold": 0.10, "helix": 0.25}
+LOSSY_EST_POS_M = 0.03
 LOSSY_MAX_TILT_DEG = 50.0
-LOSSY_MAX_DEV_M = 1.0
+LOSSY_MAX_DEV_M = 0.9
 
 
 def test_20_percent_loss_and_50_ms_jitter_vehicle_stays_within_bounds(fly, tmp_path):
