@@ -109,7 +109,9 @@ def test_an_autopilot_reboot_is_seen_and_the_telemetry_asked_for_again(tmp_path)
                    log_path=str(tmp_path / "sim_b.log"))
     with a:
         p = spawn(["python", "-m", "mavobs", "run", "--connect", f"udpin:127.0.0.1:{cport}",
-                   "--observer", "hgo", "--duration", "10", "--log", str(tmp_path / "m.csv")])
+                   "--observer", "hgo", "--duration", "10", "--log", str(tmp_path / "m.csv"),
+                   # the second emulator's start (seconds on a loaded box) is silence
+                   "--link-timeout", "60"])
         lines = []
         assert read_until(p, lines, "monitor mode", 90), "".join(lines)
         time.sleep(3.0)
