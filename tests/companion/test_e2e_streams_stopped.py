@@ -5,7 +5,6 @@ which forgets every interval), `mavobs run` in monitor mode as a subprocess. The
 says so, asks again and carries on; when asking never brings it back, a monitor gives up with
 one line (exit 3) instead of waiting silently."""
 
-import re
 import threading
 import time
 
@@ -131,18 +130,50 @@ def test_an_autopilot_reboot_is_seen_and_the_telemetry_asked_for_again(tmp_path)
     assert 9.0 < sum(spans) < 11.0, spans
 
 
+class Dropout(UdpRelay):
+    """After ``start()``: nothing passes for ``dark_s`` (a radio dropout), then for ``tail_s``
+    only what is not telemetry (the HEARTBEATs and status a link brings back first), then
+    everything again."""
+
+    def __init__(self, companion_port, dark_s=3.0, tail_s=1.0):
+        super().__init__(companion_port)
+        self.dark_s, self.tail_s = dark_s, tail_s
+        self.t0 = None
+
+    def start(self):
+        self.t0 = time.monotonic()
+
+    def keep_from_sim(self, msgs) -> bool:
+        if self.t0 is None:
+            return True
+        dt = time.monotonic() - self.t0
+        if dt < self.dark_s:
+            return False
+        if dt < self.dark_s + self.tail_s:
+            return not any(m.get_type() in CutTelemetry.TELEMETRY for m in msgs)
+        return True
+
+
 def test_a_link_dropout_is_not_taken_for_stopped_streams(tmp_path):
-    """Everything lost for 3 s (a radio at the edge of range), then back: the first packets
-    after the dropout are often a HEARTBEAT alone; that is no sign the streams stopped."""
-    # (10.13 s: a review found the first packet after this dropout to be a HEARTBEAT alone,
-    # and the old check then said "its streams stopped")
-    sim = SimProcess(["--seed", "5", "--blackout", "10.13:3"], log_path=str(tmp_path / "sim.log"))
-    with sim:
-        p = spawn(["python", "-m", "mavobs", "run", "--connect", sim.url, "--observer", "hgo",
-                   "--telemetry-rate", "4", "--duration", "16"])
-        out, err = finish(p, 90)
-    assert "Traceback" not in out + err
-    n_att = re.search(r"telemetry +(\d+) ATTITUDE", out)
-    assert n_att and int(n_att.group(1)) < 16 * 4 - 8, out   # the dropout took 3 s of them
-    assert "streams stopped" not in out, out
-    assert p.returncode == 0, out + err
+    """Everything lost for 3 s (a radio at the edge of range), then HEARTBEATs and status
+    first, the telemetry 1 s later: no sign the streams stopped (the first check of this said
+    "its streams stopped" here, as soon as the HEARTBEAT came)."""
+    cport = free_udp_port()
+    with Dropout(cport) as relay:
+        sim = SimProcess(["--seed", "5", "--out", f"udpout:127.0.0.1:{relay.port}"],
+                         log_path=str(tmp_path / "sim.log"), udp=False)
+        with sim:
+            p = spawn(["python", "-m", "mavobs", "run", "--connect", f"udpin:127.0.0.1:{cport}",
+                       "--observer", "hgo", "--telemetry-rate", "4", "--duration", "12",
+                       "--log", str(tmp_path / "m.csv")])
+            lines = []
+            assert read_until(p, lines, "monitor mode", 90), "".join(lines)
+            time.sleep(2.0)
+            relay.start()
+            out, err = finish(p, 120)
+    text = "".join(lines) + out
+    assert "Traceback" not in text + err
+    t = read_csv(str(tmp_path / "m.csv"))["t_s"]
+    assert np.max(np.diff(t)) > 3.0, np.max(np.diff(t))      # the dropout was monitored
+    assert "streams stopped" not in text, text
+    assert p.returncode == 0, text + err
