@@ -112,8 +112,8 @@ except ImportError:   # (a numpy without it)
 
 
 class _RotorMixer:
-    """Om (rad/s) of the rotor speeds realising a wrench: mixing.rotor_speeds_from_inputs then
-    mixing.rotor_residual, the same operations (so the same bits: a rotor at its minimum speed
+    """Om (rad/s) of the rotor speeds realising a wrench: mixing.rotor_speeds_from_inputs (its
+    solve, clip and sqrt written here on floats) then mixing.rotor_residual itself, the same operations (so the same bits: a rotor at its minimum speed
     makes sqrt amplify any rounding difference of its squared speed to ~1e-6 rad/s) with the
     vehicle's mixer matrix and rotor signs built once instead of per frame."""
 
@@ -122,17 +122,14 @@ class _RotorMixer:
         np.linalg.inv(self.m)     # LinAlgError here for a singular mixer, as solve would per frame
         self.w2_min = vehicle.rotor_speed_min_rad_s**2
         self.w2_max = vehicle.rotor_speed_max_rad_s**2
-        self.plus = vehicle.frame == "plus"
-        self.signs = mixing.rotor_signs(vehicle)
+        self.vehicle = vehicle
 
     def residual(self, wrench) -> float:
         w2 = _solve(self.m, np.asarray(wrench, dtype=float)[:4])
         lo, hi = self.w2_min, self.w2_max
         # np.clip and np.sqrt on floats (sqrt is correctly rounded in both)
         w = [math.sqrt(min(max(v, lo), hi)) for v in w2.tolist()]
-        if self.plus:   # mixing.rotor_residual's papers' "+" expression
-            return w[1] + w[3] - w[0] - w[2]
-        return float(self.signs @ np.array(w))
+        return mixing.rotor_residual(w, self.vehicle)
 
 
 @dataclass

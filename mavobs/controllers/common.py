@@ -149,7 +149,6 @@ class Allocator:
         tmax = vehicle.max_thrust_n
         self.thrust_min_n = max(limits.thrust_min_frac * tmax, 4 * self.b * self.w2min)
         self.thrust_max_n = min(limits.thrust_max_frac * tmax, 4 * self.b * self.w2max)
-        self.cols = [[float(self.minv[i, j]) for j in range(4)] for i in range(4)]
         self._minv_rows = np.ascontiguousarray(self.minv, dtype=float)   # for the kernel
         self._lb = vehicle.arm_m * self.b
         self._d = vehicle.drag_coeff_n_m_s2

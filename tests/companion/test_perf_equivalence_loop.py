@@ -203,7 +203,7 @@ def ref_allocate(a: Allocator, thrust_n, tx, ty, tz):
                 s = min(s, (a.w2min - base[i]) / d)
         return max(0.0, s)
     u1 = min(max(thrust_n, a.thrust_min_n), a.thrust_max_n)
-    c = a.cols
+    c = [[float(a.minv[i, j]) for j in range(4)] for i in range(4)]
     base = [c[i][0] * u1 for i in range(4)]
     drp = [c[i][1] * tx + c[i][2] * ty for i in range(4)]
     s = scale(base, drp)
