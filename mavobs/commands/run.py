@@ -31,7 +31,9 @@ def add_parser(sub) -> None:
 
 def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--connect", required=connect_required, metavar="URL",
-                   help="udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT or a serial device")
+                   help="udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT or a serial device; "
+                   "MAVSDK's udp://:14540, tcp://HOST:PORT, serial:///dev/X:BAUD and MAVProxy's "
+                   "/dev/X,BAUD too")
     p.add_argument("--baud", type=int, default=115200, help="serial baud rate (default 115200)")
     p.add_argument("--observer", default="hgo", help="observer name (default hgo)")
     p.add_argument("--observer-config", metavar="FILE", help="observer gains TOML")
@@ -79,7 +81,9 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--stale-timeout", type=float, default=0.5, metavar="S",
                    help="telemetry older than this (wall) is reported stale while flying (default 0.5)")
     p.add_argument("--link-timeout", type=float, default=10.0, metavar="S",
-                   help="nothing received for this long: the link is lost (default 10)")
+                   help="nothing received for this long: the link is lost (default 10); a monitor "
+                   "also gives up when only ATTITUDE has been missing this long, asked for again "
+                   "meanwhile")
     p.add_argument("--max-track-error", type=float, default=1.0, metavar="M",
                    help="control mode: the vehicle (its measured position) farther than this "
                    "from the reference for 2 s in all within any 6 s of flight (not counting the "
