@@ -20,6 +20,7 @@ COMMANDS = {
     "experiment": "experiment",
     "tune": "tune",
     "bench": "bench",
+    "configs": "configs",
 }
 
 

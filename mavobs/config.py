@@ -11,6 +11,7 @@ import dataclasses
 import math
 import tomllib
 import typing
+from importlib.resources import files
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -18,8 +19,13 @@ import numpy as np
 
 from mavobs.errors import UserError
 
-#: The repository's configs/ folder (the project is installed editable, see README).
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+#: The shipped configs (package data: mavobs/configs/<kind>/<name>.toml), found the same way from
+#: a source checkout, an editable install or a wheel. The package is installed unzipped, so this
+#: is a real folder (numba's kernel cache needs one too).
+CONFIG_DIR = Path(str(files("mavobs") / "configs"))
+
+#: the kinds of shipped config, each a folder of CONFIG_DIR
+KINDS = ("vehicles", "observers", "controllers", "missions", "experiments")
 
 T = TypeVar("T")
 

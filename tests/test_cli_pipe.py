@@ -11,7 +11,7 @@ import pytest
 from mavobs import cli
 import mavobs.commands.experiment as experiment_cmd
 
-FIXTURE = Path(__file__).resolve().parents[1].parent / "shared" / "fixtures" / "tlogs" / "real-3dr-arducopter-2015.tlog"
+FIXTURE = Path(__file__).resolve().parent / "data" / "real-3dr-arducopter-2015.tlog"
 
 
 def test_a_closed_pipe_keeps_the_commands_exit_code(monkeypatch):
@@ -34,7 +34,6 @@ def test_a_closed_pipe_keeps_the_commands_exit_code(monkeypatch):
             pass
 
 
-@pytest.mark.skipif(not FIXTURE.exists(), reason="needs ../shared/fixtures")
 def test_replay_piped_to_head_still_writes_its_csv(tmp_path):
     out = tmp_path / "r.csv"
     p = subprocess.Popen([sys.executable, "-m", "mavobs", "replay", str(FIXTURE), "--observer", "hgo",

@@ -13,8 +13,9 @@ from mavobs.mavlink.link import LinkError, LinkURLError, open_link
 from mavobs.model.params import load_vehicle
 from mavobs.trajectories import make_trajectory
 from sim_vehicle import cli as sv_cli
+from mavobs.data import SAMPLE_TLOG
 
-TLOG = "tests/data/sim-guided-20hz.tlog"
+TLOG = str(SAMPLE_TLOG)
 
 
 def _one_line(capsys) -> str:

@@ -23,11 +23,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from mavobs.data import SAMPLE_TLOG
+
 GOAL_X = 1.5
 MAX_REPEAT = 1000
-_FIXTURE = Path(__file__).resolve().parents[2].parent / "shared" / "fixtures" / "tlogs" / \
-    "real-3dr-arducopter-2015.tlog"
-_SIM = Path(__file__).resolve().parents[2] / "tests" / "data" / "sim-guided-20hz.tlog"
+#: a real log of 2.7 MB: in a source checkout (tests/data), absent from an installed package
+_FIXTURE = Path(__file__).resolve().parents[2] / "tests" / "data" / "real-3dr-arducopter-2015.tlog"
+_SIM = SAMPLE_TLOG
 
 
 def _default_file() -> str:

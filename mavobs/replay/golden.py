@@ -4,7 +4,7 @@ CSV, compared with a tolerance, so any change in the numbers is made on purpose.
     python -m mavobs.replay.golden --check        # compare (exit 1 on a difference)
     python -m mavobs.replay.golden --regenerate   # rewrite tests/data/golden-replay.csv
 
-The replay: tests/data/sim-guided-20hz.tlog (recorded by tests/data/record_sim.py), observers
+The replay: the shipped sample mavobs/data/sim-guided-20hz.tlog (recorded by tests/data/record_sim.py), observers
 GOLDEN_OBSERVERS on vehicle ekbf_smc, default inputs and mask, autopilot time 0..GOLDEN_TO_S.
 """
 
@@ -17,8 +17,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from mavobs.data import SAMPLE_TLOG
+
 DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
-GOLDEN_LOG = DATA / "sim-guided-20hz.tlog"
+GOLDEN_LOG = SAMPLE_TLOG
 GOLDEN_CSV = DATA / "golden-replay.csv"
 GOLDEN_OBSERVERS = ("hgo", "smo", "iecon2006")
 GOLDEN_TO_S = 12.0

@@ -1,6 +1,6 @@
 """Record the replay tests' own short logs from sim_vehicle, where the true state is known.
 
-    python tests/data/record_sim.py            # rewrites tests/data/sim-*.tlog and *-truth.csv
+    python tests/data/record_sim.py            # rewrites the sim-*.tlog and *-truth.csv logs
     python -m mavobs.replay.golden --regenerate   # then the golden CSV made from the 20 Hz log
 
 sim_vehicle runs in a subprocess in lock-step (``--lockstep``): this script is its ground
@@ -29,6 +29,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
+SAMPLES = ROOT / "mavobs" / "data"
 
 #: (start s of sim time, north, east, down) position targets, NED metres
 PLAN = ((0.0, 0.0, 0.0, -4.0), (8.0, 6.0, -4.0, -5.0), (15.0, 0.0, 4.0, -3.0), (22.0, -3.0, 0.0, -6.0))
@@ -50,7 +51,8 @@ def target(t_s: float) -> tuple[float, float, float]:
 
 
 def record(name: str, duration_s: float, stream_hz: float, sysid: int, seed: int) -> None:
-    tlog, truth = HERE / f"{name}.tlog", HERE / f"{name}-truth.csv"
+    where = SAMPLES if name == "sim-guided-20hz" else HERE   # the 20 Hz log ships in the package
+    tlog, truth = where / f"{name}.tlog", where / f"{name}-truth.csv"
     port = free_port()
     cmd = [sys.executable, "-m", "sim_vehicle", "--out", f"udpout:127.0.0.1:{port}", "--lockstep",
            "--lockstep-timeout", "2", "--duration", str(duration_s), "--tlog", str(tlog),

@@ -14,9 +14,10 @@ from mavobs.model.params import load_vehicle
 from mavobs.replay import golden
 from mavobs.replay.reader import ReplayError
 from mavobs.replay.session import replay_file
+from mavobs.data import SAMPLE_TLOG
 
 DATA = Path(__file__).resolve().parents[1] / "data"
-SIM20 = DATA / "sim-guided-20hz.tlog"
+SIM20 = SAMPLE_TLOG
 SIM4 = DATA / "sim-guided-4hz-sysid7.tlog"
 VEHICLE = load_vehicle("ekbf_smc")
 

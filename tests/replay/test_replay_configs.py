@@ -9,6 +9,7 @@ from mavobs.cli import main
 from mavobs.model import state as S
 from mavobs.model.params import load_vehicle
 from mavobs.replay.session import replay_file
+from mavobs.data import SAMPLE_TLOG, SAMPLE_TRUTH
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 VEHICLE = load_vehicle("ekbf_smc")
@@ -16,7 +17,7 @@ VEHICLE = load_vehicle("ekbf_smc")
 
 def _vel_rms_vs_truth(res):
     rep = res.replay
-    tr = np.genfromtxt(DATA / "sim-guided-20hz-truth.csv", delimiter=",", names=True)
+    tr = np.genfromtxt(SAMPLE_TRUTH, delimiter=",", names=True)
     t = rep.track.t_us[rep.idx] / 1e6
     truth = np.column_stack([np.interp(t, tr["t_s"], tr[n]) for n in S.STATE_NAMES])
     run = rep.runs[0]
@@ -25,8 +26,8 @@ def _vel_rms_vs_truth(res):
 
 
 def test_kalman_filters_replay_with_their_flight_config_unless_the_papers_are_asked_for():
-    flight = replay_file(DATA / "sim-guided-20hz.tlog", ["ekbf"], VEHICLE, progress=False)
-    paper = replay_file(DATA / "sim-guided-20hz.tlog", ["ekbf"], VEHICLE, progress=False,
+    flight = replay_file(SAMPLE_TLOG, ["ekbf"], VEHICLE, progress=False)
+    paper = replay_file(SAMPLE_TLOG, ["ekbf"], VEHICLE, progress=False,
                         paper_configs=True)
     assert flight.replay.runs[0].config == "ekbf_flight" and paper.replay.runs[0].config == "ekbf"
     v_flight, v_paper = _vel_rms_vs_truth(flight), _vel_rms_vs_truth(paper)
@@ -37,11 +38,11 @@ def test_kalman_filters_replay_with_their_flight_config_unless_the_papers_are_as
 
 
 def test_the_cli_says_which_config_each_observer_ran_with(capsys):
-    assert main(["replay", str(DATA / "sim-guided-20hz.tlog"), "--observer", "hgo,ekf",
+    assert main(["replay", str(SAMPLE_TLOG), "--observer", "hgo,ekf",
                  "--to", "5"]) == 0
     out = capsys.readouterr().out
     assert "observer hgo (config hgo)" in out and "observer ekf (config ekf_flight)" in out
-    assert main(["replay", str(DATA / "sim-guided-20hz.tlog"), "--observer", "ekf", "--to", "5",
+    assert main(["replay", str(SAMPLE_TLOG), "--observer", "ekf", "--to", "5",
                  "--paper-configs"]) == 0
     assert "observer ekf (config ekf)" in capsys.readouterr().out
 
@@ -53,7 +54,7 @@ def test_the_real_2015_log_is_read_as_the_quad_x_its_frame_parameter_says(real_2
 
 
 def test_a_log_without_frame_parameters_keeps_the_vehicle_files_layout():
-    res = replay_file(DATA / "sim-guided-20hz.tlog", ["hgo"], VEHICLE, progress=False, t_to=2.0)
+    res = replay_file(SAMPLE_TLOG, ["hgo"], VEHICLE, progress=False, t_to=2.0)
     assert res.track.frame == VEHICLE.frame and "no FRAME_TYPE" in res.track.frame_source
 
 
@@ -63,7 +64,7 @@ def test_a_companions_own_tlog_replays_though_its_heartbeats_share_the_vehicles_
     from pymavlink import mavutil
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
     from sim_vehicle.links import TlogWriter
-    src = mavutil.mavlink_connection(str(DATA / "sim-guided-20hz.tlog"), dialect="ardupilotmega")
+    src = mavutil.mavlink_connection(str(SAMPLE_TLOG), dialect="ardupilotmega")
     out = TlogWriter(str(tmp_path / "companion.tlog"))
     comp = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
     while True:

@@ -16,6 +16,7 @@ from mavobs.model.params import load_vehicle
 from mavobs.replay.collect import PX4_THR_MDL_FAC
 from mavobs.replay.session import replay_file
 from sim_vehicle.links import TlogWriter
+from mavobs.data import SAMPLE_TLOG, SAMPLE_TRUTH
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 VEHICLE = load_vehicle("ekbf_smc")
@@ -23,7 +24,7 @@ PX4_OFFBOARD = 6 << 16        # px4_custom_mode: main_mode in bits 16-23
 
 
 def px4_log(dst: Path, thr_mdl_fac: float | None = None) -> Path:
-    src = mavutil.mavlink_connection(str(DATA / "sim-guided-20hz.tlog"), dialect="ardupilotmega")
+    src = mavutil.mavlink_connection(str(SAMPLE_TLOG), dialect="ardupilotmega")
     out = TlogWriter(str(dst))
     enc: dict = {}
     last_local_ms = None
@@ -58,7 +59,7 @@ def px4_log(dst: Path, thr_mdl_fac: float | None = None) -> Path:
 
 
 def _truth_at(t_s):
-    tr = np.genfromtxt(DATA / "sim-guided-20hz-truth.csv", delimiter=",", names=True)
+    tr = np.genfromtxt(SAMPLE_TRUTH, delimiter=",", names=True)
     return np.column_stack([np.interp(t_s, tr["t_s"], tr[n]) for n in S.STATE_NAMES])
 
 

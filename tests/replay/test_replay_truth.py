@@ -9,6 +9,7 @@ import pytest
 from mavobs.model import state as S
 from mavobs.model.params import load_vehicle
 from mavobs.replay.session import replay_file
+from mavobs.data import SAMPLE_DIR, SAMPLE_TLOG
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
@@ -16,7 +17,8 @@ VEHICLE = load_vehicle("ekbf_smc")     # the vehicle sim_vehicle flew
 
 
 def _truth_at(name, t_s):
-    tr = np.genfromtxt(DATA / f"{name}-truth.csv", delimiter=",", names=True)
+    folder = SAMPLE_DIR if (SAMPLE_DIR / f"{name}-truth.csv").exists() else DATA
+    tr = np.genfromtxt(folder / f"{name}-truth.csv", delimiter=",", names=True)
     return np.column_stack([np.interp(t_s, tr["t_s"], tr[n]) for n in S.STATE_NAMES])
 
 
@@ -26,7 +28,7 @@ def _rms(a):
 
 @pytest.fixture(scope="module")
 def sim20():
-    res = replay_file(DATA / "sim-guided-20hz.tlog", ["hgo", "smo"], VEHICLE, progress=False)
+    res = replay_file(SAMPLE_TLOG, ["hgo", "smo"], VEHICLE, progress=False)
     rep = res.replay
     truth = _truth_at("sim-guided-20hz", rep.track.t_us[rep.idx] / 1e6)
     return res, truth
@@ -81,7 +83,7 @@ def test_inputs_come_from_the_servo_outputs_in_auto(sim20):
 
 
 def test_attitude_target_thrust_can_be_chosen_and_says_so():
-    res = replay_file(DATA / "sim-guided-20hz.tlog", ["hgo"], VEHICLE, input_mode="target", progress=False)
+    res = replay_file(SAMPLE_TLOG, ["hgo"], VEHICLE, input_mode="target", progress=False)
     rep = res.replay
     assert rep.input_mode == "target"
     air = rep.u[:, S.U_THRUST] != VEHICLE.hover_thrust_n

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from mavobs import cli
+from mavobs.data import SAMPLE_TLOG
 
-SIM20 = Path(__file__).resolve().parent.parent / "data" / "sim-guided-20hz.tlog"
+SIM20 = SAMPLE_TLOG
 
 
 def _one_error_line(capsys) -> str:
