@@ -38,7 +38,7 @@ from mavobs.companion.report import (Console, RateMeter, fmt, per_state_line, st
                                      summary_table)
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
-from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link
+from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link_retrying
 from mavobs.mavlink.measurement import MeasurementBuilder, servo_vehicle
 from mavobs.mavlink.setpoint import GUID_OPTIONS_THRUST_AS_THRUST, SetpointLimits, ThrustModel, send_setpoint
 from mavobs.model import state as S
@@ -633,8 +633,11 @@ class Session:
         own_link = self.link is None
         try:
             if own_link:
-                self.link = open_link(opts.url, baud=opts.baud, source_system=opts.source_system,
-                                      source_component=opts.source_component)
+                # a companion often boots before its autopilot: a refused TCP connection or
+                # an absent serial device is tried again until --heartbeat-timeout
+                self.link = open_link_retrying(opts.url, opts.heartbeat_timeout_s, say=self.event,
+                                               baud=opts.baud, source_system=opts.source_system,
+                                               source_component=opts.source_component)
             if self.signing_key is not None and not self.link.signed:
                 from mavobs.mavlink.signing import TimestampStore
                 self.link.enable_signing(self.signing_key, TimestampStore(opts.signing_key),

@@ -349,7 +349,8 @@ def _bad_network_url(url: str) -> str | None:
 def check_url(url: str) -> str:
     """``url`` stripped, or :class:`LinkURLError` (one line, exit 2) for what cannot name a link:
     empty, a log file, a directory or other non-device file, an unknown scheme, a bad port. A
-    serial device path that does not exist stays a :class:`LinkError` (exit 3: unplugged)."""
+    serial device path that does not exist is a :class:`DeviceAbsentError` (it may appear: a USB
+    autopilot enumerates after the companion boots; :func:`open_link_retrying` waits for it)."""
     import stat
 
     url = (url or "").strip()
@@ -359,8 +360,7 @@ def check_url(url: str) -> str:
         raise LinkURLError(f"{url}: is a log file, not a live link (use `mavobs replay` for logs)")
     if is_serial_url(url):
         if not os.path.exists(url):
-            raise LinkError(f"{url}: no such serial device (expected udpin:, udpout:, tcp:HOST:PORT "
-                            "or a serial device path)")
+            raise DeviceAbsentError(f"{url}: no such serial device")
         if os.path.isdir(url):
             raise LinkURLError(f"--connect {url}: is a directory, not a serial device")
         try:
@@ -410,6 +410,56 @@ def normalize_url(url: str) -> tuple[str, int | None]:
     if comma and b.isdigit() and is_serial_url(dev):
         return dev, int(b)
     return u, None
+
+
+class DeviceAbsentError(LinkError):
+    """The serial device named does not exist (yet: a USB autopilot appears when it has booted)."""
+
+
+#: wall seconds between two attempts to open a link that refused (TCP) or is absent (serial)
+RETRY_S = 0.5
+
+
+def serial_devices() -> list[str]:
+    """The serial devices an autopilot is usually on here (Linux names; empty elsewhere)."""
+    import glob
+    found = []
+    for pattern in ("/dev/serial/by-id/*", "/dev/ttyACM*", "/dev/ttyUSB*", "/dev/ttyAMA*",
+                    "/dev/ttyTHS*", "/dev/tty.usb*", "/dev/cu.usb*"):
+        found.extend(sorted(glob.glob(pattern)))
+    return found
+
+
+def open_link_retrying(url: str, timeout_s: float, say=None, clock=time.monotonic,
+                       sleep=time.sleep, **kwargs) -> Link:
+    """:func:`open_link`, tried again every :data:`RETRY_S` for up to ``timeout_s`` wall seconds
+    while the link cannot be opened yet (TCP connection refused, serial device absent), as
+    MAVProxy waits for its master: a companion computer often boots before its autopilot.
+    ``say(text)`` is told once what is awaited. A wrong URL (:class:`LinkURLError`) is raised at
+    once; a serial device still absent at the end is a user mistake (exit 2) listing the serial
+    devices that do exist; any other failure is the last :class:`LinkError`."""
+    deadline = clock() + timeout_s
+    told = False
+    while True:
+        try:
+            return open_link(url, **kwargs)
+        except LinkURLError:
+            raise
+        except LinkError as exc:
+            left = deadline - clock()
+            if left <= 0:
+                if isinstance(exc, DeviceAbsentError):
+                    here = serial_devices()
+                    raise LinkURLError(
+                        f"{exc} (waited {timeout_s:g} s; serial devices here: "
+                        f"{', '.join(here) if here else 'none'}; or use udpin:, udpout:, "
+                        "tcp:HOST:PORT)") from None
+                raise LinkError(f"{exc} (tried for {timeout_s:g} s)") from None
+            if say is not None and not told:
+                say(f"{exc}: waiting for the autopilot, trying again for up to {timeout_s:g} s "
+                    "(--heartbeat-timeout)")
+                told = True
+            sleep(min(RETRY_S, left))
 
 
 def open_link(url: str, baud: int = 115200, source_system: int = DEFAULT_SOURCE_SYSTEM,

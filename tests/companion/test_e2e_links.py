@@ -168,7 +168,7 @@ def _port_url():
 
 
 CASES = [
-    (["run", "--connect", "/dev/no-such-tty-7"], "no such serial device"),
+    (["run", "--connect", "/dev/no-such-tty-7", "--heartbeat-timeout", "1"], "no such serial device"),
     (["run", "--connect", "PLACEHOLDER", "--heartbeat-timeout", "0.5"], "no autopilot HEARTBEAT on udpin:127.0.0.1:"),
     (["run", "--connect", "PLACEHOLDER", "--observer", "nope"], "unknown observer 'nope'"),
     (["run", "--connect", "PLACEHOLDER", "--arm", "--controller", "nope"], "unknown controller 'nope'"),
