@@ -23,6 +23,7 @@ from mavobs.model.disturbances import Wind
 from mavobs.model.params import VehicleParams
 from sim_vehicle import autopilot as AP
 from sim_vehicle.clock import Lockstep, RealTime
+from sim_vehicle.ftp import FtpServer
 from sim_vehicle.params import ParamError, check_simulable, default_table, vehicle_from_params, VEHICLE_PARAMS
 from sim_vehicle.physics import Plant, Sensors
 from sim_vehicle.telemetry import ID as MSG_ID, NAME as MSG_NAME, ONE_SHOT, STREAMABLE, Telemetry
@@ -103,6 +104,7 @@ class Simulator:
         self.clock = (Lockstep(cfg.lockstep_timeout_s, lossy=self.faults_out) if cfg.lockstep
                       else RealTime(cfg.speedup))
         self.params.on_change(self._on_param)
+        self.ftp = FtpServer(self.params)      # MAVFTP: @PARAM/param.pck
         self.stats: dict[str, int] = {"sent": 0, "received": 0, "bad": 0, "other_sysid": 0,
                                       "bad_setpoint": 0, "bad_command": 0, "unsupported": 0}
         self._logged: set[str] = set()
@@ -461,6 +463,20 @@ class Simulator:
     def _on_mission_request_list(self, m, link, peer, t_us):
         self.send(mavlink.MAVLink_mission_count_message(m.get_srcSystem(), m.get_srcComponent(), 0,
                                                         getattr(m, "mission_type", 0)), link)
+
+    def _on_file_transfer_protocol(self, m, link, peer, t_us):
+        """MAVFTP as ArduCopter's GCS_FTP (sim_vehicle.ftp): ground stations fetch the
+        parameters as @PARAM/param.pck first; every reply goes back to the requester."""
+        src_sys, src_comp = m.get_srcSystem(), m.get_srcComponent()
+        replies = self.ftp.handle(src_sys, src_comp, m.payload)
+        self.stats["ftp"] = self.stats.get("ftp", 0) + 1
+        if self.ftp.problem is not None:
+            reason, text = self.ftp.problem
+            self._drop("bad_ftp", f"FTP on {link.name}: {text}", reason)
+        for p in replies:
+            self.send(mavlink.MAVLink_file_transfer_protocol_message(0, src_sys, src_comp, list(p)), link)
+        if replies:
+            self._hold_for(link, peer)     # as a parameter list: the reader takes it first
 
     # parameters ---------------------------------------------------------------------------
     def _param_value(self, name: str):
