@@ -266,8 +266,10 @@ def parse_faults(args):
     return spec
 
 
-def build(args):
-    """Build the simulator from parsed args (raises UserError with one clear line)."""
+def build(args, on_config=None):
+    """Build the simulator from parsed args (raises UserError with one clear line).
+    ``on_config(cfg)``, if given, is called once everything is checked, just before the
+    simulator is made (which loads or compiles the kernels)."""
     from sim_vehicle.fault_path import FaultPath
     from sim_vehicle.links import SerialLink, TlogWriter, make_udp_links
     from sim_vehicle.params import check_simulable
@@ -324,6 +326,8 @@ def build(args):
                     lockstep_start_wait_s=args.lockstep_start_wait,
                     speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
                     wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet)
+    if on_config is not None:
+        on_config(cfg)
     return Simulator(cfg, links=links, tlog=tlog, truth=truth, signing=signed)
 
 
@@ -358,14 +362,142 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv)
 
 
+#: A parent that started us (mavobs demo, mavobs.companion.simproc) and wants to know how the
+#: start-up goes passes the number of a pipe's write end in NOTIFY_FD_ENV: one word a line,
+#: "compiling" (the kernels are being compiled: a cold numba cache, the first run after an
+#: install or an upgrade), "kernels" (compiled or loaded from the cache; the line carries the
+#: seconds it took and "compiled" or "cached"), "waiting" (for GO_FD_ENV), "ready" (the links
+#: are up: the first HEARTBEAT follows at once). The same facts are printed as status lines.
+#: With GO_FD_ENV (a pipe's read end) we wait, kernels ready and sockets bound, until the parent
+#: writes "go" (its own kernels compiled meanwhile, in parallel), so that simulated time starts
+#: when it is ready to fly; end of file there means the parent has gone: we exit.
+NOTIFY_FD_ENV = "SIM_VEHICLE_NOTIFY_FD"
+GO_FD_ENV = "SIM_VEHICLE_GO_FD"
+#: when numba's cache cannot be read: seconds of building after which the kernels are said to
+#: be compiling (a warm start loads them in 0.2-0.8 s, a cold one compiles them in 7-40 s)
+COMPILING_AFTER_S = 1.0
+
+
+class _Notifier:
+    """The NOTIFY_FD_ENV pipe (nothing when it is not given or the parent closed it)."""
+
+    def __init__(self):
+        fd = os.environ.get(NOTIFY_FD_ENV, "")
+        self.fd = int(fd) if fd.isdigit() else None
+
+    def __call__(self, word: str) -> None:
+        if self.fd is None:
+            return
+        try:
+            os.write(self.fd, (word + "\n").encode())
+        except OSError:               # the parent has gone or closed its end: no one to tell
+            self.fd = None
+
+
+def _env_fd(name: str) -> int | None:
+    v = os.environ.get(name, "")
+    return int(v) if v.isdigit() else None
+
+
+def _wait_for_go(fd: int) -> bool:
+    """Block until the parent writes a line "go" on ``fd`` (True) or closes it (False)."""
+    buf = b""
+    while True:
+        try:
+            chunk = os.read(fd, 64)
+        except InterruptedError:
+            continue
+        if not chunk:
+            return False
+        buf += chunk
+        if b"go" in buf:
+            return True
+
+
+def _kernels_cached() -> bool | None:
+    """Whether numba's cache holds the emulator's kernel for this machine (True: it will be
+    loaded, False: it will be compiled, None: cannot tell). Reads numba's cache index the way
+    numba itself does before it compiles (internals: any failure answers None)."""
+    try:
+        from sim_vehicle import kernel as K
+        disp = K.advance
+        if disp._cache is None or not getattr(disp._cache, "_enabled", True):
+            return None
+        index = disp._cache._cache_file._load_index()
+        magic = disp.targetctx.codegen().magic_tuple()
+        return any(k[1] == magic for k in index)
+    except Exception:
+        return None
+
+
+def _build_kernels(args, notify: "_Notifier", say):
+    """``build(args)``: bad input is refused before anything compiles; then the vehicle line,
+    and the simulator is made, which loads the compiled kernels from numba's cache or, the
+    first time, compiles them (said at once, or after COMPILING_AFTER_S when the cache cannot
+    be read, and then how long it took)."""
+    import threading
+    import time as _time
+
+    import sim_vehicle.simulator  # noqa: F401  (imports first: the time below is the kernels')
+
+    done = threading.Event()
+    t0 = [0.0]
+
+    def compiling():
+        notify("compiling")
+        say("compiling kernels (first run only: numba caches them for the next start)")
+
+    def hint():
+        if not done.wait(COMPILING_AFTER_S):
+            compiling()
+
+    def on_config(cfg):
+        mode = "lock-step" if args.lockstep else f"real time x{args.speedup:g}"
+        say(f"vehicle {cfg.vehicle.name}, sysid {args.sysid}, {mode}, physics "
+            f"{args.physics_hz} Hz, inner loop {args.loop_hz} Hz")
+        cached = _kernels_cached()
+        t0[0] = _time.monotonic()
+        if cached is False:
+            compiling()
+        elif cached is None:
+            threading.Thread(target=hint, name="compiling-hint", daemon=True).start()
+
+    try:
+        sim = build(args, on_config=on_config)
+    finally:
+        done.set()
+    dt = _time.monotonic() - t0[0]
+    how = "cached"
+    try:
+        from sim_vehicle import kernel as K
+        if K.advance.stats.cache_misses:
+            how = "compiled"
+    except Exception:             # a numba without these stats: the time says enough
+        how = "compiled" if dt > COMPILING_AFTER_S else "cached"
+    notify(f"kernels {dt:.2f} {how}")
+    say(f"kernels {'compiled' if how == 'compiled' else 'loaded from the cache'} in {dt:.1f} s")
+    return sim
+
+
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     sim = None
+    notify = _Notifier()
+    go_fd = _env_fd(GO_FD_ENV)
     try:
-        sim = build(args)
-        mode = "lock-step" if args.lockstep else f"real time x{args.speedup:g}"
-        sim.say(f"vehicle {sim.cfg.vehicle.name}, sysid {args.sysid}, {mode}, physics "
-                f"{args.physics_hz} Hz, inner loop {args.loop_hz} Hz")
+        if threading_main():
+            # before the build, which may compile for a while: a parent that dies meanwhile
+            # (or a SIGTERM) stops us there too
+            signal.signal(signal.SIGTERM, _sigterm)
+            die_with_parent()
+        say = (lambda s: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", flush=True))
+        sim = _build_kernels(args, notify, say)
+        if go_fd is not None:
+            notify("waiting")
+            if not _wait_for_go(go_fd):
+                sim.say("the program that started us went away before the start: not started")
+                return 0
+            _restart_wall_clock(sim)
         for ln in sim.links:
             if hasattr(ln, "path"):
                 # printed even with --quiet: the pty's name is known only now, and without it
@@ -373,9 +505,8 @@ def _main(argv: list[str] | None) -> int:
                 print(f"{PROG}: serial {ln.path}", file=sim.out, flush=True)
             else:
                 sim.say(f"link {ln.name} (local port {ln.local_port})")
-        if threading_main():
-            signal.signal(signal.SIGTERM, _sigterm)
-            die_with_parent()
+        sim.say("ready")
+        notify("ready")
         return sim.run()
     except UserError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
@@ -385,6 +516,10 @@ def _main(argv: list[str] | None) -> int:
         if sim is not None:
             sim.close()
             sim.say(("terminated" if term else "interrupted") + "; logs closed")
+        elif not args.quiet:
+            # while the kernels were loading or compiling: nothing was written yet
+            print(f"{PROG}: {'terminated' if term else 'interrupted'}; logs closed (before the "
+                  "start)", flush=True)
         return 143 if term else 130
     finally:
         if sim is not None:
@@ -393,6 +528,16 @@ def _main(argv: list[str] | None) -> int:
             for line in sim.fault_report():
                 sim.say(line)
             sim.say("stats " + " ".join(f"{k}={v}" for k, v in st.items()) + f" t={sim.plant.t_us / 1e6:.3f}s")
+
+
+def _restart_wall_clock(sim) -> None:
+    """After waiting for the parent's go: wall time (real-time pacing, link faults' wall
+    clock, SYSTEM_TIME) counts from now, not from the build, as if we had just started."""
+    import time as _time
+    if hasattr(sim, "_wall_mono0"):
+        sim._wall_mono0 = _time.monotonic()
+    if hasattr(sim, "wall_unix0"):
+        sim.wall_unix0 = _time.time()
 
 
 def threading_main() -> bool:
