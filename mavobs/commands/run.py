@@ -22,10 +22,30 @@ examples:
 """
 
 
+class NamesHelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Help texts may name {observers} and {controllers}: the registries' names, looked up
+    only when the help is printed (the controllers' import compiles nothing but costs 0.3 s,
+    which every other command would pay at start-up)."""
+
+    def _get_help_string(self, action):
+        text = super()._get_help_string(action) or ""
+        if "{observers}" in text:
+            from mavobs.observers import OBSERVERS
+            text = text.replace("{observers}", ", ".join(OBSERVERS))
+        if "{controllers}" in text:
+            from mavobs.controllers import CONTROLLERS
+            text = text.replace("{controllers}", ", ".join(CONTROLLERS))
+        return text
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help="the companion: observer (+ controller with --arm) over a MAVLink link",
-                       description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=DESCRIPTION, formatter_class=NamesHelpFormatter)
     add_run_arguments(p)
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON document on stdout at the end (the summary, outcome and "
+                   "exit code, faults, events; units in the key names); everything else goes to "
+                   "stderr")
     p.set_defaults(func=run)
 
 
@@ -35,11 +55,13 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
                    "MAVSDK's udp://:14540, tcp://HOST:PORT, serial:///dev/X:BAUD and MAVProxy's "
                    "/dev/X,BAUD too")
     p.add_argument("--baud", type=int, default=115200, help="serial baud rate (default 115200)")
-    p.add_argument("--observer", default="hgo", help="observer name (default hgo)")
+    p.add_argument("--observer", default="hgo", metavar="NAME",
+                   help="observer: {observers} (default hgo)")
     p.add_argument("--observer-config", metavar="FILE", help="observer gains TOML")
     p.add_argument("--mask", help="measured channels: pose (angles, positions) or full "
                    "(default: the observer's own)")
-    p.add_argument("--controller", default="backstepping", help="controller name (default backstepping)")
+    p.add_argument("--controller", default="backstepping", metavar="NAME",
+                   help="controller, flown with --arm: {controllers} (default backstepping)")
     p.add_argument("--vehicle", default="ekbf_smc", metavar="NAME|FILE",
                    help="vehicle model (default ekbf_smc; must match the airframe)")
     p.add_argument("--gains", metavar="FILE", help="controller gains TOML (e.g. from mavobs tune)")
@@ -163,30 +185,47 @@ def options_from_args(args):
 def run(args) -> int:
     import sys
 
+    from mavobs.companion import summary
+    from mavobs.companion.report import Console
     from mavobs.companion.session import Session, Terminated, terminate_as_interrupt
-
-    opts = options_from_args(args)
-    flight_only = [o for o, given in (("--mission", args.mission != "hold"), ("--gains", args.gains),
-                                      ("--controller", args.controller != "backstepping")) if given]
-    if flight_only and not args.arm and not args.quiet:
-        print(f"mavobs: note: {', '.join(flight_only)} fly nothing without --arm (monitor mode: "
-              "the observer only)", flush=True)
-    session = Session(opts)
-    # SIGTERM (kill, timeout, systemd stop) and SIGHUP (terminal closed) as Ctrl-C: land,
-    # disarm, restore, then exit 143 / 129
     from mavobs.errors import UserError
 
+    as_json = bool(getattr(args, "json", False))
+    human = sys.stderr if as_json else sys.stdout    # --json: stdout holds the document alone
+    session = None
+    try:
+        opts = options_from_args(args)
+        flight_only = [o for o, given in (("--mission", args.mission != "hold"), ("--gains", args.gains),
+                                          ("--controller", args.controller != "backstepping")) if given]
+        if flight_only and not args.arm and not args.quiet:
+            print(f"mavobs: note: monitor mode (no --arm): the observer only watches, nothing is "
+                  f"flown, so {' and '.join(flight_only)} {'has' if len(flight_only) == 1 else 'have'} "
+                  "no effect", file=human, flush=True)
+        session = Session(opts, console=Console(stream=human, quiet=opts.quiet))
+    except UserError as exc:
+        if as_json:
+            summary.emit({"command": "run", "exit_code": exc.exit_code,
+                          "outcome": summary.outcome(exc.exit_code), "error": str(exc)})
+        raise
+    # SIGTERM (kill, timeout, systemd stop) and SIGHUP (terminal closed) as Ctrl-C: land,
+    # disarm, restore, then exit 143 / 129
     with terminate_as_interrupt():
         try:
             result = session.run()
         except Terminated as exc:
             print(f"mavobs: terminated ({exc.name})", file=sys.stderr)   # before anything flew
+            if as_json:
+                summary.emit(summary.run_doc(session, exc.exit_code, f"terminated ({exc.name})"))
             return exc.exit_code
-        except UserError:
+        except UserError as exc:
             # a session that ends on an error (the link lost, mid-flight or while monitoring)
             # still prints what it measured; the error itself is the last line
             if session.loop is not None and session.loop.stats.measurements:
-                print(session.summary())
+                print(summary.run_table(session), file=human, flush=True)
+            if as_json:
+                summary.emit(summary.run_doc(session, exc.exit_code, str(exc)))
             raise
-        print(session.summary())
+        print(summary.run_table(session), file=human, flush=True)
+    if as_json:
+        summary.emit(summary.run_doc(session, result.exit_code))
     return result.exit_code
