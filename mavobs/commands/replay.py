@@ -22,15 +22,19 @@ from mavobs.replay.run import INPUT_MODES
 
 
 def add_parser(sub) -> None:
+    from mavobs.commands.run import NamesHelp
+
     p = sub.add_parser(
         "replay", help="run observers over recorded tlogs, against the autopilot's estimate",
+        formatter_class=NamesHelp,
         description="Replay MAVLink telemetry logs (tlogs: MAVLink 1, 2 or mixed) through one or "
         "more observers. Observer time is the autopilot's time_boot_ms; the reference is the "
         "autopilot's own estimate (LOCAL_POSITION_NED / GLOBAL_POSITION_INT velocities, "
         "ATTITUDE rates). Damage is counted and reported, never fatal.")
     p.add_argument("files", nargs="+", metavar="FILE.tlog")
-    p.add_argument("--observer", required=True, metavar="NAME[,NAME...]",
-                   help="observers side by side (e.g. hgo,smo,ekbf)")
+    p.add_argument("--observer", default="hgo", metavar="NAME[,NAME...]",
+                   help="observers side by side, of {observers} (e.g. hgo,smo,ekbf; default hgo, "
+                   "as run and demo)")
     p.add_argument("--vehicle", default=DEFAULT_VEHICLE, metavar="NAME|FILE",
                    help=f"vehicle model (configs/vehicles name or TOML; default {DEFAULT_VEHICLE})")
     p.add_argument("--sysid", type=int, default=None, metavar="N",
@@ -72,6 +76,11 @@ def add_parser(sub) -> None:
                    "default: skip them")
     p.add_argument("--progress", action="store_true", default=None,
                    help="always show the progress bar (default: on long logs, on a terminal)")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON document on stdout at the end: a 'logs' list, one entry "
+                   "per log (its vehicle, damage, time_boot_ms segments, usable samples, inputs, "
+                   "scores per observer and channel with units in the key names, BQR), the "
+                   "outcome and exit code; everything else goes to stderr")
     p.set_defaults(func=run)
 
 
@@ -194,11 +203,33 @@ def _check_writable(opt: str, out: str) -> None:
 
 
 def run(args) -> int:
+    as_json = bool(getattr(args, "json", False))
+    doc = {"command": "replay", "exit_code": None, "outcome": None, "observers": None,
+           "vehicle": None, "paper_configs": None, "logs": []}
+    try:
+        code = _run(args, sys.stderr if as_json else sys.stdout, doc)
+    except UserError as exc:
+        if as_json:
+            from mavobs.companion import summary
+            doc.update({"exit_code": exc.exit_code, "outcome": summary.outcome(exc.exit_code),
+                        "error": str(exc)})
+            summary.emit(doc)
+        raise
+    if as_json:
+        from mavobs.companion import summary
+        doc.update({"exit_code": code, "outcome": summary.outcome(code)})
+        summary.emit(doc)
+    return code
+
+
+def _run(args, human, doc: dict) -> int:
     from mavobs.model import state as S
     from mavobs.replay import output
     from mavobs.replay.session import replay_file, summary_lines
 
     observers = _observers(args.observer)
+    doc.update({"observers": observers, "vehicle": args.vehicle,
+                "paper_configs": bool(args.paper_configs)})
     try:
         vehicle = load_vehicle(args.vehicle)
     except ConfigError as exc:
@@ -257,12 +288,15 @@ def run(args) -> int:
             # the other logs' tables, plots and CSV are still written
             print(f"mavobs: {exc} (skipped)", file=sys.stderr, flush=True)
             skipped.append(path)
+            doc["logs"].append({"path": path, "label": labels[n], "skipped": True,
+                                "error": str(exc)})
             continue
-        print("\n".join(summary_lines(res)), flush=True)
+        print("\n".join(summary_lines(res)), file=human, flush=True)
         if res.replay.idx.size == 0:
-            print(f"note: {path}: no usable sample in the selected time range")
+            print(f"note: {path}: no usable sample in the selected time range", file=human)
         results.append(res)
         kept_labels.append(labels[n])
+        doc["logs"].append(output.log_entry(res, labels[n]))
         if args.plot:
             pp = plots[n]
             try:
@@ -274,13 +308,15 @@ def run(args) -> int:
                 raise UserError(f"--plot {pp}: cannot write ({exc})") from None
             print(f"plot: {pp}" + (f" (one plot per log: --plot {args.plot} with several logs is "
                                    f"named {Path(args.plot).stem}-<log>{Path(pp).suffix})"
-                                   if several else ""))
+                                   if several else ""), file=human)
+            doc["logs"][-1]["plot"] = str(pp)
     if args.out and results:
         try:
             rows = output.write_csv(args.out, [(lab, r.replay) for lab, r in zip(kept_labels, results)])
         except OSError as exc:
             raise UserError(f"--out {args.out}: cannot write ({exc.strerror or exc})") from None
-        print(f"csv: {args.out} ({rows} rows)")
+        print(f"csv: {args.out} ({rows} rows)", file=human)
+        doc["csv"] = {"path": args.out, "rows": rows}
     if skipped:
         raise UserError(f"{len(skipped)} of {len(args.files)} logs skipped (see above): "
                         + ", ".join(skipped))

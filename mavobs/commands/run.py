@@ -22,7 +22,7 @@ examples:
 """
 
 
-class NamesHelpFormatter(argparse.RawDescriptionHelpFormatter):
+class NamesHelp(argparse.HelpFormatter):
     """Help texts may name {observers} and {controllers}: the registries' names, looked up
     only when the help is printed (the controllers' import compiles nothing but costs 0.3 s,
     which every other command would pay at start-up)."""
@@ -36,6 +36,10 @@ class NamesHelpFormatter(argparse.RawDescriptionHelpFormatter):
             from mavobs.controllers import CONTROLLERS
             text = text.replace("{controllers}", ", ".join(CONTROLLERS))
         return text
+
+
+class NamesHelpFormatter(NamesHelp, argparse.RawDescriptionHelpFormatter):
+    """:class:`NamesHelp` keeping the description's own line breaks (examples)."""
 
 
 def add_parser(sub) -> None:

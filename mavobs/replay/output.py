@@ -125,3 +125,63 @@ def plot(path: str | Path, rep: Replay, title: str = "") -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+# -- the JSON document (mavobs replay --json) ------------------------------------------------
+
+#: key suffixes of a scored channel's unit and of its square (key names hold no '/')
+_UNIT_KEYS = {"m/s": ("m_s", "m2_s2"), "rad/s": ("rad_s", "rad2_s2")}
+
+
+def channel_scores(score, j: int, c: int) -> dict:
+    """One observer's figures on scored channel ``c`` (column ``j`` of the Score)."""
+    unit = S.STATE_UNITS[c]
+    u, u2 = _UNIT_KEYS.get(unit, (unit.replace("/", "_"), unit.replace("/", "_") + "2"))
+    return {"unit": unit, f"rms_{u}": score.rms[j], f"mse_{u2}": score.mse[j],
+            f"fpm_{u}": score.fpm[j], f"spm_{u2}": score.spm[j],
+            "measured": S.STATE_NAMES[c] in score.measured}
+
+
+def log_entry(res, label: str) -> dict:
+    """One replayed log (one vehicle of it) as a JSON-ready dict: what it is, its damage, its
+    time_boot_ms segments, what was usable, the inputs, every observer's run and scores (per
+    channel, units in the key names) and the BQR verdicts. One dict per log so that more
+    keys can be added to it (phases, autopilot resets...) without changing the others."""
+    from mavobs.replay.run import describe_inputs
+    from mavobs.replay.score import CHANNELS
+
+    tr, rep, st = res.track, res.replay, res.track.stats
+    n_sel = int(rep.idx.size)
+    seg = tr.segment[rep.idx] if n_sel else np.zeros(0, dtype=int)
+    pos = {POS_NAMES[c]: int((tr.pos_src[rep.idx] == c).sum()) for c in range(len(POS_NAMES))}
+    segments = []
+    for k in (np.unique(seg) if n_sel else ()):
+        sel = seg == k
+        tb = tr.t_us[rep.idx][sel] // 1000
+        segments.append({"segment": int(k), "samples": int(sel.sum()),
+                         "time_boot_ms_first": int(tb[0]), "time_boot_ms_last": int(tb[-1]),
+                         "t_start_s": float(rep.t_s[sel][0]), "t_end_s": float(rep.t_s[sel][-1])})
+    entry = {
+        "path": res.path, "label": label, "sysid": int(tr.sysid), "vehicle": tr.describe(),
+        "damage": {**res.damage.as_dict(), "telemetry": st.as_dict()},
+        "segments": segments,
+        "usable": {"samples": n_sel, "attitude_samples": int(tr.n),
+                   "fraction": n_sel / tr.n if tr.n else None,
+                   "span_s": float(rep.t_s[-1] - rep.t_s[0]) if n_sel > 1 else 0.0,
+                   "waiting_for_fix": int(rep.skipped_no_fix), "stale": int(rep.stale),
+                   "stale_fed": bool(rep.keep_stale), "position_source": pos},
+        "inputs": {"mode": rep.input_mode, "text": describe_inputs(rep),
+                   "thrust_expo": tr.thrust_expo, "thrust_expo_source": tr.thrust_expo_source,
+                   "frame": tr.frame, "frame_source": tr.frame_source,
+                   "ground_samples": int(rep.ground_samples)},
+        "notes": list(rep.notes) + [r.note for r in rep.runs if r.note],
+        "observers": [{"name": r.name, "config": r.config, "resets": r.resets, "errors": r.errors,
+                       "diverged": r.diverged, "first_error": r.first_error or None,
+                       "cpu_s": r.cpu_s} for r in rep.runs],
+        "scores": {s.name: {"samples": s.n,
+                            "channels": {S.STATE_NAMES[c]: channel_scores(s, j, c)
+                                         for j, c in enumerate(CHANNELS)}}
+                   for s in res.scores},
+        "bqr": dict(res.verdict),
+    }
+    return entry
