@@ -47,9 +47,13 @@ from mavobs.errors import UserError
 def add_arguments(p) -> None:
     p.add_argument("--rate", type=float, default=250.0, metavar="HZ", help="telemetry = setpoint rate (default 250)")
     p.add_argument("--seconds", type=float, default=4.0, metavar="S", help="measured seconds per observer (default 4)")
-    p.add_argument("--observers", metavar="A,B", help="comma-separated observers (default: every one)")
-    p.add_argument("--controller", default="backstepping", help="controller (default backstepping)")
-    p.add_argument("--vehicle", default="ekbf_smc")
+    p.add_argument("--observers", metavar="A,B",
+                   help="comma-separated observers, of {observers} (default: every one)")
+    p.add_argument("--controller", default="backstepping", metavar="NAME",
+                   help="controller run on every frame: {controllers} (default backstepping)")
+    p.add_argument("--vehicle", default="ekbf_smc", metavar="NAME|FILE",
+                   help="vehicle model of the observers and the controller: {vehicles} or a TOML "
+                   "file (default ekbf_smc)")
     p.add_argument("--realtime", action="store_true",
                    help="run the companion and the stand-in under SCHED_FIFO (needs CAP_SYS_NICE)")
     p.add_argument("--no-echo", action="store_true",

@@ -56,14 +56,20 @@ def add_arguments(p) -> None:
                    help="sim_vehicle link faults on its telemetry, KEY=VALUE joined by ',' "
                    f"({', '.join(FAULT_KEYS)}; blackout=START:LEN, repeatable) or 'none' "
                    f"(default {DEFAULT_FAULTS})")
-    p.add_argument("--observer", default="hgo")
-    p.add_argument("--controller", default="backstepping")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--observer", default="hgo", metavar="NAME",
+                   help="the companion's observer: {observers} (default hgo)")
+    p.add_argument("--controller", default="backstepping", metavar="NAME",
+                   help="the companion's controller: {controllers} (default backstepping)")
+    p.add_argument("--seed", type=int, default=1,
+                   help="sim_vehicle's seed for its sensor noise and link faults, 0..2**32-1 "
+                   "(default 1)")
     p.add_argument("--sample-s", type=float, default=2.0, metavar="S",
                    help="wall seconds between memory/queue samples (default 2)")
     p.add_argument("--kill-gap-s", type=float, default=2.0, metavar="S",
                    help="wall seconds between the companion's kill -9 and the emulator's (default 2)")
-    p.add_argument("--out-dir", default="mavobs-soak", metavar="DIR")
+    p.add_argument("--out-dir", default="mavobs-soak", metavar="DIR",
+                   help="where the companion's CSV and tlog, the emulator's tlog and both logs go "
+                   "(default ./mavobs-soak)")
     p.add_argument("--wall-limit", type=float, metavar="S",
                    help="give up after this much wall time (default 60 + 2 x simulated time / 8)")
     p.add_argument("--json", action="store_true", help="print the figures as one JSON object")

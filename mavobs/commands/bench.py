@@ -16,6 +16,8 @@ GROUPS = {
 
 
 def add_parser(sub) -> None:
+    from mavobs.commands.run import NamesHelp
+
     p = sub.add_parser("bench", help="run a benchmark group and print its figures",
                        description="Benchmarks: figures and ratios measured side by side in one run.")
     gsub = p.add_subparsers(dest="group", metavar="GROUP")
@@ -26,7 +28,7 @@ def add_parser(sub) -> None:
             if exc.name != f"mavobs.bench.{name}":
                 raise
             continue
-        gp = gsub.add_parser(name, help=text, description=text)
+        gp = gsub.add_parser(name, help=text, description=text, formatter_class=NamesHelp)
         mod.add_arguments(gp)
         gp.set_defaults(func=mod.run)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])

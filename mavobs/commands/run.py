@@ -23,7 +23,7 @@ examples:
 
 
 class NamesHelp(argparse.HelpFormatter):
-    """Help texts may name {observers} and {controllers}: the registries' names, looked up
+    """Help texts may name {observers}, {controllers} and {vehicles}: the names, looked up
     only when the help is printed (the controllers' import compiles nothing but costs 0.3 s,
     which every other command would pay at start-up)."""
 
@@ -35,6 +35,9 @@ class NamesHelp(argparse.HelpFormatter):
         if "{controllers}" in text:
             from mavobs.controllers import CONTROLLERS
             text = text.replace("{controllers}", ", ".join(CONTROLLERS))
+        if "{vehicles}" in text:
+            from mavobs.config import available
+            text = text.replace("{vehicles}", ", ".join(available("vehicles")))
         return text
 
 
