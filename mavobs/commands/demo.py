@@ -13,7 +13,6 @@ ireaco2013.toml explains).
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -31,6 +30,11 @@ GUST_FIRST_S = 50.0
 GUST_PERIOD_S = 40.0
 GUST_COUNT = 40
 GUST_DURATION_S = 8.0
+#: the train covers this much autopilot time (GUST_FIRST_S + GUST_COUNT x GUST_PERIOD_S)
+GUST_SPAN_S = GUST_FIRST_S + GUST_COUNT * GUST_PERIOD_S
+#: autopilot seconds from the end of the gust phase (the mission's end) to the vehicle on the
+#: ground and disarmed, with margin: the next gust of the train must not come before
+LANDING_S = 20.0
 
 DESCRIPTION = """\
 Fly the whole chain on your machine in under a minute: sim_vehicle (an ArduCopter-like
@@ -45,10 +49,14 @@ examples:
 
 
 def add_parser(sub) -> None:
+    from mavobs.commands.run import NamesHelpFormatter
+
     p = sub.add_parser("demo", help="sim_vehicle + companion end to end: helix, gust, plot",
-                       description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--observer", default="hgo", help="observer name (default hgo)")
-    p.add_argument("--controller", default="backstepping", help="controller name (default backstepping)")
+                       description=DESCRIPTION, formatter_class=NamesHelpFormatter)
+    p.add_argument("--observer", default="hgo", metavar="NAME",
+                   help="observer: {observers} (default hgo)")
+    p.add_argument("--controller", default="backstepping", metavar="NAME",
+                   help="controller: {controllers} (default backstepping)")
     p.add_argument("--vehicle", default="ekbf_smc", help="vehicle for both the emulator and the companion")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
@@ -71,6 +79,10 @@ def add_parser(sub) -> None:
                    help="MAVLink 2 signing on both sides with this key (the emulator refuses "
                    "unsigned commands, the companion unsigned telemetry)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON document on stdout at the end (scores against the truth, "
+                   "the companion's summary, outcome and exit code, faults, events; units in the "
+                   "key names); everything else goes to stderr")
     p.set_defaults(func=run)
 
 
@@ -97,9 +109,15 @@ def _check_args(args) -> None:
     negative --seed killed the emulator and then waited 20 s for its heartbeat, a 1e9 N gust
     made its physics NaN)."""
     from mavobs.config import check_seed
+    from mavobs.controllers import CONTROLLERS
     from mavobs.model.params import load_vehicle
+    from mavobs.observers import observer_class
     from sim_vehicle.cli import MAX_GUST_WEIGHTS
 
+    observer_class(args.observer)            # unknown names: one line, before anything is said
+    if args.controller not in CONTROLLERS:
+        raise UserError(f"unknown controller '{args.controller}': choose one of "
+                        f"{', '.join(CONTROLLERS)}")
     for name, top, unit in (("helix", MAX_PHASE_S, "s"), ("hold", MAX_PHASE_S, "s"),
                             ("rate", MAX_RATE_HZ, "Hz")):
         v = getattr(args, name)
@@ -124,13 +142,78 @@ def gust_windows(first=GUST_FIRST_S, period=GUST_PERIOD_S, count=GUST_COUNT, dur
     return tuple((first + k * period, dur) for k in range(count))
 
 
+def demo_gusts(hold_s: float, lead_s: float) -> tuple:
+    """The train of gusts for a gust hold of ``hold_s`` that meets one ``lead_s`` in: each
+    lasts GUST_DURATION_S but at most to the end of the hold, and the next comes no sooner
+    than the landing is over, so the landing never flies in a gust."""
+    dur = min(GUST_DURATION_S, hold_s - lead_s)
+    period = max(GUST_PERIOD_S, hold_s - lead_s + LANDING_S)
+    count = max(1, math.ceil((GUST_SPAN_S - GUST_FIRST_S) / period))
+    return gust_windows(period=period, count=count, dur=dur)
+
+
+def _emulator_text(code, session) -> str:
+    if code is None:
+        return "not started"
+    if code in (130, -2):
+        return ("stopped by the demo after the interruption (Ctrl-C), once landed"
+                if session.interrupted else "stopped by the demo when the flight ended")
+    return f"sim_vehicle exit {code}"
+
+
+def _gust_not_met(args, session, result) -> str:
+    """Why there is no gust response to show, in the words of what happened."""
+    if args.gust == 0:
+        return "none (--gust 0)"
+    reached = any(name == "gust" for name, _ in result.phases)
+    if session.interrupted and not reached:
+        return "not flown: interrupted (Ctrl-C) before the gust phase"
+    if session.interrupted:
+        return "not flown: interrupted (Ctrl-C) before the gust came"
+    if session.taken_over:
+        return f"not flown: taken over ({session.taken_over})"
+    if session.flight_faults:
+        return f"not flown: the flight ended first ({session.flight_faults[0]})"
+    return "not met: no controlled sample while it blew (see the events above)"
+
+
+def _num(v, spec) -> str:
+    return format(v, spec) if v is not None and math.isfinite(v) else "-"
+
+
 def run(args) -> int:
+    from mavobs.companion import summary
+
+    as_json = bool(args.json)
+    try:
+        return _run(args, sys.stderr if as_json else sys.stdout)
+    except UserError as exc:
+        if as_json:
+            s = getattr(exc, "session", None)
+            doc = (summary.run_doc(s, exc.exit_code, str(exc)) if s is not None else
+                   {"exit_code": exc.exit_code, "outcome": summary.outcome(exc.exit_code),
+                    "error": str(exc)})
+            doc["command"] = "demo"
+            summary.emit(doc)
+        raise
+    except KeyboardInterrupt:
+        # Ctrl-C before the flight (while the kernels compile): nothing flew
+        if as_json:
+            summary.emit({"command": "demo", "exit_code": 130, "outcome": summary.outcome(130),
+                          "error": "interrupted before the flight"})
+        raise
+
+
+def _run(args, out) -> int:
+    from mavobs.companion import summary
     from mavobs.companion.plot import plot_run
-    from mavobs.companion.report import fmt, summary_table
+    from mavobs.companion.report import Console
     from mavobs.companion.score import read_csv, score_run
     from mavobs.companion.session import SessionOptions
     from mavobs.companion.simproc import run_session_against_sim
-    from mavobs.model import state as S
+
+    def say(text: str) -> None:
+        print(f"mavobs demo: {text}", file=out, flush=True)
 
     _check_args(args)
     from mavobs.commands.replay import _check_plot_format, _check_writable
@@ -144,7 +227,8 @@ def run(args) -> int:
     for path in (truth, log, simlog):
         _check_writable("--out-dir", path)
     _check_writable("--plot", plot)
-    windows = gust_windows()
+    lead = SessionOptions.gust_lead_s
+    windows = demo_gusts(args.hold, lead) if args.gust > 0 else ()
     sim_args = ["--vehicle", args.vehicle, "--truth", truth, "--truth-rate", "100",
                 "--seed", str(args.seed), "--stream-rate", "0"]
     sim_args += ["--lockstep"] if args.lockstep else []
@@ -159,61 +243,118 @@ def run(args) -> int:
         url="", observer=args.observer, controller=args.controller, vehicle=args.vehicle,
         mission=f"helix@{args.helix:g}+gust@{args.hold:g}", rate_hz=args.rate, control=True,
         log=log, tlog=os.path.join(args.out_dir, "companion.tlog") if args.tlog else None,
-        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, gust_windows=windows, heartbeat_timeout_s=20.0,
+        quiet=args.quiet, gust_n=args.gust, inputs=args.inputs, gust_windows=windows,
+        # counted from the emulator's "ready" (its kernels compiled or loaded, its link up), so
+        # compiling is never in it: simproc.start_beside waits for that without a deadline
+        heartbeat_timeout_s=20.0,
         signing_key=args.signing_key, require_signed=bool(args.signing_key),
         # in lock-step the emulator may pause up to its 1 s --lockstep-timeout waiting for a
         # setpoint (docs/lockstep.md rule 3): that pacing wait is not stale telemetry
         stale_s=LOCKSTEP_STALE_S if args.lockstep else SessionOptions.stale_s)
     t_wall = time.monotonic()
-    print(f"mavobs demo: sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
-          f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")
+    banner = (f"sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
+              f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")
     from mavobs.companion.session import Terminated, terminate_as_interrupt
+    info: dict = {}
     # SIGTERM / SIGHUP as Ctrl-C: the companion lands and disarms, the emulator is stopped;
     # exit 143 / 129
     with terminate_as_interrupt():
         try:
-            session, result, code = run_session_against_sim(opts, sim_args, sim_log=simlog)
+            session, result, code = run_session_against_sim(
+                opts, sim_args, sim_log=simlog, console=Console(stream=out, quiet=args.quiet),
+                say=say, before_start=lambda: say(banner), info=info)
         except Terminated as exc:
             print(f"mavobs: terminated ({exc.name})", file=sys.stderr)
+            if args.json:
+                summary.emit({"command": "demo", "exit_code": exc.exit_code,
+                              "outcome": summary.outcome(exc.exit_code),
+                              "error": f"terminated ({exc.name})"})
             return exc.exit_code
+        except UserError as exc:
+            s = getattr(exc, "session", None)
+            if s is not None and s.loop is not None and s.loop.stats.measurements:
+                print(summary.run_table(s), file=out, flush=True)    # what was flown; then the error
+            raise
     wall = time.monotonic() - t_wall
-    print(session.summary())
+    print(summary.run_table(session), file=out, flush=True)
+    companion = summary.run_doc(session, result.exit_code)
     if session.terminated:
-        return 128 + session.term_signal
+        rc = 128 + session.term_signal
+        if args.json:
+            summary.emit(_doc(args, rc, companion, info, wall, code, simlog, None, None, None))
+        return rc
     gw = session._gust_window
     sc = score_run(log, truth, phases=result.phases, gust_window=gw)
-    how = ("stopped by the demo when the flight ended" if code in (130, -2)
-           else f"sim_vehicle exit {code}")
-    rows = [("emulator", f"{how}, log {simlog}"),
-            ("wall time", f"{wall:.1f} s"),
-            ("tracking RMS m", "  ".join(f"{n} {fmt(v).strip()}" for n, v in zip("xyz", sc.track_rms)))]
+    rows = [("emulator", "", f"{_emulator_text(code, session)}, log {simlog}")]
+    if "startup_s" in info:
+        rows.append(("start-up", "s", f"{info['startup_s']:.1f} (kernels "
+                     + ("compiled: the first run" if info.get("kernels_compiled") else "loaded from the cache")
+                     + ")"))
+    rows += [("wall time", "s", f"{wall:.1f}"),
+             ("tracking RMS", "m", summary.words(sc.track_rms, "xyz"))]
     for name, v in sc.phase_track.items():
-        rows.append((f"  {name}", "  ".join(f"{n} {fmt(x).strip()}" for n, x in zip("xyz", v))))
-    rows.append(("estimate - truth RMS", "  ".join(
-        f"{S.STATE_NAMES[i]} {fmt(sc.est_rms[i]).strip()}" for i in range(6))))
-    rows.append(("", "  ".join(f"{S.STATE_NAMES[i]} {fmt(sc.est_rms[i]).strip()}" for i in range(6, 12))))
+        rows.append((f"  {name}", "m", summary.words(v, "xyz")))
+    rows += summary.state_rows("estimate - truth RMS", sc.est_rms)
+    gust_text = None
     if sc.gust:
         gd = sc.gust
-        def num(v, spec):
-            return format(v, spec) if v is not None and math.isfinite(v) else "-"
-        rows.append(("gust", f"{args.gust:g} N down at t={gd['start_s']:.1f} s for {gd['duration_s']:g} s: "
-                     f"z error before {num(gd['z_err_before_m'], '.3f')} m RMS, peak "
-                     f"{num(gd['z_err_peak_m'], '+.3f')} m ({num(gd['t_peak_s'], '.2f')} s in), at the "
-                     f"end {num(gd['z_err_end_m'], '+.3f')} m, after {num(gd['z_err_after_m'], '.3f')} m "
-                     f"RMS; xy max {num(gd['xy_err_during_m'], '.3f')} m"))
-    elif args.gust == 0:
-        rows.append(("gust", "none (--gust 0)"))
+        cut = (f" (cut to end with the --hold of {args.hold:g} s: the landing flies without it)"
+               if gd["duration_s"] < GUST_DURATION_S else "")
+        rows.append(("gust", "", f"{args.gust:g} N down at t={gd['start_s']:.1f} s for "
+                     f"{gd['duration_s']:g} s{cut}"))
+        rows.append(("  z error", "m", f"before {_num(gd['z_err_before_m'], '.3f')} RMS, peak "
+                     f"{_num(gd['z_err_peak_m'], '+.3f')} ({_num(gd['t_peak_s'], '.2f')} s in), at "
+                     f"the end {_num(gd['z_err_end_m'], '+.3f')}, after "
+                     f"{_num(gd['z_err_after_m'], '.3f')} RMS"))
+        rows.append(("  xy error", "m", f"max {_num(gd['xy_err_during_m'], '.3f')} while it blew"))
     else:
-        rows.append(("gust", "not met (see the events above)"))
+        gust_text = _gust_not_met(args, session, result)
+        rows.append(("gust", "", gust_text))
     plot_run(plot, sc, read_csv(log), f"mavobs demo: {args.observer} + {args.controller}, vehicle "
              f"{args.vehicle}", gust_window=gw, phases=result.phases)
-    rows.append(("plot", plot))
-    print(summary_table("mavobs demo (scored against sim_vehicle's truth)", rows))
+    rows.append(("plot", "", plot))
+    print(summary.table("mavobs demo (scored against sim_vehicle's truth)", rows), file=out, flush=True)
     if session.interrupted:
         # Ctrl-C: landed and disarmed; what was flown is scored above, nothing to judge
-        return 130
-    ok = bool(np.all(np.isfinite(sc.track_rms))) and float(np.max(sc.track_rms)) < 1.0
-    if not ok:
-        print("mavobs demo: tracking failed (RMS >= 1 m or no controlled samples)")
-        return 1
-    return result.exit_code
+        rc = 130
+    else:
+        ok = bool(np.all(np.isfinite(sc.track_rms))) and float(np.max(sc.track_rms)) < 1.0
+        rc = result.exit_code
+        if not ok:
+            print("mavobs demo: tracking failed (RMS >= 1 m or no controlled samples)", file=out, flush=True)
+            rc = 1
+    if args.json:
+        summary.emit(_doc(args, rc, companion, info, wall, code, simlog, sc, gust_text, plot))
+    return rc
+
+
+def _doc(args, rc, companion, info, wall, code, simlog, sc, gust_text, plot) -> dict:
+    """The demo's JSON document (mavobs.companion.summary: units in the key names)."""
+    from mavobs.companion import summary
+
+    doc = {"command": "demo", "exit_code": rc, "outcome": summary.outcome(rc),
+           "observer": args.observer, "controller": args.controller, "vehicle": args.vehicle,
+           "mission": companion.get("mission"), "lockstep": bool(args.lockstep), "seed": args.seed,
+           "wall_s": wall,
+           "emulator": {"exit_code": code, "log": simlog, "startup_s": info.get("startup_s"),
+                        "kernels_compiled": info.get("kernels_compiled")},
+           "files": {"out_dir": args.out_dir, "plot": plot}}
+    if sc is not None:
+        doc["scored_against"] = "sim_vehicle's truth (the companion's own figures, against the autopilot's estimate, are under 'companion')"
+        doc["tracking_rms_m"] = summary.xyz(sc.track_rms)
+        doc["phase_tracking_rms_m"] = {n: summary.xyz(v) for n, v in sc.phase_track.items()}
+        doc["estimate_rms"] = summary.per_state(sc.est_rms)
+        g = {"force_n": args.gust, "direction": "down"}
+        if sc.gust:
+            gd = sc.gust
+            g.update({"met": True, "start_s": gd["start_s"], "duration_s": gd["duration_s"],
+                      "z_err_before_rms_m": gd["z_err_before_m"], "z_err_peak_m": gd["z_err_peak_m"],
+                      "t_peak_s": gd["t_peak_s"], "z_err_end_m": gd["z_err_end_m"],
+                      "z_err_after_rms_m": gd["z_err_after_m"], "xy_err_max_m": gd["xy_err_during_m"]})
+        else:
+            g.update({"met": False, "why": gust_text})
+        doc["gust"] = g
+    doc["companion"] = companion
+    doc["faults"] = companion.get("faults", [])
+    doc["events"] = companion.get("events", [])
+    return doc
