@@ -355,23 +355,30 @@ class FtpServer:
     def _exists(self, path: str) -> bool:
         return self._param_query(path) is not None or path.rstrip("/") == PARAM_DIR
 
+    def _param_file(self, req: Frame, reply: Frame) -> "ParamFile | None":
+        """The parameter file the request's path names, or None with the NACK already in
+        ``reply`` (a bad path, a file that is not there, a bad query)."""
+        path = self._path(req, reply)
+        if path is None:
+            return None
+        query = self._param_query(path)
+        if query is None:
+            self._nack(reply, M.MAV_FTP_ERR_FAILERRNO, E.ENOENT)
+            return None
+        try:
+            return ParamFile(self.params, self.defaults, query)
+        except OSError as exc:
+            self._nack(reply, M.MAV_FTP_ERR_FAILERRNO, exc.errno)
+            return None
+
     def _open_ro(self, req: Frame, reply: Frame, now: float) -> None:
         if self.fd is not None and (self.last_send is None or now - self.last_send > SESSION_TIMEOUT_S):
             self._close()            # the client never took its open reply: close it
         if self.fd is not None:
             self._nack(reply, M.MAV_FTP_ERR_FAIL)
             return
-        path = self._path(req, reply)
-        if path is None:
-            return
-        query = self._param_query(path)
-        if query is None:
-            self._nack(reply, M.MAV_FTP_ERR_FAILERRNO, E.ENOENT)
-            return
-        try:
-            f = ParamFile(self.params, self.defaults, query)
-        except OSError as exc:
-            self._nack(reply, M.MAV_FTP_ERR_FAILERRNO, exc.errno)
+        f = self._param_file(req, reply)
+        if f is None:
             return
         self.fd, self.session = f, req.session
         reply.opcode, reply.size = M.MAV_FTP_OPCODE_ACK, 4
@@ -465,15 +472,10 @@ class FtpServer:
         self._nack(reply, M.MAV_FTP_ERR_FAILERRNO, E.EROFS if self._exists(src) else E.ENOENT)
 
     def _crc(self, req: Frame, reply: Frame) -> None:
-        path = self._path(req, reply)
-        if path is None:
-            return
-        query = self._param_query(path)
-        if query is None:
-            self._nack(reply, M.MAV_FTP_ERR_FAILERRNO, E.ENOENT)
+        f = self._param_file(req, reply)
+        if f is None:
             return
         try:
-            f = ParamFile(self.params, self.defaults, query)
             data = bytearray()
             while chunk := f.read(len(data), CRC_BLOCK):
                 data += chunk
