@@ -140,6 +140,11 @@ def plot_paths(plot: str, labels: list[str]) -> list[Path]:
 def _check_plot_format(plot: str) -> None:
     """One clear error, before the long work, for an extension matplotlib cannot write (it
     raised a ValueError traceback after the whole run): a tiny figure is saved in that format."""
+    ext = Path(plot).suffix.lower().lstrip(".") or "png"
+    if ext == "png":
+        # the Agg backend always writes PNG: no need to import matplotlib and draw a figure to
+        # know (that took 1 s idle and 8 s at load 15, before the demo could start anything)
+        return
     import io
 
     import matplotlib
@@ -147,7 +152,6 @@ def _check_plot_format(plot: str) -> None:
     from matplotlib.backend_bases import FigureCanvasBase
     from matplotlib.figure import Figure
 
-    ext = Path(plot).suffix.lower().lstrip(".") or "png"
     formats = sorted(FigureCanvasBase.get_supported_filetypes())
     if ext not in formats:
         raise UserError(f"--plot {plot}: format '{ext}' is not supported; choose an extension "

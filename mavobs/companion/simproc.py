@@ -221,10 +221,37 @@ def wait_for_file_line(path: str, prefix: str, timeout_s: float = 10.0, proc: Si
     raise UserError(f"sim_vehicle printed no '{prefix}' within {timeout_s:g} s")
 
 
-#: wall seconds of start-up (the emulator's kernels and ours) after which we say that kernels
-#: are being compiled, if the emulator has not said so already (it reads numba's cache index:
-#: it knows). A warm start takes 1-3 s on a loaded 2-core machine, a cold one 7-40 s
+#: where numba cannot tell us that it compiles (no event API): wall seconds of start-up after
+#: which we say that kernels are being compiled. A warm start takes 1-3 s on a loaded 2-core
+#: machine (up to 13 s at load 15), a cold one 7-40 s
 SLOW_START_S = 5.0
+
+
+def _compile_watch():
+    """(flag, context manager): the flag (a threading.Event) is set once numba starts compiling
+    anything in this process while the context is entered, i.e. a kernel that its cache did not
+    hold (numba counts a cache miss, then compiles under a "numba:compile" event). (None, a
+    no-op context) when this numba has no event API."""
+    import contextlib
+    import threading
+
+    try:
+        from numba.core import event as ev
+    except ImportError:
+        return None, contextlib.nullcontext()
+    flag = threading.Event()
+
+    class _Compiling(ev.Listener):
+        def on_start(self, event):
+            flag.set()
+
+        def on_end(self, event):
+            pass
+
+    try:
+        return flag, ev.install_listener("numba:compile", _Compiling())
+    except Exception:          # an event API of another shape: cannot tell
+        return None, contextlib.nullcontext()
 #: once the emulator has said that its link is up: wall seconds for its first packet to reach
 #: us before that is reported (as the emulator's problem, not the user's link)
 FIRST_PACKET_S = 20.0
@@ -255,9 +282,10 @@ def start_beside(session, sim: SimProcess, link, say=None) -> float:
     parallel with the emulator's own; let it start once both are ready, and return when its
     first packet is here. No deadline while it compiles: the time a cold numba cache takes
     depends on the machine and its load (1 s warm, 7-40 s cold). ``say(text)`` is told
-    "compiling kernels (first run only)" once when the start-up takes longer than
-    SLOW_START_S (or the emulator says it compiles), and how long it took. A dead emulator is
-    named at once, with its exit code and last log line. Returns the wall seconds taken."""
+    "compiling kernels (first run only)" once when the emulator says it compiles (it reads
+    numba's cache index) or numba starts compiling ours (:func:`_compile_watch`), and how long
+    the start took. A dead emulator is named at once, with its exit code and last log line.
+    Returns the wall seconds taken."""
     import threading
 
     from mavobs.mavlink.link import LinkError
@@ -272,23 +300,27 @@ def start_beside(session, sim: SimProcess, link, say=None) -> float:
         except BaseException as exc:      # re-raised in the caller's thread
             failure.append(exc)
 
-    worker = threading.Thread(target=prepare, name="companion-kernels", daemon=True)
-    worker.start()
+    compiling, watching = _compile_watch()
     told = False
-    while True:
-        state = sim.poll()
-        sim.check_alive(LinkError)       # exit 3, as for any autopilot that goes away
-        if not worker.is_alive():
-            if failure:
-                raise failure[0]
-            if state == "waiting":
-                sim.go()
-            elif state == "ready":
-                break
-        if not told and say is not None and (sim.compiling or time.monotonic() - t0 > SLOW_START_S):
-            told = True
-            say("compiling kernels (first run only: they are cached for the next start)...")
-        time.sleep(0.05)
+    with watching:
+        worker = threading.Thread(target=prepare, name="companion-kernels", daemon=True)
+        worker.start()
+        while True:
+            state = sim.poll()
+            sim.check_alive(LinkError)       # exit 3, as for any autopilot that goes away
+            if not worker.is_alive():
+                if failure:
+                    raise failure[0]
+                if state == "waiting":
+                    sim.go()
+                elif state == "ready":
+                    break
+            if not told and say is not None and (
+                    sim.compiling or (compiling.is_set() if compiling is not None
+                                      else time.monotonic() - t0 > SLOW_START_S)):
+                told = True
+                say("compiling kernels (first run only: they are cached for the next start)...")
+            time.sleep(0.05)
     if not _first_packet(link, sim, FIRST_PACKET_S):
         raise LinkError(f"sim_vehicle said its link was up, but none of its packets reached "
                         f"{link.url} within {FIRST_PACKET_S:g} s (its log: "
