@@ -228,7 +228,9 @@ def _run(args, out) -> int:
         _check_writable("--out-dir", path)
     _check_writable("--plot", plot)
     lead = SessionOptions.gust_lead_s
-    windows = demo_gusts(args.hold, lead) if args.gust > 0 else ()
+    # with --gust 0 too (a train of 0 N gusts: the gust phase is aligned as ever); a hold
+    # of the lead or less is refused above unless --gust 0
+    windows = demo_gusts(args.hold, lead) if args.hold > lead else gust_windows()
     sim_args = ["--vehicle", args.vehicle, "--truth", truth, "--truth-rate", "100",
                 "--seed", str(args.seed), "--stream-rate", "0"]
     sim_args += ["--lockstep"] if args.lockstep else []
@@ -296,7 +298,7 @@ def _run(args, out) -> int:
         rows.append((f"  {name}", "m", summary.words(v, "xyz")))
     rows += summary.state_rows("estimate - truth RMS", sc.est_rms)
     gust_text = None
-    if sc.gust:
+    if sc.gust and args.gust > 0:
         gd = sc.gust
         cut = (f" (cut to end with the --hold of {args.hold:g} s: the landing flies without it)"
                if gd["duration_s"] < GUST_DURATION_S else "")
@@ -345,7 +347,7 @@ def _doc(args, rc, companion, info, wall, code, simlog, sc, gust_text, plot) -> 
         doc["phase_tracking_rms_m"] = {n: summary.xyz(v) for n, v in sc.phase_track.items()}
         doc["estimate_rms"] = summary.per_state(sc.est_rms)
         g = {"force_n": args.gust, "direction": "down"}
-        if sc.gust:
+        if gust_text is None:
             gd = sc.gust
             g.update({"met": True, "start_s": gd["start_s"], "duration_s": gd["duration_s"],
                       "z_err_before_rms_m": gd["z_err_before_m"], "z_err_peak_m": gd["z_err_peak_m"],
