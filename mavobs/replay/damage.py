@@ -56,6 +56,8 @@ class Damage:
     unknown_ids: Counter = field(default_factory=Counter)  # decoded ids absent from the dialect
     decode_errors: int = 0                          # pymavlink raised instead of BAD_DATA
     truncated_bytes: int = 0                        # an incomplete last record
+    zero_padding_bytes: int = 0                     # trailing zeros from a record boundary
+    skipped_bytes: int = 0                          # skipped looking for a plausible stamp
     garbage_stamps: int = 0
     backwards: int = 0
     max_back_s: float = 0.0
@@ -116,6 +118,7 @@ class Damage:
             "crc_fail_total": self.crc_fail_total, "bad_kinds": dict(self.bad_kinds),
             "unknown_ids": {str(k): v for k, v in sorted(self.unknown_ids.items())},
             "decode_errors": self.decode_errors, "truncated_bytes": self.truncated_bytes,
+            "zero_padding_bytes": self.zero_padding_bytes, "skipped_bytes": self.skipped_bytes,
             "garbage_stamps": self.garbage_stamps, "backwards": self.backwards,
             "max_back_s": self.max_back_s, "stamp_gaps": self.stamp_gaps,
             "max_stamp_gap_s": self.max_stamp_gap_s, "span_s": self.span_s,
@@ -125,26 +128,43 @@ class Damage:
     def lines(self) -> list[str]:
         """Human-readable report, one fact a line."""
         out = [f"records: {self.records} ({self.decoded} decoded, {self.bad} corrupt); "
-               f"{100 * self.usable_fraction:.1f} % of {self.file_bytes} bytes decoded"]
+               f"{100 * self.usable_fraction:.1f} % of {_n(self.file_bytes, 'byte')} decoded"]
         if self.crc_fail:
             per = ", ".join(f"{k}:{v}" for k, v in sorted(self.crc_fail.items()))
+            # '1 message ids' kept for now: tests/replay/test_replay_cli.py (not ours) checks
+            # this line word for word
             out.append(f"CRC failures: {self.crc_fail_total} over {len(self.crc_fail)} message ids "
                        f"(id:count {per})")
         for kind, n in sorted(self.bad_kinds.items()):
             out.append(f"corrupt records '{kind}': {n}")
         if self.unknown_ids:
+            per = ", ".join(f"{k}:{v}" for k, v in sorted(self.unknown_ids.items())[:10])
+            more = ", ..." if len(self.unknown_ids) > 10 else ""
             out.append(f"unknown message ids (not in the dialect, likely corrupt): "
-                       f"{sum(self.unknown_ids.values())} over {len(self.unknown_ids)} ids")
+                       f"{_n(sum(self.unknown_ids.values()), 'packet')} over "
+                       f"{_n(len(self.unknown_ids), 'id')} (id:count {per}{more})")
         if self.decode_errors:
             out.append(f"decode errors raised by pymavlink: {self.decode_errors}")
+        if self.skipped_bytes:
+            out.append(f"skipped looking for a plausible tlog timestamp (junk between records): "
+                       f"{_n(self.skipped_bytes, 'byte')}")
         if self.truncated_bytes:
-            out.append(f"truncated last record: {self.truncated_bytes} bytes")
+            out.append(f"truncated last record: {_n(self.truncated_bytes, 'byte')}")
+        if self.zero_padding_bytes:
+            out.append(f"zero padding at the end (not a record): "
+                       f"{_n(self.zero_padding_bytes, 'byte')}")
         if self.garbage_stamps:
             out.append(f"garbage tlog timestamps: {self.garbage_stamps} (naive duration "
                        f"{self.naive_span_s:.3g} s, real {self.span_s:.1f} s)")
         if self.backwards:
-            out.append(f"tlog time going backwards: {self.backwards} times (max {self.max_back_s:.3g} s)")
+            out.append(f"tlog time going backwards: {_n(self.backwards, 'time')} "
+                       f"(max {self.max_back_s:.3g} s)")
         if self.stamp_gaps:
             out.append(f"tlog time gaps > {self.gap_s:g} s: {self.stamp_gaps} "
                        f"(longest {self.max_stamp_gap_s:.1f} s)")
         return out
+
+
+def _n(count: int, noun: str) -> str:
+    """'1 byte', '2 bytes'."""
+    return f"{count} {noun}{'' if count == 1 else 's'}"

@@ -10,7 +10,15 @@ parses MAVLink 1 frames as well), set on the reader explicitly rather than throu
 ``mavutil``'s process-wide ``MAVLINK20`` environment switch, so reading a log never changes the
 dialect of other links in the process.
 
-A file that decodes to no MAVLink at all is one clear :class:`NotATlogError`.
+pymavlink skips bytes after a corrupt record until it finds an 8-byte stamp within 3 days of
+the last decoded record's (its reference). The read starts with a reference found first: the
+stamp of the first three CRC-checked records that agree (:func:`_find_reference`), so leading
+junk (a chance packet there has a garbage stamp) is skipped as pymavlink skips junk between
+records, instead of becoming the reference and hiding the log; the skipped bytes are counted.
+Trailing zero bytes are counted as padding, not as a truncated record.
+
+A file that decodes to no MAVLink at all (no packet whose CRC was checked: an unknown message
+id is decoded without one) is one clear :class:`NotATlogError`.
 """
 
 from __future__ import annotations
@@ -32,6 +40,12 @@ MIN_DECODED = 20
 #: pymavlink's scan_timestamp window (3 days) and the run that moves the reference stamp
 SCAN_WINDOW_S = 3 * 24 * 60 * 60
 REFERENCE_RUN = 3
+#: look this far into the file for the first REFERENCE_RUN records that agree (the reference
+#: stamp of the read); leading junk longer than this is read at face value
+RESYNC_BYTES = 1024 * 1024
+#: a trailing run of zero bytes this long or longer, from a record boundary, is padding
+#: (a preallocated or zero-filled file), not a truncated record
+MIN_PADDING = 16
 
 
 class ReplayError(UserError):
@@ -46,6 +60,8 @@ def _sniff(path: str) -> str:
     """A hint about what a non-tlog file is, from its first bytes ('' if nothing obvious)."""
     with open(path, "rb") as f:
         head = f.read(512)
+    if not head.strip(b"\0"):
+        return " (it is all zero bytes)"
     if head.startswith(b"ULog"):
         return " (it looks like a PX4 ULog: convert it, or replay the tlog the ground station wrote)"
     if head[:2] == b"\xa3\x95":
@@ -57,6 +73,20 @@ def _sniff(path: str) -> str:
         return " (it is text)"
     except UnicodeDecodeError:
         return ""
+
+
+def _crc_checked(msg) -> bool:
+    """A decoded message whose CRC pymavlink checked: not BAD_DATA, not an unknown id (those
+    are returned without a CRC check, as MAVLink_unknown with type 'UNKNOWN_<id>')."""
+    return msg._type != "BAD_DATA" and not msg._type.startswith("UNKNOWN_")
+
+
+def unknown_id(msg) -> int:
+    """The message id of an unknown message (its get_msgId() is -2 for every id)."""
+    try:
+        return int(msg._type[len("UNKNOWN_"):])
+    except ValueError:
+        return msg.get_msgId()
 
 
 class _TlogFile(mavutil.mavlogfile):
@@ -71,12 +101,34 @@ class _TlogFile(mavutil.mavlogfile):
         self.WIRE_PROTOCOL_VERSION = "2.0"
         self._run = 0          # decoded records in a row agreeing on a new reference stamp
         self._cand = 0.0
+        self.skipped = 0       # bytes pymavlink's scan_timestamp skipped (not in any record)
+        self.pad_from = self.filesize   # where trailing zero padding starts (see read_tlog)
+        self.padding_skipped = 0
+        self._start = 0        # file offset of the current record's stamp, after any scan
+
+    def start_at(self, reference: float, scan_first: bool) -> None:
+        """Start reading with ``reference`` as the scan's reference stamp (found by
+        :func:`_find_reference`). ``scan_first``: the file does not start with a trusted
+        record, so the first stamp is scanned like one after a BAD_DATA record."""
+        self._last_timestamp = reference
+        self._last_message = mavlink2.MAVLink_bad_data(bytearray(), "start of file") \
+            if scan_first else mavlink2.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 0)
+
+    def pre_message(self):
+        """mavlogfile.pre_message, counting the bytes its stamp scan skips (it sets
+        ``percent`` from the offset before the scan)."""
+        super().pre_message()
+        pos = int(round(self.percent * self.filesize / 100.0)) if self.filesize else 0
+        self._start = start = max(self.f.tell() - 8, pos)
+        if start > pos:                          # [pos, start) skipped: junk, or padding
+            pad = max(0, start - max(pos, self.pad_from))
+            self.padding_skipped += pad
+            self.skipped += start - pos - pad
 
     @property
     def record_start(self) -> int:
-        """File offset where the current record began: mavlogfile.pre_message keeps it as
-        ``percent = 100 * offset / filesize`` (exact back to the byte for any real file)."""
-        return int(round(self.percent * self.filesize / 100.0))
+        """File offset where the current record's stamp began (after any scan)."""
+        return self._start
 
     def post_message(self, msg):
         """What replay needs of ``mavlogfile.post_message``: the tlog stamp on the message and
@@ -88,14 +140,15 @@ class _TlogFile(mavutil.mavlogfile):
         new one that REFERENCE_RUN decoded records in a row agree on): a single packet whose
         stamp bytes were damaged (they carry no CRC) would otherwise become the reference, and
         after the next corrupt record pymavlink's scan would skip the rest of the file looking
-        for a stamp near that garbage."""
+        for a stamp near that garbage. Only CRC-checked records move it: an unknown message id
+        is decoded without a CRC check, so random bytes make one every few hundred bytes."""
         t = self._timestamp
         msg._posted = True
         msg._timestamp = t
         msg._link = self._link
         self.timestamp = t
         self._last_message = msg
-        if msg._type != "BAD_DATA":
+        if _crc_checked(msg):
             ref = self._last_timestamp
             if ref is None or abs(t - ref) <= SCAN_WINDOW_S:
                 self._last_timestamp = t
@@ -108,6 +161,69 @@ class _TlogFile(mavutil.mavlogfile):
                     self._run = 0
             else:
                 self._run, self._cand = 1, t
+
+
+def _find_reference(path: str) -> tuple[float | None, bool]:
+    """The reference stamp to start a read with: that of the first of REFERENCE_RUN
+    CRC-checked records in a row (BAD_DATA between them allowed: a chance CRC match is 1 in
+    65536) whose stamps increase by at most SCAN_WINDOW_S, within RESYNC_BYTES. Also whether
+    the file's first record is untrusted (BAD_DATA or an unknown id: leading junk), so that
+    the read scans its first stamp too.
+
+    Without it the first decoded record was the reference even when it was a chance packet
+    in leading junk (an unknown id, no CRC check) with a garbage stamp, and pymavlink's scan
+    then skipped the whole log looking for a stamp near that garbage. (None, False) when no
+    such run is found: the read then goes as pymavlink's would."""
+    try:
+        tlog = _TlogFile(path)
+    except OSError:
+        return None, False
+    run: list[float] = []
+    first_untrusted = None
+    last_err_pos = -1
+    try:
+        while tlog.f.tell() <= RESYNC_BYTES:
+            try:
+                msg = tlog.recv_msg()
+            except Exception:
+                pos = tlog.f.tell()
+                if pos == last_err_pos or pos >= tlog.filesize:
+                    break
+                last_err_pos = pos
+                continue
+            if msg is None:
+                break
+            tlog._last_timestamp = None          # no scan here: every record at face value
+            trusted = _crc_checked(msg)
+            if first_untrusted is None:
+                first_untrusted = not trusted
+            if msg._type == "BAD_DATA":
+                continue
+            t = msg._timestamp
+            if not trusted or (run and not 0.0 <= t - run[-1] <= SCAN_WINDOW_S):
+                run = []
+            if trusted:
+                run.append(t)
+                if len(run) >= REFERENCE_RUN:
+                    return run[0], bool(first_untrusted)
+    finally:
+        tlog.close()
+    return None, False
+
+
+def _zero_tail(path: str, size: int) -> int:
+    """File offset where the file's trailing run of zero bytes starts (``size`` if none)."""
+    pos = size
+    with open(path, "rb") as f:
+        while pos > 0:
+            n = min(65536, pos)
+            f.seek(pos - n)
+            chunk = f.read(n)
+            stripped = chunk.rstrip(b"\0")
+            pos -= n - len(stripped)
+            if stripped:
+                break
+    return pos
 
 
 def check_path(path: str) -> None:
@@ -142,13 +258,20 @@ def read_tlog(path: str, damage: Damage | None = None,
     dmg.file_bytes = os.path.getsize(path)
     try:
         tlog = _TlogFile(path)
+        ref, scan_first = _find_reference(path)
+        zeros = _zero_tail(path, dmg.file_bytes)
     except OSError as exc:
         raise ReplayError(f"{path}: cannot open ({exc.strerror or exc})") from None
+    if ref is not None:
+        tlog.start_at(ref, scan_first)
+    if dmg.file_bytes - zeros >= MIN_PADDING:
+        tlog.pad_from = zeros
     stamps = dmg._stamps
     append = stamps.append
     recv = tlog.recv_msg
-    n = decoded = decoded_bytes = 0
+    n = decoded = decoded_bytes = checked = checked_bytes = 0
     last_err_pos = -1
+    pad_start = dmg.file_bytes
     try:
         while True:
             try:
@@ -161,27 +284,40 @@ def read_tlog(path: str, damage: Damage | None = None,
                 last_err_pos = pos
                 continue
             if msg is None:
-                rest = dmg.file_bytes - tlog.record_start
-                dmg.truncated_bytes = rest if rest > 0 else 0
+                start = tlog.record_start
+                if start >= tlog.pad_from:          # zero padding, not a truncated record
+                    dmg.zero_padding_bytes = dmg.file_bytes - min(start, pad_start)
+                else:
+                    rest = dmg.file_bytes - start
+                    dmg.truncated_bytes = rest if rest > 0 else 0
                 break
             n += 1
             if progress is not None and n % progress_every == 0:
                 progress(tlog.f.tell())
             mtype = msg._type
             if mtype == "BAD_DATA":
-                dmg.add_bad(msg)
-                if decoded == 0 and tlog.f.tell() > PROBE_BYTES:
-                    raise NotATlogError(f"{path}: not a tlog: no MAVLink packet in the first "
-                                        f"{PROBE_BYTES // 1024} KiB{_sniff(path)}")
+                if tlog.record_start >= tlog.pad_from:   # a record of the zero padding
+                    pad_start = min(pad_start, tlog.record_start)
+                else:
+                    dmg.add_bad(msg)
+                if checked == 0 and tlog.f.tell() > PROBE_BYTES:
+                    raise NotATlogError(f"{path}: not a tlog: no MAVLink packet with a valid "
+                                        f"CRC in the first {PROBE_BYTES} bytes: {PROBE_BYTES} "
+                                        f"bytes of garbage{_sniff(path)}")
                 continue
             decoded += 1
-            decoded_bytes += len(msg._msgbuf) + 8
+            size = len(msg._msgbuf) + 8
+            decoded_bytes += size
             append(msg._timestamp)
             if mtype.startswith("UNKNOWN_"):
-                dmg.unknown_ids[msg.get_msgId()] += 1
+                dmg.unknown_ids[unknown_id(msg)] += 1
+            else:
+                checked += 1
+                checked_bytes += size
             yield msg
     finally:
         tlog.close()
+        dmg.skipped_bytes += tlog.skipped
         dmg.decoded += decoded
         dmg.records += decoded
         dmg.decoded_bytes += decoded_bytes
@@ -190,14 +326,15 @@ def read_tlog(path: str, damage: Damage | None = None,
     # a handful of packets found by chance in random bytes (a CRC matches 1 in 65536) is not a
     # log: fewer than MIN_DECODED packets that are under 1 % of the records OR of the file's
     # bytes (a 2 MB PNG decoded 1 "packet" in 70 records, 237 bytes: it was "no vehicle sends
-    # ATTITUDE")
-    few = dmg.decoded < MIN_DECODED
-    if few and (dmg.decoded < 0.01 * max(dmg.records, 1)
-                or dmg.decoded_bytes < 0.01 * max(dmg.file_bytes, 1)):
-        what = ("no MAVLink packet found" if dmg.decoded == 0 else
-                f"{dmg.decoded} MAVLink packet{'s' if dmg.decoded != 1 else ''} "
-                f"({dmg.decoded_bytes} bytes, by chance)")
-        garbage = max(dmg.file_bytes - dmg.decoded_bytes, 0)
+    # ATTITUDE"). Only packets whose CRC was checked count: unknown ids are decoded without
+    # one (random bytes give one every 3 KB)
+    few = checked < MIN_DECODED
+    if few and (checked < 0.01 * max(dmg.records, 1)
+                or checked_bytes < 0.01 * max(dmg.file_bytes, 1)):
+        what = ("no MAVLink packet with a valid CRC found" if checked == 0 else
+                f"{checked} MAVLink packet{'s' if checked != 1 else ''} "
+                f"({checked_bytes} bytes, by chance)")
+        garbage = max(dmg.file_bytes - checked_bytes, 0)
         raise NotATlogError(f"{path}: not a tlog: {what} in {dmg.file_bytes} bytes, {garbage} "
                             f"bytes of garbage{_sniff(path)}")
     dmg.finish_stamps()
