@@ -146,8 +146,8 @@ class Damage:
         if self.decode_errors:
             out.append(f"decode errors raised by pymavlink: {self.decode_errors}")
         if self.skipped_bytes:
-            out.append(f"skipped looking for a plausible tlog timestamp (junk between records): "
-                       f"{_n(self.skipped_bytes, 'byte')}")
+            out.append(f"skipped looking for a plausible tlog timestamp (junk before or "
+                       f"between records): {_n(self.skipped_bytes, 'byte')}")
         if self.truncated_bytes:
             out.append(f"truncated last record: {_n(self.truncated_bytes, 'byte')}")
         if self.zero_padding_bytes:
