@@ -284,6 +284,7 @@ def test_flight_options_without_arm_get_a_note(capsys):
                "--heartbeat-timeout", "0.3"])
     cap = capsys.readouterr()
     assert rc == 3                                   # no autopilot there
-    assert "note: --mission, --controller fly nothing without --arm" in cap.out, cap.out
+    assert ("note: monitor mode (no --arm): the observer only watches, nothing is flown, so "
+            "--mission and --controller have no effect") in cap.out, cap.out
     rc = main(["run", "--connect", _port_url(), "--heartbeat-timeout", "0.3"])
     assert "note:" not in capsys.readouterr().out    # the defaults: no note
