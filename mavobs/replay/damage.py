@@ -128,36 +128,34 @@ class Damage:
     def lines(self) -> list[str]:
         """Human-readable report, one fact a line."""
         out = [f"records: {self.records} ({self.decoded} decoded, {self.bad} corrupt); "
-               f"{100 * self.usable_fraction:.1f} % of {_n(self.file_bytes, 'byte')} decoded"]
+               f"{100 * self.usable_fraction:.1f} % of {counted(self.file_bytes, 'byte')} decoded"]
         if self.crc_fail:
             per = ", ".join(f"{k}:{v}" for k, v in sorted(self.crc_fail.items()))
-            # '1 message ids' kept for now: tests/replay/test_replay_cli.py (not ours) checks
-            # this line word for word
-            out.append(f"CRC failures: {self.crc_fail_total} over {len(self.crc_fail)} message ids "
-                       f"(id:count {per})")
+            out.append(f"CRC failures: {self.crc_fail_total} over "
+                       f"{counted(len(self.crc_fail), 'message id')} (id:count {per})")
         for kind, n in sorted(self.bad_kinds.items()):
             out.append(f"corrupt records '{kind}': {n}")
         if self.unknown_ids:
             per = ", ".join(f"{k}:{v}" for k, v in sorted(self.unknown_ids.items())[:10])
             more = ", ..." if len(self.unknown_ids) > 10 else ""
             out.append(f"unknown message ids (not in the dialect, likely corrupt): "
-                       f"{_n(sum(self.unknown_ids.values()), 'packet')} over "
-                       f"{_n(len(self.unknown_ids), 'id')} (id:count {per}{more})")
+                       f"{counted(sum(self.unknown_ids.values()), 'packet')} over "
+                       f"{counted(len(self.unknown_ids), 'id')} (id:count {per}{more})")
         if self.decode_errors:
             out.append(f"decode errors raised by pymavlink: {self.decode_errors}")
         if self.skipped_bytes:
             out.append(f"skipped looking for a plausible tlog timestamp (junk before or "
-                       f"between records): {_n(self.skipped_bytes, 'byte')}")
+                       f"between records): {counted(self.skipped_bytes, 'byte')}")
         if self.truncated_bytes:
-            out.append(f"truncated last record: {_n(self.truncated_bytes, 'byte')}")
+            out.append(f"truncated last record: {counted(self.truncated_bytes, 'byte')}")
         if self.zero_padding_bytes:
             out.append(f"zero padding at the end (not a record): "
-                       f"{_n(self.zero_padding_bytes, 'byte')}")
+                       f"{counted(self.zero_padding_bytes, 'byte')}")
         if self.garbage_stamps:
             out.append(f"garbage tlog timestamps: {self.garbage_stamps} (naive duration "
                        f"{self.naive_span_s:.3g} s, real {self.span_s:.1f} s)")
         if self.backwards:
-            out.append(f"tlog time going backwards: {_n(self.backwards, 'time')} "
+            out.append(f"tlog time going backwards: {counted(self.backwards, 'time')} "
                        f"(max {self.max_back_s:.3g} s)")
         if self.stamp_gaps:
             out.append(f"tlog time gaps > {self.gap_s:g} s: {self.stamp_gaps} "
@@ -165,6 +163,6 @@ class Damage:
         return out
 
 
-def _n(count: int, noun: str) -> str:
+def counted(count: int, noun: str) -> str:
     """'1 byte', '2 bytes'."""
     return f"{count} {noun}{'' if count == 1 else 's'}"

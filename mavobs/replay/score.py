@@ -23,6 +23,7 @@ import numpy as np
 
 from mavobs import metrics
 from mavobs.model import state as S
+from mavobs.replay.damage import counted
 from mavobs.replay.run import Replay
 
 CHANNELS = (S.VX, S.VY, S.VZ, S.DPHI, S.DTHETA, S.DPSI)
@@ -110,7 +111,7 @@ def table_lines(scores: list[Score], verdict: dict[str, str]) -> list[str]:
     if any(not np.isfinite(v) for s in scores for v in (*s.rms, *s.mse, *s.fpm, *s.spm)):
         out.append("-: no reference for that channel on the scored samples (not scored)")
     if scores:
-        out.append(f"scored on {scores[0].n} samples common to every observer")
+        out.append(f"scored on {counted(scores[0].n, 'sample')} common to every observer")
     if verdict:
         out.append("BQR (paper 4: smaller MSE and SPM): " +
                    ", ".join(f"{k} {v}" for k, v in verdict.items()))

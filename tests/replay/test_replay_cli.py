@@ -34,7 +34,7 @@ def test_2015_fixture_replays_with_sensible_estimates(real_2015, tmp_path, capsy
                    "--plot", str(png)])
     text = capsys.readouterr().out
     assert rc == 0
-    assert "CRC failures: 1314 over 1 message ids (id:count 142:1314)" in text
+    assert "CRC failures: 1314 over 1 message id (id:count 142:1314)" in text
     assert "reboot" in text and "truncated last record: 19 bytes" in text
     assert "vz is positive up" in text                # ArduCopter 3.2's sign, corrected
     assert "input-free" in text and "BQR" in text

@@ -163,7 +163,7 @@ def test_damage_lines_say_one_as_one():
     d.unknown_ids[300] = 1
     text = "\n".join(d.lines())
     assert "of 1 byte decoded" in text
-    assert "CRC failures: 1 over 1 message ids (id:count 142:1)" in text   # to be fixed too
+    assert "CRC failures: 1 over 1 message id (id:count 142:1)" in text
     assert "1 packet over 1 id (id:count 300:1)" in text
     assert "going backwards: 1 time (" in text
     assert "truncated last record: 1 byte" in text

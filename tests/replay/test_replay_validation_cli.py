@@ -32,7 +32,7 @@ def test_a_window_with_fewer_than_two_samples_is_a_user_mistake(capsys, window):
 
 def test_a_window_of_two_samples_still_replays(capsys):
     assert cli.main(["replay", str(SIM20), "--observer", "hgo", "--from", "0", "--to", "0.06"]) == 0
-    assert "scored on 1 samples" in capsys.readouterr().out
+    assert "scored on 1 sample common" in capsys.readouterr().out
 
 
 def _png(path: Path) -> None:
