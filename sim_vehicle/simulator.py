@@ -10,6 +10,7 @@ Between two events the kernel runs the 1 kHz physics and 400 Hz inner loop witho
 from __future__ import annotations
 
 import math
+import os
 import select
 import struct
 import sys
@@ -80,6 +81,11 @@ class SimConfig:
     input_dists: list = field(default_factory=list)
     stream_hz: float = 4.0
     quiet: bool = False
+    #: order of a frame's messages (sim_vehicle.telemetry.ORDERS): ArduCopter 4.x's ATTITUDE
+    #: first, or sim_vehicle's old position-first; SIM_VEHICLE_MSG_ORDER in the environment
+    msg_order: str = field(default_factory=lambda: os.environ.get("SIM_VEHICLE_MSG_ORDER", "position-first"))
+    #: stamp jitter within a frame, ms (telemetry.Telemetry); SIM_VEHICLE_CYCLE_JITTER_MS
+    cycle_jitter_ms: float = field(default_factory=lambda: float(os.environ.get("SIM_VEHICLE_CYCLE_JITTER_MS", "0") or 0))
 
 
 class Simulator:
@@ -99,7 +105,8 @@ class Simulator:
                            yaw_rad=frames.euler_ned_to_model(0.0, 0.0, math.radians(cfg.heading_deg))[2])
         self.sensors = Sensors(self.params, seed=cfg.seed)
         self.ap = AP.Autopilot(self.plant, self.params, log=self._status)
-        self.telem = Telemetry(self, default_hz=cfg.stream_hz)
+        self.telem = Telemetry(self, default_hz=cfg.stream_hz, order=cfg.msg_order,
+                               cycle_jitter_ms=cfg.cycle_jitter_ms, seed=cfg.seed)
         self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
         self.clock = (Lockstep(cfg.lockstep_timeout_s, lossy=self.faults_out) if cfg.lockstep
                       else RealTime(cfg.speedup))
@@ -207,10 +214,17 @@ class Simulator:
         return m
 
     def send_frame(self, names, t_us: int) -> None:
+        """Send a frame's messages in the order given (telemetry.due: ArduCopter 4.x's or the
+        position-first one), the whole frame at once: under lock-step the wait for an answer
+        starts after its last message, so a companion that pairs an ATTITUDE with the
+        positions after it has them all (docs/lockstep.md rule 3)."""
         sent = []
-        for n in names:
+        offs = self.telem.stamp_offsets_ms(len(names)) if self.telem.cycle_jitter_ms else None
+        for k, n in enumerate(names):
             try:
                 msg = self.telem.build(n, t_us)
+                if offs is not None and offs[k] and hasattr(msg, "time_boot_ms"):
+                    msg.time_boot_ms = t_us // 1000 + offs[k]   # stamped when sent (ArduPilot's millis())
             except (ValueError, OverflowError, struct.error) as exc:
                 # defence in depth: a value no field can hold must not stop the vehicle
                 self._drop("telemetry_error", f"{n} not sent: {exc}", n)
@@ -218,7 +232,8 @@ class Simulator:
             self.send(msg)
             sent.append(msg)
         if self.clock.lockstep and "ATTITUDE" in names:
-            self._frames[t_us // 1000] = sent
+            frame_ms = t_us // 1000
+            self._frames[frame_ms] = sent
             if len(self._frames) > KEEP_FRAMES:
                 del self._frames[next(iter(self._frames))]
         while self.pending_texts:

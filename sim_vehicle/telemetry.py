@@ -11,12 +11,24 @@ station asks); ``default_hz = 0`` behaves like a real ArduCopter: HEARTBEAT only
 Intervals are integer microseconds of simulated time; message schedules are aligned to
 multiples of their interval from boot, so messages of commensurate rates share frames.
 
+Order within a frame (``order``): ``ardupilot4`` as ArduCopter 4.x sends a cycle:
+GCS_MAVLINK::update_send sends a bucket's messages lowest ap_message first
+(bucket_message_ids_to_send.first_set(), GCS.h's enum: MSG_ATTITUDE 3 ... MSG_LOCATION 5
+(GLOBAL_POSITION_INT) ... MSG_SERVO_OUTPUT_RAW 12 ... MSG_LOCAL_POSITION 56 ...
+MSG_ATTITUDE_TARGET 92), so ATTITUDE comes *before* the positions of its time_boot_ms (the
+real 4.7 SITL fixture: all 1108 cycles); ``position-first`` (the Simulator's default for now,
+see sim_vehicle/README.md): sim_vehicle's old order, ATTITUDE last of its frame. ``cycle_jitter_ms`` > 0: each message after the first of a frame is stamped
+up to that many ms later than the one before it (seeded, non-decreasing, at most that much
+after the first in all), as ArduPilot stamps each message with millis() when it sends it while
+the values are the cycle's; the values stay the frame's.
+
 All values leave in MAVLink's NED / FRD through :mod:`mavobs.mavlink.frames`.
 """
 
 from __future__ import annotations
 
 import math
+import random
 
 import numpy as np
 
@@ -68,6 +80,20 @@ MAX_INTERVAL_US = 60_000_000   # GCS_MAVLINK::set_message_interval caps at 60 s
 
 EARTH_R = 6378137.0
 
+#: ArduPilot's ap_message number of each message (libraries/GCS_MAVLink/GCS.h): the order of a
+#: 4.x cycle; GPS_RAW_INT is MSG_GPS_RAW. HEARTBEAT (MSG_HEARTBEAT 0) is no stream message:
+#: Copter's 1 Hz task pushes it (gcs_send_heartbeat) and a later update_send sends it, so here
+#: it leaves after the stream messages of its instant (a disarm is then told by the frame's
+#: EXTENDED_SYS_STATE before its HEARTBEAT)
+AP_MESSAGE = {
+    "HEARTBEAT": 1000, "ATTITUDE": 3, "ATTITUDE_QUATERNION": 4, "GLOBAL_POSITION_INT": 5,
+    "VFR_HUD": 6, "SYS_STATUS": 7, "SERVO_OUTPUT_RAW": 12, "RC_CHANNELS": 13, "RAW_IMU": 15,
+    "SCALED_IMU": 16, "SCALED_PRESSURE": 19, "GPS_RAW_INT": 22, "SYSTEM_TIME": 26,
+    "SIMSTATE": 33, "LOCAL_POSITION_NED": 56, "EXTENDED_SYS_STATE": 72, "ATTITUDE_TARGET": 92,
+    "HIGHRES_IMU": 96,
+}
+ORDERS = ("ardupilot4", "position-first")
+
 
 def _i16(v: float) -> int:
     """Round and saturate to int16 (NaN -> 0)."""
@@ -80,7 +106,15 @@ class Telemetry:
     """Message intervals and builders. ``veh`` is the :class:`sim_vehicle.simulator.Simulator`
     (plant, sensors, autopilot, params, home)."""
 
-    def __init__(self, veh, default_hz: float = 4.0):
+    def __init__(self, veh, default_hz: float = 4.0, order: str = "ardupilot4",
+                 cycle_jitter_ms: float = 0.0, seed: int = 0):
+        if order not in ORDERS:
+            raise ValueError(f"message order '{order}': choose {' or '.join(ORDERS)}")
+        if not (math.isfinite(cycle_jitter_ms) and 0 <= cycle_jitter_ms <= 50):
+            raise ValueError(f"cycle jitter must be 0..50 ms, got {cycle_jitter_ms}")
+        self.order = order
+        self.cycle_jitter_ms = int(cycle_jitter_ms)
+        self._jit = random.Random(f"cycle-jitter/{seed}")   # its own stream: noise unchanged
         self.veh = veh
         self.interval_us: dict[str, int] = {"HEARTBEAT": 1_000_000}
         self.default_hz = default_hz
@@ -157,10 +191,22 @@ class Telemetry:
                 if nx <= t_us:
                     nx = (t_us // iv + 1) * iv
                 self.next_us[n] = nx
-        if "ATTITUDE" in out and out[-1] != "ATTITUDE":
+        if self.order == "ardupilot4":
+            if len(out) > 1:
+                out.sort(key=AP_MESSAGE.__getitem__)   # ATTITUDE before the positions
+        elif "ATTITUDE" in out and out[-1] != "ATTITUDE":
             out.remove("ATTITUDE")
-            out.append("ATTITUDE")     # last: a frame's other messages precede its trigger
+            out.append("ATTITUDE")     # position-first: a frame's other messages precede its trigger
         return out
+
+    def stamp_offsets_ms(self, n: int) -> list[int]:
+        """ms added to the time_boot_ms of each of a frame's ``n`` messages (cycle_jitter_ms):
+        0 for the first, then non-decreasing, at most cycle_jitter_ms."""
+        j = self.cycle_jitter_ms
+        if j <= 0 or n <= 1:
+            return [0] * n
+        cuts = sorted(self._jit.randint(0, j) for _ in range(n - 1))
+        return [0, *cuts]
 
     # --- builders --------------------------------------------------------------------------
     def build(self, name: str, t_us: int):
