@@ -228,7 +228,6 @@ class MeasurementBuilder:
         self._att_iv = [0] * _IV_N
         self._pos_k = self._att_k = 0
         self._misses = 0
-        self._unheld_ms: int | None = None       # an ATTITUDE emitted without waiting
         self._emit_ms: int | None = None         # the last measurement's time (for dt_s)
         self._emit_seg = 0
         self.sysid = sysid
@@ -477,16 +476,8 @@ class MeasurementBuilder:
         self._src = src
         last = self._pos_ms
         if last is not None and t_ms - last > self.pair_ms:   # (not GPI then LPN of one cycle)
-            iv = t_ms - last
-            u = self._unheld_ms
-            if pend is None and u is not None and 0 <= t_ms - u <= self.pair_ms and \
-                    iv < self._min_iv(self._pos_iv):
-                # the position of an ATTITUDE just emitted without waiting for it, its stream
-                # faster than it had been (a rate request): at the ATTITUDE's rate now
-                iv = min(iv, self._min_iv(self._att_iv) or iv)
-            self._pos_iv[self._pos_k] = iv
+            self._pos_iv[self._pos_k] = t_ms - last
             self._pos_k = (self._pos_k + 1) % _IV_N
-        self._unheld_ms = None
         self._pos_ms = t_ms
         self._misses = 0
         if pend is not None:
@@ -526,21 +517,11 @@ class MeasurementBuilder:
         self._fresh = [False] * S.N_STATE
         return meas
 
-    @staticmethod
-    def _min_iv(ring: list[int]) -> int:
-        iv = 0
-        for v in ring:
-            if v and (iv == 0 or v < iv):
-                iv = v
-        return iv
-
-    def _position_due(self, t_ms: int, faster: bool = False) -> bool:
+    def _position_due(self, t_ms: int) -> bool:
         """Is the position stream due at this ATTITUDE (so hold it for that position)? Its
         next fix is expected one period (the shortest of its last intervals) after the last;
         it belongs to the ATTITUDE nearest that time, so to this one when less than half an
-        ATTITUDE period early (or late: a lost fix is waited for MAX_MISSES times). When the
-        ATTITUDE stream has just become faster (``faster``: a companion's rate request, which
-        asks for the positions at that rate too) the position is taken to be due."""
+        ATTITUDE period early (or late: a lost fix is waited for MAX_MISSES times)."""
         last = self._pos_ms
         if self.unpaired == "emit":
             # replay: holding costs no latency, so every ATTITUDE without its position yet
@@ -548,16 +529,17 @@ class MeasurementBuilder:
             return last is None or last < t_ms
         if last is None or last >= t_ms or self._misses >= MAX_MISSES:
             return False
-        if faster:
-            return True
-        iv = self._min_iv(self._pos_iv)
+        iv = 0
+        for v in self._pos_iv:
+            if v and (iv == 0 or v < iv):
+                iv = v
         if iv == 0:
             return False
-        # due when less than half an ATTITUDE period early, plus the stamps' own spread (up
-        # to pair_ms, at most another half period): an interval measured between two
-        # jittered stamps may be that much long
-        att = self._min_iv(self._att_iv)
-        return 2 * (t_ms - last) > 2 * iv - att - min(2 * self.pair_ms, att)
+        att = 0
+        for v in self._att_iv:
+            if v and (att == 0 or v < att):
+                att = v
+        return 2 * (t_ms - last) > 2 * iv - att
 
     def _on_attitude(self, m) -> Measurement | None:
         vals = (m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed)
@@ -570,7 +552,6 @@ class MeasurementBuilder:
             return None
         t_ms = int(m.time_boot_ms)
         gap = False
-        faster = False     # the ATTITUDE stream just got faster (a rate request)
         out = None
         if self._last_att_ms is not None:
             d = t_ms - self._last_att_ms
@@ -607,8 +588,6 @@ class MeasurementBuilder:
                     self.stats.gaps += 1
                     gap = True
                 else:
-                    m0 = self._min_iv(self._att_iv)
-                    faster = m0 > 0 and d + self.pair_ms < m0
                     self._att_iv[self._att_k] = d
                     self._att_k = (self._att_k + 1) % _IV_N
         self._last_att_ms = t_ms
@@ -626,12 +605,10 @@ class MeasurementBuilder:
         p = self._pos_ms
         if p is not None and -self.pair_ms <= p - t_ms <= self.pair_ms:
             self.stats.paired += 1              # its position came first (or with it)
-        elif self._position_due(t_ms, faster):
+        elif self._position_due(t_ms):
             self._pend = (t_ms, gap, self.segment)   # its position is still to come
             self.stats.held += 1
             return out
-        else:
-            self._unheld_ms = t_ms               # emitted without waiting (see _set_pos)
         meas = self._make(t_ms, gap, self.segment)
         if out is not None:
             self._ready = meas

@@ -158,22 +158,3 @@ def test_the_last_attitude_of_a_log_is_kept():
     ms = run(b, cycles("4.x", n=5)[:-1])    # the log ends before the last position
     assert [m.t_us // 1000 for m in ms] == [1000, 1010, 1020, 1030, 1040]
     assert ms[-1].pos_t_us == 1030_000
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_a_rate_request_from_4_to_100_hz_keeps_pairing(seed):
-    """Control start: the set-up's 4 Hz, then ATTITUDE and LOCAL_POSITION_NED at 100 Hz
-    (4.x order, stamps up to 3 ms apart): every measurement after the first 4 Hz ones is of
-    its instant, none dropped (the old builder: one cycle old, 250 ms during the set-up)."""
-    rng = np.random.default_rng(seed)
-    ts = [1000 + 250 * k for k in range(8)]
-    t_switch = ts[-1] + int(rng.integers(1, 25)) * 10
-    ts += [t_switch + 10 * k for k in range(30)]
-    msgs = []
-    for t in ts:
-        msgs += [att(t), lpn(t, stamp_ms=t + int(rng.integers(0, 4)))]
-    b = MeasurementBuilder(sysid=1)
-    ms = run(b, msgs)
-    assert [m.t_us // 1000 for m in ms] == ts
-    for m in ms[3:]:
-        assert m.values[S.X] == pytest.approx(x_of(m.t_us // 1000), abs=1e-6), m.t_us
