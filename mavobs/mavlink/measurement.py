@@ -28,22 +28,6 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
 - GLOBAL_POSITION_INT.vz is positive down by the spec; a log whose altitude rises while vz
   is positive (ArduCopter 3.2/3.3 sent it positive up) is detected by a vote over clear climbs
   and sinks and the sign is flipped from then on (``global_vz_flipped``).
-- Pairing by time: ArduCopter 4.x sends ATTITUDE *before* GLOBAL_POSITION_INT and
-  LOCAL_POSITION_NED of the same ``time_boot_ms`` (GCS_MAVLINK::update_send sends a bucket's
-  messages in ap_message order: MSG_ATTITUDE 3, MSG_LOCATION 5, MSG_LOCAL_POSITION 56), older
-  ones and sim_vehicle's ``position-first`` order after them. An ATTITUDE whose position of the
-  same instant (within ``pair_ms``) has already arrived is a measurement at once; one whose
-  position is still to come (the position stream, learnt from its last intervals, is due at
-  this frame) is held until that position arrives and then paired with it; otherwise (a
-  position stream slower than ATTITUDE) it takes the latest position, ``fresh`` False as
-  before. A held ATTITUDE whose position never comes (lost) is resolved when the next ATTITUDE
-  or a later position arrives: ``unpaired='drop'`` (the live companion's default: answering it
-  late would make a lock-stepped autopilot wait on a frame we are not due at) drops it like a
-  lost frame, ``unpaired='emit'`` (replay, where holding costs no latency: every ATTITUDE
-  without its position yet is held) emits it with the older position; :meth:`take`
-  returns a second measurement a message completed, :meth:`flush` the one held at the end of
-  a log. After ``MAX_MISSES`` such misses in a row nothing is held until a position comes.
-  ``pos_t_us`` on the measurement is the time of the position it carries.
 - ``unwrap_yaw=True`` (optional) keeps psi continuous within a segment instead of wrapped
   to [-pi, pi), for observers that must not see a 2 pi step.
 - ``values`` (12,) holds the autopilot's own estimate of every state in model order (its
@@ -85,7 +69,6 @@ class Measurement:
     gap      bool       a forward time gap over the threshold preceded this sample
     dt_s     float|None seconds since the previous measurement of the same segment (None first)
     position_source str "local", "global" or "none"
-    pos_t_us int|None   time_boot_ms * 1000 of the position in ``values`` (= t_us when paired)
     """
 
     t_us: int
@@ -96,7 +79,6 @@ class Measurement:
     gap: bool
     dt_s: float | None
     position_source: str
-    pos_t_us: int | None = None
 
 
 @dataclass
@@ -116,10 +98,6 @@ class TelemetryStats:
     source_switches: int = 0
     global_vz_flipped: bool = False
     aligned_fallbacks: int = 0
-    paired: int = 0           # measurements whose position has their time_boot_ms (pair_ms)
-    held: int = 0             # ATTITUDEs held for the position of their instant
-    unpaired: int = 0         # held ones whose position never came (lost)
-    unpaired_dropped: int = 0   # ... and dropped (unpaired='drop')
 
     def as_dict(self) -> dict:
         return {
@@ -129,8 +107,6 @@ class TelemetryStats:
             "nonfinite": self.nonfinite, "max_gap_s": self.max_gap_s,
             "datum_jumps": self.datum_jumps, "source_switches": self.source_switches,
             "global_vz_flipped": self.global_vz_flipped, "aligned_fallbacks": self.aligned_fallbacks,
-            "paired": self.paired, "held": self.held, "unpaired": self.unpaired,
-            "unpaired_dropped": self.unpaired_dropped,
         }
 
 
@@ -168,17 +144,6 @@ DENSER_RATIO = 1.5
 ALIGN_MAX_MS = 500
 
 
-#: a position within this many ms of an ATTITUDE's time_boot_ms is of the same instant
-#: (ArduPilot stamps each message with millis() when it is sent: a cycle's messages may differ
-#: by a ms or two)
-PAIR_MS = 5
-#: held ATTITUDEs in a row whose position never came: then nothing is held until one comes
-MAX_MISSES = 2
-#: intervals remembered (the position stream's and ATTITUDE's; their minimum is the period, so
-#: a lost message does not double it)
-_IV_N = 8
-
-
 #: True for every state entry (sliced with S.POS etc. to set the builder's have/fresh lists)
 _TRUE = (True,) * S.N_STATE
 
@@ -201,8 +166,6 @@ class MeasurementBuilder:
                      out-of-order packets (unless RESET_AFTER_BACK come in a row)
     local_stale_s    in 'auto', prefer GLOBAL_POSITION_INT when LOCAL_POSITION_NED is older than this
     unwrap_yaw       keep psi continuous within a segment (default False: wrapped to [-pi, pi))
-    pair_ms          a position this close to an ATTITUDE's time_boot_ms is of its instant
-    unpaired         'drop' (live) | 'emit' (replay): a held ATTITUDE whose position was lost
     """
 
     TRIGGER = "ATTITUDE"
@@ -212,24 +175,9 @@ class MeasurementBuilder:
 
     def __init__(self, sysid: int | None = None, compid: int | None = None,
                  position_source: str = "auto", gap_s: float = 1.0, reset_back_s: float = 5.0,
-                 local_stale_s: float = 1.0, unwrap_yaw: bool = False, pair_ms: int = PAIR_MS,
-                 unpaired: str = "drop"):
+                 local_stale_s: float = 1.0, unwrap_yaw: bool = False):
         if position_source not in ("auto", "local", "global"):
             raise ValueError(f"position_source '{position_source}': choose auto, local or global")
-        if unpaired not in ("drop", "emit"):
-            raise ValueError(f"unpaired '{unpaired}': choose drop or emit")
-        self.pair_ms = int(pair_ms)
-        self.unpaired = unpaired
-        # pairing by time (module docstring): the held ATTITUDE (t_ms, gap, segment) or None
-        self._pend: tuple[int, bool, int] | None = None
-        self._ready: Measurement | None = None   # a second measurement one message completed
-        self._pos_ms: int | None = None          # time_boot_ms of the position in _values
-        self._pos_iv = [0] * _IV_N               # its last intervals (0: none yet)
-        self._att_iv = [0] * _IV_N
-        self._pos_k = self._att_k = 0
-        self._misses = 0
-        self._emit_ms: int | None = None         # the last measurement's time (for dt_s)
-        self._emit_seg = 0
         self.sysid = sysid
         self.compid = compid
         self.position_source = position_source
@@ -290,34 +238,17 @@ class MeasurementBuilder:
         if t == "HEARTBEAT":
             return None
         if t == "LOCAL_POSITION_NED":
-            return self._on_local(msg)
+            self._on_local(msg)
+            return None
         if t == "GLOBAL_POSITION_INT":
-            return self._on_global(msg)
+            self._on_global(msg)
+            return None
         return self._on_attitude(msg)
-
-    def take(self) -> Measurement | None:
-        """A second measurement the last message completed (only with ``unpaired='emit'``: a
-        held ATTITUDE emitted unpaired and the next one complete at once), else None."""
-        m, self._ready = self._ready, None
-        return m
-
-    def flush(self) -> Measurement | None:
-        """The ATTITUDE still held for its position (the end of a log), emitted with what is
-        there (``unpaired='emit'``), or None."""
-        out = self.take()
-        if out is None:
-            out = self._resolve_unpaired()
-        return out
-
-    @property
-    def pending_t_us(self) -> int | None:
-        """time_boot_ms * 1000 of the ATTITUDE held for its position, or None."""
-        return None if self._pend is None else self._pend[0] * 1000
 
     def _drop(self, t: str, reason: str) -> None:
         self.stats.dropped[f"{t}:{reason}"] += 1
 
-    def _on_local(self, m) -> Measurement | None:
+    def _on_local(self, m) -> None:
         vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
         if not _finite(*vals):
             self.stats.nonfinite += 1
@@ -344,10 +275,9 @@ class MeasurementBuilder:
                 self.position_source == "auto" and not self._global_denser()):
             self._g2l_active = None
             # the segment's first local fix taking over from global is start-up, not a switch
-            return self._set_pos(pv, "local", m.time_boot_ms, count_switch=self._n_local > 1)
-        return None
+            self._set_pos(pv, "local", count_switch=self._n_local > 1)
 
-    def _on_global(self, m) -> Measurement | None:
+    def _on_global(self, m) -> None:
         if not _finite(m.lat, m.lon, m.alt, m.vx, m.vy, m.vz):
             self.stats.nonfinite += 1
             self._drop("GLOBAL_POSITION_INT", "nonfinite")
@@ -405,8 +335,7 @@ class MeasurementBuilder:
                 pv = pv.copy()
                 pv[:3] += self._g2l_active
                 self.stats.aligned_fallbacks += 1
-            return self._set_pos(pv, "global", m.time_boot_ms)
-        return None
+            self._set_pos(pv, "global")
 
     def _provisional_vz_down(self, t_ms: int, alt_m: float, vz_down: float) -> float:
         """vz (down, m/s) of a fix while the sign vote is open: a log that sends vz positive
@@ -453,19 +382,7 @@ class MeasurementBuilder:
     def _global_denser(self) -> bool:
         return self._n_global >= DENSER_MIN_COUNT and self._n_global > DENSER_RATIO * self._n_local
 
-    def _set_pos(self, pv: np.ndarray, src: str, t_ms: int, count_switch: bool = True) -> Measurement | None:
-        """The position in use becomes ``pv`` (of time_boot_ms ``t_ms``); returns the held
-        ATTITUDE's measurement when this is the position of its instant (or one after it: the
-        held one's was lost)."""
-        out = None
-        pend = self._pend
-        if pend is not None and not 0 <= t_ms - pend[0] <= self.pair_ms:
-            # another instant's position (a later cycle's: the held one's was lost; an older
-            # one arriving late, or ArduCopter 3.2's GLOBAL_POSITION_INT stamped with its GPS
-            # fix time): the held ATTITUDE is resolved with what it had, as before. (A cycle's
-            # messages are stamped when sent, so its position is never older than its ATTITUDE.)
-            out = self._resolve_unpaired()
-            pend = None
+    def _set_pos(self, pv: np.ndarray, src: str, count_switch: bool = True) -> None:
         if count_switch and self._src != "none" and src != self._src:
             self.stats.source_switches += 1
         pvl = pv.tolist()
@@ -474,72 +391,6 @@ class MeasurementBuilder:
         self._have[S.POS] = self._fresh[S.POS] = _TRUE[S.POS]
         self._have[S.VEL] = self._fresh[S.VEL] = _TRUE[S.VEL]
         self._src = src
-        last = self._pos_ms
-        if last is not None and t_ms - last > self.pair_ms:   # (not GPI then LPN of one cycle)
-            self._pos_iv[self._pos_k] = t_ms - last
-            self._pos_k = (self._pos_k + 1) % _IV_N
-        self._pos_ms = t_ms
-        self._misses = 0
-        if pend is not None:
-            self._pend = None
-            self.stats.paired += 1
-            m = self._make(pend[0], pend[1], pend[2])
-            if out is None:
-                return m
-            self._ready = m
-        return out
-
-    def _resolve_unpaired(self) -> Measurement | None:
-        """The held ATTITUDE's position did not come: emitted with the older one ('emit') or
-        dropped like a lost frame ('drop')."""
-        pend = self._pend
-        if pend is None:
-            return None
-        self._pend = None
-        self._misses += 1
-        self.stats.unpaired += 1
-        if self.unpaired == "emit":
-            return self._make(pend[0], pend[1], pend[2])
-        self.stats.unpaired_dropped += 1
-        self._drop("ATTITUDE", "unpaired")
-        return None
-
-    def _make(self, t_ms: int, gap: bool, segment: int) -> Measurement:
-        last = self._emit_ms
-        dt_s = None if (gap or last is None or segment != self._emit_seg) else (t_ms - last) / 1000.0
-        self._emit_ms, self._emit_seg = t_ms, segment
-        p = self._pos_ms
-        meas = Measurement(
-            t_us=t_ms * 1000, values=np.array(self._values), fresh=np.array(self._fresh, dtype=bool),
-            have=np.array(self._have, dtype=bool), segment=segment, gap=gap,
-            dt_s=dt_s, position_source=self._src, pos_t_us=None if p is None else p * 1000,
-        )
-        self._fresh = [False] * S.N_STATE
-        return meas
-
-    def _position_due(self, t_ms: int) -> bool:
-        """Is the position stream due at this ATTITUDE (so hold it for that position)? Its
-        next fix is expected one period (the shortest of its last intervals) after the last;
-        it belongs to the ATTITUDE nearest that time, so to this one when less than half an
-        ATTITUDE period early (or late: a lost fix is waited for MAX_MISSES times)."""
-        last = self._pos_ms
-        if self.unpaired == "emit":
-            # replay: holding costs no latency, so every ATTITUDE without its position yet
-            # waits for the next message that says whether it comes (exact at rate changes)
-            return last is None or last < t_ms
-        if last is None or last >= t_ms or self._misses >= MAX_MISSES:
-            return False
-        iv = 0
-        for v in self._pos_iv:
-            if v and (iv == 0 or v < iv):
-                iv = v
-        if iv == 0:
-            return False
-        att = 0
-        for v in self._att_iv:
-            if v and (att == 0 or v < att):
-                att = v
-        return 2 * (t_ms - last) > 2 * iv - att
 
     def _on_attitude(self, m) -> Measurement | None:
         vals = (m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed)
@@ -552,7 +403,7 @@ class MeasurementBuilder:
             return None
         t_ms = int(m.time_boot_ms)
         gap = False
-        out = None
+        dt_s = None
         if self._last_att_ms is not None:
             d = t_ms - self._last_att_ms
             if d == 0:
@@ -566,30 +417,19 @@ class MeasurementBuilder:
                     self._drop("ATTITUDE", "out_of_order")
                     return None
                 self._back_run = 0
-                if self._pend is not None:
-                    out = self._resolve_unpaired()   # of the old segment
                 self.stats.resets += 1
                 self.segment += 1
                 self._local_ms = self._global_ms = None
                 self._n_local = self._n_global = 0
                 self._g2l = self._g2l_active = None
                 self._psi_last = None
-                self._pos_ms = None
-                self._pos_iv = [0] * _IV_N
-                self._att_iv = [0] * _IV_N
-                self._misses = 0
             else:
                 self._back_run = 0
-                if self._pend is not None:
-                    out = self._resolve_unpaired()   # its position never came
-                dt = d / 1000.0
-                self.stats.max_gap_s = max(self.stats.max_gap_s, dt)
-                if dt > self.gap_s:
+                dt_s = d / 1000.0
+                self.stats.max_gap_s = max(self.stats.max_gap_s, dt_s)
+                if dt_s > self.gap_s:
                     self.stats.gaps += 1
                     gap = True
-                else:
-                    self._att_iv[self._att_k] = d
-                    self._att_k = (self._att_k + 1) % _IV_N
         self._last_att_ms = t_ms
         phi, theta, psi = frames.euler_ned_to_model_xyz(vals[0], vals[1], vals[2])
         if self.unwrap_yaw:
@@ -602,17 +442,12 @@ class MeasurementBuilder:
         self._have[S.ATT] = self._fresh[S.ATT] = _TRUE[S.ATT]
         self._have[S.RATE] = self._fresh[S.RATE] = _TRUE[S.RATE]
         self.stats.accepted["ATTITUDE"] += 1
-        p = self._pos_ms
-        if p is not None and -self.pair_ms <= p - t_ms <= self.pair_ms:
-            self.stats.paired += 1              # its position came first (or with it)
-        elif self._position_due(t_ms):
-            self._pend = (t_ms, gap, self.segment)   # its position is still to come
-            self.stats.held += 1
-            return out
-        meas = self._make(t_ms, gap, self.segment)
-        if out is not None:
-            self._ready = meas
-            return out
+        meas = Measurement(
+            t_us=t_ms * 1000, values=np.array(self._values), fresh=np.array(self._fresh, dtype=bool),
+            have=np.array(self._have, dtype=bool), segment=self.segment, gap=gap,
+            dt_s=None if gap else dt_s, position_source=self._src,
+        )
+        self._fresh = [False] * S.N_STATE
         return meas
 
 

@@ -3,10 +3,7 @@
 Every vehicle in the log gets its own :class:`~mavobs.mavlink.measurement.MeasurementBuilder`
 (the companion's telemetry -> measurement path: time from ``time_boot_ms``, reboots start a
 segment, gaps flagged, LOCAL_POSITION_NED or GLOBAL_POSITION_INT about the first fix), with
-``unwrap_yaw=True`` so an observer never sees a 2 pi step of psi, and ``unpaired='emit'``: each
-ATTITUDE is paired with the position of its own ``time_boot_ms`` whatever order the log has
-them in (ArduCopter 4.x sends ATTITUDE first), one whose position was lost keeps the older one,
-and an ATTITUDE still waiting for its position at the end of the log is kept too.
+``unwrap_yaw=True`` so an observer never sees a 2 pi step of psi.
 
 Inputs seen at each measurement (the latest before it, held):
 
@@ -146,7 +143,7 @@ class Collector:
             # locked to the component of the vehicle's first state message (the autopilot;
             # a gimbal or companion of the same system sending ATTITUDE is not mixed in)
             b = MeasurementBuilder(sysid=sysid, compid=compid, position_source=self.position_source,
-                                   gap_s=self.gap_s, unwrap_yaw=True, unpaired="emit")
+                                   gap_s=self.gap_s, unwrap_yaw=True)
             acc = self._acc[sysid] = _Acc(b)
         elif acc.builder.compid is None and compid is not None:
             acc.builder.compid = compid      # created by an input message: lock now
@@ -189,12 +186,8 @@ class Collector:
             return
         acc = self._get(sysid, msg.get_srcComponent())
         m = acc.builder.feed(msg)
-        while m is not None:
-            self._record(acc, m)
-            m = acc.builder.take()
-
-    @staticmethod
-    def _record(acc: _Acc, m) -> None:
+        if m is None:
+            return
         acc.t_us.append(m.t_us)
         acc.segment.append(m.segment)
         acc.gap.append(m.gap)
@@ -242,11 +235,6 @@ class Collector:
 
     def tracks(self) -> dict[int, Track]:
         out = {}
-        for a in self._acc.values():
-            m = a.builder.flush()          # an ATTITUDE still waiting for its position
-            while m is not None:
-                self._record(a, m)
-                m = a.builder.take()
         for sysid, a in self._acc.items():
             if sysid not in self._hb and sysid in self._hb_other:
                 continue
