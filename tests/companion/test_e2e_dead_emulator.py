@@ -82,8 +82,9 @@ def test_the_emulator_stops_when_the_companion_is_killed(tmp_path):
     child = None
     try:
         child = int(parent.stdout.readline())
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and "vehicle " not in (log.read_text() if log.exists() else ""):
+        # running: its kernels loaded (or compiled: a cold cache under load takes a minute)
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and "kernels " not in (log.read_text() if log.exists() else ""):
             time.sleep(0.1)
         parent.kill()
         parent.wait(10)

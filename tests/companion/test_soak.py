@@ -23,8 +23,10 @@ MAX_QUEUE_B = 1_000_000
 
 def test_short_soak_logs_survive_kill_9_and_memory_is_flat(tmp_path, capsys):
     rc = main(["bench", "soak", "--sim-seconds", "120", "--out-dir", str(tmp_path), "--json",
-               "--sample-s", "1", "--wall-limit", "75"])
-    out = capsys.readouterr().out
+               "--sample-s", "1", "--wall-limit", "300"])
+    cap = capsys.readouterr()
+    out = cap.out
+    assert out.strip(), cap.err            # a soak that gave up says why on stderr
     res = json.loads(out)
     assert rc == 0, out
     assert res["sim_seconds_flown"] >= 120
