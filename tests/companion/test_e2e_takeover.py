@@ -18,7 +18,7 @@ from pymavlink import mavutil
 from mavobs.cli import main
 from mavobs.companion.simproc import SimProcess, free_udp_port
 
-from .mavobs_proc import finish, read_until, spawn, start_run
+from .mavobs_proc import default_signals, finish, read_fd_until, read_until, spawn, start_run
 
 pytestmark = pytest.mark.e2e
 
@@ -45,7 +45,19 @@ class Gcs:
                 return msg
         raise AssertionError("no autopilot HEARTBEAT on the GCS port")
 
+    def drain(self, limit_s=2.0):
+        """Drop what the socket holds. The emulator sends its telemetry to this port from the
+        start, at up to 100 Hz while the companion flies, and nothing reads it meanwhile: the
+        backlog is the oldest datagrams the socket buffer kept, and its first HEARTBEAT was
+        sent before the flight (measured: STABILIZE, disarmed, read 0.3 ms after asking, after
+        flights that ended in LAND)."""
+        deadline = time.monotonic() + limit_s
+        while time.monotonic() < deadline and self.m.recv_match(blocking=False) is not None:
+            pass
+
     def state(self):
+        """(armed, mode) from a HEARTBEAT sent now, not one queued since the socket opened."""
+        self.drain()
         hb = self.heartbeat()
         return bool(hb.base_mode & 128), mavutil.mode_string_v10(hb)
 
@@ -166,6 +178,7 @@ def test_a_pilots_mode_change_during_our_landing_is_left_alone(tmp_path):
 def test_an_airborne_vehicle_is_refused_before_anything_is_written(tmp_path):
     sim, gport = _sim(tmp_path)
     tlog = tmp_path / "c.tlog"
+    p = None
     with sim:
         gcs = Gcs(gport)
         try:
@@ -181,12 +194,19 @@ def test_an_airborne_vehicle_is_refused_before_anything_is_written(tmp_path):
                     break
             assert alt is not None and alt > 3.0, alt
             p = _start(sim, "hold@5", ["--tlog", str(tlog)])
+            # timed from the autopilot's first HEARTBEAT: the companion's own start-up before
+            # it (interpreter, imports, numba kernels from the cache) took 15-22 s at load 15
+            lines = []
+            assert read_until(p, lines, "mavobs: autopilot ", 90), "".join(lines)
             t0 = time.monotonic()
             out, err = finish(p, 30)
             took = time.monotonic() - t0
+            out = "".join(lines) + out
             armed, mode = gcs.state()
             gopt, gto = gcs.param("GUID_OPTIONS"), gcs.param("GUID_TIMEOUT")
         finally:
+            if p is not None and p.poll() is None:
+                p.kill()
             gcs.close()
     assert p.returncode == 2, out + err
     assert "the vehicle is already armed (mode GUIDED)" in err and "land and disarm it first" in err
@@ -222,14 +242,19 @@ def test_sigterm_mid_flight_lands_disarms_and_restores_like_ctrl_c(tmp_path):
     assert "terminated (SIGTERM): landing and disarming before exit" in text, text
     assert "landed and disarmed" in text and "parameters restored" in text
     assert "Traceback" not in text + err
-    assert not armed, mode
+    assert not armed and mode == "LAND", (armed, mode)
     assert gopt == 0 and abs(gto - 3.0) < 1e-6, (gopt, gto)
     assert "Mode LAND" in log and "Disarming motors" in log, log[-2000:]
 
 
 def test_sighup_with_the_terminal_gone_still_lands_disarms_and_restores(tmp_path):
     """An ssh session that drops: stdout and stderr are a pty whose master is closed (writes
-    to it fail) before SIGHUP arrives. The landing must not die on a write to it."""
+    to it fail) before SIGHUP arrives. The landing must not die on a write to it.
+
+    The child is started with SIGHUP's default disposition whatever the runner's
+    (mavobs_proc.default_signals): in a suite started with nohup it inherited SIGHUP ignored
+    and flew on, as nohup asks, and this test failed every time; alone in the foreground it
+    passed."""
     import os
     import pty
     sim, gport = _sim(tmp_path)
@@ -238,35 +263,33 @@ def test_sighup_with_the_terminal_gone_still_lands_disarms_and_restores(tmp_path
         master, slave = pty.openpty()
         argv = [sys.executable, "-m", "mavobs", "run", "--connect", sim.url, "--arm",
                 "--mission", "hold@600", "--thrust-expo", "1"]
-        p = subprocess.Popen(argv, stdout=slave, stderr=slave, stdin=subprocess.DEVNULL)
+        with default_signals():
+            p = subprocess.Popen(argv, stdout=slave, stderr=slave, stdin=subprocess.DEVNULL)
         os.close(slave)
-        seen = b""
         try:
-            deadline = time.monotonic() + 90
-            while b"mission phase hold" not in seen and time.monotonic() < deadline:
-                try:
-                    seen += os.read(master, 4096)
-                except OSError:
-                    break
+            seen = read_fd_until(master, b"mission phase hold", 90)
             assert b"mission phase hold" in seen, seen.decode(errors="replace")
             os.close(master)                # the terminal is gone
             master = None
             p.send_signal(signal.SIGHUP)
+            t0 = time.monotonic()
             try:
                 p.wait(60)
-            finally:
-                if p.poll() is None:
-                    p.kill()
-                    p.wait()
+            except subprocess.TimeoutExpired:
+                pass                        # reported below, with the emulator's log
+            took = time.monotonic() - t0
             armed, mode = gcs.state()
             gopt, gto = gcs.param("GUID_OPTIONS"), gcs.param("GUID_TIMEOUT")
         finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
             gcs.close()
             if master is not None:
                 os.close(master)
         log = (tmp_path / "sim.log").read_text()
-    assert p.returncode == 129, (p.returncode, log[-2000:])
-    assert not armed, mode
+    assert p.returncode == 129, (p.returncode, took, log[-2000:])
+    assert not armed and mode == "LAND", (armed, mode)
     assert gopt == 0 and abs(gto - 3.0) < 1e-6, (gopt, gto)
     assert "Mode LAND" in log and "Disarming motors" in log, log[-2000:]
 
@@ -301,9 +324,17 @@ def test_a_signed_autopilot_and_an_unsigned_companion_name_the_missing_key(tmp_p
     sim, _ = _sim(tmp_path, ["--signing-key", str(key)])
     with sim:
         p = _start(sim, "hold@5")
-        t0 = time.monotonic()
-        out, err = finish(p, 60)
-        took = time.monotonic() - t0
+        lines = []
+        try:
+            # timed from the first HEARTBEAT, as the airborne refusal: not the start-up
+            assert read_until(p, lines, "mavobs: autopilot ", 90), "".join(lines)
+            t0 = time.monotonic()
+            out, err = finish(p, 60)
+            took = time.monotonic() - t0
+        finally:
+            if p.poll() is None:
+                p.kill()
+        out = "".join(lines) + out
     assert p.returncode == 2, out + err
     assert ("the autopilot signs its messages and ignores unsigned requests: give "
             "--signing-key FILE") in err, err
