@@ -9,6 +9,11 @@ import os
 import sys
 
 
+#: errors of a stream whose reader is gone: a closed pipe, a terminal hung up (its pty master
+#: closed: an ssh session dropped while SIGHUP was ignored, as under nohup)
+_GONE = (errno.EPIPE, errno.EIO)
+
+
 class PipeSafe:
     """A text stream whose reader may go away (``mavobs run | head``, ``sim-vehicle | head``):
     the first broken pipe points the descriptor at /dev/null and everything after is dropped,
@@ -34,7 +39,7 @@ class PipeSafe:
             try:
                 return self._s.write(text)
             except OSError as exc:
-                if not (isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE):
+                if not (isinstance(exc, BrokenPipeError) or exc.errno in _GONE):
                     raise
                 self._break()
         return len(text)
@@ -44,7 +49,7 @@ class PipeSafe:
             try:
                 self._s.flush()
             except OSError as exc:
-                if not (isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE):
+                if not (isinstance(exc, BrokenPipeError) or exc.errno in _GONE):
                     raise
                 self._break()
 

@@ -63,3 +63,24 @@ def test_started_with_stdout_closed_no_traceback(argv):
                        preexec_fn=lambda: os.close(1))
     assert "Traceback" not in p.stderr, p.stderr
     assert p.returncode in (0, 2), p.stderr
+
+
+def test_a_hung_up_terminal_is_dropped_like_a_closed_pipe():
+    """A pty whose master is closed (the ssh session gone, SIGHUP ignored as under nohup):
+    writes fail with EIO; the stream drops them and the command goes on."""
+    import pty
+    from mavobs.pipesafe import PipeSafe
+    master, slave = pty.openpty()
+    os.close(master)
+    raw = os.fdopen(slave, "w", buffering=1)
+    safe = PipeSafe(raw)
+    try:
+        with pytest.raises(OSError):
+            raw.write("x\n")              # the terminal is really gone
+        assert safe.write("summary\n") == len("summary\n") and safe.broken
+        safe.flush()
+    finally:
+        try:
+            raw.close()
+        except OSError:
+            pass
