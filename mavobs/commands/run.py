@@ -106,7 +106,9 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     p.add_argument("--tlog", metavar="FILE", help="record the link (both directions) as a tlog")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of telemetry time")
     p.add_argument("--heartbeat-timeout", type=float, default=10.0, metavar="S",
-                   help="wait this long for the autopilot's HEARTBEAT (default 10)")
+                   help="wait this long for the link to open (a refused TCP connection or an absent "
+                   "serial device is tried again meanwhile) and for the autopilot's HEARTBEAT "
+                   "(default 10; 120 on a companion that boots with its autopilot)")
     p.add_argument("--stale-timeout", type=float, default=0.5, metavar="S",
                    help="telemetry older than this (wall) is reported stale while flying (default 0.5)")
     p.add_argument("--link-timeout", type=float, default=10.0, metavar="S",
