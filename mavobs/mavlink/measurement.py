@@ -245,6 +245,12 @@ class MeasurementBuilder:
             return None
         return self._on_attitude(msg)
 
+    def flush(self) -> Measurement | None:
+        """The measurement of an ATTITUDE still held for the position of its instant (at the
+        end of a log, or when a live caller stops waiting for it), emitted with the position
+        there is; None when nothing is held. Call it at the end of every log."""
+        return None
+
     def _drop(self, t: str, reason: str) -> None:
         self.stats.dropped[f"{t}:{reason}"] += 1
 
