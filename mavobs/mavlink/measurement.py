@@ -28,6 +28,21 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
 - GLOBAL_POSITION_INT.vz is positive down by the spec; a log whose altitude rises while vz
   is positive (ArduCopter 3.2/3.3 sent it positive up) is detected by a vote over clear climbs
   and sinks and the sign is flipped from then on (``global_vz_flipped``).
+- Pairing by time: ArduCopter 4.x sends ATTITUDE *before* GLOBAL_POSITION_INT and
+  LOCAL_POSITION_NED of the same ``time_boot_ms`` (GCS_MAVLINK::update_send sends a cycle's
+  messages in ap_message order: MSG_ATTITUDE 3, MSG_LOCATION 5, MSG_LOCAL_POSITION 56);
+  sim_vehicle's old order and some other autopilots send the position first. An ATTITUDE
+  whose position of the same instant (within ``PAIR_MS``) is already there is a measurement at
+  once; otherwise it may be *held* (``hold``) until the next position in use arrives: that
+  position, when of its instant, is paired with it (``pos_t_us == t_us``); a later one, or the
+  next ATTITUDE, releases it with the position there was (as without holding). A message thus
+  completes at most one measurement: a position can return the held ATTITUDE's.
+  ``hold='always'`` (logs: holding costs no latency, the result is exact whatever the order)
+  holds every ATTITUDE whose position is not there yet; ``hold='auto'`` (live) holds only once
+  positions have been seen arriving after their ATTITUDE and the position stream is due at
+  this one (its period learnt from its last intervals), and stops after ``MAX_MISSES``
+  releases in a row without a pair; a live caller that waits no longer calls :meth:`flush`.
+  ``hold='never'``: the latest position, whatever its time.
 - ``unwrap_yaw=True`` (optional) keeps psi continuous within a segment instead of wrapped
   to [-pi, pi), for observers that must not see a 2 pi step.
 - ``values`` (12,) holds the autopilot's own estimate of every state in model order (its
@@ -69,6 +84,7 @@ class Measurement:
     gap      bool       a forward time gap over the threshold preceded this sample
     dt_s     float|None seconds since the previous measurement of the same segment (None first)
     position_source str "local", "global" or "none"
+    pos_t_us int|None   time_boot_ms * 1000 of the position in ``values`` (= t_us when paired)
     """
 
     t_us: int
@@ -79,6 +95,7 @@ class Measurement:
     gap: bool
     dt_s: float | None
     position_source: str
+    pos_t_us: int | None = None
 
 
 @dataclass
@@ -98,6 +115,9 @@ class TelemetryStats:
     source_switches: int = 0
     global_vz_flipped: bool = False
     aligned_fallbacks: int = 0
+    paired: int = 0       # measurements whose position is of their instant (PAIR_MS)
+    held: int = 0         # ATTITUDEs held for the position of their instant
+    unpaired: int = 0     # held ones released without it (lost, slower stream, end of log)
 
     def as_dict(self) -> dict:
         return {
@@ -107,6 +127,7 @@ class TelemetryStats:
             "nonfinite": self.nonfinite, "max_gap_s": self.max_gap_s,
             "datum_jumps": self.datum_jumps, "source_switches": self.source_switches,
             "global_vz_flipped": self.global_vz_flipped, "aligned_fallbacks": self.aligned_fallbacks,
+            "paired": self.paired, "held": self.held, "unpaired": self.unpaired,
         }
 
 
@@ -144,6 +165,17 @@ DENSER_RATIO = 1.5
 ALIGN_MAX_MS = 500
 
 
+#: a position within this many ms of an ATTITUDE's time_boot_ms is of the same instant
+#: (ArduPilot stamps each message with its send time: a cycle's messages may differ by a ms or two)
+PAIR_MS = 5
+#: hold='auto': held ATTITUDEs released in a row without their position; then none is held
+#: until a position is seen arriving after its ATTITUDE again
+MAX_MISSES = 3
+#: intervals remembered per stream (their minimum is the period: a lost message does not double it)
+_IV_N = 8
+HOLDS = ("always", "auto", "never")
+
+
 #: True for every state entry (sliced with S.POS etc. to set the builder's have/fresh lists)
 _TRUE = (True,) * S.N_STATE
 
@@ -166,6 +198,8 @@ class MeasurementBuilder:
                      out-of-order packets (unless RESET_AFTER_BACK come in a row)
     local_stale_s    in 'auto', prefer GLOBAL_POSITION_INT when LOCAL_POSITION_NED is older than this
     unwrap_yaw       keep psi continuous within a segment (default False: wrapped to [-pi, pi))
+    hold             'always' (logs) | 'auto' (live) | 'never': pairing by time, module docstring
+    pair_ms          a position this close to an ATTITUDE's time_boot_ms is of its instant
     """
 
     TRIGGER = "ATTITUDE"
@@ -175,9 +209,22 @@ class MeasurementBuilder:
 
     def __init__(self, sysid: int | None = None, compid: int | None = None,
                  position_source: str = "auto", gap_s: float = 1.0, reset_back_s: float = 5.0,
-                 local_stale_s: float = 1.0, unwrap_yaw: bool = False):
+                 local_stale_s: float = 1.0, unwrap_yaw: bool = False, hold: str = "auto",
+                 pair_ms: int = PAIR_MS):
         if position_source not in ("auto", "local", "global"):
             raise ValueError(f"position_source '{position_source}': choose auto, local or global")
+        if hold not in HOLDS:
+            raise ValueError(f"hold '{hold}': choose {', '.join(HOLDS)}")
+        self.hold = hold
+        self.pair_ms = int(pair_ms)
+        #: the held ATTITUDE: (t_ms, gap, dt_s, segment), its angles already in _values
+        self._pend: tuple[int, bool, float | None, int] | None = None
+        self._pos_ms: int | None = None       # time_boot_ms of the position in _values
+        self._pos_iv: list[int] = []          # the position stream's last intervals, ms
+        self._att_iv: list[int] = []          # ATTITUDE's
+        self._after = False                   # positions seen arriving after their ATTITUDE
+        self._misses = 0
+        self._emit: tuple[int, int | None] | None = None   # last measurement's (t_ms, pos_ms)
         self.sysid = sysid
         self.compid = compid
         self.position_source = position_source
@@ -238,35 +285,83 @@ class MeasurementBuilder:
         if t == "HEARTBEAT":
             return None
         if t == "LOCAL_POSITION_NED":
-            self._on_local(msg)
-            return None
+            return self._on_local(msg)
         if t == "GLOBAL_POSITION_INT":
-            self._on_global(msg)
-            return None
+            return self._on_global(msg)
         return self._on_attitude(msg)
+
+    @property
+    def pending(self) -> bool:
+        """An ATTITUDE is held for the position of its instant."""
+        return self._pend is not None
 
     def flush(self) -> Measurement | None:
         """The measurement of an ATTITUDE still held for the position of its instant (at the
         end of a log, or when a live caller stops waiting for it), emitted with the position
         there is; None when nothing is held. Call it at the end of every log."""
-        return None
+        return self._release()
+
+    def _release(self) -> Measurement | None:
+        """The held ATTITUDE's measurement with the position there is (not of its instant)."""
+        pend = self._pend
+        if pend is None:
+            return None
+        self._pend = None
+        self.stats.unpaired += 1
+        self._misses += 1
+        if self._misses >= MAX_MISSES:
+            self._after = False
+        return self._make(*pend)
+
+    def _make(self, t_ms: int, gap: bool, dt_s: float | None, segment: int) -> Measurement:
+        p = self._pos_ms
+        self._emit = (t_ms, p)
+        meas = Measurement(
+            t_us=t_ms * 1000, values=np.array(self._values), fresh=np.array(self._fresh, dtype=bool),
+            have=np.array(self._have, dtype=bool), segment=segment, gap=gap,
+            dt_s=dt_s, position_source=self._src, pos_t_us=None if p is None else p * 1000,
+        )
+        self._fresh = [False] * S.N_STATE
+        return meas
+
+    @staticmethod
+    def _remember(ring: list[int], iv: int) -> None:
+        ring.append(iv)
+        if len(ring) > _IV_N:
+            del ring[0]
+
+    def _should_hold(self, t_ms: int) -> bool:
+        """Hold this ATTITUDE (of ``t_ms``) for the position of its instant? Not when that
+        position is already here (position-first order)."""
+        p = self._pos_ms
+        if self.hold == "never" or (p is not None and p >= t_ms - self.pair_ms):
+            return False
+        if self.hold == "always":
+            return True
+        if not self._after or p is None:
+            return False
+        # auto: due when the position stream's next fix (one period after its last) is nearer
+        # this ATTITUDE than the next one
+        period = min(self._pos_iv) if self._pos_iv else 0
+        att = min(self._att_iv) if self._att_iv else 0
+        return 2 * (t_ms - p) + att >= 2 * period
 
     def _drop(self, t: str, reason: str) -> None:
         self.stats.dropped[f"{t}:{reason}"] += 1
 
-    def _on_local(self, m) -> None:
+    def _on_local(self, m) -> Measurement | None:
         vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
         if not _finite(*vals):
             self.stats.nonfinite += 1
             self._drop("LOCAL_POSITION_NED", "nonfinite")
-            return
+            return None
         if not (_within(vals[:3], MAX_POS_M) and _within(vals[3:], MAX_VEL_M_S)):
             self._drop("LOCAL_POSITION_NED", "out_of_range")
-            return
+            return None
         if self._local_ms is not None and m.time_boot_ms <= self._local_ms and \
                 self._local_ms - m.time_boot_ms < self.reset_back_s * 1000:
             self._drop("LOCAL_POSITION_NED", "old")
-            return
+            return None
         self._local_ms = m.time_boot_ms
         pv = np.array(frames.vec_ned_to_nwu_xyz(*vals[:3]) + frames.vec_ned_to_nwu_xyz(*vals[3:]))
         self._local_pos = pv
@@ -281,24 +376,25 @@ class MeasurementBuilder:
                 self.position_source == "auto" and not self._global_denser()):
             self._g2l_active = None
             # the segment's first local fix taking over from global is start-up, not a switch
-            self._set_pos(pv, "local", count_switch=self._n_local > 1)
+            return self._set_pos(pv, "local", m.time_boot_ms, count_switch=self._n_local > 1)
+        return None
 
-    def _on_global(self, m) -> None:
+    def _on_global(self, m) -> Measurement | None:
         if not _finite(m.lat, m.lon, m.alt, m.vx, m.vy, m.vz):
             self.stats.nonfinite += 1
             self._drop("GLOBAL_POSITION_INT", "nonfinite")
-            return
+            return None
         if abs(m.lat) > 900_000_000 or abs(m.lon) > 1_800_000_000 or \
                 not _within((m.vx * 0.01, m.vy * 0.01, m.vz * 0.01), MAX_VEL_M_S):
             self._drop("GLOBAL_POSITION_INT", "out_of_range")
-            return
+            return None
         if m.lat == 0 and m.lon == 0:
             self._drop("GLOBAL_POSITION_INT", "nofix")
-            return
+            return None
         if self._global_ms is not None and m.time_boot_ms <= self._global_ms and \
                 self._global_ms - m.time_boot_ms < self.reset_back_s * 1000:
             self._drop("GLOBAL_POSITION_INT", "old")
-            return
+            return None
         prev_ms = self._global_ms
         self._global_ms = m.time_boot_ms
         lat, lon, alt = m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3
@@ -341,7 +437,8 @@ class MeasurementBuilder:
                 pv = pv.copy()
                 pv[:3] += self._g2l_active
                 self.stats.aligned_fallbacks += 1
-            self._set_pos(pv, "global")
+            return self._set_pos(pv, "global", m.time_boot_ms)
+        return None
 
     def _provisional_vz_down(self, t_ms: int, alt_m: float, vz_down: float) -> float:
         """vz (down, m/s) of a fix while the sign vote is open: a log that sends vz positive
@@ -388,7 +485,24 @@ class MeasurementBuilder:
     def _global_denser(self) -> bool:
         return self._n_global >= DENSER_MIN_COUNT and self._n_global > DENSER_RATIO * self._n_local
 
-    def _set_pos(self, pv: np.ndarray, src: str, count_switch: bool = True) -> None:
+    def _set_pos(self, pv: np.ndarray, src: str, t_ms: int, count_switch: bool = True) -> Measurement | None:
+        """The position in use becomes ``pv`` (of time_boot_ms ``t_ms``). Returns the held
+        ATTITUDE's measurement: paired when ``pv`` is of its instant, else released first with
+        the position there was."""
+        out = None
+        pend = self._pend
+        if pend is not None and abs(t_ms - pend[0]) > self.pair_ms:
+            out = self._release()        # another instant's: the held one's did not come
+            pend = None
+        elif pend is None and self._emit is not None:
+            e_ms, e_pos = self._emit
+            if 0 <= t_ms - e_ms <= self.pair_ms and (e_pos is None or e_pos < e_ms - self.pair_ms):
+                self._after = True       # the position of an ATTITUDE emitted before it
+                self._misses = 0
+        last = self._pos_ms
+        if last is not None and t_ms - last > self.pair_ms:   # (not GPI then LPN of one cycle)
+            self._remember(self._pos_iv, t_ms - last)
+        self._pos_ms = t_ms
         if count_switch and self._src != "none" and src != self._src:
             self.stats.source_switches += 1
         pvl = pv.tolist()
@@ -397,6 +511,12 @@ class MeasurementBuilder:
         self._have[S.POS] = self._fresh[S.POS] = _TRUE[S.POS]
         self._have[S.VEL] = self._fresh[S.VEL] = _TRUE[S.VEL]
         self._src = src
+        if pend is not None:
+            self._pend = None
+            self._misses = 0
+            self.stats.paired += 1
+            return self._make(*pend)
+        return out
 
     def _on_attitude(self, m) -> Measurement | None:
         vals = (m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed)
@@ -410,6 +530,7 @@ class MeasurementBuilder:
         t_ms = int(m.time_boot_ms)
         gap = False
         dt_s = None
+        out = None
         if self._last_att_ms is not None:
             d = t_ms - self._last_att_ms
             if d == 0:
@@ -423,14 +544,21 @@ class MeasurementBuilder:
                     self._drop("ATTITUDE", "out_of_order")
                     return None
                 self._back_run = 0
+                out = self._release()       # the old clock's held one first
                 self.stats.resets += 1
                 self.segment += 1
+                self._pos_ms = self._emit = None
+                self._pos_iv.clear()
+                self._att_iv.clear()
                 self._local_ms = self._global_ms = None
                 self._n_local = self._n_global = 0
                 self._g2l = self._g2l_active = None
                 self._psi_last = None
             else:
                 self._back_run = 0
+                out = self._release()
+                if d <= 2000:
+                    self._remember(self._att_iv, d)
                 dt_s = d / 1000.0
                 self.stats.max_gap_s = max(self.stats.max_gap_s, dt_s)
                 if dt_s > self.gap_s:
@@ -448,13 +576,15 @@ class MeasurementBuilder:
         self._have[S.ATT] = self._fresh[S.ATT] = _TRUE[S.ATT]
         self._have[S.RATE] = self._fresh[S.RATE] = _TRUE[S.RATE]
         self.stats.accepted["ATTITUDE"] += 1
-        meas = Measurement(
-            t_us=t_ms * 1000, values=np.array(self._values), fresh=np.array(self._fresh, dtype=bool),
-            have=np.array(self._have, dtype=bool), segment=self.segment, gap=gap,
-            dt_s=None if gap else dt_s, position_source=self._src,
-        )
-        self._fresh = [False] * S.N_STATE
-        return meas
+        pend = (t_ms, gap, None if gap else dt_s, self.segment)
+        if out is not None or self._should_hold(t_ms):
+            self._pend = pend
+            self.stats.held += 1
+            return out
+        p = self._pos_ms
+        if p is not None and abs(p - t_ms) <= self.pair_ms:
+            self.stats.paired += 1
+        return self._make(*pend)
 
 
 def inputs_from_servo(msg, vehicle: VehicleParams, thrust_expo: float = 0.0,

@@ -143,7 +143,7 @@ class Collector:
             # locked to the component of the vehicle's first state message (the autopilot;
             # a gimbal or companion of the same system sending ATTITUDE is not mixed in)
             b = MeasurementBuilder(sysid=sysid, compid=compid, position_source=self.position_source,
-                                   gap_s=self.gap_s, unwrap_yaw=True)
+                                   gap_s=self.gap_s, unwrap_yaw=True, hold="always")
             acc = self._acc[sysid] = _Acc(b)
         elif acc.builder.compid is None and compid is not None:
             acc.builder.compid = compid      # created by an input message: lock now
@@ -186,8 +186,11 @@ class Collector:
             return
         acc = self._get(sysid, msg.get_srcComponent())
         m = acc.builder.feed(msg)
-        if m is None:
-            return
+        if m is not None:
+            self._add(acc, m)
+
+    @staticmethod
+    def _add(acc: _Acc, m) -> None:
         acc.t_us.append(m.t_us)
         acc.segment.append(m.segment)
         acc.gap.append(m.gap)
@@ -235,6 +238,10 @@ class Collector:
 
     def tracks(self) -> dict[int, Track]:
         out = {}
+        for a in self._acc.values():     # the end of the log: an ATTITUDE still held for its position
+            m = a.builder.flush()
+            if m is not None:
+                self._add(a, m)
         for sysid, a in self._acc.items():
             if sysid not in self._hb and sysid in self._hb_other:
                 continue
