@@ -26,9 +26,9 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavobs.mavlink import frames
 from mavobs.model import state as S
 from sim_vehicle import kernel as K
+from sim_vehicle import wire
 from sim_vehicle.params import GUID_OPTIONS_THRUST_AS_THRUST
 
 STABILIZE, ALT_HOLD, GUIDED, LOITER, RTL, LAND, GUIDED_NOGPS = 0, 2, 4, 5, 6, 9, 20
@@ -253,7 +253,7 @@ class Autopilot:
         pitch = (self.rc.get(2, 1500) - 1500) / 500.0 * amax
         thr = min(max((self.rc.get(3, 1000) - 1000) / 1000.0, 0.0), 1.0)
         t[K.T_MODE] = K.M_ANGLE if self.armed else K.M_OFF
-        phi, theta, _ = frames.euler_ned_to_model(roll, pitch, 0.0)
+        phi, theta, _ = wire.model_from_euler_ned(roll, pitch, 0.0)
         t[K.T_ATT] = phi
         t[K.T_ATT + 1] = theta
         if t[K.T_ATT_VALID] < 0.5:
@@ -429,9 +429,9 @@ class Autopilot:
         if att_ignore:
             t[K.T_ATT_VALID] = 0.0
         else:
-            t[K.T_ATT:K.T_ATT + 3] = frames.model_euler_from_quat_ned_frd(m.q)
+            t[K.T_ATT:K.T_ATT + 3] = wire.model_from_quat_ned_frd(m.q)
             t[K.T_ATT_VALID] = 1.0
-        t[K.T_RATE:K.T_RATE + 3] = frames.vec_frd_to_flu(rates_frd)
+        t[K.T_RATE:K.T_RATE + 3] = wire.flu_from_frd(rates_frd)
         if use_thrust:
             t[K.T_DIRECT] = 1.0
             t[K.T_THRUST] = min(max(float(m.thrust), 0.0), 1.0)   # no reverse thrust
@@ -496,7 +496,7 @@ class Autopilot:
             n, e, d = float(m.x), float(m.y), float(m.z)
             if body:
                 n, e = rot(n, e)
-            p = frames.vec_ned_to_nwu([n, e, d])
+            p = np.array(wire.nwu_from_ned((n, e, d)))
             if offset:
                 p = p + x[0:3]
             t[K.T_POS:K.T_POS + 3] = p
@@ -509,12 +509,12 @@ class Autopilot:
             vn, ve, vd = float(m.vx), float(m.vy), float(m.vz)
             if body:
                 vn, ve = rot(vn, ve)
-            t[K.T_VEL:K.T_VEL + 3] = frames.vec_ned_to_nwu([vn, ve, vd])
+            t[K.T_VEL:K.T_VEL + 3] = wire.nwu_from_ned((vn, ve, vd))
         else:
             t[K.T_VEL:K.T_VEL + 3] = 0.0
         if not yaw_ign:
             yaw_ned = float(m.yaw) + (-psi if body else 0.0)
-            t[K.T_ATT + 2] = frames.wrap_pi(-yaw_ned)
+            t[K.T_ATT + 2] = wire.model_from_euler_ned(0.0, 0.0, yaw_ned)[2]
         elif self.submode not in ("pos", "vel", "takeoff"):
             t[K.T_ATT + 2] = psi
         if not yr_ign:

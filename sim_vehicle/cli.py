@@ -15,7 +15,7 @@ from mavobs.errors import UserError
 from mavobs.model.disturbances import Gust, InputDisturbance, Wind
 from mavobs.model.mixing import LAYOUTS
 from mavobs.model.params import DEFAULT_VEHICLE, load_vehicle
-from mavobs.mavlink import frames
+from sim_vehicle import wire
 from sim_vehicle.link_faults import FaultSpec
 
 PROG = "sim-vehicle"
@@ -73,7 +73,7 @@ def parse_gust(s: str, weight_n: float | None = None) -> Gust:
         if force > limit:
             raise UserError(f"--gust '{s}': |force| {force:.4g} N is beyond what the vehicle model can fly; "
                             f"at most {MAX_GUST_WEIGHTS:g} x its weight = {limit:.4g} N")
-    f = frames.vec_ned_to_nwu(v[:3])
+    f = wire.nwu_from_ned(v[:3])
     return Gust(tuple(float(a) for a in f), v[3], v[4] if len(v) > 4 else math.inf)
 
 

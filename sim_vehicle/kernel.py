@@ -4,7 +4,7 @@ One call of :func:`advance` runs ``n`` physics steps (default 1 kHz) between two
 autopilot events; the inner attitude/rate loop (ArduCopter's 400 Hz loop) runs inside it on its
 own schedule in integer microseconds. Everything here is in the model frame of
 :mod:`mavobs.model.state` (world NWU, body FLU, Z-Y-X Euler angles, Euler-angle rates); the
-MAVLink NED/FRD conversion happens outside, in :mod:`mavobs.mavlink.frames`.
+MAVLink NED/FRD conversion happens outside, in :mod:`sim_vehicle.wire`.
 
 The inner loop runs at the first physics step at or after each loop tick (2500 us at 400 Hz
 with 1000 us physics steps: alternately 2 and 3 ms apart, 400 Hz on average; choose

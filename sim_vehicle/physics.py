@@ -3,7 +3,7 @@ seeded sensors. Keeps the truth. No I/O, no clock (time is integer microseconds 
 
 Frames: model frame inside (world NWU, body FLU, Euler Z-Y-X, Euler-angle rates). The sensor
 outputs below are still model-frame quantities; telemetry converts them with
-:mod:`mavobs.mavlink.frames`.
+:mod:`sim_vehicle.wire` (not the companion's mavobs.mavlink.frames).
 """
 
 from __future__ import annotations

@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavobs.mavlink import frames
 from mavobs.model.disturbances import Wind
 from mavobs.model.params import VehicleParams
 from sim_vehicle import autopilot as AP
+from sim_vehicle import wire
 from sim_vehicle.clock import Lockstep, RealTime
 from sim_vehicle.ftp import FtpServer
 from sim_vehicle.params import ParamError, check_simulable, default_table, vehicle_from_params, VEHICLE_PARAMS
@@ -102,7 +102,7 @@ class Simulator:
         self.params = default_table(cfg.vehicle, sysid=cfg.sysid, noise=cfg.noise,
                                     wind_speed=w.speed_m_s, wind_dir=w.from_dir_deg, wind_turb=w.turbulence_m_s)
         self.plant = Plant(cfg.vehicle, cfg.physics_hz, cfg.loop_hz, cfg.wind, cfg.gusts, cfg.input_dists,
-                           yaw_rad=frames.euler_ned_to_model(0.0, 0.0, math.radians(cfg.heading_deg))[2])
+                           yaw_rad=wire.model_from_euler_ned(0.0, 0.0, math.radians(cfg.heading_deg))[2])
         self.sensors = Sensors(self.params, seed=cfg.seed)
         self.ap = AP.Autopilot(self.plant, self.params, log=self._status)
         self.telem = Telemetry(self, default_hz=cfg.stream_hz, order=cfg.msg_order,
@@ -184,7 +184,7 @@ class Simulator:
                                      P["SIM_WIND_T"], self.cfg.seed))
         elif name.startswith("SIM_GUST_"):
             P = self.params
-            self.plant.set_live_force(frames.vec_ned_to_nwu([P["SIM_GUST_FN"], P["SIM_GUST_FE"], P["SIM_GUST_FD"]]))
+            self.plant.set_live_force(wire.nwu_from_ned((P["SIM_GUST_FN"], P["SIM_GUST_FE"], P["SIM_GUST_FD"])))
         elif name == "SYSID_THISMAV":
             pass  # takes effect on restart, as in ArduPilot
 

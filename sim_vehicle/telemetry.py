@@ -22,7 +22,8 @@ up to that many ms later than the one before it (seeded, non-decreasing, at most
 after the first in all), as ArduPilot stamps each message with millis() when it sends it while
 the values are the cycle's; the values stay the frame's.
 
-All values leave in MAVLink's NED / FRD through :mod:`mavobs.mavlink.frames`.
+All values leave in MAVLink's NED / FRD through :mod:`sim_vehicle.wire` (the emulator's own
+conversions, independent of the companion's :mod:`mavobs.mavlink.frames`).
 """
 
 from __future__ import annotations
@@ -34,9 +35,9 @@ import numpy as np
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavobs.mavlink import frames
 from mavobs.model import mixing
 from sim_vehicle import kernel as K
+from sim_vehicle import wire
 
 M = mavlink
 ID = {
@@ -220,12 +221,12 @@ class Telemetry:
         v = self.veh
         x = v.plant.x
         s = v.sensors
-        pos = frames.vec_nwu_to_ned(s.position(x))
-        vel = frames.vec_nwu_to_ned(s.velocity(x))
+        pos = wire.ned_from_nwu(s.position(x))
+        vel = wire.ned_from_nwu(s.velocity(x))
         att_model = s.attitude(x)
-        rpy = frames.euler_model_to_ned(*att_model)
-        pqr = s.gyro(frames.model_euler_rates_to_body_rates_frd(x[6:9], x[9:12]))
-        acc = s.accel(frames.vec_flu_to_frd(v.plant.specific_force_body_flu()))
+        rpy = wire.euler_ned_from_model(*att_model)
+        pqr = s.gyro(wire.body_rates_frd_from_model(x[6:9], x[9:12]))
+        acc = s.accel(np.array(wire.frd_from_flu(v.plant.specific_force_body_flu())))
         d = {"pos": pos, "vel": vel, "rpy": rpy, "pqr": pqr, "acc": acc}
         self._cache = (t_us, d)
         return d
@@ -248,7 +249,7 @@ class Telemetry:
 
     def _attitude_quaternion(self, t_us):
         d = self._ned(t_us)
-        q = frames.quat_from_euler(*d["rpy"])
+        q = wire.quat_from_euler_ned(*d["rpy"])
         return M.MAVLink_attitude_quaternion_message(t_us // 1000, *q, *d["pqr"], [0.0, 0.0, 0.0, 0.0])
 
     def _local_position_ned(self, t_us):
@@ -340,18 +341,18 @@ class Telemetry:
 
     def _attitude_target(self, t_us):
         c = self.veh.plant.cst
-        q = frames.quat_ned_frd_from_model_euler(*c[K.S_OUT_ATT:K.S_OUT_ATT + 3])
-        rates = frames.vec_flu_to_frd(c[K.S_OUT_RATE:K.S_OUT_RATE + 3])
+        q = list(wire.quat_ned_frd_from_model(*c[K.S_OUT_ATT:K.S_OUT_ATT + 3]))
+        rates = wire.frd_from_flu(c[K.S_OUT_RATE:K.S_OUT_RATE + 3])
         return M.MAVLink_attitude_target_message(t_us // 1000, 0, q, *rates, float(c[K.S_OUT_THR]))
 
     def _simstate(self, t_us):
         """SITL's true state: attitude NED, specific force and rates FRD, position."""
         p = self.veh.plant
         x = p.x
-        r, pi, y = frames.euler_model_to_ned(*x[6:9])
-        acc = frames.vec_flu_to_frd(p.specific_force_body_flu())
-        pqr = frames.model_euler_rates_to_body_rates_frd(x[6:9], x[9:12])
-        lat, lon, _ = self.latlon(frames.vec_nwu_to_ned(x[0:3]))
+        r, pi, y = wire.euler_ned_from_model(*x[6:9])
+        acc = wire.frd_from_flu(p.specific_force_body_flu())
+        pqr = wire.body_rates_frd_from_model(x[6:9], x[9:12])
+        lat, lon, _ = self.latlon(wire.ned_from_nwu(x[0:3]))
         return M.MAVLink_simstate_message(r, pi, y, *acc, *pqr, lat, lon)
 
     def _vfr_hud(self, t_us):
@@ -369,7 +370,7 @@ class Telemetry:
     def _home_position(self, t_us):
         """Home: where the vehicle last armed (the origin before the first arming), as
         GCS_MAVLINK::send_home_position; x, y, z its NED position from the origin."""
-        ned = frames.vec_nwu_to_ned(self.veh.ap.home_nwu)
+        ned = wire.ned_from_nwu(self.veh.ap.home_nwu)
         lat, lon, alt = self.latlon(ned)
         return M.MAVLink_home_position_message(lat, lon, int(round(alt * 1000)),
                                                *(float(v) for v in ned), [1.0, 0.0, 0.0, 0.0],
