@@ -15,8 +15,11 @@ from mavobs.errors import UserError
 from mavobs.model.disturbances import Gust, InputDisturbance, Wind
 from mavobs.model.mixing import LAYOUTS
 from mavobs.model.params import DEFAULT_VEHICLE, load_vehicle
+from sim_vehicle import defaults as DEFAULTS
 from sim_vehicle import wire
 from sim_vehicle.link_faults import FaultSpec
+
+ORDERS = ("ardupilot4", "position-first")     # sim_vehicle.telemetry.ORDERS (not imported: numba)
 
 PROG = "sim-vehicle"
 CHANNELS = {"u1": 0, "thrust": 0, "tx": 1, "tau_x": 1, "ty": 2, "tau_y": 2, "tz": 3, "tau_z": 3}
@@ -227,6 +230,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default telemetry rate of every stream (default 4; 0 = like a real ArduCopter: "
                    "HEARTBEAT only until asked with SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM)")
     p.add_argument("--quiet", action="store_true", help="no status lines on stdout")
+    r = p.add_argument_group(
+        "ArduCopter 4.x as it really is (issue 12; each default is sim_vehicle's old behaviour "
+        "for now, the ArduCopter-like value is given)")
+    r.add_argument("--msg-order", choices=ORDERS, default=None,
+                   help="order of a cycle's messages: ardupilot4 as ArduCopter 4.x sends them (ATTITUDE "
+                   "before GLOBAL_POSITION_INT / LOCAL_POSITION_NED of the same time_boot_ms: all 1108 "
+                   "cycles of a real 4.7 SITL log; ArduCopter-like) or position-first (ATTITUDE last; "
+                   f"default {DEFAULTS.DEFAULT_MSG_ORDER}, or SIM_VEHICLE_MSG_ORDER)")
+    r.add_argument("--cycle-jitter-ms", type=float, default=None, metavar="MS",
+                   help="stamp each message after the first of a cycle up to MS ms later (seeded by --seed, "
+                   "non-decreasing, 0..50), as a board stamps each message when it sends it; 4.7 SITL: 0 "
+                   f"in every cycle (default {DEFAULTS.DEFAULT_CYCLE_JITTER_MS:g}, or "
+                   "SIM_VEHICLE_CYCLE_JITTER_MS)")
     s = p.add_argument_group("MAVLink 2 signing")
     s.add_argument("--signing-key", metavar="FILE",
                    help="sign everything sent and accept only correctly signed, fresh packets (unsigned "
@@ -264,6 +280,28 @@ def parse_faults(args):
         raise UserError("--faults in/both with --lockstep: --delay, --jitter and --reorder apply to what the "
                         "vehicle sends only (an inbound delay in simulated time would stall the lock-step wait)")
     return spec
+
+
+def parse_msg_order(args) -> tuple[str, float]:
+    """--msg-order / --cycle-jitter-ms, else the environment's SIM_VEHICLE_MSG_ORDER /
+    SIM_VEHICLE_CYCLE_JITTER_MS, else sim_vehicle.defaults (UserError for a bad value)."""
+    order = args.msg_order
+    if order is None:
+        order = os.environ.get("SIM_VEHICLE_MSG_ORDER", "") or DEFAULTS.DEFAULT_MSG_ORDER
+        if order not in ORDERS:
+            raise UserError(f"SIM_VEHICLE_MSG_ORDER={order}: choose {' or '.join(ORDERS)}")
+    jit = args.cycle_jitter_ms
+    what = "--cycle-jitter-ms"
+    if jit is None:
+        env = os.environ.get("SIM_VEHICLE_CYCLE_JITTER_MS", "")
+        what = f"SIM_VEHICLE_CYCLE_JITTER_MS={env}"
+        try:
+            jit = float(env) if env else DEFAULTS.DEFAULT_CYCLE_JITTER_MS
+        except ValueError:
+            raise UserError(f"{what}: expected a number of ms, 0..50") from None
+    if not (math.isfinite(jit) and 0 <= jit <= 50):
+        raise UserError(f"{what if what != '--cycle-jitter-ms' else f'{what} {jit:g}'}: choose 0..50 ms")
+    return order, jit
 
 
 def build(args, on_config=None):
@@ -306,6 +344,7 @@ def build(args, on_config=None):
     idists = [parse_input_dist(s, vehicle) for s in args.input_dist]
     home, heading_deg = parse_home(args.home)
     faults = parse_faults(args)
+    msg_order, cycle_jitter_ms = parse_msg_order(args)
     signed = SignedLinks(args.signing_key, args.sysid) if args.signing_key else None
     signer = signed.signer if signed else None
     outs = args.out
@@ -325,7 +364,8 @@ def build(args, on_config=None):
                     loop_hz=args.loop_hz, lockstep=args.lockstep, lockstep_timeout_s=args.lockstep_timeout,
                     lockstep_start_wait_s=args.lockstep_start_wait,
                     speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
-                    wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet)
+                    wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet,
+                    msg_order=msg_order, cycle_jitter_ms=cycle_jitter_ms)
     if on_config is not None:
         on_config(cfg)
     return Simulator(cfg, links=links, tlog=tlog, truth=truth, signing=signed)

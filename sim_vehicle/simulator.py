@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mavobs.model.disturbances import Wind
 from mavobs.model.params import VehicleParams
 from sim_vehicle import autopilot as AP
+from sim_vehicle import defaults as DEFAULTS
 from sim_vehicle import wire
 from sim_vehicle.clock import Lockstep, RealTime
 from sim_vehicle.ftp import FtpServer
@@ -61,6 +62,16 @@ NOT_AN_ANSWER = frozenset({"HEARTBEAT", "RADIO_STATUS", "BAD_DATA"})
 MAX_REASONS = 20
 
 
+def env_msg_order() -> str:
+    """SIM_VEHICLE_MSG_ORDER, else the default of sim_vehicle.defaults."""
+    return os.environ.get("SIM_VEHICLE_MSG_ORDER", "") or DEFAULTS.DEFAULT_MSG_ORDER
+
+
+def env_cycle_jitter_ms() -> float:
+    """SIM_VEHICLE_CYCLE_JITTER_MS, else the default of sim_vehicle.defaults."""
+    return float(os.environ.get("SIM_VEHICLE_CYCLE_JITTER_MS", "") or DEFAULTS.DEFAULT_CYCLE_JITTER_MS)
+
+
 @dataclass
 class SimConfig:
     vehicle: VehicleParams
@@ -82,10 +93,12 @@ class SimConfig:
     stream_hz: float = 4.0
     quiet: bool = False
     #: order of a frame's messages (sim_vehicle.telemetry.ORDERS): ArduCopter 4.x's ATTITUDE
-    #: first, or sim_vehicle's old position-first; SIM_VEHICLE_MSG_ORDER in the environment
-    msg_order: str = field(default_factory=lambda: os.environ.get("SIM_VEHICLE_MSG_ORDER", "position-first"))
-    #: stamp jitter within a frame, ms (telemetry.Telemetry); SIM_VEHICLE_CYCLE_JITTER_MS
-    cycle_jitter_ms: float = field(default_factory=lambda: float(os.environ.get("SIM_VEHICLE_CYCLE_JITTER_MS", "0") or 0))
+    #: first, or sim_vehicle's old position-first (--msg-order; SIM_VEHICLE_MSG_ORDER in the
+    #: environment, else sim_vehicle.defaults)
+    msg_order: str = field(default_factory=lambda: env_msg_order())
+    #: stamp jitter within a frame, ms (telemetry.Telemetry; --cycle-jitter-ms,
+    #: SIM_VEHICLE_CYCLE_JITTER_MS)
+    cycle_jitter_ms: float = field(default_factory=lambda: env_cycle_jitter_ms())
 
 
 class Simulator:
