@@ -37,8 +37,10 @@ def add_parser(sub) -> None:
                    "as run and demo)")
     p.add_argument("--vehicle", default=DEFAULT_VEHICLE, metavar="NAME|FILE",
                    help=f"vehicle model (configs/vehicles name or TOML; default {DEFAULT_VEHICLE})")
-    p.add_argument("--sysid", type=int, default=None, metavar="N",
-                   help="the vehicle's MAVLink system id (needed when the log holds several)")
+    p.add_argument("--sysid", type=_sysid, default=None, metavar="N|all",
+                   help="the vehicle's MAVLink system id (needed when a log holds several; it "
+                   "applies to every log given), or 'all': every vehicle of each log, one block "
+                   "of output (and one --json entry, one plot) per vehicle")
     p.add_argument("--out", default=None, metavar="FILE.csv",
                    help="write the CSV here (one CSV for all the logs, a 'file' column names each: its "
                    "name, with as many parent folders as tell logs of the same name apart)")
@@ -74,14 +76,35 @@ def add_parser(sub) -> None:
     p.add_argument("--keep-stale", action="store_true",
                    help="also step the observers on samples whose position is not fresh (held); "
                    "default: skip them")
+    p.add_argument("--all-phases", action="store_true",
+                   help="score every flight phase; default: airborne, armed time only (disarmed, "
+                   "crashed and armed-on-the-ground time is reported and excluded)")
     p.add_argument("--progress", action="store_true", default=None,
                    help="always show the progress bar (default: on long logs, on a terminal)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON document on stdout at the end: a 'logs' list, one entry "
-                   "per log (its vehicle, damage, time_boot_ms segments, usable samples, inputs, "
-                   "scores per observer and channel with units in the key names, BQR), the "
-                   "outcome and exit code; everything else goes to stderr")
+                   "per log and vehicle (its vehicle, damage, time_boot_ms segments, usable "
+                   "samples, flight phases and disarmed_s, autopilot_resets, "
+                   "position_source_switches, inputs, scores per observer and channel with units "
+                   "in the key names, BQR), the outcome and exit code; everything else goes to "
+                   "stderr")
     p.set_defaults(func=run)
+
+
+def _sysid(text: str):
+    """--sysid: 'all' or a system id (its range is checked with the other values)."""
+    import argparse
+    if text.strip().lower() == "all":
+        return "all"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}': give a system id 1..255 or 'all'") from None
+
+
+def vehicle_plot_path(plot: Path, sysid: int) -> Path:
+    """The plot of one vehicle of a log with several (--sysid all): PLOT-sysidN.ext."""
+    return plot.with_name(f"{plot.stem}-sysid{sysid}{plot.suffix}")
 
 
 def _observers(text: str) -> list[str]:
@@ -229,7 +252,7 @@ def run(args) -> int:
 def _run(args, human, doc: dict) -> int:
     from mavobs.model import state as S
     from mavobs.replay import output
-    from mavobs.replay.session import replay_file, summary_lines
+    from mavobs.replay.session import replay_log, summary_lines
 
     observers = _observers(args.observer)
     doc.update({"observers": observers, "vehicle": args.vehicle,
@@ -251,7 +274,7 @@ def _run(args, human, doc: dict) -> int:
     if args.t_from is not None and args.t_to is not None and math.isfinite(args.t_from) and \
             math.isfinite(args.t_to) and args.t_to <= args.t_from:
         raise UserError(f"--to {args.t_to:g} must be after --from {args.t_from:g}")
-    if args.sysid is not None and not 1 <= args.sysid <= 255:
+    if isinstance(args.sysid, int) and not 1 <= args.sysid <= 255:
         raise UserError(f"--sysid {args.sysid}: choose 1..255")
     from mavobs.replay.reader import check_path
     for path in args.files:           # every input and output checked before the long work
@@ -272,19 +295,24 @@ def _run(args, human, doc: dict) -> int:
     results, kept_labels, skipped = [], [], []
     for n, path in enumerate(args.files):
         try:
-            res = replay_file(path, observers, vehicle, sysid=args.sysid,
-                              position_source=args.position, input_mode=args.inputs,
-                              gap_s=args.gap, mask=S.MASKS[args.mask], t_from=args.t_from,
-                              t_to=args.t_to, keep_stale=args.keep_stale,
-                              thrust_expo=args.thrust_expo, paper_configs=args.paper_configs,
-                              progress=args.progress)
+            per_vehicle = replay_log(path, observers, vehicle, sysid=args.sysid,
+                                     position_source=args.position, input_mode=args.inputs,
+                                     gap_s=args.gap, mask=S.MASKS[args.mask], t_from=args.t_from,
+                                     t_to=args.t_to, keep_stale=args.keep_stale,
+                                     thrust_expo=args.thrust_expo,
+                                     paper_configs=args.paper_configs, progress=args.progress,
+                                     all_phases=args.all_phases)
             windowed = args.t_from is not None or args.t_to is not None
-            if windowed and res.scores and res.scores[0].n == 0:
-                # the window holds samples but none is scorable (no position fix, all
-                # stale...): a table "scored on 0 samples" with exit 0 was the answer
-                raise UserError(f"{path}: the --from/--to window holds {res.replay.idx.size} "
-                                f"usable samples and none can be scored (no reference there): "
-                                "widen it")
+            for res in per_vehicle:
+                if windowed and res.scores and res.scores[0].n == 0:
+                    # the window holds samples but none is scorable (no position fix, all
+                    # stale, nothing airborne...): a table "scored on 0 samples" with exit 0
+                    # was the answer
+                    why = ("" if args.all_phases or not res.replay.idx.size else
+                           "; or none is airborne: --all-phases scores every phase")
+                    raise UserError(f"{path}: the --from/--to window holds "
+                                    f"{res.replay.idx.size} usable samples and none can be "
+                                    f"scored (no reference there{why}): widen it")
         except UserError as exc:
             if not several:
                 raise
@@ -295,25 +323,11 @@ def _run(args, human, doc: dict) -> int:
             doc["logs"].append({"path": path, "label": labels[n], "skipped": True,
                                 "error": str(exc)})
             continue
-        print("\n".join(summary_lines(res)), file=human, flush=True)
-        if res.replay.idx.size == 0:
-            print(f"note: {path}: no usable sample in the selected time range", file=human)
-        results.append(res)
-        kept_labels.append(labels[n])
-        doc["logs"].append(output.log_entry(res, labels[n]))
-        if args.plot:
-            pp = plots[n]
-            try:
-                output.plot(pp, res.replay, title=f"{labels[n]}: {', '.join(observers)} vs "
-                            f"autopilot, {output.INPUT_TITLE[res.replay.input_mode]}")
-            except OSError as exc:
-                raise UserError(f"--plot {pp}: cannot write ({exc.strerror or exc})") from None
-            except (ValueError, RuntimeError) as exc:     # a format checked above failing late
-                raise UserError(f"--plot {pp}: cannot write ({exc})") from None
-            print(f"plot: {pp}" + (f" (one plot per log: --plot {args.plot} with several logs is "
-                                   f"named {Path(args.plot).stem}-<log>{Path(pp).suffix})"
-                                   if several else ""), file=human)
-            doc["logs"][-1]["plot"] = str(pp)
+        for res in per_vehicle:
+            _report(res, path, labels[n], args, plots[n] if plots else None,
+                    len(per_vehicle) > 1, several, human, doc)
+            results.append(res)
+            kept_labels.append(labels[n])
     if args.out and results:
         try:
             rows = output.write_csv(args.out, [(lab, r.replay) for lab, r in zip(kept_labels, results)])
@@ -325,3 +339,33 @@ def _run(args, human, doc: dict) -> int:
         raise UserError(f"{len(skipped)} of {len(args.files)} logs skipped (see above): "
                         + ", ".join(skipped))
     return 0
+
+
+def _report(res, path: str, label: str, args, pp: Path | None, per_vehicle: bool, several: bool,
+            human, doc: dict) -> None:
+    """One vehicle of one log: its block of text, its JSON entry and its plot."""
+    from mavobs.replay import output
+    from mavobs.replay.session import summary_lines
+
+    observers = [r.name for r in res.replay.runs]
+    print("\n".join(summary_lines(res)), file=human, flush=True)
+    if res.replay.idx.size == 0:
+        print(f"note: {path}: no usable sample in the selected time range", file=human)
+    doc["logs"].append(output.log_entry(res, label))
+    if pp is None:
+        return
+    if per_vehicle:
+        pp = vehicle_plot_path(pp, res.track.sysid)
+    title = (f"{label}" + (f" sysid {res.track.sysid}" if per_vehicle else "")
+             + f": {', '.join(observers)} vs autopilot, {output.INPUT_TITLE[res.replay.input_mode]}")
+    try:
+        output.plot(pp, res.replay, title=title)
+    except OSError as exc:
+        raise UserError(f"--plot {pp}: cannot write ({exc.strerror or exc})") from None
+    except (ValueError, RuntimeError) as exc:     # a format checked above failing late
+        raise UserError(f"--plot {pp}: cannot write ({exc})") from None
+    print(f"plot: {pp}" + (f" (one plot per log: --plot {args.plot} with several logs is "
+                           f"named {Path(args.plot).stem}-<log>{Path(pp).suffix})" if several else "")
+          + (f" (one plot per vehicle with --sysid all: -sysid{res.track.sysid})" if per_vehicle else ""),
+          file=human)
+    doc["logs"][-1]["plot"] = str(pp)

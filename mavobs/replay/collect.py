@@ -13,18 +13,28 @@ Inputs seen at each measurement (the latest before it, held):
 - ATTITUDE_TARGET thrust (:func:`~mavobs.mavlink.measurement.inputs_from_attitude_target`,
   hover at the vehicle's ``hover_throttle``): thrust only, torques 0.
 
+Flight phase at each measurement (held from the latest message, see :mod:`mavobs.replay.phases`):
+the vehicle's HEARTBEAT base_mode armed flag, EXTENDED_SYS_STATE.landed_state, and a crash
+STATUSTEXT (ArduCopter's "Crash: Disarming", :data:`CRASH_TEXT`) that holds until the next arming.
+A STATUSTEXT or HEARTBEAT carries no time_boot_ms: its time is that of the vehicle's latest
+measurement. Resets of the autopilot's own estimate: every measurement, STATUSTEXT and
+ODOMETRY.reset_counter goes through a :class:`~mavobs.mavlink.estimator_reset.ResetDetector`;
+``Track.est_reset`` marks the sample after each reset, ``Track.autopilot_resets`` lists them.
+
 :func:`select_track` picks the vehicle by system id, or names the candidates when the log
 holds several and none was asked for.
 """
 
 from __future__ import annotations
 
+import re
 from array import array
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 import numpy as np
 
+from mavobs.mavlink.estimator_reset import Reset, ResetDetector
 from mavobs.mavlink.measurement import (MeasurementBuilder, servo_vehicle, TelemetryStats, inputs_from_attitude_target,
                                         inputs_from_servo)
 from mavobs.model import state as S
@@ -46,7 +56,13 @@ THRUST_CURVE_PARAMS = ("MOT_THST_EXPO", "THR_MDL_FAC")
 FRAME_PARAMS = ("FRAME_CLASS", "FRAME_TYPE", "FRAME")
 MAV_TYPE_QUADROTOR = 2
 _WANTED = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HEARTBEAT",
-                     "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET", "PARAM_VALUE"))
+                     "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET", "PARAM_VALUE", "STATUSTEXT",
+                     "EXTENDED_SYS_STATE", "ODOMETRY"))
+#: MAV_MODE_FLAG_SAFETY_ARMED in HEARTBEAT.base_mode
+ARMED_FLAG = 128
+#: a STATUSTEXT that says the vehicle crashed: ArduCopter's crash check ("Crash: Disarming",
+#: 4.x "Crash: Disarming: AngErr=..."), PX4's "... crash detected ..." / "Free fall detected"
+CRASH_TEXT = re.compile(r"^Crash\b|crash detected|free ?fall detected", re.IGNORECASE)
 _POS_CODES = {"none": 0, "local": 1, "global": 2}
 POS_NAMES = ("none", "local", "global")
 
@@ -76,6 +92,20 @@ class _Acc:
     servo_msg: object = None            # latest SERVO_OUTPUT_RAW not yet converted
     n_servo: int = 0
     n_target: int = 0
+    # flight phase, per sample: armed -1 unknown / 0 / 1, landed_state (MAV_LANDED_STATE, 0
+    # unknown), crashed 0/1; and the current values, held from the latest message
+    armed: array = field(default_factory=lambda: array("b"))
+    landed: bytearray = field(default_factory=bytearray)
+    crashed: bytearray = field(default_factory=bytearray)
+    armed_now: int = -1
+    landed_now: int = 0
+    crashed_now: int = 0
+    events: list = field(default_factory=list)      # (t_us, what) arming, disarming, crash texts
+    detector: ResetDetector = field(default_factory=ResetDetector)
+    est_reset: bytearray = field(default_factory=bytearray)
+    resets: list = field(default_factory=list)      # Reset, in time order
+    odo_counter: int | None = None
+    last_t_us: int = 0                              # the latest measurement's time
 
     def add_input(self, u) -> int:
         if u is None:
@@ -111,6 +141,12 @@ class Track:
     thrust_expo_source: str = ""
     frame: str = ""                            # rotor layout used for the servo inputs
     frame_source: str = ""
+    armed: np.ndarray | None = None            # (N,) int -1 unknown, 0, 1 (HEARTBEAT)
+    landed_state: np.ndarray | None = None     # (N,) int MAV_LANDED_STATE, 0 unknown
+    crashed: np.ndarray | None = None          # (N,) bool after a crash text, until re-armed
+    phase_events: list = field(default_factory=list)   # (t_us, text): arm, disarm, crash
+    est_reset: np.ndarray | None = None        # (N,) bool the sample after an estimate reset
+    autopilot_resets: list = field(default_factory=list)   # Reset (mavobs.mavlink.estimator_reset)
 
     @property
     def n(self) -> int:
@@ -162,6 +198,12 @@ class Collector:
                 self._hb_other[sysid] = hb
             else:
                 self._hb[sysid] = hb
+                self._on_armed(sysid, msg)
+            return
+        if t in ("STATUSTEXT", "EXTENDED_SYS_STATE", "ODOMETRY"):
+            acc = self._acc.get(sysid)
+            if acc is not None and acc.builder.compid in (None, msg.get_srcComponent()):
+                self._on_phase_or_reset(acc, t, msg)
             return
         if t == "SERVO_OUTPUT_RAW":
             if getattr(msg, "port", 0) == 0:
@@ -189,8 +231,44 @@ class Collector:
         if m is not None:
             self._add(acc, m)
 
+    def _on_armed(self, sysid: int, msg) -> None:
+        acc = self._get(sysid)
+        if acc.builder.compid not in (None, msg.get_srcComponent()):
+            return                              # armed state only from the vehicle's autopilot
+        armed = 1 if msg.base_mode & ARMED_FLAG else 0
+        if armed != acc.armed_now:
+            if acc.armed_now != -1 or armed:
+                acc.events.append((acc.last_t_us, "armed" if armed else "disarmed"))
+            if armed:
+                acc.crashed_now = 0             # a new flight
+            acc.armed_now = armed
+
+    @staticmethod
+    def _on_phase_or_reset(acc: _Acc, t: str, msg) -> None:
+        if t == "STATUSTEXT":
+            text = str(msg.text).rstrip("\x00").strip()
+            if CRASH_TEXT.search(text):
+                acc.crashed_now = 1
+                acc.events.append((acc.last_t_us, text))
+            acc.detector.on_statustext(text, acc.last_t_us)
+        elif t == "EXTENDED_SYS_STATE":
+            acc.landed_now = int(msg.landed_state) if 0 <= msg.landed_state <= 4 else 0
+        else:                                   # ODOMETRY: PX4 counts its estimate's resets
+            counter = getattr(msg, "reset_counter", None)
+            if counter is not None:
+                acc.detector.on_reset_counter(int(counter), acc.last_t_us, acc.odo_counter)
+                acc.odo_counter = int(counter)
+
     @staticmethod
     def _add(acc: _Acc, m) -> None:
+        acc.last_t_us = m.t_us
+        r = acc.detector.update(m)
+        acc.est_reset.append(r is not None)
+        if r is not None:
+            acc.resets.append(r)
+        acc.armed.append(acc.armed_now)
+        acc.landed.append(acc.landed_now)
+        acc.crashed.append(acc.crashed_now)
         acc.t_us.append(m.t_us)
         acc.segment.append(m.segment)
         acc.gap.append(m.gap)
@@ -268,6 +346,12 @@ class Collector:
                 n_servo=a.n_servo, n_target=a.n_target, stats=a.builder.stats,
                 thrust_expo=expo, thrust_expo_source=expo_src,
                 heartbeat=self._hb.get(sysid),
+                armed=np.frombuffer(a.armed, dtype=np.int8).astype(int),
+                landed_state=np.frombuffer(bytes(a.landed), dtype=np.uint8).astype(int),
+                crashed=np.frombuffer(bytes(a.crashed), dtype=bool).copy(),
+                phase_events=list(a.events),
+                est_reset=np.frombuffer(bytes(a.est_reset), dtype=bool).copy(),
+                autopilot_resets=list(a.resets),
             )
         return out
 

@@ -9,10 +9,15 @@ Euler Z-Y-X angles, Euler-angle rates; see mavobs.model.state)::
     <observer>_<name>_<unit>      every observer's 12 estimates (empty where it did not run)
     ref_<name>_<unit>             the autopilot's own estimate of the estimated channels
     pos_src                       local | global
+    phase                         airborne | landed | disarmed | crashed (mavobs.replay.phases)
+    est_reset                     1 on the sample after a reset of the autopilot's estimate
 
-Plot (PNG or any matplotlib format by the extension): the measured positions and angles (psi
-on its own axis), then the six estimated channels (vx, vy, vz, dphi, dtheta, dpsi) against time, the reference in black and each observer in colour (matplotlib,
-Agg backend: no display needed).
+Plot (PNG or any matplotlib format by the extension): the measured positions, then the
+attitude (phi, theta; psi on its own axis) measured (ATTITUDE, black) and each observer's
+estimate, then the six estimated channels (vx, vy, vz, dphi, dtheta, dpsi) against time, the
+reference in black and each observer in colour (matplotlib, Agg backend: no display needed).
+Lines break (NaN) where the observers restart across a gap or a reboot: no straight line is
+drawn over time the log does not hold.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import numpy as np
 
 from mavobs.model import state as S
 from mavobs.replay.collect import POS_NAMES
+from mavobs.replay.phases import PHASES
 from mavobs.replay.run import Replay
 
 REF_CHANNELS = (S.VX, S.VY, S.VZ, S.DPHI, S.DTHETA, S.DPSI)
@@ -52,7 +58,7 @@ def header(rep: Replay, meas_idx: np.ndarray | None = None) -> list[str]:
     for r in rep.runs:
         h += [col(r.name, i) for i in range(S.N_STATE)]
     h += [col("ref", i) for i in REF_CHANNELS]
-    h += ["pos_src"]
+    h += ["pos_src", "phase", "est_reset"]
     return h
 
 
@@ -75,6 +81,9 @@ def write_csv(path: str | Path, replays: list[tuple[str, Replay]]) -> int:
             seg = tr.segment[rep.idx]
             tb = tr.t_us[rep.idx] // 1000
             src = tr.pos_src[rep.idx]
+            ph = rep.phase if rep.phase is not None else np.zeros(rep.idx.size, dtype=int)
+            er = (tr.est_reset[rep.idx] if tr.est_reset is not None
+                  else np.zeros(rep.idx.size, dtype=bool))
             for k in range(rep.idx.size):
                 row = [label, tr.sysid, int(seg[k]), int(tb[k]), f"{rep.t_s[k]:.3f}"]
                 row += [_fmt(v) for v in rep.y[k, meas_idx]]
@@ -83,6 +92,7 @@ def write_csv(path: str | Path, replays: list[tuple[str, Replay]]) -> int:
                     row += [_fmt(v) for v in r.x[k]]
                 row += [_fmt(rep.reference[k, i]) for i in REF_CHANNELS]
                 row.append(POS_NAMES[src[k]])
+                row += [PHASES[ph[k]], int(er[k])]
                 w.writerow(row)
                 rows += 1
     return rows
@@ -93,29 +103,70 @@ INPUT_TITLE = {"servo": "servo inputs", "target": "ATTITUDE_TARGET thrust input"
                "none": "input-free (hover input)"}
 
 
+def broken(t_s: np.ndarray, cols: list[np.ndarray], breaks: np.ndarray):
+    """(t, cols) with a NaN row inserted before every sample where ``breaks`` (n,) is set (a
+    gap or reboot, not the first sample), so matplotlib breaks the line there."""
+    at = np.flatnonzero(breaks[1:]) + 1 if breaks.size > 1 else np.zeros(0, dtype=int)
+    if not at.size:
+        return t_s, cols
+    return (np.insert(t_s.astype(float), at, np.nan),
+            [np.insert(np.asarray(c, dtype=float), at, np.nan) for c in cols])
+
+
+def gap_breaks(rep: Replay) -> np.ndarray:
+    """(n,) bool: samples after a gap or a reboot (where the plot's lines break): the
+    restarts that are not estimate resets or the first sample."""
+    if rep.restart is None or rep.idx.size == 0:
+        return np.zeros(rep.idx.size, dtype=bool)
+    out = rep.restart & ~_est_reset(rep)
+    out[0] = False
+    return out
+
+
+def _est_reset(rep: Replay) -> np.ndarray:
+    tr = rep.track
+    if tr.est_reset is None or not tr.est_reset.any():
+        return np.zeros(rep.idx.size, dtype=bool)
+    cum = np.cumsum(tr.est_reset)
+    out = np.zeros(rep.idx.size, dtype=bool)
+    out[1:] = cum[rep.idx[1:]] > cum[rep.idx[:-1]]
+    return out
+
+
 def plot(path: str | Path, rep: Replay, title: str = "") -> None:
-    """The plot (format from the extension): the measurements on the top two rows (x, y |
-    phi, theta, then z | psi on their own axes: psi is unwrapped and reaches tens of rad on a
-    long flight, which flattened phi and theta), then the six estimated channels, the
-    autopilot's estimate in black and every observer in colour, against t_s."""
+    """The plot (format from the extension): the measured positions (x, y | z), the attitude
+    (phi, theta | psi on its own axis: psi is unwrapped and reaches tens of rad on a long
+    flight, which flattened phi and theta) measured in black and each observer's estimate, then
+    the six estimated channels, the autopilot's estimate in black and every observer in colour,
+    against t_s. Lines break at gaps and reboots (:func:`broken`)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    brk = gap_breaks(rep)
     fig, axes = plt.subplots(5, 2, figsize=(12, 13), sharex=True)
     meas = ((axes[0, 0], (S.X, S.Y), "position (m)"), (axes[1, 0], (S.Z,), "altitude z (m)"),
             (axes[0, 1], (S.PHI, S.THETA), "angle (rad)"), (axes[1, 1], (S.PSI,), "yaw psi (rad, unwrapped)"))
     for ax, chans, ylabel in meas:
         for i in chans:
-            ax.plot(rep.t_s, rep.y[:, i], lw=0.9, label=f"{S.STATE_NAMES[i]} measured")
+            t, (yy,) = broken(rep.t_s, [rep.y[:, i]], brk)
+            ax.plot(t, yy, lw=0.9, label=f"{S.STATE_NAMES[i]} measured",
+                    **({"color": "black"} if i in (S.PSI,) else {}))
+        if chans[0] in (S.PHI, S.PSI):        # the attitude: each observer's estimate too
+            for r in rep.runs:
+                for i in chans:
+                    t, (xx,) = broken(rep.t_s, [r.x[:, i]], brk)
+                    ax.plot(t, xx, lw=0.7, alpha=0.85, ls="--", label=f"{S.STATE_NAMES[i]} {r.name}")
         ax.set_ylabel(ylabel)
-        ax.legend(loc="upper right", fontsize=8, ncol=2)
+        ax.legend(loc="upper right", fontsize=7, ncol=2)
         ax.grid(True, alpha=0.3)
     for j, c in enumerate(REF_CHANNELS):
         ax = axes[2 + j % 3, j // 3]
-        ax.plot(rep.t_s, rep.reference[:, c], color="black", lw=1.2, label="autopilot")
+        t, (yy,) = broken(rep.t_s, [rep.reference[:, c]], brk)
+        ax.plot(t, yy, color="black", lw=1.2, label="autopilot")
         for r in rep.runs:
-            ax.plot(rep.t_s, r.x[:, c], lw=0.8, alpha=0.85, label=r.name)
+            t, (xx,) = broken(rep.t_s, [r.x[:, c]], brk)
+            ax.plot(t, xx, lw=0.8, alpha=0.85, label=r.name)
         ax.set_ylabel(f"{S.STATE_NAMES[c]} ({S.STATE_UNITS[c]})")
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("autopilot time (s)")
@@ -130,7 +181,7 @@ def plot(path: str | Path, rep: Replay, title: str = "") -> None:
 # -- the JSON document (mavobs replay --json) ------------------------------------------------
 
 #: key suffixes of a scored channel's unit and of its square (key names hold no '/')
-_UNIT_KEYS = {"m/s": ("m_s", "m2_s2"), "rad/s": ("rad_s", "rad2_s2")}
+_UNIT_KEYS = {"m/s": ("m_s", "m2_s2"), "rad/s": ("rad_s", "rad2_s2"), "rad": ("rad", "rad2")}
 
 
 def channel_scores(score, j: int, c: int) -> dict:
@@ -149,6 +200,7 @@ def log_entry(res, label: str) -> dict:
     keys can be added to it (phases, autopilot resets...) without changing the others."""
     from mavobs.replay.run import describe_inputs
     from mavobs.replay.score import CHANNELS
+    from mavobs.replay.session import autopilot_resets
 
     tr, rep, st = res.track, res.replay, res.track.stats
     n_sel = int(rep.idx.size)
@@ -184,4 +236,23 @@ def log_entry(res, label: str) -> dict:
                    for s in res.scores},
         "bqr": dict(res.verdict),
     }
+    entry.update(phase_entry(res))
+    entry["autopilot_resets"] = autopilot_resets(res)
+    entry["position_source_switches"] = int(st.source_switches)
     return entry
+
+
+def phase_entry(res) -> dict:
+    """``phases`` (the runs of each flight phase: phase, t_start_s, t_end_s, duration_s,
+    samples, cause), ``phase_seconds`` per phase, ``disarmed_s`` (disarmed and crashed time),
+    ``scored_phases`` ('airborne' or 'all')."""
+    from mavobs.replay.phases import seconds
+    from mavobs.replay.session import phase_spans
+
+    rep = res.replay
+    if rep.phase is None:
+        return {"phases": [], "phase_seconds": {}, "disarmed_s": 0.0, "scored_phases": "all"}
+    secs = seconds(rep.phase, rep.durations_s)
+    return {"phases": phase_spans(res), "phase_seconds": secs,
+            "disarmed_s": secs["disarmed"] + secs["crashed"],
+            "scored_phases": "all" if rep.all_phases else "airborne"}

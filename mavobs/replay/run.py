@@ -5,11 +5,21 @@ continued across reboots (a new segment starts where the previous one ended), so
 goes back; ``--from/--to`` select on it. ``dt`` of each step is the real time_boot_ms step.
 
 Each observer is reset (``reset(x0)``: measured channels from the sample, the others 0) at
-the first usable sample, at each new segment (reboot), after each gap over the threshold and
+the first usable sample, at each new segment (reboot), after each gap over the threshold, at
+each reset of the autopilot's own estimate (``Track.est_reset``: a position or yaw step no
+motion explains, or the autopilot's reset text; :mod:`mavobs.mavlink.estimator_reset`) and
 after an observer error (ObserverInputError, counted as ``errors``) or divergence (an
 estimate non-finite or beyond the measurement path's physical bounds MAX_VEL_M_S,
 MAX_RATE_RAD_S, counted as ``diverged``; the sample is not scored). A sample is
 usable once every measured channel has been received (positions need a first fix).
+
+The observers run on every usable sample; only the airborne ones are scored unless
+``all_phases`` (:mod:`mavobs.replay.phases`: ``Replay.phase``, ``Replay.in_phase``).
+
+CPU time per observer (``ObserverRun.cpu_s``) is its pass over the samples alone: each observer
+is first warmed up on a throw-away instance (built, reset and stepped twice on the first usable
+samples: numba's compile or cache load and the first call's set-up, 0.45 s on a cold start, were
+charged to whichever observer ran first); that warm-up is ``ObserverRun.warmup_s``.
 
 Inputs (``input_mode``):
 
@@ -51,6 +61,7 @@ from mavobs.model import state as S
 from mavobs.model.dynamics import hover_input
 from mavobs.model.params import VehicleParams
 from mavobs.observers import ObserverInputError, flight_config, make_observer
+from mavobs.replay import phases
 from mavobs.replay.collect import Track
 
 GROUND_THRUST = 0.1
@@ -84,6 +95,7 @@ class ObserverRun:
     mask: np.ndarray | None = None     # the channels this observer measured
     config: str = ""                   # the config it ran with (configs/observers/<config>.toml)
     note: str = ""
+    warmup_s: float = 0.0              # CPU of the warm-up before the timed pass (not in cpu_s)
 
 
 @dataclass
@@ -103,6 +115,11 @@ class Replay:
     notes: list[str] = field(default_factory=list)
     stale: int = 0               # usable samples whose measured channels were not all fresh
     keep_stale: bool = False     # whether they were fed (else skipped)
+    phase: np.ndarray | None = None       # (n,) phase code (mavobs.replay.phases.PHASES)
+    in_phase: np.ndarray | None = None    # (n,) bool the samples scored (airborne, or all)
+    all_phases: bool = False
+    restart: np.ndarray | None = None     # (n,) bool observers restarted here (gap, reboot, reset)
+    durations_s: np.ndarray | None = None  # (n,) seconds each sample stands for (phases.durations)
 
     @property
     def reference(self) -> np.ndarray:
@@ -273,7 +290,7 @@ def build_inputs(track: Track, idx: np.ndarray, mode: str, vehicle: VehicleParam
 def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
                  input_mode: str = "auto", mask=None, t_from: float | None = None,
                  t_to: float | None = None, keep_stale: bool = False, gap_s: float = 1.0,
-                 progress=None, paper_configs: bool = False) -> Replay:
+                 progress=None, paper_configs: bool = False, all_phases: bool = False) -> Replay:
     """Run every observer in ``observers`` over the track's samples. ``progress(k)`` is
     called with the number of steps done since its previous call.
 
@@ -326,6 +343,16 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
     restart = np.ones(idx.size, dtype=bool)
     if idx.size > 1:
         restart[1:] = (seg[1:] != seg[:-1]) | gap[1:] | (dts[1:] > gap_s)
+        if track.est_reset is not None and track.est_reset.any():
+            # an estimate reset at a sample not selected (stale, outside the window) restarts
+            # the observers at the next selected one
+            cum = np.cumsum(track.est_reset)
+            restart[1:] |= cum[idx[1:]] > cum[idx[:-1]]
+    rep.restart = restart
+    rep.all_phases = all_phases
+    rep.phase = phases.classify(track, t_all)[idx]
+    rep.in_phase = np.ones(idx.size, dtype=bool) if all_phases else rep.phase == phases.AIRBORNE
+    rep.durations_s = phases.durations(rep.t_s, restart)
     for name in observers:
         rep.runs.append(_run_one(name, vehicle, mask, rep.y, u, dts, restart, progress, paper_configs))
     return rep
@@ -351,16 +378,34 @@ def _make(name, vehicle, mask, config):
                           f"on them shows filtering, not estimation")
 
 
+def _warm_up(name, vehicle, mask, config, y, u, dts) -> float:
+    """CPU seconds of building a throw-away instance of the observer, resetting it and stepping
+    it twice on the first samples (numba compile or cache load, first-call set-up), so that the
+    timed pass measures the observer alone. Errors here are ignored: the real pass reports them."""
+    t0 = time.process_time()
+    try:
+        obs, m, _ = _make(name, vehicle, mask, config)
+        if y.shape[0]:
+            obs.reset(_x0(y[0], m))
+            for k in range(1, min(3, y.shape[0])):
+                obs.step(y[k], u[k], dts[k] if dts[k] > 0 else 0.01)
+    except Exception:                    # noqa: BLE001 - the timed pass reports what fails
+        pass
+    return time.process_time() - t0
+
+
 def _run_one(name, vehicle, mask, y, u, dts, restart, progress, paper_configs=False) -> ObserverRun:
     # a log is a real flight, with the forces the papers' models leave out: the observers run
     # with the configs a live flight uses (mavobs run), unless the paper's are asked for. On the
     # 20 Hz sim log ekbf's velocity RMS is 0.24 m/s with ekbf_flight, 1.25 m/s with paper 2's Q
     config = None if paper_configs else flight_config(name)
     obs, mask, note = _make(name, vehicle, mask, config)
+    warmup_s = _warm_up(name, vehicle, mask, config, y, u, dts)
     n = y.shape[0]
     x = np.full((n, S.N_STATE), np.nan)
     scored = np.zeros(n, dtype=bool)
-    run = ObserverRun(name=name, x=x, scored=scored, mask=mask, note=note, config=config or name)
+    run = ObserverRun(name=name, x=x, scored=scored, mask=mask, note=note, config=config or name,
+                      warmup_s=warmup_s)
     need_reset = True
     t0 = time.process_time()
     for k in range(n):

@@ -1,10 +1,13 @@
 """Scores of each observer against the autopilot's own estimate (the reference).
 
 Reference: the track's values, i.e. LOCAL_POSITION_NED or GLOBAL_POSITION_INT velocities
-(whichever the measurement path used, NWU) and the ATTITUDE body rates converted to Euler rates
-(frames.py). Scored channels: the estimated ones, vx, vy, vz (m/s) and dphi, dtheta, dpsi
-(rad/s), over the samples where every observer ran (not reset samples), so the observers are
-compared on the same samples. Indices (mavobs.metrics): RMS, MSE, FPM, SPM of
+(whichever the measurement path used, NWU) and the ATTITUDE angles and body rates converted to
+Euler rates (frames.py). Scored channels: the estimated ones, vx, vy, vz (m/s) and dphi, dtheta,
+dpsi (rad/s), and the attitude phi, theta, psi (rad: the observer's filtered angles against
+ATTITUDE, where an observer whose attitude lags shows; psi's error wrapped to [-pi, pi)), over
+the samples where every observer ran (not reset samples) and in the scored flight phases
+(airborne unless --all-phases, ``Replay.in_phase``), so the observers are compared on the same
+samples. BQR is decided on the estimated channels only (every pose observer measures the angles). Indices (mavobs.metrics): RMS, MSE, FPM, SPM of
 e = estimate - reference, sample means over ATTITUDE samples (not resampled to a uniform grid).
 
 BQR (paper 4, Table 3): per channel, the observer whose MSE and SPM are both the smaller
@@ -26,13 +29,16 @@ from mavobs.model import state as S
 from mavobs.replay.damage import counted
 from mavobs.replay.run import Replay
 
-CHANNELS = (S.VX, S.VY, S.VZ, S.DPHI, S.DTHETA, S.DPSI)
+#: scored channels, in the order of Score's arrays: the estimated ones (BQR), then the angles
+ESTIMATED = (S.VX, S.VY, S.VZ, S.DPHI, S.DTHETA, S.DPSI)
+ANGLES = (S.PHI, S.THETA, S.PSI)
+CHANNELS = ESTIMATED + ANGLES
 BLOCKS = {"velocity": (S.VX, S.VY, S.VZ), "rates": (S.DPHI, S.DTHETA, S.DPSI)}
 
 
 @dataclass
 class Score:
-    """Per observer, per scored channel: rms, mse, fpm, spm (each (6,) in CHANNELS order)."""
+    """Per observer, per scored channel: rms, mse, fpm, spm (each (9,) in CHANNELS order)."""
 
     name: str
     n: int
@@ -40,14 +46,15 @@ class Score:
     mse: np.ndarray
     fpm: np.ndarray
     spm: np.ndarray
-    measured: tuple[str, ...] = ()     # scored channels it measures (its own input there)
+    measured: tuple[str, ...] = ()     # scored channels it measures (its own input there; the
+                                       # angles for every pose observer)
 
 
 def scorable(rep: Replay) -> tuple[np.ndarray, list[int]]:
     """(rows, channels): the samples where every observer ran and the reference is finite on
     the channels that have a reference on most samples (a log without position has no
     velocity reference: those channels are left out, NaN in the table)."""
-    ok = np.ones(rep.idx.size, dtype=bool)
+    ok = np.ones(rep.idx.size, dtype=bool) if rep.in_phase is None else rep.in_phase.copy()
     for r in rep.runs:
         ok &= r.scored
     ref = rep.reference
@@ -73,6 +80,9 @@ def score(rep: Replay) -> tuple[list[Score], dict[str, str]]:
         vals = {k: np.full(len(ch), np.nan) for k in ("rms", "mse", "fpm", "spm")}
         if ok.any():
             est, ref = r.x[ok][:, chans], rep.reference[ok][:, chans]
+            if S.PSI in chans:                 # psi unwrapped on both sides: wrap the error
+                j = chans.index(S.PSI)
+                est[:, j] = ref[:, j] + (est[:, j] - ref[:, j] + np.pi) % (2 * np.pi) - np.pi
             for k, f in (("rms", metrics.rms), ("mse", metrics.mse), ("fpm", metrics.fpm),
                          ("spm", metrics.spm)):
                 vals[k][jj_ok] = f(est, ref)
@@ -81,7 +91,7 @@ def score(rep: Replay) -> tuple[list[Score], dict[str, str]]:
                             measured=meas))
     verdict: dict[str, str] = {}
     if scores and ok.any():
-        for c in chans:
+        for c in (c for c in chans if c in ESTIMATED):
             j = ch.index(c)
             cand = {s.name: (s.mse[j], s.spm[j]) for s in scores if S.STATE_NAMES[c] not in s.measured}
             verdict[S.STATE_NAMES[c]] = metrics.bqr(cand) if cand else "none"
@@ -102,7 +112,7 @@ def _cell(v: float) -> str:
 
 def table_lines(scores: list[Score], verdict: dict[str, str]) -> list[str]:
     """The per-observer table and the BQR line, as text."""
-    units = {S.VX: "m/s", S.VY: "m/s", S.VZ: "m/s", S.DPHI: "rad/s", S.DTHETA: "rad/s", S.DPSI: "rad/s"}
+    units = {c: S.STATE_UNITS[c] for c in CHANNELS}
     out = [f"{'observer':<10} {'channel':<7} {'unit':<6} {'RMS':>10} {'MSE':>10} {'FPM':>10} {'SPM':>10}"]
     for s in scores:
         for j, c in enumerate(CHANNELS):
@@ -111,12 +121,16 @@ def table_lines(scores: list[Score], verdict: dict[str, str]) -> list[str]:
     if any(not np.isfinite(v) for s in scores for v in (*s.rms, *s.mse, *s.fpm, *s.spm)):
         out.append("-: no reference for that channel on the scored samples (not scored)")
     if scores:
-        out.append(f"scored on {counted(scores[0].n, 'sample')} common to every observer")
+        out.append(f"scored on {counted(scores[0].n, 'sample')} common to every observer; phi, "
+                   f"theta, psi: the observer's attitude against ATTITUDE (a lag shows there), "
+                   f"not in BQR")
     if verdict:
         out.append("BQR (paper 4: smaller MSE and SPM): " +
                    ", ".join(f"{k} {v}" for k, v in verdict.items()))
+        est = {S.STATE_NAMES[c] for c in ESTIMATED}
         for s in scores:
-            if s.measured:
-                out.append(f"BQR excluded {s.name} on {', '.join(s.measured)}: it measures them "
+            own = [m for m in s.measured if m in est]
+            if own:
+                out.append(f"BQR excluded {s.name} on {', '.join(own)}: it measures them "
                            f"(scored on its own input: filtering, not estimation)")
     return out

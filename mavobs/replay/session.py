@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavobs.model.params import VehicleParams
-from mavobs.replay.collect import POS_NAMES, Collector, Track, select_track
-from mavobs.replay.damage import Damage
+from mavobs.replay import phases
+from mavobs.replay.collect import MIN_ATTITUDE, POS_NAMES, Collector, Track, select_track
+from mavobs.replay.damage import Damage, counted
 from mavobs.replay.reader import ReplayError, read_tlog
 from mavobs.replay.run import Replay, describe_inputs, replay_track, time_axis
 from mavobs.replay.score import Score, score, table_lines
@@ -46,12 +47,34 @@ def _progress_bar(path: str, size: int, enabled: bool | None, total: int | None 
                 disable=None if enabled is None else False)
 
 
+#: ``sysid`` value that replays every vehicle of a log (``--sysid all``)
+ALL = "all"
+
+
 def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysid: int | None = None,
-                position_source: str = "auto", input_mode: str = "auto", gap_s: float = 1.0,
-                mask=None, t_from: float | None = None, t_to: float | None = None,
-                keep_stale: bool = False, thrust_expo: float | None = None,
-                progress: bool | None = None, paper_configs: bool = False) -> FileResult:
-    """Replay one tlog. ``progress`` None: a bar on long logs when on a terminal."""
+                **kw) -> FileResult:
+    """Replay one vehicle of one tlog (``sysid``, or the only vehicle); see :func:`replay_log`."""
+    return replay_log(path, observers, vehicle, sysid=sysid, **kw)[0]
+
+
+def vehicles(tracks: dict[int, Track], path: str) -> list[Track]:
+    """Every vehicle of a log (``--sysid all``): the systems with at least MIN_ATTITUDE ATTITUDE,
+    by system id; one clear ReplayError when there is none."""
+    out = [t for _, t in sorted(tracks.items()) if t.n >= MIN_ATTITUDE]
+    if not out:
+        raise ReplayError(f"{path}: no vehicle sends ATTITUDE (need {MIN_ATTITUDE}): nothing to replay")
+    return out
+
+
+def replay_log(path: str, observers: list[str], vehicle: VehicleParams, *,
+               sysid: int | str | None = None, position_source: str = "auto",
+               input_mode: str = "auto", gap_s: float = 1.0, mask=None,
+               t_from: float | None = None, t_to: float | None = None, keep_stale: bool = False,
+               thrust_expo: float | None = None, progress: bool | None = None,
+               paper_configs: bool = False, all_phases: bool = False) -> list[FileResult]:
+    """Replay one tlog: one FileResult per vehicle replayed (``sysid`` N: that one; None: the
+    only one; ``'all'``: each, by system id). The log is read once. ``progress`` None: a bar on
+    long logs when on a terminal. ``all_phases``: score every flight phase, not only airborne."""
     path = str(path)
     dmg = Damage(path, gap_s=gap_s)
     size = os.path.getsize(path) if os.path.exists(path) else 0
@@ -70,21 +93,25 @@ def replay_file(path: str, observers: list[str], vehicle: VehicleParams, *, sysi
     finally:
         if bar is not None:
             bar.close()
-    track = select_track(col.tracks(), path, sysid)
-    check_window(track, path, t_from, t_to)
-    check_gap(track, path, gap_s)
-    obar = _progress_bar(path, size, progress, total=track.n * len(observers), unit="step",
-                         desc=f"{os.path.basename(path)}: {','.join(observers)}")
-    try:
-        rep = replay_track(track, observers, vehicle, input_mode=input_mode, mask=mask,
-                           t_from=t_from, t_to=t_to, keep_stale=keep_stale, gap_s=gap_s,
-                           progress=obar.update if obar is not None else None,
-                           paper_configs=paper_configs)
-    finally:
-        if obar is not None:
-            obar.close()
-    scores, verdict = score(rep)
-    return FileResult(path, dmg, track, rep, scores, verdict, dmg.records)
+    tracks = col.tracks()
+    chosen = vehicles(tracks, path) if sysid == ALL else [select_track(tracks, path, sysid)]
+    out = []
+    for track in chosen:
+        check_window(track, path, t_from, t_to)
+        check_gap(track, path, gap_s)
+        obar = _progress_bar(path, size, progress, total=track.n * len(observers), unit="step",
+                             desc=f"{os.path.basename(path)}: {','.join(observers)}")
+        try:
+            rep = replay_track(track, observers, vehicle, input_mode=input_mode, mask=mask,
+                               t_from=t_from, t_to=t_to, keep_stale=keep_stale, gap_s=gap_s,
+                               progress=obar.update if obar is not None else None,
+                               paper_configs=paper_configs, all_phases=all_phases)
+        finally:
+            if obar is not None:
+                obar.close()
+        scores, verdict = score(rep)
+        out.append(FileResult(path, dmg, track, rep, scores, verdict, dmg.records))
+    return out
 
 
 def _fmt_s(v: float | None) -> str:
@@ -148,7 +175,8 @@ def summary_lines(res: FileResult) -> list[str]:
     out += ["damage: " + line for line in res.damage.lines()]
     drops = {k: v for k, v in st.dropped.items()}
     if st.resets:
-        out.append(f"damage: time_boot_ms reset {st.resets} times (reboot): {st.resets + 1} segments")
+        out.append(f"damage: time_boot_ms reset {counted(st.resets, 'time')} (reboot): "
+                   f"{st.resets + 1} segments")
     if st.gaps:
         out.append(f"damage: autopilot time gaps > {res.damage.gap_s:g} s: {st.gaps} "
                    f"(longest {st.max_gap_s:.2f} s; observers restart after each)")
@@ -161,7 +189,8 @@ def summary_lines(res: FileResult) -> list[str]:
         out.append("damage: GLOBAL_POSITION_INT.vz is positive up in this log (the spec says "
                    "positive down; older ArduCopter): sign corrected")
     if st.source_switches:
-        out.append(f"damage: position source switched {st.source_switches} times (local <-> global"
+        out.append(f"damage: position source switched {counted(st.source_switches, 'time')} "
+                   f"(local <-> global"
                    + (f"; {st.aligned_fallbacks} global fixes shifted into the local frame)"
                       if st.aligned_fallbacks else ")"))
     if drops:
@@ -174,9 +203,13 @@ def summary_lines(res: FileResult) -> list[str]:
     out.append(f"usable: {n_sel} of {tr.n} ATTITUDE samples ({100 * n_sel / max(tr.n, 1):.1f} %), "
                f"{span:.1f} s of autopilot time; {res.damage.decoded} of {res.damage.records} "
                f"records decoded ({100 * res.damage.usable_fraction:.1f} % of the bytes); "
-               f"waiting for a position fix: {rep.skipped_no_fix} samples; position from {pos_txt or 'none'}")
+               f"waiting for a position fix: {counted(rep.skipped_no_fix, 'sample')}; position from "
+               f"{pos_txt or 'none'}")
+    out += reset_lines(res)
+    if rep.phase is not None:
+        out += phases.lines(phase_spans(res), rep.all_phases)
     if rep.stale:
-        out.append(f"stale: {rep.stale} samples without a fresh position (its message slower than "
+        out.append(f"stale: {counted(rep.stale, 'sample')} without a fresh position (its message slower than "
                    f"ATTITUDE or lost) " + ("fed with the held position (--keep-stale)" if rep.keep_stale
                                             else "skipped: observers step over them"))
     out.append(describe_inputs(rep))
@@ -188,6 +221,49 @@ def summary_lines(res: FileResult) -> list[str]:
             extra = f", {r.errors} input errors, {r.diverged} diverged steps"
             if r.first_error:
                 extra += f" (first: {r.first_error})"
-        out.append(f"observer {r.name} (config {r.config}): {r.resets} resets{extra}, {r.cpu_s:.2f} s CPU")
+        out.append(f"observer {r.name} (config {r.config}): {counted(r.resets, 'reset')}{extra}, "
+                   f"{r.cpu_s:.2f} s CPU (after a {r.warmup_s:.2f} s warm-up, not counted: "
+                   f"compile, first call)")
     out += table_lines(res.scores, res.verdict)
     return out
+
+
+def t_of(track: Track, t_us: int) -> float:
+    """Replay time (s from the track's first sample, continued across reboots) of the sample
+    at autopilot time ``t_us`` (the first at or after it in the last segment holding it)."""
+    t = time_axis(track)
+    hit = np.flatnonzero(track.t_us == t_us)
+    if hit.size:
+        return float(t[hit[-1]])
+    k = int(np.searchsorted(track.t_us, t_us)) if track.n else 0
+    return float(t[min(k, track.n - 1)]) if track.n else 0.0
+
+
+def autopilot_resets(res: FileResult) -> list[dict]:
+    """The resets of the autopilot's estimate found in the track: {t_s, time_boot_ms, dpos_m
+    [x, y, z] NWU, dyaw_rad, cause}, t_s on the replay's time axis."""
+    tr = res.track
+    return [{"t_s": t_of(tr, r.t_us), "time_boot_ms": int(r.t_us // 1000),
+             "dpos_m": [float(v) for v in r.dpos_m], "dyaw_rad": float(r.dyaw_rad),
+             "cause": r.cause} for r in tr.autopilot_resets]
+
+
+def reset_lines(res: FileResult) -> list[str]:
+    """One line per reset of the autopilot's own estimate (time, size, cause)."""
+    rs = autopilot_resets(res)
+    if not rs:
+        return ["autopilot estimate resets: none found"]
+    out = [f"autopilot estimate resets: {len(rs)} (observers restart at each)"]
+    for r in rs:
+        dx, dy, dz = r["dpos_m"]
+        out.append(f"  reset at {r['t_s']:.1f} s (time_boot_ms {r['time_boot_ms']}): position "
+                   f"step {math.hypot(dx, dy):.2f} m horizontal, {dz:+.2f} m vertical, yaw "
+                   f"{math.degrees(r['dyaw_rad']):+.1f} deg; {r['cause']}")
+    return out
+
+
+def phase_spans(res: FileResult) -> list[dict]:
+    """The runs of each flight phase over the replayed samples (mavobs.replay.phases.spans)."""
+    rep, tr = res.replay, res.track
+    events = [(t_of(tr, t_us), text) for t_us, text in tr.phase_events]
+    return phases.spans(rep.phase, rep.t_s, rep.durations_s, events)

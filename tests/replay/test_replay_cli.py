@@ -63,8 +63,11 @@ def test_sitl_fixture_replays_through_its_damage(sitl_corrupt, capsys):
     assert "autopilot time gaps > 1 s: 2" in text and "backwards" in text
     assert "vz is positive up" in text
     res = replay_file(sitl_corrupt, ["hgo"], VEHICLE, progress=False)
-    assert res.track.n == 365 and res.scores[0].n > 300
+    # airborne only by default: 20 s disarmed and armed on the ground before the take-off
+    assert res.track.n == 365 and 250 < res.scores[0].n < 300
     assert np.all(res.scores[0].rms[:3] < 0.5) and np.all(res.scores[0].rms[3:] < 0.1)
+    every = replay_file(sitl_corrupt, ["hgo"], VEHICLE, progress=False, all_phases=True)
+    assert every.scores[0].n > 300
 
 
 def test_several_vehicles_are_listed_then_chosen_by_sysid(tmp_path, capsys):
@@ -403,8 +406,8 @@ def test_bqr_leaves_out_an_observer_scored_on_its_own_input():
     its own input back, and BQR used to crown it on every channel."""
     from mavobs.replay.score import table_lines
     res = replay_file(SIM20, ["smfo", "hgo"], VEHICLE, t_to=8, progress=False)
-    assert res.scores[0].measured == ("vx", "vy", "vz", "dphi", "dtheta", "dpsi")
-    assert res.scores[1].measured == ()
+    assert res.scores[0].measured[:6] == ("vx", "vy", "vz", "dphi", "dtheta", "dpsi")
+    assert res.scores[1].measured == ("phi", "theta", "psi")        # a pose observer's angles
     assert "smfo" not in res.verdict.values() and res.verdict["velocity"] == "hgo"
     assert any(line.startswith("BQR excluded smfo on vx") for line in table_lines(res.scores, res.verdict))
     only = replay_file(SIM20, ["smfo"], VEHICLE, t_to=8, progress=False)
@@ -423,6 +426,6 @@ def test_plot_gives_psi_its_own_axis_and_names_the_inputs(monkeypatch, tmp_path)
     assert "input-free (hover input)" in fig._suptitle.get_text()
     by_label = {ax.get_ylabel(): ax for ax in fig.axes}
     psi = next(ax for lab, ax in by_label.items() if lab.startswith("yaw psi"))
-    assert [ln.get_label() for ln in psi.get_lines()] == ["psi measured"]
-    assert [ln.get_label() for ln in by_label["angle (rad)"].get_lines()] == ["phi measured",
-                                                                               "theta measured"]
+    assert [ln.get_label() for ln in psi.get_lines()] == ["psi measured", "psi hgo"]
+    assert [ln.get_label() for ln in by_label["angle (rad)"].get_lines()] == [
+        "phi measured", "theta measured", "phi hgo", "theta hgo"]

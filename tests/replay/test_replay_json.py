@@ -19,7 +19,7 @@ def _table(text: str) -> dict:
     """{(observer, channel): (unit, rms)} from the human table."""
     out = {}
     for ln in text.splitlines():
-        m = re.match(r"^(\w+)\s+(vx|vy|vz|dphi|dtheta|dpsi)\s+(\S+)\s+(\S+)", ln)
+        m = re.match(r"^(\w+)\s+(vx|vy|vz|dphi|dtheta|dpsi|phi|theta|psi)\s+(\S+)\s+(\S+)", ln)
         if m:
             out[(m.group(1), m.group(2))] = (m.group(3), float(m.group(4)))
     return out
@@ -28,7 +28,7 @@ def _table(text: str) -> dict:
 def test_the_observer_defaults_to_hgo(capsys):
     assert cli.main(["replay", TLOG]) == 0
     table = _table(capsys.readouterr().out)
-    assert {o for o, _ in table} == {"hgo"} and len(table) == 6
+    assert {o for o, _ in table} == {"hgo"} and len(table) == 9
 
 
 def test_json_is_one_document_that_says_what_the_table_says(capsys):
@@ -36,7 +36,7 @@ def test_json_is_one_document_that_says_what_the_table_says(capsys):
     cap = capsys.readouterr()
     doc = json.loads(cap.out)
     table = _table(cap.err)                         # the human output went to stderr
-    assert len(table) == 12
+    assert len(table) == 18
     assert doc["command"] == "replay" and doc["exit_code"] == 0 and doc["outcome"] == "done"
     assert doc["observers"] == ["hgo", "smo"]
     (log,) = doc["logs"]
@@ -47,11 +47,11 @@ def test_json_is_one_document_that_says_what_the_table_says(capsys):
     assert set(log["scores"]) == {"hgo", "smo"}
     for obs in ("hgo", "smo"):
         ch = log["scores"][obs]["channels"]
-        assert set(ch) == {"vx", "vy", "vz", "dphi", "dtheta", "dpsi"}
+        assert set(ch) == {"vx", "vy", "vz", "dphi", "dtheta", "dpsi", "phi", "theta", "psi"}
         for name, c in ch.items():
             unit, rms = table[(obs, name)]
             assert c["unit"] == unit == S.STATE_UNITS[S.STATE_NAMES.index(name)]
-            suffix = "m_s" if unit == "m/s" else "rad_s"
+            suffix = {"m/s": "m_s", "rad/s": "rad_s", "rad": "rad"}[unit]
             assert c[f"rms_{suffix}"] == pytest.approx(rms, rel=1e-3)     # the table's 4 digits
             assert f"mse_{suffix.replace('_', '2_')}2" in c and f"fpm_{suffix}" in c
     assert set(log["bqr"]) >= {"vx", "velocity", "rates"}

@@ -31,8 +31,17 @@ def test_a_window_with_fewer_than_two_samples_is_a_user_mistake(capsys, window):
 
 
 def test_a_window_of_two_samples_still_replays(capsys):
-    assert cli.main(["replay", str(SIM20), "--observer", "hgo", "--from", "0", "--to", "0.06"]) == 0
+    # the first second of the log is disarmed, not scored unless --all-phases
+    assert cli.main(["replay", str(SIM20), "--observer", "hgo", "--from", "0", "--to", "0.06",
+                     "--all-phases"]) == 0
     assert "scored on 1 sample common" in capsys.readouterr().out
+    assert cli.main(["replay", str(SIM20), "--observer", "hgo", "--from", "5", "--to", "5.1"]) == 0
+    assert "scored on 1 sample common" in capsys.readouterr().out
+
+
+def test_a_window_with_nothing_airborne_says_all_phases_would_score_it(capsys):
+    assert cli.main(["replay", str(SIM20), "--observer", "hgo", "--from", "0", "--to", "0.5"]) == 2
+    assert "--all-phases" in _one_error_line(capsys)
 
 
 def _png(path: Path) -> None:
