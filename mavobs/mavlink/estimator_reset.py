@@ -41,10 +41,14 @@ Thresholds (what real motion cannot do): a multirotor's horizontal acceleration 
 2 g (:data:`MAX_ACCEL_XY_M_S2`, 20 m/s^2: a 63 deg lean, beyond ArduCopter's default angle
 limit of 30 deg, 5.7 m/s^2), its vertical acceleration under 1 g (:data:`MAX_ACCEL_Z_M_S2`:
 free fall down, a thrust-to-weight ratio of 2 up); ArduCopter's yaw acceleration limit ATC_ACCEL_Y_MAX defaults to 27000 cdeg/s^2
-(4.7 rad/s^2), 20 rad/s^2 (:data:`MAX_YAW_ACCEL_RAD_S2`) covers acro flying; what is left
-unexplained then is the estimate's own noise, well under :data:`POS_STEP_XY_M` (1 m),
-:data:`POS_STEP_Z_M` (0.3 m) and :data:`YAW_STEP_RAD` (0.25 rad, 14 deg) on the real 2015
-flight and the sim helix flights (tests/replay/test_replay_estimator_reset.py).
+(4.7 rad/s^2), 20 rad/s^2 (:data:`MAX_YAW_ACCEL_RAD_S2`) covers acro flying. What is left
+above that is the estimate's noise and its steps. Measured (residual / threshold, 1 = reset):
+the sim helix flights (mavobs demo, 80 Hz) 0.06 horizontal, 0.26 vertical, 0.04 yaw; the 4.7 SITL
+and PX4 SITL logs under 0.2; the real 2015 flight (3.5 Hz) 0.95 horizontal at the EKF's start of
+GPS use on the ground before arming (1.8 m in 0.2 s at 0.7 m/s) and one reset, at its
+touchdown (time_boot_ms 338077: the altitude 0.6 m up in 0.3 s while the vehicle reports
+descending at 0.3 m/s, disarmed 0.3 s later), yaw 0.21. A 0.5 m vertical step at hover at 4 Hz
+is 1.4 times the vertical threshold (tests/replay/test_replay_estimator_reset.py).
 """
 
 from __future__ import annotations
@@ -59,7 +63,7 @@ from mavobs.model import state as S
 
 #: horizontal / vertical residual (m) beyond the motion allowance that is a reset
 POS_STEP_XY_M = 1.0
-POS_STEP_Z_M = 0.3
+POS_STEP_Z_M = 0.2
 #: yaw residual (rad) beyond the yaw-acceleration allowance that is a reset
 YAW_STEP_RAD = 0.25
 #: the most acceleration real flight has, horizontal and vertical (m/s^2), and yaw
