@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import os
 import stat
+import struct
 from collections.abc import Callable, Collection, Iterator
 
 from pymavlink import mavutil
@@ -104,6 +105,7 @@ def unknown_id(msg) -> int:
 EAGER_TYPES = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HEARTBEAT",
                          "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET", "PARAM_VALUE", "STATUSTEXT",
                          "EXTENDED_SYS_STATE", "ODOMETRY", "EKF_STATUS_REPORT"))
+_STAMP = struct.Struct(">Q").unpack
 _MAP = mavlink2.mavlink_map
 _X25 = mavlink2.x25crc
 _V2 = mavlink2.PROTOCOL_MARKER_V2
@@ -217,11 +219,25 @@ class _TlogFile(mavutil.mavlogfile):
             if scan_first else mavlink2.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 0)
 
     def pre_message(self):
-        """mavlogfile.pre_message, counting the bytes its stamp scan skips (it sets
-        ``percent`` from the offset before the scan)."""
-        super().pre_message()
-        pos = int(round(self.percent * self.filesize / 100.0)) if self.filesize else 0
-        self._start = start = max(self.f.tell() - 8, pos)
+        """mavlogfile.pre_message (tlog format, no planner format) in one call, counting the
+        bytes its stamp scan skips: the 8-byte big-endian microsecond stamp, and after a
+        BAD_DATA record one further than SCAN_WINDOW_S from the reference makes pymavlink's
+        ``scan_timestamp`` look byte by byte for a plausible one. ``percent`` is not kept."""
+        f = self.f
+        pos = f.tell()
+        tbuf = f.read(8)
+        if len(tbuf) == 8:
+            tusec = _STAMP(tbuf)[0]
+            t = tusec * 1.0e-6
+            if (self._last_timestamp is not None and self._last_message.get_type() == "BAD_DATA"
+                    and abs(t - self._last_timestamp) > SCAN_WINDOW_S):
+                t = self.scan_timestamp(tbuf)
+            self._link = tusec & 0x3
+            self._timestamp = t
+            start = f.tell() - 8
+        else:
+            start = pos
+        self._start = start
         if start > pos:                          # [pos, start) skipped: junk, or padding
             pad = max(0, start - max(pos, self.pad_from))
             self.padding_skipped += pad
