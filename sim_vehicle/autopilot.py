@@ -29,12 +29,21 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mavobs.model import state as S
 from sim_vehicle import kernel as K
 from sim_vehicle import wire
+from sim_vehicle.ekf import Estimator
 from sim_vehicle.params import GUID_OPTIONS_THRUST_AS_THRUST
 
 STABILIZE, ALT_HOLD, GUIDED, LOITER, RTL, LAND, GUIDED_NOGPS = 0, 2, 4, 5, 6, 9, 20
 MODE_NAMES = {STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", GUIDED: "GUIDED", LOITER: "LOITER",
               RTL: "RTL", LAND: "LAND", GUIDED_NOGPS: "GUIDED_NOGPS"}
 ARMABLE = {STABILIZE, ALT_HOLD, GUIDED, LOITER, GUIDED_NOGPS}
+#: Mode::requires_GPS(): the modes that need a position estimate (ArduCopter mode_*.h)
+NEEDS_POSITION = {GUIDED, LOITER, RTL}
+#: AP_Arming::update: a failing pre-arm check is shown every PREARM_DISPLAY_PERIOD (30 s) while
+#: disarmed, from the first 1 Hz update after 30 s of boot; and 4 s after the checks went from
+#: passing to failing (report_immediately)
+PREARM_DISPLAY_US = 30_000_000
+PREARM_REPORT_SOON_US = 4_000_000
+PREARM_TICK_US = 1_000_000
 #: param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces (libraries/GCS_MAVLink/GCS.h, ArduPilot
 #: 4.x): magic_force_arm_disarm_value 21196 forces an arm or a disarm (the only value MAVLink
 #: defines); magic_force_arm_value 2989 still forces an arm, kept for backwards compatibility,
@@ -72,10 +81,19 @@ class SetpointRejected(ValueError):
 
 
 class Autopilot:
-    def __init__(self, plant, params, log=print):
+    def __init__(self, plant, params, log=print, ekf: Estimator | None = None, prearm_fail=()):
         self.plant = plant
         self.params = params
         self.log = log
+        self.ekf = ekf if ekf is not None else Estimator()
+        #: pre-arm checks that never pass (--prearm-fail: a safety switch, an RC failsafe ...)
+        self.prearm_fail = tuple(prearm_fail)
+        self.prearm_ok = True          # ap.pre_arm_check / AP_Notify::flags.pre_arm_check
+        self._prearm_last_display_us = 0
+        self._prearm_report_soon = False
+        self._prearm_last_passed = False  # AP_Arming::last_prearm_checks_result (false at boot)
+        self._prearm_next_us = 0
+        self.home_offset_ned = (0.0, 0.0, 0.0)   # the estimate's offset when home was set
         self.mode = STABILIZE
         self.armed = False
         self.submode = "pos"          # GUIDED: pos | vel | angle | takeoff
@@ -190,9 +208,12 @@ class Autopilot:
             self.land_complete = True
             self.land_since_us = None
 
-    def text(self, s: str) -> None:
+    def text(self, s: str, severity: int | None = None) -> None:
         self.status_texts.append(s)
-        self.log(s)
+        if severity is None:
+            self.log(s)
+        else:
+            self.log(s, severity)
 
     # --- target helpers --------------------------------------------------------------------
     def _tgt(self):
@@ -273,6 +294,11 @@ class Autopilot:
             return FAILED
         if mode == self.mode:
             return ACCEPTED
+        if self.armed and mode in NEEDS_POSITION and not self.ekf.has_origin(t_us):
+            # Copter::set_mode: a mode that requires_GPS() without position_ok() is refused,
+            # only while armed (disarmed, the arming checks judge it); GCS: FAILED
+            self.text(f"Mode change to {MODE_NAMES[mode]} failed: requires position", mavlink.MAV_SEVERITY_WARNING)
+            return FAILED
         self.mode = mode
         self.angle_timed_out = False
         self._apply_mode_targets(t_us)
@@ -283,15 +309,22 @@ class Autopilot:
         if arm:
             if self.armed:
                 return ACCEPTED
+            # AP_Arming::arm: forced, mandatory_checks() only; else pre_arm_checks() && arm_checks()
+            whys = self.mandatory_check_failures(t_us)
             if not force:
-                why = self.arming_check_failure()
-                if why is not None:
-                    self.text(f"Arm: {why}")
-                    return FAILED
+                whys = self.prearm_failures(t_us) or [w for w in [self.arming_check_failure()] if w is not None]
+            if whys:
+                # AP_Arming::check_failed while running_arming_checks: "Arm: " (not "PreArm: "),
+                # every failing check
+                for why in whys:
+                    self.text(f"Arm: {why}", mavlink.MAV_SEVERITY_CRITICAL)
+                return FAILED
             self.armed = True
+            self.prearm_ok = True
             self.idle_since_us = t_us
             # AP_Arming_Copter::arm: home moves to where the vehicle arms (RTL returns there)
             self.home_nwu = np.array(self.plant.x[0:3], dtype=float)
+            self.home_offset_ned = tuple(self.ekf.offset_ned)
             if self.in_guided() and self.submode == "angle":
                 self._tgt()[K.T_MODE] = K.M_ANGLE     # keep the streamed attitude target
             else:
@@ -315,18 +348,17 @@ class Autopilot:
         forced arm (param2 2989 / 21196, do_arming_checks false) skips pre_arm_checks() and
         arm_checks() and runs only mandatory_checks() (AP_Arming_Copter::mandatory_checks:
         mandatory_position_checks, alt_checks: AHRS ready, position / altitude estimate),
-        which this vehicle always passes (its estimate is the truth). So a forced arm skips
-        exactly the checks below, and nothing ArduPilot still runs when forced is modelled.
+        which here is the AHRS check of :meth:`mandatory_check_failures` (the EKF warm-up,
+        sim_vehicle.ekf). Pre-arm checks (:meth:`prearm_failures`: the GCS failsafe,
+        --prearm-fail, the AHRS) come first; the checks below are arm_checks, run only once
+        the pre-arm checks pass.
 
-        - pre_arm: gcs_failsafe_check ("GCS failsafe on");
         - arm_checks, in ArduCopter's order (AP_Arming_Copter.cpp): the mode allows arming
           ("<mode> mode not armable"), the lean angle (acos(cos roll cos pitch) above
           ANGLE_MAX: "Leaning"), the throttle unless a GCS arms in GUIDED / GUIDED_NOGPS
           (allows_GCS_or_SCR_arming_with_throttle_high): a positive pilot climb rate (the
           throttle above ALT_HOLD's dead band) and, in STABILIZE (manual throttle), any
           throttle above the channel's dead zone ("Throttle too high")."""
-        if self.failsafe:
-            return "GCS failsafe on"
         if self.mode not in ARMABLE:
             return f"{self.mode_name} mode not armable"
         phi, theta = self.plant.x[S.ATT][0:2]
@@ -338,6 +370,45 @@ class Autopilot:
                     (self.mode == STABILIZE and self.rc.get(3, 1000) > 1000 + THR_DZ_US):
                 return "Throttle too high"
         return None
+
+    def needs_position(self) -> bool:
+        return self.mode in NEEDS_POSITION
+
+    def mandatory_check_failures(self, t_us: int) -> list[str]:
+        """AP_Arming_Copter::mandatory_checks, which even a forced arm runs: the AHRS check
+        (mandatory_gps_checks: "AHRS: EKF3 still initialising" in every mode, "AHRS: waiting
+        for home" in a mode that needs a position; sim_vehicle.ekf)."""
+        why = self.ekf.prearm_failure(t_us, self.needs_position())
+        return [] if why is None else [why]
+
+    def prearm_failures(self, t_us: int) -> list[str]:
+        """Every failing pre-arm check (AP_Arming_Copter::run_pre_arm_checks runs them all):
+        the GCS failsafe (gcs_failsafe_check), the --prearm-fail checks, the AHRS."""
+        out = ["GCS failsafe on"] if self.failsafe else []
+        return out + list(self.prearm_fail) + self.mandatory_check_failures(t_us)
+
+    def _update_arming_checks(self, t_us: int) -> None:
+        """AP_Arming::update at 1 Hz: run the pre-arm checks (the SYS_STATUS pre-arm bit), and
+        while disarmed show the failing ones as "PreArm: ..." every 30 s (the first at the
+        first update past 30 s of boot), or 4 s after the checks began to fail."""
+        if t_us < self._prearm_next_us:
+            return
+        self._prearm_next_us = (t_us // PREARM_TICK_US + 1) * PREARM_TICK_US
+        if self.armed:
+            self.prearm_ok = self._prearm_last_passed = True   # pre_arm_checks: true while armed
+            return
+        whys = self.prearm_failures(t_us)
+        passed = not whys
+        if not passed and self._prearm_last_passed:
+            self._prearm_report_soon = True
+        self.prearm_ok = self._prearm_last_passed = passed
+        since = t_us - self._prearm_last_display_us
+        if passed or not (since > PREARM_DISPLAY_US or (self._prearm_report_soon and since > PREARM_REPORT_SOON_US)):
+            return
+        self._prearm_report_soon = False
+        self._prearm_last_display_us = t_us
+        for why in whys:
+            self.text(f"PreArm: {why}", mavlink.MAV_SEVERITY_CRITICAL)
 
     def pilot_climb_rate(self) -> float:
         """get_pilot_desired_climb_rate: the climb rate ALT_HOLD makes of RC 3 (m/s; 0 in
@@ -429,7 +500,12 @@ class Autopilot:
         if att_ignore:
             t[K.T_ATT_VALID] = 0.0
         else:
-            t[K.T_ATT:K.T_ATT + 3] = wire.model_from_quat_ned_frd(m.q)
+            if self.ekf.dyaw:
+                # the quaternion is in the estimate's frame: its yaw less the estimate's offset
+                r, p, y = wire.euler_zyx_from_matrix(wire.matrix_from_quat(m.q))
+                t[K.T_ATT:K.T_ATT + 3] = wire.model_from_euler_ned(r, p, self.ekf.truth_yaw_ned(y))
+            else:
+                t[K.T_ATT:K.T_ATT + 3] = wire.model_from_quat_ned_frd(m.q)
             t[K.T_ATT_VALID] = 1.0
         t[K.T_RATE:K.T_RATE + 3] = wire.flu_from_frd(rates_frd)
         if use_thrust:
@@ -485,8 +561,8 @@ class Autopilot:
         body = fr in (mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED)
         offset = fr != mavlink.MAV_FRAME_LOCAL_NED
 
-        def rot(vn, ve):  # body-frame forward/right -> north/east, yaw from NED heading
-            yaw_ned = -psi
+        def rot(vn, ve):  # body-frame forward/right -> north/east, by the estimate's heading
+            yaw_ned = self.ekf.estimate_yaw_ned(-psi)
             c, s = math.cos(yaw_ned), math.sin(yaw_ned)
             return c * vn - s * ve, s * vn + c * ve
 
@@ -496,6 +572,8 @@ class Autopilot:
             n, e, d = float(m.x), float(m.y), float(m.z)
             if body:
                 n, e = rot(n, e)
+            if not offset:                 # a position in the estimate's frame -> the truth's
+                n, e, d = self.ekf.truth_pos_ned((n, e, d))
             p = np.array(wire.nwu_from_ned((n, e, d)))
             if offset:
                 p = p + x[0:3]
@@ -513,7 +591,7 @@ class Autopilot:
         else:
             t[K.T_VEL:K.T_VEL + 3] = 0.0
         if not yaw_ign:
-            yaw_ned = float(m.yaw) + (-psi if body else 0.0)
+            yaw_ned = float(m.yaw) - psi if body else self.ekf.truth_yaw_ned(float(m.yaw))
             t[K.T_ATT + 2] = wire.model_from_euler_ned(0.0, 0.0, yaw_ned)[2]
         elif self.submode not in ("pos", "vel", "takeoff"):
             t[K.T_ATT + 2] = psi
@@ -547,6 +625,7 @@ class Autopilot:
         """Slow tasks (called at every event, at least 10 Hz): GUIDED timeouts, takeoff done,
         landing detection, auto-disarm, RTL stages, GCS failsafe."""
         self._update_land_detector(t_us)
+        self._update_arming_checks(t_us)
         if self.in_guided() and self.last_setpoint_us is not None:
             late = t_us - self.last_setpoint_us > self.params["GUID_TIMEOUT"] * 1e6
             if late and self.submode == "angle" and not self.angle_timed_out:

@@ -243,6 +243,22 @@ def build_parser() -> argparse.ArgumentParser:
                    "non-decreasing, 0..50), as a board stamps each message when it sends it; 4.7 SITL: 0 "
                    f"in every cycle (default {DEFAULTS.DEFAULT_CYCLE_JITTER_MS:g}, or "
                    "SIM_VEHICLE_CYCLE_JITTER_MS)")
+    r.add_argument("--ekf-warmup", type=float, default=None, metavar="S",
+                   help="simulated seconds from boot until the EKF has its origin: until then arming is "
+                   "FAILED with 'Arm: AHRS: ...', 'PreArm: ...' texts every 30 s, SYS_STATUS's pre-arm bit "
+                   "clear, EKF_STATUS_REPORT flags 0x400 then 0xa7 (0x33f once ready), no LOCAL_POSITION_NED "
+                   "/ HOME_POSITION / GPS_GLOBAL_ORIGIN, GLOBAL_POSITION_INT lat/lon 0 then the raw GPS fix "
+                   f"(ArduCopter-like: {DEFAULTS.ARDUCOPTER_EKF_WARMUP_S:g}, what 4.7 SITL took; default "
+                   f"{DEFAULTS.DEFAULT_EKF_WARMUP_S:g}: ready from boot)")
+    r.add_argument("--ekf-align", type=float, default=None, metavar="S",
+                   help="with --ekf-warmup: simulated seconds to the attitude alignment, before which "
+                   "every mode refuses to arm ('AHRS: EKF3 still initialising'); after it only the modes "
+                   "needing a position (GUIDED, LOITER, RTL) wait ('AHRS: waiting for home'). At most the "
+                   f"warm-up (default {DEFAULTS.ARDUCOPTER_EKF_ALIGN_S:g} or the warm-up if shorter)")
+    r.add_argument("--prearm-fail", action="append", default=[], metavar="TEXT",
+                   help="a pre-arm check that never passes, e.g. 'Hardware safety switch' or 'Throttle below "
+                   "failsafe' (ArduCopter's texts for a safety switch and an RC failsafe): 'PreArm: TEXT' every "
+                   "30 s, an unforced arm FAILED with 'Arm: TEXT', the pre-arm bit clear; repeatable")
     s = p.add_argument_group("MAVLink 2 signing")
     s.add_argument("--signing-key", metavar="FILE",
                    help="sign everything sent and accept only correctly signed, fresh packets (unsigned "
@@ -304,6 +320,33 @@ def parse_msg_order(args) -> tuple[str, float]:
     return order, jit
 
 
+#: the longest warm-up a run may ask for (an hour of simulated time)
+MAX_WARMUP_S = 3600.0
+
+
+def parse_ekf(args) -> tuple[float, float | None, list[str]]:
+    """--ekf-warmup, --ekf-align, --prearm-fail (UserError with one clear line)."""
+    warm = DEFAULTS.DEFAULT_EKF_WARMUP_S if args.ekf_warmup is None else args.ekf_warmup
+    if not (math.isfinite(warm) and 0 <= warm <= MAX_WARMUP_S):
+        raise UserError(f"--ekf-warmup {warm:g}: choose 0..{MAX_WARMUP_S:g} simulated seconds")
+    align = args.ekf_align
+    if align is not None:
+        if warm <= 0:
+            raise UserError(f"--ekf-align {align:g}: needs --ekf-warmup S (> 0)")
+        if not (math.isfinite(align) and 0 <= align <= warm):
+            raise UserError(f"--ekf-align {align:g}: choose 0..the warm-up ({warm:g} s)")
+    texts = []
+    for t in args.prearm_fail:
+        t = t.strip()
+        if t.startswith("PreArm:"):
+            t = t[len("PreArm:"):].strip()
+        if not t or not t.isprintable() or len(t.encode()) > 50 - len("PreArm: "):
+            raise UserError(f"--prearm-fail '{t}': a printable text of 1..42 bytes (STATUSTEXT holds 50, "
+                            "with 'PreArm: ')")
+        texts.append(t)
+    return warm, align, texts
+
+
 def build(args, on_config=None):
     """Build the simulator from parsed args (raises UserError with one clear line).
     ``on_config(cfg)``, if given, is called once everything is checked, just before the
@@ -345,6 +388,7 @@ def build(args, on_config=None):
     home, heading_deg = parse_home(args.home)
     faults = parse_faults(args)
     msg_order, cycle_jitter_ms = parse_msg_order(args)
+    ekf_warmup_s, ekf_align_s, prearm_fail = parse_ekf(args)
     signed = SignedLinks(args.signing_key, args.sysid) if args.signing_key else None
     signer = signed.signer if signed else None
     outs = args.out
@@ -365,7 +409,8 @@ def build(args, on_config=None):
                     lockstep_start_wait_s=args.lockstep_start_wait,
                     speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
                     wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet,
-                    msg_order=msg_order, cycle_jitter_ms=cycle_jitter_ms)
+                    msg_order=msg_order, cycle_jitter_ms=cycle_jitter_ms, ekf_warmup_s=ekf_warmup_s,
+                    ekf_align_s=ekf_align_s, prearm_fail=prearm_fail)
     if on_config is not None:
         on_config(cfg)
     return Simulator(cfg, links=links, tlog=tlog, truth=truth, signing=signed)

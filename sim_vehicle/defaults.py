@@ -25,3 +25,11 @@ DEFAULT_MSG_ORDER = "position-first"            # flip: = ARDUCOPTER_MSG_ORDER
 #: each message when it is sent and may spread a cycle over a few ms)
 ARDUCOPTER_CYCLE_JITTER_MS = 0.0
 DEFAULT_CYCLE_JITTER_MS = 0.0                   # flip: = ARDUCOPTER_CYCLE_JITTER_MS
+
+#: the EKF's warm-up, simulated s from boot to the origin (sim_vehicle.ekf): 4.7 SITL was ready
+#: about 42 s after boot (the fixture's notes; its log starts ready, at boot + 48.7 s)
+ARDUCOPTER_EKF_WARMUP_S = 42.0
+DEFAULT_EKF_WARMUP_S = 0.0                      # flip: = ARDUCOPTER_EKF_WARMUP_S
+#: ... and to the attitude alignment ("EKF3 IMU0 tilt alignment complete"); not in the log (it
+#: starts after it): a few seconds in ArduCopter SITL, used whenever --ekf-align is not given
+ARDUCOPTER_EKF_ALIGN_S = 3.0

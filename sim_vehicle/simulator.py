@@ -25,6 +25,7 @@ from sim_vehicle import autopilot as AP
 from sim_vehicle import defaults as DEFAULTS
 from sim_vehicle import wire
 from sim_vehicle.clock import Lockstep, RealTime
+from sim_vehicle.ekf import Estimator
 from sim_vehicle.ftp import FtpServer
 from sim_vehicle.params import ParamError, check_simulable, default_table, vehicle_from_params, VEHICLE_PARAMS
 from sim_vehicle.physics import Plant, Sensors
@@ -99,6 +100,14 @@ class SimConfig:
     #: stamp jitter within a frame, ms (telemetry.Telemetry; --cycle-jitter-ms,
     #: SIM_VEHICLE_CYCLE_JITTER_MS)
     cycle_jitter_ms: float = field(default_factory=lambda: env_cycle_jitter_ms())
+    #: the EKF's warm-up: simulated s to the origin, and to the attitude alignment (None: the
+    #: ArduCopter-like alignment time, at most the warm-up); sim_vehicle.ekf
+    ekf_warmup_s: float = DEFAULTS.DEFAULT_EKF_WARMUP_S
+    ekf_align_s: float | None = None
+    #: estimator resets (sim_vehicle.ekf.Reset)
+    ekf_resets: list = field(default_factory=list)
+    #: pre-arm checks that never pass: the text after "PreArm: " (--prearm-fail)
+    prearm_fail: list = field(default_factory=list)
 
 
 class Simulator:
@@ -117,7 +126,10 @@ class Simulator:
         self.plant = Plant(cfg.vehicle, cfg.physics_hz, cfg.loop_hz, cfg.wind, cfg.gusts, cfg.input_dists,
                            yaw_rad=wire.model_from_euler_ned(0.0, 0.0, math.radians(cfg.heading_deg))[2])
         self.sensors = Sensors(self.params, seed=cfg.seed)
-        self.ap = AP.Autopilot(self.plant, self.params, log=self._status)
+        self.ekf = Estimator(cfg.ekf_warmup_s, cfg.ekf_align_s, cfg.ekf_resets,
+                             align_default_s=DEFAULTS.ARDUCOPTER_EKF_ALIGN_S)
+        self.ap = AP.Autopilot(self.plant, self.params, log=self._status, ekf=self.ekf,
+                               prearm_fail=cfg.prearm_fail)
         self.telem = Telemetry(self, default_hz=cfg.stream_hz, order=cfg.msg_order,
                                cycle_jitter_ms=cfg.cycle_jitter_ms, seed=cfg.seed)
         self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
@@ -131,7 +143,7 @@ class Simulator:
         self._reasons: dict[str, set[str]] = {}   # counter -> refusal reasons already printed
         self.wall_unix0 = time.time()
         self.next_slow_us = 0
-        self.pending_texts: list[str] = []
+        self.pending_texts: list = []        # (severity, text) for the next frame
         self._after_ack: list = []
         self.stop = False
         self._wall_mono0 = time.monotonic()
@@ -152,9 +164,9 @@ class Simulator:
         if not self.cfg.quiet:
             print(f"sim-vehicle: {s}", file=self.out, flush=True)
 
-    def _status(self, s: str) -> None:
+    def _status(self, s: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         """An autopilot message: sent as STATUSTEXT with the next frame and printed."""
-        self.pending_texts.append(s)
+        self.pending_texts.append((severity, s))
         self.say(f"t={self.plant.t_us / 1e6:.3f}s {s}")
 
     def log_once(self, key: str, s: str) -> None:
@@ -232,6 +244,7 @@ class Simulator:
         starts after its last message, so a companion that pairs an ATTITUDE with the
         positions after it has them all (docs/lockstep.md rule 3)."""
         sent = []
+        names = [n for n in names if self.telem.available(n, t_us)]
         offs = self.telem.stamp_offsets_ms(len(names)) if self.telem.cycle_jitter_ms else None
         for k, n in enumerate(names):
             try:
@@ -250,8 +263,8 @@ class Simulator:
             if len(self._frames) > KEEP_FRAMES:
                 del self._frames[next(iter(self._frames))]
         while self.pending_texts:
-            s = self.pending_texts.pop(0)
-            self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, s.encode()[:50]))
+            sev, s = self.pending_texts.pop(0)
+            self.send(mavlink.MAVLink_statustext_message(sev, s.encode()[:50]))
 
     # --- receiving --------------------------------------------------------------------------
     def poll_links(self, timeout: float) -> bool:
@@ -420,7 +433,13 @@ class Simulator:
                 return AP.UNSUPPORTED
             arm = p[0] == 1.0
             force = p[1] == AP.FORCE_CODE or (arm and p[1] == AP.FORCE_ARM_CODE)
-            return self.ap.arm(arm, force, t_us)
+            was = self.ap.armed
+            res = self.ap.arm(arm, force, t_us)
+            if arm and not was and self.ap.armed and self.ekf.warmup:
+                # ArduCopter-like (with an EKF warm-up): arming moves home, and AP_AHRS::set_home
+                # announces it before the ACK (4.7 SITL log: GPS_GLOBAL_ORIGIN, HOME_POSITION)
+                self._announce_home(t_us)
+            return res
         if cmd == C.MAV_CMD_DO_SET_MODE:
             if not (math.isfinite(p[0]) and math.isfinite(p[1])):
                 return AP.DENIED
@@ -448,7 +467,10 @@ class Simulator:
             self._after_ack.append(mavlink.MAVLink_message_interval_message(msgid & 0xFFFF, iv))
             return AP.ACCEPTED if iv != 0 else AP.FAILED
         if cmd == C.MAV_CMD_GET_HOME_POSITION:
-            # GCS_MAVLINK::handle_command_get_home_position: HOME_POSITION and GPS_GLOBAL_ORIGIN
+            # GCS_MAVLINK::handle_command_get_home_position: HOME_POSITION and GPS_GLOBAL_ORIGIN;
+            # FAILED while home is not set (no EKF origin yet)
+            if not self.ekf.has_origin(t_us):
+                return AP.FAILED
             self._after_ack.append(self.telem.build("HOME_POSITION", t_us))
             self._after_ack.append(self.telem.build("GPS_GLOBAL_ORIGIN", t_us))
             return AP.ACCEPTED
@@ -473,7 +495,8 @@ class Simulator:
         name = MSG_NAME.get(msgid)
         if name is None or (name not in STREAMABLE and name not in ONE_SHOT):
             return AP.FAILED
-        self._after_ack.append(self.telem.build(name, t_us))
+        if self.telem.available(name, t_us):      # else accepted, and nothing sent (no origin)
+            self._after_ack.append(self.telem.build(name, t_us))
         return AP.ACCEPTED
 
     def _on_request_data_stream(self, m, link, peer, t_us):
@@ -554,6 +577,9 @@ class Simulator:
         d = self.ap.next_deadline_us(t_us)
         if d is not None:
             cands.append(d)
+        d = self.ekf.next_event_us(t_us)
+        if d is not None:
+            cands.append(d)
         if self.truth is not None:
             cands.append(self.truth.next_us)
         if self.cfg.duration_s is not None:
@@ -571,6 +597,16 @@ class Simulator:
             if self.signing is not None and time.monotonic() >= self._next_sign_refresh:
                 self._next_sign_refresh = time.monotonic() + 1.0
                 self.signing.refresh()
+        for s in self.ekf.update(t_us):
+            self.ap.text(s)
+        if not self.ekf.origin_announced and self.ekf.has_origin(t_us):
+            # Copter::update_home_from_EKF: home set at the vehicle once the EKF has its origin;
+            # AP_AHRS::set_home announces it (GPS_GLOBAL_ORIGIN, then HOME_POSITION, as logged)
+            self.ekf.origin_announced = True
+            if not self.ap.armed:
+                self.ap.home_nwu = self.plant.x[0:3].copy()
+                self.ap.home_offset_ned = tuple(self.ekf.offset_ned)
+            self._announce_home(t_us)
         self.ap.update(t_us)
         due = self.telem.due(t_us)
         if due or self.pending_texts:
@@ -578,6 +614,10 @@ class Simulator:
         if self.truth is not None and t_us >= self.truth.next_us:
             self.truth.write(t_us, self)
         return "ATTITUDE" in due
+
+    def _announce_home(self, t_us: int) -> None:
+        for name in ("GPS_GLOBAL_ORIGIN", "HOME_POSITION"):
+            self.send(self.telem.build(name, t_us))
 
     def run(self) -> int:
         """Run until --duration or stopped; returns 0."""

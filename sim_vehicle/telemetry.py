@@ -62,6 +62,7 @@ ID = {
     "HOME_POSITION": M.MAVLINK_MSG_ID_HOME_POSITION,
     "GPS_GLOBAL_ORIGIN": M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
     "AUTOPILOT_VERSION": M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+    "EKF_STATUS_REPORT": M.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
 }
 NAME = {v: k for k, v in ID.items()}
 
@@ -72,7 +73,7 @@ STREAMS = {
     M.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
     M.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "SIMSTATE", "ATTITUDE_QUATERNION", "ATTITUDE_TARGET"),
     M.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
-    M.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME",),
+    M.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME", "EKF_STATUS_REPORT"),
 }
 STREAMABLE = {n for g in STREAMS.values() for n in g} | {"HEARTBEAT"}
 ONE_SHOT = {"HOME_POSITION", "GPS_GLOBAL_ORIGIN", "AUTOPILOT_VERSION"}
@@ -90,10 +91,12 @@ AP_MESSAGE = {
     "HEARTBEAT": 1000, "ATTITUDE": 3, "ATTITUDE_QUATERNION": 4, "GLOBAL_POSITION_INT": 5,
     "VFR_HUD": 6, "SYS_STATUS": 7, "SERVO_OUTPUT_RAW": 12, "RC_CHANNELS": 13, "RAW_IMU": 15,
     "SCALED_IMU": 16, "SCALED_PRESSURE": 19, "GPS_RAW_INT": 22, "SYSTEM_TIME": 26,
-    "SIMSTATE": 33, "LOCAL_POSITION_NED": 56, "EXTENDED_SYS_STATE": 72, "ATTITUDE_TARGET": 92,
+    "SIMSTATE": 33, "EKF_STATUS_REPORT": 50, "LOCAL_POSITION_NED": 56, "EXTENDED_SYS_STATE": 72, "ATTITUDE_TARGET": 92,
     "HIGHRES_IMU": 96,
 }
 ORDERS = ("ardupilot4", "position-first")
+#: messages ArduPilot sends only once its EKF has an origin (sim_vehicle.ekf)
+NEED_ORIGIN = frozenset({"LOCAL_POSITION_NED", "HOME_POSITION", "GPS_GLOBAL_ORIGIN"})
 
 
 def _i16(v: float) -> int:
@@ -209,6 +212,12 @@ class Telemetry:
         cuts = sorted(self._jit.randint(0, j) for _ in range(n - 1))
         return [0, *cuts]
 
+    def available(self, name: str, t_us: int) -> bool:
+        """Whether the autopilot has ``name`` to send at t: GCS_MAVLINK::send_local_position,
+        send_home_position and the origin's sender return without sending before the EKF has
+        an origin (try_send_message still counts them sent)."""
+        return name not in NEED_ORIGIN or self.veh.ekf.has_origin(t_us)
+
     # --- builders --------------------------------------------------------------------------
     def build(self, name: str, t_us: int):
         return getattr(self, "_" + name.lower())(t_us)
@@ -221,13 +230,18 @@ class Telemetry:
         v = self.veh
         x = v.plant.x
         s = v.sensors
-        pos = wire.ned_from_nwu(s.position(x))
+        gps = wire.ned_from_nwu(s.position(x))
         vel = wire.ned_from_nwu(s.velocity(x))
         att_model = s.attitude(x)
         rpy = wire.euler_ned_from_model(*att_model)
+        ekf = v.ekf
+        pos = gps
+        if ekf.offset:                  # after a reset: the estimate's frame (sim_vehicle.ekf)
+            pos = ekf.estimate_pos_ned(gps)
+            rpy = (rpy[0], rpy[1], ekf.estimate_yaw_ned(rpy[2]))
         pqr = s.gyro(wire.body_rates_frd_from_model(x[6:9], x[9:12]))
         acc = s.accel(np.array(wire.frd_from_flu(v.plant.specific_force_body_flu())))
-        d = {"pos": pos, "vel": vel, "rpy": rpy, "pqr": pqr, "acc": acc}
+        d = {"pos": pos, "gps": gps, "vel": vel, "rpy": rpy, "pqr": pqr, "acc": acc}
         self._cache = (t_us, d)
         return d
 
@@ -257,19 +271,28 @@ class Telemetry:
         return M.MAVLink_local_position_ned_message(t_us // 1000, *d["pos"], *d["vel"])
 
     def _global_position_int(self, t_us):
+        """Before the EKF has an origin ArduPilot sends what AP_AHRS::get_location left in its
+        location: the raw GPS fix once there is one (NavEKF3_core::getLLH), else lat 0, lon 0,
+        alt 0; relative_alt 0 (no home)."""
         d = self._ned(t_us)
+        ekf = self.veh.ekf
         lat, lon, alt = self.latlon(d["pos"])
+        rel_mm = int(round(-d["pos"][2] * 1000))
+        if not ekf.has_origin(t_us):
+            lat, lon, alt = self.latlon(d["gps"]) if ekf.aligned(t_us) else (0, 0, 0.0)
+            rel_mm = 0
         vx, vy, vz = (int(max(-32767, min(32767, round(v * 100)))) for v in d["vel"])
         hdg = int(round(math.degrees(d["rpy"][2]) * 100)) % 36000
         return M.MAVLink_global_position_int_message(t_us // 1000, lat, lon, int(round(alt * 1000)),
-                                                     int(round(-d["pos"][2] * 1000)), vx, vy, vz, hdg)
+                                                     rel_mm, vx, vy, vz, hdg)
 
     def _gps_raw_int(self, t_us):
         d = self._ned(t_us)
-        lat, lon, alt = self.latlon(d["pos"])
+        lat, lon, alt = self.latlon(d["gps"])       # the receiver's fix: no estimator offset
         gs = math.hypot(d["vel"][0], d["vel"][1])
         cog = int(round(math.degrees(math.atan2(d["vel"][1], d["vel"][0])) * 100)) % 36000
-        return M.MAVLink_gps_raw_int_message(t_us, 3, lat, lon, int(round(alt * 1000)), 70, 120,
+        fix = M.GPS_FIX_TYPE_3D_FIX if self.veh.ekf.aligned(t_us) else M.GPS_FIX_TYPE_NO_FIX
+        return M.MAVLink_gps_raw_int_message(t_us, fix, lat, lon, int(round(alt * 1000)), 70, 120,
                                              int(round(gs * 100)), cog, 12)
 
     def _imu_values(self, t_us):
@@ -333,15 +356,35 @@ class Telemetry:
         # ArduPilot reports the fence healthy whenever it has not been breached, present or not;
         # a clear GEOFENCE health bit makes MAVProxy announce a fence breach
         health = sensors | M.MAV_SYS_STATUS_GEOFENCE
+        # GCS::get_sensor_status_flags: the AHRS healthy once the EKF is aligned (the GPS with
+        # its fix); MAV_SYS_STATUS_PREARM_CHECK present and enabled (ARMING_CHECK on), healthy
+        # while armed or while the pre-arm checks pass (AP_Arming::update at 1 Hz)
+        ap = self.veh.ap
+        sensors |= M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_PREARM_CHECK
+        health |= M.MAV_SYS_STATUS_AHRS
+        if not self.veh.ekf.aligned(t_us):
+            health &= ~(M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_GPS)
+        if ap.armed or ap.prearm_ok:
+            health |= M.MAV_SYS_STATUS_PREARM_CHECK
         return M.MAVLink_sys_status_message(sensors, sensors, health, 100, 12600, -1, -1,
                                             0, min(st.get("bad", 0), 65535), 0, 0, 0, 0)
+
+    def _ekf_status_report(self, t_us):
+        """NavEKF3_core::send_status_report: the flags of the warm-up stage (sim_vehicle.ekf);
+        variances of the order of the 4.7 SITL log's on the ground."""
+        return M.MAVLink_ekf_status_report_message(self.veh.ekf.flags(t_us), 0.0075, 0.0042, 1.5e-5, 0.026, 0.0)
 
     def _system_time(self, t_us):
         return M.MAVLink_system_time_message(int(self.veh.unix_time_us(t_us)), t_us // 1000)
 
     def _attitude_target(self, t_us):
         c = self.veh.plant.cst
-        q = list(wire.quat_ned_frd_from_model(*c[K.S_OUT_ATT:K.S_OUT_ATT + 3]))
+        ekf = self.veh.ekf
+        if ekf.dyaw:
+            r, p, y = wire.euler_ned_from_model(*c[K.S_OUT_ATT:K.S_OUT_ATT + 3])
+            q = list(wire.quat_from_euler_ned(r, p, ekf.estimate_yaw_ned(y)))
+        else:
+            q = list(wire.quat_ned_frd_from_model(*c[K.S_OUT_ATT:K.S_OUT_ATT + 3]))
         rates = wire.frd_from_flu(c[K.S_OUT_RATE:K.S_OUT_RATE + 3])
         return M.MAVLink_attitude_target_message(t_us // 1000, 0, q, *rates, float(c[K.S_OUT_THR]))
 
@@ -371,6 +414,8 @@ class Telemetry:
         """Home: where the vehicle last armed (the origin before the first arming), as
         GCS_MAVLINK::send_home_position; x, y, z its NED position from the origin."""
         ned = wire.ned_from_nwu(self.veh.ap.home_nwu)
+        o = self.veh.ap.home_offset_ned          # home is where the estimate was when it was set
+        ned = (ned[0] + o[0], ned[1] + o[1], ned[2] + o[2])
         lat, lon, alt = self.latlon(ned)
         return M.MAVLink_home_position_message(lat, lon, int(round(alt * 1000)),
                                                *(float(v) for v in ned), [1.0, 0.0, 0.0, 0.0],
