@@ -109,6 +109,12 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
                    help="wait this long for the link to open (a refused TCP connection or an absent "
                    "serial device is tried again meanwhile) and for the autopilot's HEARTBEAT "
                    "(default 10; 120 on a companion that boots with its autopilot)")
+    p.add_argument("--arm-timeout", type=float, default=120.0, metavar="S",
+                   help="control mode: wait this long for the autopilot to be ready to arm "
+                   "(SYS_STATUS's pre-arm bit, EKF_STATUS_REPORT, its PreArm: texts shown as they "
+                   "come) and try again while it refuses for a reason that clears by itself; a "
+                   "refusal that needs a person (a safety switch, a failsafe, a calibration) ends "
+                   "it at once (default 120: a real ArduCopter needs 20-45 s after boot)")
     p.add_argument("--stale-timeout", type=float, default=0.5, metavar="S",
                    help="telemetry older than this (wall) is reported stale while flying (default 0.5)")
     p.add_argument("--link-timeout", type=float, default=10.0, metavar="S",
@@ -143,6 +149,7 @@ NUMERIC_RANGES = {
     "telemetry_rate": (1.0, 1000.0, "Hz"),
     "takeoff_alt": (0.5, 100.0, "m"),
     "heartbeat_timeout": (0.1, 3600.0, "s"),
+    "arm_timeout": (0.0, 3600.0, "s"),
     "stale_timeout": (0.01, 60.0, "s"),
     "link_timeout": (0.1, 3600.0, "s"),
     "max_track_error": (0.0, 1000.0, "m"),
@@ -183,6 +190,7 @@ def options_from_args(args):
         control=bool(args.arm), log=args.log, tlog=args.tlog, duration_s=args.duration,
         takeoff_alt_m=args.takeoff_alt, nogps=args.nogps, inputs=args.inputs,
         publish=args.publish, heartbeat_timeout_s=args.heartbeat_timeout,
+        arm_timeout_s=args.arm_timeout,
         stale_s=args.stale_timeout, link_timeout_s=args.link_timeout, quiet=args.quiet,
         gust_n=args.gust, hover_refine=not args.no_hover_refine, thrust_expo=args.thrust_expo,
         signing_key=args.signing_key, require_signed=args.require_signed,

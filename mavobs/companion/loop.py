@@ -290,7 +290,15 @@ class CompanionLoop:
             if self.builder.stats.duplicates != n_dup:
                 return self._answer_again(msg)
             return None
-        return self.on_measurement(meas)
+        sp = self.on_measurement(meas)
+        later = self.builder.take()      # this ATTITUDE's own, after the one it released
+        return sp if later is None else self.on_measurement(later)
+
+    def flush(self) -> Setpoint | None:
+        """Answer the ATTITUDE the builder holds for its position (the caller waited long
+        enough: the position was lost), with the position there is."""
+        meas = self.builder.flush()
+        return None if meas is None else self.on_measurement(meas)
 
     def _answer_again(self, msg) -> Setpoint | None:
         """A copy of a frame at or after the one last answered: a lock-stepped autopilot sends

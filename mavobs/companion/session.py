@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from mavobs.companion.arming import Readiness, arm_when_ready
 from mavobs.companion.hover import HoverThrust
 from mavobs.companion.log import CsvLog
 from mavobs.companion.loop import CompanionLoop, LoopConfig
@@ -64,9 +65,17 @@ CRASH_VZ_M_S = 0.5
 #: exit code when someone else took the vehicle over mid-flight (a pilot's or GCS's mode
 #: change out of GUIDED/GUIDED_NOGPS, or a disarm): control stopped, the vehicle left as it is
 EXIT_TAKEN_OVER = 5
-#: wall seconds to wait for a HEARTBEAT that shows the vehicle armed when no arm ack came
-#: (HEARTBEATs come at 1 Hz; two of them)
-ARM_HEARTBEAT_WAIT_S = 2.5
+#: wall seconds an ATTITUDE held for the position of its instant waits for it (ArduCopter 4.x
+#: sends the position after it, in the same burst: microseconds over UDP, ~7 ms per message
+#: at 57600 baud; a loaded machine may deschedule the sender between two messages): four
+#: times the longest of the last PAIR_DELAYS_N such waits that ended with the position,
+#: within PAIR_WAIT_MIN_S..PAIR_WAIT_MAX_S (PAIR_WAIT_S before any). Only a lost position
+#: costs the whole wait, and only when the next ATTITUDE is later (low rates, or an emulator
+#: in lock-step that sends nothing until answered)
+PAIR_WAIT_S = 0.05
+PAIR_WAIT_MIN_S = 0.03
+PAIR_WAIT_MAX_S = 0.1
+PAIR_DELAYS_N = 32
 #: wall seconds of a quiet link before Session.peer_alive (if any) is asked
 PEER_CHECK_S = 0.5
 #: wall seconds without an ATTITUDE, while the autopilot's other messages (HEARTBEATs) still
@@ -198,6 +207,9 @@ class SessionOptions:
     inputs: str = "auto"
     publish: str = "none"                 # none | named | debug
     heartbeat_timeout_s: float = 10.0
+    #: wall seconds to wait for the autopilot's readiness and its acceptance of the arm (a
+    #: real ArduCopter needs 20-45 s after boot: EKF origin, home, GPS)
+    arm_timeout_s: float = 120.0
     stale_s: float = 0.5
     #: GUID_TIMEOUT (s) set while flying, restored on exit; None leaves the autopilot's. When
     #: our setpoints stop (link loss, a hung companion) ArduCopter holds the last one, its body
@@ -320,6 +332,12 @@ class Session:
         self.ap_armed = False
         self.ap_mode = None
         self._hb_count = 0
+        #: what the autopilot says of its readiness to arm (SYS_STATUS, EKF_STATUS_REPORT,
+        #: PreArm texts)
+        self.readiness = Readiness(position=not opts.nogps)
+        #: the ATTITUDE the builder holds for its position: (its t_us, wall time it was held)
+        self._held: tuple[int, float] | None = None
+        self._pair_delays: list[float] = []
         #: a HEARTBEAT signed by the autopilot was seen (we may have no key to answer it with)
         self.ap_signs = False
         #: while we fly: "armed" once a HEARTBEAT showed the vehicle armed in our mode; a
@@ -386,6 +404,9 @@ class Session:
             self._alive_since_wall = w
         self._rx_prev_wall = w
         t = msg.get_type()
+        if t in ("SYS_STATUS", "EKF_STATUS_REPORT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "STATUSTEXT") \
+                and msg.get_srcSystem() == self.link.target_system:
+            self.readiness.feed(msg)
         if t == "HEARTBEAT" and self.link.is_autopilot(msg) and msg.get_srcSystem() == self.link.target_system:
             self._on_autopilot_heartbeat(msg)
         elif t == "STATUSTEXT":
@@ -399,7 +420,27 @@ class Session:
                 self._raise_taken_over()
         loop = self.loop
         n_before = loop.stats.measurements
-        sp = loop.feed(msg)
+        paired = loop.builder.stats.paired
+        self._after_feed(loop.feed(msg), n_before)
+        held = loop.builder.pending_t_us
+        if self._held is not None and held != self._held[0]:
+            if loop.builder.stats.paired != paired and t in ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"):
+                self._pair_delays.append(w - self._held[1])      # held until its position came
+                del self._pair_delays[:-PAIR_DELAYS_N]
+            self._held = None
+        if held is not None and self._held is None:
+            self._held = (held, w)
+
+    def _pair_wait_s(self) -> float:
+        """How long a held ATTITUDE waits for its position (PAIR_WAIT_S)."""
+        if not self._pair_delays:
+            return PAIR_WAIT_S
+        return min(PAIR_WAIT_MAX_S, max(PAIR_WAIT_MIN_S, 4.0 * max(self._pair_delays)))
+
+    def _after_feed(self, sp, n_before: int) -> None:
+        """What follows a message the loop took (``sp``: its answer, if any): a new
+        measurement is counted, watched and published, the setpoint sent."""
+        loop = self.loop
         if loop.stats.measurements != n_before:
             now = time.monotonic()
             if self._stale_reported or self._streams_asked_wall is not None:
@@ -517,12 +558,20 @@ class Session:
             msg = link.recv(timeout_s=timeout_s)
             if msg is not None:
                 self.dispatch(msg)
-                # drain what is already there without waiting
+                # drain what is already there without waiting; an ATTITUDE held for the
+                # position of its instant (ArduCopter 4.x sends it after) waits PAIR_WAIT_S
                 for _ in range(200):
-                    msg = link.recv(0.0)
+                    wait = 0.0
+                    if self._held is not None:
+                        wait = max(0.0, self._held[1] + self._pair_wait_s() - time.monotonic())
+                    msg = link.recv(wait)
                     if msg is None:
                         break
                     self.dispatch(msg)
+                if self.loop.builder.pending:      # its position was lost: answer without it
+                    n_before = self.loop.stats.measurements
+                    self._after_feed(self.loop.flush(), n_before)
+                    self._held = None
         except LinkError:
             # the port itself died (a serial device unplugged, its pty closed): as after a
             # silent link, nothing we ask can be answered (LAND is sent once, blind)
@@ -653,7 +702,8 @@ class Session:
             hb = self.link.wait_heartbeat(timeout_s=opts.heartbeat_timeout_s)
             self.loop.builder = MeasurementBuilder(sysid=self.link.target_system,
                                                    compid=self.link.target_component,
-                                                   gap_s=max(0.25, 20.0 / self.telemetry_hz))
+                                                   gap_s=max(0.25, 20.0 / self.telemetry_hz),
+                                                   hold="auto")
             self.event(f"autopilot {self.link.target_system}/{self.link.target_component} on "
                        f"{opts.url} (type {hb.type}, autopilot {hb.autopilot}, mode "
                        f"{rq.mode_name(hb)}, {'armed' if rq.is_armed(hb) else 'disarmed'})")
@@ -894,19 +944,7 @@ class Session:
         if self.loop.last_meas is not None:
             self._ground_z = float(self.loop.last_meas.values[S.Z])
         try:
-            if not rq.set_mode(link, mode, on_other=self.dispatch):
-                raise rq.RequestError(f"autopilot refused mode {mode}")
-            self.event(f"mode {mode}")
-            hb0 = self._hb_count
-            res = rq.arm(link, True, on_other=self.dispatch)
-            if res is None and self._armed_since(hb0, ARM_HEARTBEAT_WAIT_S):
-                # every ack lost (a lossy link, a starved autopilot): its HEARTBEAT decides,
-                # as MAVProxy's and QGroundControl's armed flags do
-                self.event("arm unanswered, but the autopilot's HEARTBEAT says armed (lost acks)")
-                res = mavlink2.MAV_RESULT_ACCEPTED
-            if res != mavlink2.MAV_RESULT_ACCEPTED:
-                why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
-                raise rq.RequestError(f"autopilot refused to arm ({why})")
+            arm_when_ready(self, mode, opts.arm_timeout_s)
             flying = True
             # from the first HEARTBEAT showing it armed in our mode, another mode or a disarm
             # is someone else's (a pilot's RC switch, a second GCS, a failsafe)

@@ -35,13 +35,18 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
   whose position of the same instant (within ``PAIR_MS``) is already there is a measurement at
   once; otherwise it may be *held* (``hold``) until the next position in use arrives: that
   position, when of its instant, is paired with it (``pos_t_us == t_us``); a later one, or the
-  next ATTITUDE, releases it with the position there was (as without holding). A message thus
-  completes at most one measurement: a position can return the held ATTITUDE's.
+  next ATTITUDE, releases it with the position there was (as without holding): a position can
+  return the held ATTITUDE's measurement, and an ATTITUDE that releases one and is not held
+  itself (``hold='auto'``) leaves its own for :meth:`take`.
   ``hold='always'`` (logs: holding costs no latency, the result is exact whatever the order)
   holds every ATTITUDE whose position is not there yet; ``hold='auto'`` (live) holds only once
   positions have been seen arriving after their ATTITUDE and the position stream is due at
-  this one (its period learnt from its last intervals), and stops after ``MAX_MISSES``
-  releases in a row without a pair; a live caller that waits no longer calls :meth:`flush`.
+  this one (its period learnt from its last intervals). Holding starts after ``need``
+  positions in a row came after their ATTITUDE (1 at first) and stops at one that came
+  before, or after ``MAX_MISSES`` releases in a row without a pair, which also doubles
+  ``need`` (up to ``MAX_NEED``): a link whose positions only sometimes follow their ATTITUDE
+  (per-packet jitter) stops costing waits. A live caller that waits no longer calls
+  :meth:`flush`.
   ``hold='never'``: the latest position, whatever its time.
 - ``unwrap_yaw=True`` (optional) keeps psi continuous within a segment instead of wrapped
   to [-pi, pi), for observers that must not see a 2 pi step.
@@ -171,6 +176,7 @@ PAIR_MS = 5
 #: hold='auto': held ATTITUDEs released in a row without their position; then none is held
 #: until a position is seen arriving after its ATTITUDE again
 MAX_MISSES = 3
+MAX_NEED = 64
 #: intervals remembered per stream (their minimum is the period: a lost message does not double it)
 _IV_N = 8
 HOLDS = ("always", "auto", "never")
@@ -222,9 +228,11 @@ class MeasurementBuilder:
         self._pos_ms: int | None = None       # time_boot_ms of the position in _values
         self._pos_iv: list[int] = []          # the position stream's last intervals, ms
         self._att_iv: list[int] = []          # ATTITUDE's
-        self._after = False                   # positions seen arriving after their ATTITUDE
+        self._after_run = 0                   # positions in a row that came after their ATTITUDE
+        self._need = 1                        # ... needed before holding (doubles on misses)
         self._misses = 0
         self._emit: tuple[int, int | None] | None = None   # last measurement's (t_ms, pos_ms)
+        self._ready: Measurement | None = None  # a second measurement one message completed
         self.sysid = sysid
         self.compid = compid
         self.position_source = position_source
@@ -290,10 +298,21 @@ class MeasurementBuilder:
             return self._on_global(msg)
         return self._on_attitude(msg)
 
+    def take(self) -> Measurement | None:
+        """The second measurement the last :meth:`feed` completed (an ATTITUDE that released
+        the held one and was not held itself: ``hold='auto'`` only), else None."""
+        m, self._ready = self._ready, None
+        return m
+
     @property
     def pending(self) -> bool:
         """An ATTITUDE is held for the position of its instant."""
         return self._pend is not None
+
+    @property
+    def pending_t_us(self) -> int | None:
+        """time_boot_ms * 1000 of the ATTITUDE held, or None."""
+        return None if self._pend is None else self._pend[0] * 1000
 
     def flush(self) -> Measurement | None:
         """The measurement of an ATTITUDE still held for the position of its instant (at the
@@ -310,7 +329,8 @@ class MeasurementBuilder:
         self.stats.unpaired += 1
         self._misses += 1
         if self._misses >= MAX_MISSES:
-            self._after = False
+            self._after_run = self._misses = 0
+            self._need = min(2 * self._need, MAX_NEED)
         return self._make(*pend)
 
     def _make(self, t_ms: int, gap: bool, dt_s: float | None, segment: int) -> Measurement:
@@ -338,7 +358,7 @@ class MeasurementBuilder:
             return False
         if self.hold == "always":
             return True
-        if not self._after or p is None:
+        if self._after_run < self._need or p is None:
             return False
         # auto: due when the position stream's next fix (one period after its last) is nearer
         # this ATTITUDE than the next one
@@ -497,8 +517,7 @@ class MeasurementBuilder:
         elif pend is None and self._emit is not None:
             e_ms, e_pos = self._emit
             if 0 <= t_ms - e_ms <= self.pair_ms and (e_pos is None or e_pos < e_ms - self.pair_ms):
-                self._after = True       # the position of an ATTITUDE emitted before it
-                self._misses = 0
+                self._after_run += 1     # the position of an ATTITUDE emitted before it
         last = self._pos_ms
         if last is not None and t_ms - last > self.pair_ms:   # (not GPI then LPN of one cycle)
             self._remember(self._pos_iv, t_ms - last)
@@ -577,14 +596,19 @@ class MeasurementBuilder:
         self._have[S.RATE] = self._fresh[S.RATE] = _TRUE[S.RATE]
         self.stats.accepted["ATTITUDE"] += 1
         pend = (t_ms, gap, None if gap else dt_s, self.segment)
-        if out is not None or self._should_hold(t_ms):
+        if self._should_hold(t_ms):
             self._pend = pend
             self.stats.held += 1
             return out
         p = self._pos_ms
         if p is not None and abs(p - t_ms) <= self.pair_ms:
             self.stats.paired += 1
-        return self._make(*pend)
+            self._after_run = 0              # its position came first
+        meas = self._make(*pend)
+        if out is None:
+            return meas
+        self._ready = meas
+        return out
 
 
 def inputs_from_servo(msg, vehicle: VehicleParams, thrust_expo: float = 0.0,

@@ -111,14 +111,19 @@ def request_data_streams(link, rates_hz: dict[str, float]) -> None:
                                           s, max(1, int(round(hz))), 1)
 
 
-def send_telemetry_request(link, rates_hz: dict[str, float]) -> None:
-    """Ask again without waiting for anything (a watchdog's repeat): SET_MESSAGE_INTERVAL for
-    each message and REQUEST_DATA_STREAM for their groups."""
+def send_message_intervals(link, rates_hz: dict[str, float]) -> None:
+    """SET_MESSAGE_INTERVAL for each message, without waiting for the acks."""
     for name, hz in rates_hz.items():
         msg_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")
         link.mav.command_long_send(link.target_system or 0, link.target_component or 0,
                                    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id),
                                    float(-1 if hz <= 0 else int(round(1e6 / hz))), 0, 0, 0, 0, 0)
+
+
+def send_telemetry_request(link, rates_hz: dict[str, float]) -> None:
+    """Ask again without waiting for anything (a watchdog's repeat): SET_MESSAGE_INTERVAL for
+    each message and REQUEST_DATA_STREAM for their groups."""
+    send_message_intervals(link, rates_hz)
     request_data_streams(link, rates_hz)
 
 
