@@ -259,6 +259,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a pre-arm check that never passes, e.g. 'Hardware safety switch' or 'Throttle below "
                    "failsafe' (ArduCopter's texts for a safety switch and an RC failsafe): 'PreArm: TEXT' every "
                    "30 s, an unforced arm FAILED with 'Arm: TEXT', the pre-arm bit clear; repeatable")
+    r.add_argument("--ekf-reset", action="append", default=[], metavar="T:DN,DE,DD[,DYAW_DEG]",
+                   help="at simulated time T the autopilot's estimate jumps by DN, DE, DD m (NED) and DYAW "
+                   "degrees and stays offset (LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ATTITUDE yaw, "
+                   "ATTITUDE_TARGET, headings), the truth does not move, with the STATUSTEXTs of an EKF3 lane "
+                   "switch ('EKF3 lane switch N', 'EKF primary changed:N'; ArduPilot exposes no reset counter "
+                   "over MAVLink); targets in the estimate's frame are shifted as ArduCopter's controllers "
+                   "do; repeatable (default none)")
     s = p.add_argument_group("MAVLink 2 signing")
     s.add_argument("--signing-key", metavar="FILE",
                    help="sign everything sent and accept only correctly signed, fresh packets (unsigned "
@@ -389,6 +396,11 @@ def build(args, on_config=None):
     faults = parse_faults(args)
     msg_order, cycle_jitter_ms = parse_msg_order(args)
     ekf_warmup_s, ekf_align_s, prearm_fail = parse_ekf(args)
+    from sim_vehicle.ekf import parse_reset
+    try:
+        resets = [parse_reset(r) for r in args.ekf_reset]
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
     signed = SignedLinks(args.signing_key, args.sysid) if args.signing_key else None
     signer = signed.signer if signed else None
     outs = args.out
@@ -410,7 +422,7 @@ def build(args, on_config=None):
                     speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
                     wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet,
                     msg_order=msg_order, cycle_jitter_ms=cycle_jitter_ms, ekf_warmup_s=ekf_warmup_s,
-                    ekf_align_s=ekf_align_s, prearm_fail=prearm_fail)
+                    ekf_align_s=ekf_align_s, prearm_fail=prearm_fail, ekf_resets=resets)
     if on_config is not None:
         on_config(cfg)
     return Simulator(cfg, links=links, tlog=tlog, truth=truth, signing=signed)
