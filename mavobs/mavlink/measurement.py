@@ -12,8 +12,9 @@ Feed every decoded pymavlink message to :meth:`MeasurementBuilder.feed`; it retu
 - Attitude from ATTITUDE (roll, pitch, yaw, body rates FRD) -> model Euler angles and Euler
   rates (frames.py). Position from LOCAL_POSITION_NED, or from GLOBAL_POSITION_INT about the
   first fix when LOCAL_POSITION_NED is absent, stale or sparse (``position_source='auto'``:
-  GLOBAL_POSITION_INT is preferred once it has arrived clearly more often than
-  LOCAL_POSITION_NED in the segment, so two frames are not interleaved); NED -> NWU.
+  GLOBAL_POSITION_INT is preferred while it arrives clearly more often than
+  LOCAL_POSITION_NED over the last ``RATE_WINDOW_MS``, with hysteresis, so two frames are not
+  interleaved and a local position that starts late takes over within seconds); NED -> NWU.
   A jump of GLOBAL_POSITION_INT.alt that the reported vertical speed cannot explain (the
   altitude datum changing, e.g. ArduPilot reporting relative altitude as ``alt`` until the
   EKF origin is set, then AMSL) re-anchors the origin's altitude so the position stays
@@ -64,7 +65,7 @@ NaN/inf or physically impossible fields (``MAX_*`` bounds) are dropped and count
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -166,6 +167,13 @@ VZ_PROVISIONAL_M = 0.05
 VZ_SIGN_WINDOW_S = 1.0
 VZ_LOCAL_WEIGHT = 3
 DENSER_RATIO = 1.5
+#: ... and LOCAL_POSITION_NED is preferred again once GLOBAL_POSITION_INT is no more than this
+#: ratio denser (hysteresis: rates that jitter about one ratio do not flip the source)
+BACK_RATIO = 1.1
+#: the rates compared are the counts over this much autopilot time, so a LOCAL_POSITION_NED
+#: that starts late (ArduCopter 4.x: once its EKF has an origin, 20-45 s after boot) takes
+#: over within this time of its start, not after about twice its start delay
+RATE_WINDOW_MS = 10_000
 #: a LOCAL_POSITION_NED within this many ms after a GLOBAL_POSITION_INT measures their offset
 ALIGN_MAX_MS = 500
 
@@ -241,8 +249,12 @@ class MeasurementBuilder:
         self.local_stale_s = local_stale_s
         self.unwrap_yaw = unwrap_yaw
         self._psi_last: float | None = None
-        self._n_local = 0   # accepted in the current segment (for the 'auto' density rule)
+        self._n_local = 0   # accepted in the current segment
         self._n_global = 0
+        self._t_local: deque[int] = deque()    # their time_boot_ms over the last RATE_WINDOW_MS
+        self._t_global: deque[int] = deque()
+        self._global_mode = False               # 'auto' density rule: global is denser
+        self._mode_ms = 0                       # ... since this time_boot_ms
         self._last_alt_m: float | None = None
         self._vz_votes = 0
         self._vz_local_voted_ms: int | None = None   # the LOCAL_POSITION_NED that last voted
@@ -392,6 +404,7 @@ class MeasurementBuilder:
             self._g2l = pv[:3] - ahead
         self.stats.accepted["LOCAL_POSITION_NED"] += 1
         self._n_local += 1
+        self._count_recent(self._t_local, m.time_boot_ms)
         if self.position_source == "local" or (
                 self.position_source == "auto" and not self._global_denser()):
             self._g2l_active = None
@@ -446,6 +459,7 @@ class MeasurementBuilder:
         self._global_pos = pv
         self.stats.accepted["GLOBAL_POSITION_INT"] += 1
         self._n_global += 1
+        self._count_recent(self._t_global, m.time_boot_ms)
         use_global = self.position_source == "global" or (
             self.position_source == "auto" and (
                 self._local_ms is None or self._global_denser()
@@ -502,8 +516,31 @@ class MeasurementBuilder:
         if self._vz_votes <= -VZ_SIGN_VOTES:
             self.stats.global_vz_flipped = True
 
+    def _count_recent(self, dq: deque, t_ms: int) -> None:
+        """``t_ms`` joins its stream's window; both windows drop what is older than
+        RATE_WINDOW_MS before the newest of either (stamps of the two streams may differ by a
+        fix's age: ArduCopter 3.2 stamped GLOBAL_POSITION_INT with its GPS fix time)."""
+        dq.append(t_ms)
+        now = max(t_ms, self._t_local[-1] if self._t_local else 0,
+                  self._t_global[-1] if self._t_global else 0)
+        for q in (self._t_local, self._t_global):
+            while q and now - q[0] > RATE_WINDOW_MS:
+                q.popleft()
+
     def _global_denser(self) -> bool:
-        return self._n_global >= DENSER_MIN_COUNT and self._n_global > DENSER_RATIO * self._n_local
+        """'auto': GLOBAL_POSITION_INT is clearly denser than LOCAL_POSITION_NED over the last
+        RATE_WINDOW_MS (DENSER_RATIO to switch to it, BACK_RATIO to switch back)."""
+        ng, nl = len(self._t_global), len(self._t_local)
+        now = max(self._t_global[-1] if ng else 0, self._t_local[-1] if nl else 0)
+        if self._global_mode:
+            # back to local only after a whole window in global mode (so the counts are of it)
+            self._global_mode = (now - self._mode_ms < RATE_WINDOW_MS
+                                 or (ng > BACK_RATIO * nl and ng >= DENSER_MIN_COUNT // 2))
+        else:
+            self._global_mode = ng >= DENSER_MIN_COUNT and ng > DENSER_RATIO * nl
+            if self._global_mode:
+                self._mode_ms = now
+        return self._global_mode
 
     def _set_pos(self, pv: np.ndarray, src: str, t_ms: int, count_switch: bool = True) -> Measurement | None:
         """The position in use becomes ``pv`` (of time_boot_ms ``t_ms``). Returns the held
@@ -571,6 +608,9 @@ class MeasurementBuilder:
                 self._att_iv.clear()
                 self._local_ms = self._global_ms = None
                 self._n_local = self._n_global = 0
+                self._t_local.clear()
+                self._t_global.clear()
+                self._global_mode = False
                 self._g2l = self._g2l_active = None
                 self._psi_last = None
             else:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavobs.mavlink.measurement import MAX_MISSES, MeasurementBuilder
+from mavobs.mavlink.measurement import MAX_MISSES, RATE_WINDOW_MS, MeasurementBuilder
 from mavobs.model import state as S
 
 
@@ -155,3 +155,47 @@ def test_a_reboot_while_held_emits_the_old_clocks_attitude_in_its_segment():
     assert [m.segment for m in ms] == [0] * 4 + [1] * 4
     assert ms[3].t_us == 60_750_000 and ms[3].pos_t_us == 60_500_000
     assert all(m.pos_t_us == m.t_us for m in ms[4:])
+
+
+# --- the position source in 'auto': recent rates, with hysteresis (issue 12 defect 4) -------
+def gpi(t_ms, north_m=0.0):
+    lat = int(round((47.0 + north_m / 111_320.0) * 1e7))
+    return _wire(mavlink.MAVLink_global_position_int_message(t_ms, lat, 85_000_000, 500_000, 5_000,
+                                                             0, 0, 0, 0))
+
+
+def test_a_local_position_that_starts_late_takes_over_within_the_rate_window():
+    """ArduCopter 4.x: GLOBAL_POSITION_INT from boot, LOCAL_POSITION_NED only once the EKF has
+    its origin (here 40 s later), both at 10 Hz. Compared on counts since boot, the local
+    position was ignored until about 120 s (three times its start); the source switches once."""
+    b = MeasurementBuilder(sysid=1, compid=1, position_source="auto", hold="never")
+    srcs = []
+    for k in range(1500):                         # 150 s at 10 Hz
+        t = 1000 + 100 * k
+        b.feed(att(t))
+        b.feed(gpi(t))
+        if t >= 41_000:
+            b.feed(lpn(t))
+        m = b.feed(att(t + 50))
+        srcs.append((t, m.position_source))
+    first_local = next(t for t, s in srcs if s == "local")
+    assert 41_000 <= first_local <= 41_000 + RATE_WINDOW_MS + 1_000, first_local
+    assert all(s == "local" for t, s in srcs if t > first_local)
+    changes = sum(1 for (_, a), (_, c) in zip(srcs, srcs[1:]) if a != c)
+    assert b.stats.source_switches == changes == 1
+
+
+def test_rates_jittering_about_the_ratio_do_not_flip_the_source():
+    """Global 10 Hz, local alternating 6-7 Hz (ratio 1.4-1.7 about DENSER_RATIO): one switch to
+    global and it stays (the old rule on counts flipped back and forth)."""
+    rng = np.random.default_rng(3)
+    b = MeasurementBuilder(sysid=1, compid=1, position_source="auto", hold="never")
+    srcs = []
+    for k in range(2000):
+        t = 1000 + 100 * k
+        b.feed(gpi(t))
+        if rng.random() < (0.62 if (k // 50) % 2 else 0.70):
+            b.feed(lpn(t + 1))
+        srcs.append(b.feed(att(t + 2)).position_source)
+    changes = sum(1 for a, c in zip(srcs, srcs[1:]) if a != c)
+    assert changes <= 2 and b.stats.source_switches == changes, (changes, b.stats.source_switches)
