@@ -82,11 +82,12 @@ MERGE_S = 1.0
 PENDING_MAX_S = 2.0
 
 #: ArduPilot EKF2/EKF3 texts (AP_NavEKF2/3 *_MagFusion.cpp, AP_NavEKF3.cpp) that announce a
-#: jump of the output estimate: yaw re-alignments, emergency yaw resets, lane switches
+#: jump of the output estimate: yaw re-alignments, emergency yaw resets, lane switches (and
+#: AP_AHRS's "EKF primary changed:N" that ArduPilot 4.x says at a lane switch)
 RESET_TEXTS = re.compile(
     r"^EKF[23]?\b.*("
     r"in-flight yaw alignment complete|yaw re-aligned|yaw aligned to GPS|emergency yaw reset|"
-    r"yaw reset|lane switch|reset"
+    r"yaw reset|lane switch|primary changed|reset"
     r")", re.IGNORECASE)
 
 

@@ -115,7 +115,7 @@ def test_a_gap_a_reboot_or_a_source_switch_starts_a_new_baseline():
                                   "EKF3 IMU1 emergency yaw reset", "EKF3 lane switch 1",
                                   "EKF3 IMU0 yaw aligned to GPS velocity",
                                   "EKF3 IMU0 MAG1 ground mag anomaly, yaw re-aligned",
-                                  "EKF2 IMU0 emergency yaw reset"])
+                                  "EKF2 IMU0 emergency yaw reset", "EKF primary changed:1"])
 def test_the_autopilots_reset_texts_give_one_reset_with_the_step_measured(text):
     det = ResetDetector()
     _hover(det, 0.0, 5.0)
