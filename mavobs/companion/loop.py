@@ -36,6 +36,7 @@ import numpy as np
 from mavobs.companion.hover import HoverThrust
 from mavobs.companion.mission import MissionRunner
 from mavobs.controllers.base import Command
+from mavobs.mavlink.estimator_reset import ResetDetector
 from mavobs.mavlink.measurement import Measurement, MeasurementBuilder, inputs_from_servo
 from mavobs.mavlink.setpoint import Setpoint, SetpointLimits, ThrustModel, build_setpoint
 from mavobs.model import mixing
@@ -145,6 +146,7 @@ class LoopStats:
     controller_errors: int = 0
     sparse_steps: int = 0            # answered with a hover setpoint: telemetry too sparse
     resent_setpoints: int = 0        # the answer to a frame the autopilot sent again
+    autopilot_resets: int = 0        # resets of the autopilot's own estimate seen
     # tracking (measured position - reference) and estimate - autopilot, sums of squares
     track_sq: np.ndarray = field(default_factory=lambda: np.zeros(3))
     track_n: int = 0
@@ -223,6 +225,11 @@ class CompanionLoop:
         self.last_u = None
         self.att_target = None   # newest ATTITUDE_TARGET seen (thrust actually applied)
         self._phase_index = -1
+        #: resets of the autopilot's own estimate (EKF lane switch, yaw re-alignment): found
+        #: in the measurements and its STATUSTEXTs; each restarts the observer (a step of the
+        #: estimate is not motion) and moves the mission's reference with it
+        self.resets = ResetDetector()
+        self.autopilot_resets: list = []
 
     # -- control on/off ----------------------------------------------------------------
     def start_control(self) -> None:
@@ -283,6 +290,12 @@ class CompanionLoop:
             return None
         if t == "ATTITUDE_TARGET":
             self.att_target = msg
+            return None
+        if t == "STATUSTEXT":
+            if self.last_meas is not None and (self.builder.sysid is None
+                                               or msg.get_srcSystem() == self.builder.sysid):
+                text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "ignore")
+                self.resets.on_statustext(text, self.last_meas.t_us)
             return None
         n_dup = self.builder.stats.duplicates
         meas = self.builder.feed(msg)
@@ -377,6 +390,9 @@ class CompanionLoop:
         if not m.have[self.mask].all():
             self.stats.skipped_no_position += 1
             return None
+        jump = self.resets.update(m)
+        if jump is not None:
+            self._on_autopilot_reset(m, jump)
         if self.controller is not None and not self.controlling:
             return None   # control mode before/after the mission: the observer starts with it
         if self.initialised and m.segment != self.segment:
@@ -414,6 +430,27 @@ class CompanionLoop:
         if self.log is not None:
             self.log.row(self, m, est, sp)
         return sp
+
+    def _on_autopilot_reset(self, m: Measurement, jump) -> None:
+        """The autopilot's estimate stepped (``jump``: estimator_reset.Reset): not motion and
+        not a divergence. The observer restarts at the new estimate; while flying, the
+        reference moves by the step (ArduCopter moves its own targets likewise), so the
+        vehicle does not fly it, and the step is not counted as a tracking error."""
+        self.stats.autopilot_resets += 1
+        self.autopilot_resets.append(jump)
+        d = jump.dpos_m
+        self.on_event(f"autopilot's estimate reset at t={m.t_us * 1e-6:.2f} s ({jump.cause}): "
+                      f"position {d[0]:+.2f} {d[1]:+.2f} {d[2]:+.2f} m, yaw "
+                      f"{math.degrees(jump.dyaw_rad):+.1f} deg; observer restarted"
+                      + (", reference moved with it" if self.controlling else ""))
+        if self.initialised and m.fresh[self.mask].all():
+            self._reset_observer(m, "autopilot reset")
+        else:
+            self.initialised = False      # restarted at the next sample whose channels are fresh
+        if self.controlling and self.mission is not None:
+            self.mission.shift(d, jump.dyaw_rad)
+            self._far.clear()
+            self._far_s = 0.0
 
     def _answer_unflown(self, m: Measurement) -> Setpoint | None:
         """A frame the controller cannot fly on (observer reset after a gap, a reboot or a

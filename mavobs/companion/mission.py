@@ -107,6 +107,11 @@ class MissionRunner:
         self._dur = 0.0
         self.done = False
         self.last_ref: Reference | None = None
+        #: the autopilot's estimate moved by this much at its resets (world NWU m, yaw rad):
+        #: every reference moves with it, as ArduCopter moves its own position and yaw targets
+        #: at an EKF reset, so the vehicle does not fly the step
+        self.shift_m = np.zeros(3)
+        self.shift_yaw_rad = 0.0
 
     @property
     def phase(self) -> Phase | None:
@@ -159,8 +164,18 @@ class MissionRunner:
             self._begin_next(self.t0_phase + self._dur, end.pos_m, end.yaw_rad)
         if self.done:
             return None
-        self.last_ref = self._sample(t_s)
+        r = self._sample(t_s)
+        if self.shift_m.any() or self.shift_yaw_rad:
+            r = Reference(r.pos_m + self.shift_m, r.vel_m_s, r.acc_m_s2, r.jerk_m_s3, r.snap_m_s4,
+                          r.yaw_rad + self.shift_yaw_rad, r.yaw_rate_rad_s, r.yaw_acc_rad_s2)
+        self.last_ref = r
         return self.last_ref
+
+    def shift(self, dpos_m, dyaw_rad: float = 0.0) -> None:
+        """The autopilot's estimate stepped by ``dpos_m`` (3,) world NWU m and ``dyaw_rad``
+        (an EKF reset): every reference from now on moves by as much."""
+        self.shift_m = self.shift_m + np.asarray(dpos_m, dtype=float)
+        self.shift_yaw_rad += float(dyaw_rad)
 
     def _sample(self, t_s: float) -> Reference:
         r = self._traj.sample(max(0.0, t_s - self.t0_phase))

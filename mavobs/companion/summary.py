@@ -173,6 +173,10 @@ def run_rows(session) -> list[tuple[str, str, str]]:
                          + (" (--require-signed)" if link.require_signed else "")))
     rows.append(("observer steps", "", f"{st.observer_steps} (resets {st.observer_resets}, "
                  f"faults {st.observer_faults})"))
+    if loop.autopilot_resets:
+        rows.append(("autopilot resets", "", "; ".join(
+            f"t={r.t_us * 1e-6:.2f} s {np.linalg.norm(r.dpos_m):.2f} m {np.degrees(r.dyaw_rad):+.1f} deg"
+            for r in loop.autopilot_resets)))
     if o.control:
         rows.append(("setpoints sent", "", str(st.setpoints)))
         rows.append(("tracking RMS", "m", words(st.tracking_rms(), "xyz")))
@@ -219,6 +223,9 @@ def run_doc(session, exit_code: int | None, error: str | None = None) -> dict:
                             "duplicates": bst.duplicates, "resets": bst.resets}
         doc["observer_steps"] = {"steps": st.observer_steps, "resets": st.observer_resets,
                                  "faults": st.observer_faults}
+        doc["autopilot_resets"] = [{"t_s": r.t_us * 1e-6, "dpos_m": [float(v) for v in r.dpos_m],
+                                    "dyaw_rad": float(r.dyaw_rad), "cause": r.cause}
+                                   for r in loop.autopilot_resets]
         if o.control:
             doc["setpoints_sent"] = st.setpoints
             doc["tracking_rms_m"] = xyz(st.tracking_rms())
