@@ -58,6 +58,13 @@ LAND_DETECT_US = 1_000_000
 LAND_ACCEL_LPF_HZ = 1.0
 LAND_ACCEL_MAX = 1.0        # m/s^2
 LAND_VEL_Z_MAX = 1.0        # m/s
+#: crash_check.cpp: armed, not landed, in a mode it applies to (every mode here: ACRO and FLIP,
+#: which it skips, are not modelled), the 1 Hz filtered acceleration under CRASH_CHECK_ACCEL_MAX
+#: and the attitude error over CRASH_CHECK_ANGLE_DEVIATION_DEG for CRASH_CHECK_TRIGGER_SEC:
+#: "Crash: Disarming: AngErr=..>30, Accel=..<3.0", disarm (FS_CRASH_CHECK 1, its default)
+CRASH_ACCEL_MAX = 3.0          # m/s^2
+CRASH_ANGLE_DEG = 30.0
+CRASH_TRIGGER_US = 2_000_000
 #: RC_Channel: ArduCopter gives the throttle channel a default dead zone of 30 us above RC3_MIN
 #: (here 1000 us); get_control_in() is 0 up to there (AP_Arming_Copter::arm_checks "too high")
 THR_DZ_US = 30
@@ -81,7 +88,8 @@ class SetpointRejected(ValueError):
 
 
 class Autopilot:
-    def __init__(self, plant, params, log=print, ekf: Estimator | None = None, prearm_fail=()):
+    def __init__(self, plant, params, log=print, ekf: Estimator | None = None, prearm_fail=(),
+                 crash_check: bool = False):
         self.plant = plant
         self.params = params
         self.log = log
@@ -94,6 +102,8 @@ class Autopilot:
         self._prearm_last_passed = False  # AP_Arming::last_prearm_checks_result (false at boot)
         self._prearm_next_us = 0
         self.home_offset_ned = (0.0, 0.0, 0.0)   # the estimate's offset when home was set
+        self._crash_since_us = None    # crash_check's counter, as the time it started
+        self.crash_check = crash_check   # ArduCopter's FS_CRASH_CHECK (on there; off by default here)
         self.mode = STABILIZE
         self.armed = False
         self.submode = "pos"          # GUIDED: pos | vel | angle | takeoff
@@ -410,6 +420,40 @@ class Autopilot:
         for why in whys:
             self.text(f"PreArm: {why}", mavlink.MAV_SEVERITY_CRITICAL)
 
+    def attitude_error_deg(self) -> float:
+        """The angle between the attitude target in use and the attitude (AC_AttitudeControl's
+        thrust-vector error, get_att_error_angle_deg): between the two body z axes."""
+        def z_axis(phi, theta, psi):
+            cph, sph, cth, sth = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+            cps, sps = math.cos(psi), math.sin(psi)
+            return (cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth)
+        a = z_axis(*self.plant.x[S.ATT])
+        b = z_axis(*self.plant.cst[K.S_OUT_ATT:K.S_OUT_ATT + 3])
+        c = max(-1.0, min(1.0, a[0] * b[0] + a[1] * b[1] + a[2] * b[2]))
+        return math.degrees(math.acos(c))
+
+    def _crash_check(self, t_us: int) -> None:
+        """Copter::crash_check (crash_check.cpp): disarmed or landed (ap.land_complete), no
+        check; the 1 Hz filtered acceleration (land_accel_ef_filter, gravity removed) at
+        CRASH_ACCEL_MAX or more, or the attitude error at most CRASH_ANGLE_DEG, restarts the
+        count; both for CRASH_TRIGGER_US: "Crash: Disarming: ...", disarmed. A falling vehicle
+        is not judged crashed (its acceleration is about g): it is once it lies still."""
+        if not self.crash_check or not self.armed or self.land_complete:
+            self._crash_since_us = None
+            return
+        acc = float(np.linalg.norm(self._acc_lpf))
+        err = self.attitude_error_deg()
+        if acc >= CRASH_ACCEL_MAX or err <= CRASH_ANGLE_DEG:
+            self._crash_since_us = None
+            return
+        if self._crash_since_us is None:
+            self._crash_since_us = t_us
+        elif t_us - self._crash_since_us >= CRASH_TRIGGER_US:
+            self._crash_since_us = None
+            self.text(f"Crash: Disarming: AngErr={err:.0f}>{CRASH_ANGLE_DEG:.0f}, "
+                      f"Accel={acc:.1f}<{CRASH_ACCEL_MAX:.1f}", mavlink.MAV_SEVERITY_EMERGENCY)
+            self.disarm("crash")
+
     def pilot_climb_rate(self) -> float:
         """get_pilot_desired_climb_rate: the climb rate ALT_HOLD makes of RC 3 (m/s; 0 in
         the dead band around mid-stick, and with no RC)."""
@@ -626,6 +670,7 @@ class Autopilot:
         landing detection, auto-disarm, RTL stages, GCS failsafe."""
         self._update_land_detector(t_us)
         self._update_arming_checks(t_us)
+        self._crash_check(t_us)
         if self.in_guided() and self.last_setpoint_us is not None:
             late = t_us - self.last_setpoint_us > self.params["GUID_TIMEOUT"] * 1e6
             if late and self.submode == "angle" and not self.angle_timed_out:

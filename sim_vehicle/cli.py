@@ -266,6 +266,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "switch ('EKF3 lane switch N', 'EKF primary changed:N'; ArduPilot exposes no reset counter "
                    "over MAVLink); targets in the estimate's frame are shifted as ArduCopter's controllers "
                    "do; repeatable (default none)")
+    r.add_argument("--crash", type=float, default=None, metavar="T",
+                   help="at simulated time T motor 1 fails: the vehicle flips and falls, ArduCopter's crash "
+                   "check disarms it once it lies still ('Crash: Disarming: AngErr=..>30, Accel=..<3.0': "
+                   "armed, not landed, attitude error over 30 deg and filtered acceleration under 3 m/s^2 "
+                   "for 2 s), and it lies on the ground tilted or inverted, sending telemetry (default none)")
+    r.add_argument("--crash-check", action="store_true", default=None,
+                   help="ArduCopter's crash check without a --crash (on in ArduCopter, FS_CRASH_CHECK 1; "
+                   f"default {'on' if DEFAULTS.DEFAULT_CRASH_CHECK else 'off'} here, on with --crash)")
     s = p.add_argument_group("MAVLink 2 signing")
     s.add_argument("--signing-key", metavar="FILE",
                    help="sign everything sent and accept only correctly signed, fresh packets (unsigned "
@@ -397,6 +405,9 @@ def build(args, on_config=None):
     msg_order, cycle_jitter_ms = parse_msg_order(args)
     ekf_warmup_s, ekf_align_s, prearm_fail = parse_ekf(args)
     from sim_vehicle.ekf import parse_reset
+    if args.crash is not None and not (math.isfinite(args.crash) and args.crash >= 0):
+        raise UserError(f"--crash {args.crash:g}: choose a simulated time >= 0 s")
+    crash_check = DEFAULTS.DEFAULT_CRASH_CHECK if args.crash_check is None else True
     try:
         resets = [parse_reset(r) for r in args.ekf_reset]
     except ValueError as exc:
@@ -422,7 +433,8 @@ def build(args, on_config=None):
                     speedup=args.speedup, duration_s=args.duration, seed=args.seed, noise=args.noise,
                     wind=wind, gusts=gusts, input_dists=idists, stream_hz=args.stream_rate, quiet=args.quiet,
                     msg_order=msg_order, cycle_jitter_ms=cycle_jitter_ms, ekf_warmup_s=ekf_warmup_s,
-                    ekf_align_s=ekf_align_s, prearm_fail=prearm_fail, ekf_resets=resets)
+                    ekf_align_s=ekf_align_s, prearm_fail=prearm_fail, ekf_resets=resets,
+                    crash_s=args.crash, crash_check=crash_check)
     if on_config is not None:
         on_config(cfg)
     return Simulator(cfg, links=links, tlog=tlog, truth=truth, signing=signed)

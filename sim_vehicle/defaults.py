@@ -33,3 +33,10 @@ DEFAULT_EKF_WARMUP_S = 0.0                      # flip: = ARDUCOPTER_EKF_WARMUP_
 #: ... and to the attitude alignment ("EKF3 IMU0 tilt alignment complete"); not in the log (it
 #: starts after it): a few seconds in ArduCopter SITL, used whenever --ekf-align is not given
 ARDUCOPTER_EKF_ALIGN_S = 3.0
+
+#: ArduCopter's crash check (FS_CRASH_CHECK 1 there: "Crash: Disarming" once the vehicle lies
+#: with a large attitude error); off here unless --crash / --crash-check, because a companion
+#: flying the papers' gains into the ground reports a crash (exit 4) where the crash check would
+#: disarm first
+ARDUCOPTER_CRASH_CHECK = True
+DEFAULT_CRASH_CHECK = False                     # flip: = ARDUCOPTER_CRASH_CHECK

@@ -62,7 +62,9 @@ C_VELZ_I = 20
 C_SPIN_ARM = 21      # actuator fraction when armed idle
 C_RATE_MAX_RP = 22   # rad/s
 C_RATE_MAX_Y = 23    # rad/s
-NCFG = 24
+C_FAIL_ROTOR = 24    # 0: every rotor turns; k + 1: rotor k (model index) has failed (--crash):
+                     # it stops, and the vehicle rests on the ground as it lands (not levelled)
+NCFG = 25
 
 # --- tgt indices ------------------------------------------------------------------------------
 T_MODE = 0           # M_* below
@@ -399,7 +401,8 @@ def advance(t_us, n, dt_us, loop_us, x, w, pv, lim, mx, cfg, tgt, cst, env, gust
     mavobs.model.mixing.motor_lag_step) with rotor-speed limits -> rotor forces and torques
     (mixing.inputs_from_rotor_speeds) plus input-channel disturbances -> gusts and wind
     (disturbances.wind_force_n) -> one RK4 step (mavobs.model.kernels.rk4_into) -> ground
-    contact (the plant has no ground: at z <= 0 moving down the vehicle rests, level)."""
+    contact (the plant has no ground: at z <= 0 moving down the vehicle rests, level; after a
+    rotor failure, C_FAIL_ROTOR, it rests with the roll and pitch it hit the ground with)."""
     dt = dt_us * 1e-6
     wmin = lim[0]
     wmax = lim[1]
@@ -423,9 +426,12 @@ def advance(t_us, n, dt_us, loop_us, x, w, pv, lim, mx, cfg, tgt, cst, env, gust
             cst[S_T_NEXT] += loop_us
             if cst[S_T_NEXT] <= t_us:
                 cst[S_T_NEXT] = t_us + loop_us
+        failed = int(cfg[C_FAIL_ROTOR]) - 1
         for i in range(4):
             wi = a * w[i] + (1.0 - a) * cst[S_WCMD + i]
             w[i] = _clamp(wi, wmin, wmax)
+            if i == failed:
+                w[i] = 0.0
         w1s = w[0] * w[0]
         w2s = w[1] * w[1]
         w3s = w[2] * w[2]
@@ -468,6 +474,8 @@ def advance(t_us, n, dt_us, loop_us, x, w, pv, lim, mx, cfg, tgt, cst, env, gust
             v = x[3 + j]
             rel = v - env[E_WIND + j]
             dist[j] += (pv[9 + j] * v + pv[15 + j] * v * abs(v)) - (pv[9 + j] * rel + pv[15 + j] * rel * abs(rel))
+        phi0 = x[6]
+        theta0 = x[7]
         rk4_into(x, u, pv, dist, dt, k1, k2, k3, k4, tmp, x)
         for j in range(3):
             cst[S_ACC + j] = k1[3 + j]
@@ -481,8 +489,15 @@ def advance(t_us, n, dt_us, loop_us, x, w, pv, lim, mx, cfg, tgt, cst, env, gust
                 x[3] = 0.0
                 x[4] = 0.0
                 x[5] = 0.0
-                x[6] = 0.0
-                x[7] = 0.0
+                if failed < 0:
+                    x[6] = 0.0
+                    x[7] = 0.0
+                elif cst[S_GROUND] > 0.5:   # a crashed vehicle lies as it fell (tilted, inverted)
+                    x[6] = phi0
+                    x[7] = theta0
+                else:                       # first contact: it stays with this roll and pitch
+                    x[6] = _wrap_pi(x[6])
+                    x[7] = _wrap_pi(x[7])
                 x[9] = 0.0
                 x[10] = 0.0
                 x[11] = 0.0

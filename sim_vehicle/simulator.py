@@ -29,7 +29,8 @@ from sim_vehicle.ekf import Estimator
 from sim_vehicle.ftp import FtpServer
 from sim_vehicle.params import ParamError, check_simulable, default_table, vehicle_from_params, VEHICLE_PARAMS
 from sim_vehicle.physics import Plant, Sensors
-from sim_vehicle.telemetry import ID as MSG_ID, NAME as MSG_NAME, ONE_SHOT, STREAMABLE, Telemetry
+from sim_vehicle import kernel as K
+from sim_vehicle.telemetry import ID as MSG_ID, NAME as MSG_NAME, ONE_SHOT, SERVO_FROM_ROTOR, STREAMABLE, Telemetry
 
 SLOW_TICK_US = 100_000
 CMD = mavlink
@@ -108,6 +109,10 @@ class SimConfig:
     ekf_resets: list = field(default_factory=list)
     #: pre-arm checks that never pass: the text after "PreArm: " (--prearm-fail)
     prearm_fail: list = field(default_factory=list)
+    #: simulated s at which motor 1 fails (--crash; None: never), and ArduCopter's crash check
+    #: (on with --crash or --crash-check)
+    crash_s: float | None = None
+    crash_check: bool = DEFAULTS.DEFAULT_CRASH_CHECK
 
 
 class Simulator:
@@ -129,7 +134,9 @@ class Simulator:
         self.ekf = Estimator(cfg.ekf_warmup_s, cfg.ekf_align_s, cfg.ekf_resets,
                              align_default_s=DEFAULTS.ARDUCOPTER_EKF_ALIGN_S)
         self.ap = AP.Autopilot(self.plant, self.params, log=self._status, ekf=self.ekf,
-                               prearm_fail=cfg.prearm_fail)
+                               prearm_fail=cfg.prearm_fail,
+                               crash_check=cfg.crash_check or cfg.crash_s is not None)
+        self.crash_us = None if cfg.crash_s is None else int(round(cfg.crash_s * 1e6))
         self.telem = Telemetry(self, default_hz=cfg.stream_hz, order=cfg.msg_order,
                                cycle_jitter_ms=cfg.cycle_jitter_ms, seed=cfg.seed)
         self.faults_out = any(getattr(ln, "faults_out", None) is not None for ln in self.links)
@@ -580,6 +587,8 @@ class Simulator:
         d = self.ekf.next_event_us(t_us)
         if d is not None:
             cands.append(d)
+        if self.crash_us is not None and self.crash_us > t_us:
+            cands.append(self.crash_us)
         if self.truth is not None:
             cands.append(self.truth.next_us)
         if self.cfg.duration_s is not None:
@@ -599,6 +608,11 @@ class Simulator:
                 self.signing.refresh()
         for s in self.ekf.update(t_us):
             self.ap.text(s)
+        if self.crash_us is not None and t_us >= self.crash_us and not self.plant.cfg[K.C_FAIL_ROTOR]:
+            # --crash: motor 1 (SERVO1) stops; the vehicle flips and falls (no STATUSTEXT: a
+            # real motor failure says nothing; ArduCopter's crash check speaks once it lies)
+            self.plant.cfg[K.C_FAIL_ROTOR] = SERVO_FROM_ROTOR[0] + 1
+            self.say(f"t={t_us / 1e6:.3f}s motor 1 failed (--crash)")
         if not self.ekf.origin_announced and self.ekf.has_origin(t_us):
             # Copter::update_home_from_EKF: home set at the vehicle once the EKF has its origin;
             # AP_AHRS::set_home announces it (GPS_GLOBAL_ORIGIN, then HOME_POSITION, as logged)
