@@ -61,3 +61,14 @@ def test_bad_environment_order_is_one_line_exit_2(monkeypatch, capsys):
     monkeypatch.setenv("SIM_VEHICLE_MSG_ORDER", "px4")
     assert cli.main(["--lockstep", "--duration", "1", "--no-out"]) == 2
     assert "SIM_VEHICLE_MSG_ORDER=px4: choose ardupilot4 or position-first" in capsys.readouterr().err
+
+
+def test_help_names_every_arducopter_option_and_its_arducopter_like_value(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    for opt in ("--msg-order", "--cycle-jitter-ms", "--ekf-warmup", "--ekf-align", "--prearm-fail",
+                "--ekf-reset", "--crash", "--crash-check"):
+        assert opt in out, opt
+    assert "ArduCopter-like: 42" in out and "default 0: ready from boot" in out
+    assert "default position-first" in out
