@@ -171,7 +171,7 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
                     raise rq.RequestError(f"autopilot refused mode {mode} for {timeout_s:g} s"
                                           + (f" ({reason})" if reason else ""))
                 if said_refusal != f"mode:{reason}":
-                    session.event(f"autopilot refused mode {mode}" + (f" ({reason})" if reason else "")
+                    session.event(f"mode {mode} not accepted yet" + (f" ({reason})" if reason else "")
                                   + f": trying again every {RETRY_S:g} s")
                     said_refusal = f"mode:{reason}"
                 pump_for(min(RETRY_S, max(left(), 0.0)))
@@ -198,7 +198,7 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
         if left() <= 0:
             raise rq.RequestError(f"autopilot refused to arm for {timeout_s:g} s ({what})")
         if said_refusal != what:
-            session.event(f"autopilot refused to arm ({what}): trying again every {RETRY_S:g} s "
+            session.event(f"arming not accepted yet ({what}): trying again every {RETRY_S:g} s "
                           f"for up to {max(left(), 0):.0f} s more")
             said_refusal = what
         pump_for(min(RETRY_S, max(left(), 0.0)))

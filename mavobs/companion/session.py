@@ -23,7 +23,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import re
 import time
 from dataclasses import dataclass, field
 
@@ -35,8 +34,7 @@ from mavobs.companion.hover import HoverThrust
 from mavobs.companion.log import CsvLog
 from mavobs.companion.loop import CompanionLoop, LoopConfig
 from mavobs.companion.mission import MissionRunner, parse_mission
-from mavobs.companion.report import (Console, RateMeter, fmt, per_state_line, status_text,
-                                     summary_table)
+from mavobs.companion.report import Console, RateMeter, status_text
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
 from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link_retrying
@@ -1245,54 +1243,12 @@ class Session:
         if self.loop is not None:
             self.result.loop = self.loop
             if self.loop.hover is not None:
-                self.result.hover_final = self.loop.hover.value
+                self.result.hover_final = self.loop.hover.hover   # the learnt hover throttle
         if own_link and self.link is not None:
             self.link.close()
 
     # -- summary -----------------------------------------------------------------------------
     def summary(self) -> str:
-        loop = self.loop
-        if loop is None:
-            return ""
-        st, bst = loop.stats, loop.builder.stats
-        o = self.opts
-        oc = f", config {self.observer_config}" if self.observer_config else ""
-        rows = [("observer", f"{o.observer}{oc} (mask {', '.join(S.STATE_NAMES[i] for i in np.flatnonzero(loop.mask))})"),
-                ("vehicle", o.vehicle)]
-        if o.control:
-            gn = f", gains {self.gains}" if self.gains else ""
-            rows.append(("controller", f"{o.controller}{gn}, mission {o.mission}"))
-        att = bst.accepted.get("ATTITUDE", 0)
-        rows.append(("telemetry", f"{att} ATTITUDE, {bst.accepted.get('LOCAL_POSITION_NED', 0)} "
-                     f"LOCAL_POSITION_NED; gaps {bst.gaps}, out of order {bst.out_of_order}, "
-                     f"duplicates {bst.duplicates}, resets {bst.resets}"))
-        if self.link is not None:
-            rows.append(("link", f"rx {self.link.stats.rx}, tx {self.link.stats.tx}, bad {self.link.stats.bad}"))
-            if self.link.signed:
-                sc = self.link.signing_counts()
-                rej = ", ".join(f"{k[len('rejected_'):]} {v}" for k, v in sc.items()
-                                if k.startswith("rejected_")) or "none"
-                rows.append(("signing", f"signed ok {sc['signed_ok']}, unsigned accepted "
-                             f"{sc['unsigned_accepted']}; refused: {rej}"
-                             + (" (--require-signed)" if self.link.require_signed else "")))
-        rows.append(("observer steps", f"{st.observer_steps} (resets {st.observer_resets}, faults {st.observer_faults})"))
-        if o.control:
-            rows.append(("setpoints sent", str(st.setpoints)))
-            tr = st.tracking_rms()
-            rows.append(("tracking RMS m", f"x {fmt(tr[0]).strip()}  y {fmt(tr[1]).strip()}  z {fmt(tr[2]).strip()}"))
-            if self.result.hover_start is not None:
-                hf = loop.hover.value if loop.hover is not None else self.result.hover_start
-                rows.append(("hover throttle", f"{self.result.hover_start:.4f} (MOT_THST_HOVER) -> {hf:.4f} refined"))
-        rows.append(("est - autopilot RMS", per_state_line(st.est_rms(), range(S.N_STATE))))
-        faults = [e for e in self.result.events
-                  if not e.startswith("MAVLink 2 signing on")
-                  and ("stale" in e or "diverged" in e or "refused" in e or "gap" in e
-                       or "rebooted" in e or "link lost" in e or "streams stopped" in e
-                       or e in self.flight_faults)]
-        # the same text repeated (a stale link reported at every dropout) is listed once, counted
-        grouped: dict[str, list] = {}
-        for e in faults:
-            grouped.setdefault(re.sub(r"\d+(\.\d+)?", "#", e), [e, 0])[1] += 1
-        listed = [text + (f" (x{n})" if n > 1 else "") for text, n in grouped.values()]
-        rows.append(("faults", "; ".join(listed) if listed else "none"))
-        return summary_table("mavobs run summary", rows)
+        """The run summary table (mavobs.companion.summary.run_table)."""
+        from mavobs.companion import summary
+        return summary.run_table(self)

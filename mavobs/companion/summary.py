@@ -110,8 +110,7 @@ def table(title: str, rows: list[tuple[str, str, str]]) -> str:
 
 # -- the companion's own summary (what `mavobs run` prints) ----------------------------------
 
-#: the events that are faults (the run summary's "faults" row; the same rule as
-#: Session.summary)
+#: the events that are faults (the run summary's "faults" row)
 _FAULT_WORDS = ("stale", "diverged", "refused", "gap", "rebooted", "link lost", "streams stopped")
 
 

@@ -157,7 +157,7 @@ def test_without_the_prearm_bit_refusals_are_retried(copter):
     s, ap = copter(ready_after=4, report_bit=False)
     arm_when_ready(s, "GUIDED", timeout_s=20.0)
     assert ap.armed and ap.arm_tries == 5
-    assert any("autopilot refused to arm (FAILED: AHRS: waiting for home): trying again" in e
+    assert any("arming not accepted yet (FAILED: AHRS: waiting for home): trying again" in e
                for e in s.events), s.events
 
 
