@@ -92,6 +92,13 @@ class Readiness:
                 self.last_refusal = why
                 self.refusals += 1
 
+    def reported(self) -> bool:
+        """Whether it has said enough to judge: SYS_STATUS and, for a mode that needs a
+        position, EKF_STATUS_REPORT (ArduCopter's pre-arm bit is for the mode it is in: in
+        STABILIZE at boot it is healthy while GUIDED would still refuse 'AHRS: waiting for
+        home', so the bit alone does not say the EKF has its origin)."""
+        return self.sys_status_seen and (self.ekf_flags is not None or not self.position)
+
     def waiting_for(self) -> str | None:
         """What the autopilot still lacks to arm, in words, or None when it says it is ready
         (or says nothing: then only an arm attempt tells)."""
@@ -110,8 +117,8 @@ class Readiness:
 RETRY_S = 2.0
 #: the messages whose rates we ask for while waiting (2 Hz: their state, not their stream)
 HEALTH_RATES = {"SYS_STATUS": 2.0, "EKF_STATUS_REPORT": 2.0}
-#: wall seconds to wait for a first SYS_STATUS (what it says of the pre-arm checks) before
-#: the first arm attempt; an autopilot that sends none is simply asked
+#: wall seconds to wait for a first SYS_STATUS and EKF_STATUS_REPORT (:meth:`Readiness.reported`)
+#: before the first arm attempt; an autopilot that sends neither is simply asked
 FIRST_STATUS_WAIT_S = 1.5
 
 
@@ -139,13 +146,15 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
     def left() -> float:
         return deadline - now()
 
-    def pump_for(seconds: float) -> None:
+    def pump_for(seconds: float, until_not_ready: bool = False) -> None:
         end = now() + seconds
         while now() < end:
             session.pump_once()
+            if until_not_ready and rd.waiting_for() is not None:
+                return          # it now says what it lacks: wait for that, not the clock
 
     first = now() + min(FIRST_STATUS_WAIT_S, timeout_s)
-    while not rd.sys_status_seen and now() < first:
+    while not rd.reported() and now() < first:
         session.pump_once()
     while True:
         why = rd.waiting_for()
@@ -201,7 +210,7 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
             session.event(f"arming not accepted yet ({what}): trying again every {RETRY_S:g} s "
                           f"for up to {max(left(), 0):.0f} s more")
             said_refusal = what
-        pump_for(min(RETRY_S, max(left(), 0.0)))
+        pump_for(min(RETRY_S, max(left(), 0.0)), until_not_ready=True)
 
 
 #: wall seconds to wait for a HEARTBEAT that shows the vehicle armed when no arm ack came

@@ -25,8 +25,11 @@ class BootingCopter(FakeAutopilot):
     then (``report_bit``), PreArm texts meanwhile."""
 
     def __init__(self, conn, ready_after=0, ready_s=0.0, why="AHRS: waiting for home",
-                 report_bit=True, refuse_mode=0):
+                 report_bit=True, refuse_mode=0, bit_healthy=False, ekf_from=None):
         super().__init__(conn)
+        self.bit_healthy = bit_healthy       # the bit healthy even before it can arm in GUIDED
+        self.ekf_from = ekf_from             # EKF_STATUS_REPORT from this periodic() call on
+        self.n_periodic = 0
         self.ready_after = ready_after
         self.ready_at = time.monotonic() + ready_s
         self.why = why
@@ -42,8 +45,12 @@ class BootingCopter(FakeAutopilot):
     def periodic(self):
         self.heartbeat()
         present = PREARM if self.report_bit else 0
-        health = PREARM if (self.report_bit and self.ready) else 0
+        health = PREARM if (self.report_bit and (self.ready or self.bit_healthy)) else 0
         self.mav.sys_status_send(present, present, health, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+        self.n_periodic += 1
+        if self.ekf_from is not None and self.n_periodic >= self.ekf_from:
+            flags = 0x33f if self.ready else 0xa7       # ArduCopter 4.x: with / without origin
+            self.mav.ekf_status_report_send(flags, 0, 0, 0, 0, 0)
         if not self.ready:
             self.mav.statustext_send(mavlink2.MAV_SEVERITY_CRITICAL, f"PreArm: {self.why}".encode())
 
@@ -159,6 +166,29 @@ def test_without_the_prearm_bit_refusals_are_retried(copter):
     assert ap.armed and ap.arm_tries == 5
     assert any("arming not accepted yet (FAILED: AHRS: waiting for home): trying again" in e
                for e in s.events), s.events
+
+
+def test_the_ekf_report_is_awaited_where_the_prearm_bit_is_for_another_mode(copter):
+    """ArduCopter at boot is in STABILIZE, where its pre-arm bit is healthy while GUIDED still
+    refuses ('AHRS: waiting for home'): its EKF_STATUS_REPORT, coming a little after its first
+    SYS_STATUS, says the EKF has no origin yet, and the companion waits for it rather than ask."""
+    s, ap = copter(ready_s=1.0, bit_healthy=True, ekf_from=10)
+    arm_when_ready(s, "GUIDED", timeout_s=20.0)
+    assert ap.armed and ap.arm_tries == 1, s.events
+    assert any("its EKF (no position estimate yet)" in e for e in s.events), s.events
+
+
+def test_after_a_refusal_it_arms_once_the_autopilot_says_it_is_ready(copter, monkeypatch):
+    """Asked before it said anything (no report within the first wait), refused, and then its
+    reports say what it lacks: the companion arms once they say ready, not a retry period later."""
+    monkeypatch.setattr(arming, "RETRY_S", 30.0)
+    monkeypatch.setattr(arming, "FIRST_STATUS_WAIT_S", 0.0)
+    s, ap = copter(ready_s=1.0, report_bit=False, ekf_from=1)
+    t0 = time.monotonic()
+    arm_when_ready(s, "GUIDED", timeout_s=60.0)
+    took = time.monotonic() - t0
+    assert ap.armed and ap.arm_tries == 2, s.events
+    assert took < 15.0, took            # not the 30 s retry period
 
 
 def test_a_refused_mode_is_tried_again(copter):
