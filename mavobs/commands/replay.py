@@ -18,7 +18,7 @@ from pathlib import Path
 from mavobs.config import ConfigError
 from mavobs.errors import UserError
 from mavobs.model.params import DEFAULT_VEHICLE, load_vehicle
-from mavobs.replay.run import INPUT_MODES
+from mavobs.replay.run import INPUT_MODES, KERNEL_MODES
 
 
 def add_parser(sub) -> None:
@@ -79,6 +79,11 @@ def add_parser(sub) -> None:
     p.add_argument("--all-phases", action="store_true",
                    help="score every flight phase; default: airborne, armed time only (disarmed, "
                    "crashed and armed-on-the-ground time is reported and excluded)")
+    p.add_argument("--kernels", choices=KERNEL_MODES, default="auto",
+                   help="how the observers' kernels run: compiled (numba), interpreted (the same "
+                   "Python functions, no numba start-up), or auto (default: interpreted when that "
+                   "is estimated to cost less than numba's start-up, e.g. a short log with hgo); "
+                   "the results are the same")
     p.add_argument("--progress", action="store_true", default=None,
                    help="always show the progress bar (default: on long logs, on a terminal)")
     p.add_argument("--json", action="store_true",
@@ -301,7 +306,8 @@ def _run(args, human, doc: dict) -> int:
                                      t_to=args.t_to, keep_stale=args.keep_stale,
                                      thrust_expo=args.thrust_expo,
                                      paper_configs=args.paper_configs, progress=args.progress,
-                                     all_phases=args.all_phases)
+                                     all_phases=args.all_phases,
+                                     kernels=getattr(args, "kernels", "auto"))
             windowed = args.t_from is not None or args.t_to is not None
             for res in per_vehicle:
                 if windowed and res.scores and res.scores[0].n == 0:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mavobs import _jit
 from mavobs.model import state as S
 from mavobs.observers import _kernels
 from mavobs.observers._common import ANGLE_IDX, n_substeps
@@ -58,6 +59,9 @@ class InjectionObserver:
         self._is_angle[ANGLE_IDX] = True
         self._work = np.zeros((7, S.N_STATE))
         self._x = np.zeros(S.N_STATE)
+        # built in mavobs._jit's interpreted mode: the same kernel run by CPython (no numba)
+        self._kstep = (_jit.resolve(_kernels.injection_observer_step)
+                       if _jit.mode() == _jit.INTERPRETED else None)
 
     @property
     def gains(self) -> dict:
@@ -85,7 +89,7 @@ class InjectionObserver:
         innov = np.empty(S.N_STATE)
         x = self._x.copy()
         ya = y if self._y_prev is None else self._y_prev
-        _kernels.injection_observer_step(
+        (self._kstep or _kernels.injection_observer_step)(
             x, ya, y, u, self._pv, self.mask, self._is_angle, self._src1, self._g1, self._src2,
             self._g2, self._mode, self._bl, dt, n_substeps(dt, self._h_max), self._work, innov)
         self._x = x

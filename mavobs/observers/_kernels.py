@@ -1,6 +1,8 @@
 """numba-compiled inner loops of the observers (``cache=True``: compiled once, then loaded
 from the on-disk cache so start-up stays short). Scalar code on flat, preallocated arrays;
-no allocation inside the loops of the injection observers.
+no allocation inside the loops of the injection observers. Lazy (:mod:`mavobs._jit`): numba
+is imported when a kernel is first needed compiled; the kernels marked ``lists=`` are written
+so that, interpreted, they also run on nested lists (``len()``, rows, no ``.shape``).
 
 State order and units are those of :mod:`mavobs.model.state`; ``pv`` is
 :meth:`VehicleParams.vector`.
@@ -10,25 +12,25 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from mavobs import _jit
 from mavobs.model.kernels import deriv_into, jac_x_into
 
 _TWO_PI = 2.0 * math.pi
 
 
-@numba.njit(cache=True)
+@_jit.njit(cache=True)
 def _wrap(a):
     if -math.pi <= a < math.pi:          # the common case, no floating modulo
         return a
     return (a + math.pi) % _TWO_PI - math.pi
 
 
-@numba.njit(cache=True)
+@_jit.njit(cache=True, lists=("out",))
 def innovation_into(y, x, mask, is_angle, out):
     """out (12,) = y - x on measured channels (angles wrapped), 0 elsewhere."""
-    for i in range(out.shape[0]):
+    for i in range(len(out)):
         if mask[i]:
             e = y[i] - x[i]
             if is_angle[i]:
@@ -38,7 +40,7 @@ def innovation_into(y, x, mask, is_angle, out):
             out[i] = 0.0
 
 
-@numba.njit(cache=True)
+@_jit.njit(cache=True)
 def _phi(e, mode, bl):
     # mode 0: linear (HGO); 1: sign (SMO, paper 1 eq. 31/33); 2: saturation sat(e / bl)
     if mode == 0:
@@ -57,7 +59,7 @@ def _phi(e, mode, bl):
     return s
 
 
-@numba.njit(cache=True)
+@_jit.njit(cache=True)
 def _inj_deriv(x, ya, yb, frac, u, pv, dist0, mask, is_angle, src1, g1, src2, g2, mode, bl,
                e, out):
     # e = y(frac) - x with y interpolated linearly between the previous sample ya and the
@@ -83,7 +85,7 @@ def _inj_deriv(x, ya, yb, frac, u, pv, dist0, mask, is_angle, src1, g1, src2, g2
             out[i] += g2[i] * _phi(e[j], mode, bl[j])
 
 
-@numba.njit(cache=True)
+@_jit.njit(cache=True, lists=("x", "innov"))
 def injection_observer_step(x, ya, yb, u, pv, mask, is_angle, src1, g1, src2, g2, mode, bl,
                             dt, nsub, work, innov):
     """Advance an output-injection observer ``dx^ = f(x^, u) + sum_k g_k phi(e_src_k)`` over
@@ -101,7 +103,7 @@ def injection_observer_step(x, ya, yb, u, pv, mask, is_angle, src1, g1, src2, g2
     k4 = work[3]
     tmp = work[4]
     e = work[5]
-    dist0 = work[6, :6]
+    dist0 = work[6]            # its first 6 entries: the external wrench, 0
     for i in range(6):
         dist0[i] = 0.0
     for sub in range(nsub):
@@ -127,7 +129,7 @@ def injection_observer_step(x, ya, yb, u, pv, mask, is_angle, src1, g1, src2, g2
 
 
 # --- Extended Kalman-Bucy filter (paper 2 eq. 20) ---------------------------------------
-@numba.njit(cache=True)
+@_jit.njit(cache=True)
 def _chol_solve_inplace(a, b, m, ncol):
     """Solve a[:m,:m] X = b[:m,:ncol] for SPD ``a`` (overwritten by its Cholesky factor);
     result in ``b``. Returns False if ``a`` is not positive definite."""
@@ -158,7 +160,7 @@ def _chol_solve_inplace(a, b, m, ncol):
     return True
 
 
-@numba.njit(cache=True)
+@_jit.njit(cache=True)
 def ekbf_step(x, P, ya, y, u, pv, meas, is_angle, Q, R, p_floor, dt, nsub, innov, work, mwork):
     """Integrate the EKBF of paper 2 eq. 20 over ``dt`` in ``nsub`` sub-steps of h = dt/nsub:
 
@@ -301,7 +303,7 @@ def ekbf_step(x, P, ya, y, u, pv, meas, is_angle, Q, R, p_floor, dt, nsub, innov
 
 
 # --- fractional memory sum (SMFO) -------------------------------------------------------
-@numba.njit(cache=True)
+@_jit.njit(cache=True)
 def ring_weighted_sum(buf, head, count, weights, out):
     """out[:] = sum_{k=0}^{count-1} weights[k] * buf[(head - k) mod L, :]: the newest sample
     (at ``head``) gets weights[0]. ``buf`` (L, n) is a ring buffer, never copied."""
@@ -320,7 +322,7 @@ def ring_weighted_sum(buf, head, count, weights, out):
 
 
 # --- SMCO / SMFO (paper 4 eq. 19-24, 38-40) -------------------------------------------------
-@numba.njit(cache=True)
+@_jit.njit(cache=True)
 def sliding_observer_step(x, xi, ya, yb, du, A, B, Gl, Q2, is_angle, rho, d2n, a_f, h, nsub,
                           buf, weights, ring, alpha, work):
     """``nsub`` sub-steps of h of the sliding-mode observer of paper 4 (eq. 19/38):
@@ -386,7 +388,7 @@ def sliding_observer_step(x, xi, ya, yb, du, A, B, Gl, Q2, is_angle, rho, d2n, a
 
 
 # --- paper 3's discrete observer (iecon2006 eq. 10) -----------------------------------------
-@numba.njit(cache=True)
+@_jit.njit(cache=True, lists=("x",))
 def iecon_observer_step(x, y_prev, has_prev, u, pv, p1, p2, ts, qidx, dqidx, mask, is_angle,
                         dt, work):
     """x^(k) = x^(k-1) + dt f(x^(k-1), u) + Delta^-1 H(dt) (y(k-1) - C x^(k-1)), in place.
@@ -412,7 +414,7 @@ def iecon_observer_step(x, y_prev, has_prev, u, pv, p1, p2, ts, qidx, dqidx, mas
         x[i] += dt * xdot[i]
     if has_prev:
         r = dt / ts
-        for c in range(qidx.shape[0]):
+        for c in range(len(qidx)):
             q = qidx[c]
             dq = dqidx[c]
             a = p1[c] ** r

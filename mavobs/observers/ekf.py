@@ -18,12 +18,17 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from mavobs import _jit
+from mavobs.model import kernels as _mk
 from mavobs.model import state as S
-from mavobs.model.kernels import jac_x_into, rk4_into
 from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, n_substeps,
                                       resolve_config, resolve_vehicle, wrap_angle)
 from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
 from mavobs.observers.ekbf import EKBFConfig, check_p0, default_p0
+
+# called from Python every step: the numba dispatchers themselves (compiled as before)
+jac_x_into = _jit.compiled(_mk.jac_x_into)
+rk4_into = _jit.compiled(_mk.rk4_into)
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,11 @@ import math
 
 import numpy as np
 
-from mavobs.observers._kernels import ring_weighted_sum
+from mavobs import _jit
+from mavobs.observers import _kernels
+
+#: called from Python every step: the numba dispatcher itself (compiled as before)
+ring_weighted_sum = _jit.compiled(_kernels.ring_weighted_sum)
 
 
 def gl_derivative_weights(beta: float, n: int) -> np.ndarray:

@@ -54,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mavobs import _jit
 from mavobs import config as _config
 from mavobs.model import state as S
 from mavobs.observers import _kernels
@@ -131,6 +132,10 @@ class IECON2006Observer:
         self._is_angle = np.zeros(S.N_STATE, dtype=np.bool_)
         self._is_angle[ANGLE_IDX] = True
         self._work = np.zeros((2, S.N_STATE))
+        # built in mavobs._jit's interpreted mode: the same kernels run by CPython (no numba)
+        interp = _jit.mode() == _jit.INTERPRETED
+        self._kstep = _jit.resolve(_kernels.iecon_observer_step) if interp else None
+        self._kinnov = _jit.resolve(_kernels.innovation_into) if interp else None
         self.reset(np.zeros(S.N_STATE))
 
     def reset(self, x0, P0=None) -> None:
@@ -156,12 +161,12 @@ class IECON2006Observer:
         x = self._x.copy()
         # the first step after reset corrects with y_k standing in for y(k-1) (module docstring)
         y_prev = y if self._y_prev is None else self._y_prev
-        _kernels.iecon_observer_step(
+        (self._kstep or _kernels.iecon_observer_step)(
             x, y_prev, True, u, self._pv, self._p1, self._p2,
             self.config.ts_s, self._qidx, self._dqidx, self.mask, self._is_angle, dt,
             self._work)
         self._x = x
         self._y_prev = y.copy()
         innov = np.empty(S.N_STATE)
-        _kernels.innovation_into(y, x, self.mask, self._is_angle, innov)
+        (self._kinnov or _kernels.innovation_into)(y, x, self.mask, self._is_angle, innov)
         return Estimate(x=x.copy(), P=None, innovation=innov, disturbance=None)

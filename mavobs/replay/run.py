@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mavobs.mavlink.measurement import MAX_RATE_RAD_S, MAX_VEL_M_S
+from mavobs import _jit
 from mavobs.errors import UserError
 from mavobs.model import state as S
 from mavobs.model.dynamics import hover_input
@@ -70,6 +71,16 @@ TORQUE_FIT_K = (0.3, 3.0)
 TORQUE_FIT_CORR = 0.3
 FIT_SPAN_S = 0.1     # the input checks compare velocity changes over >= this span (span_fit)
 INPUT_MODES = ("auto", "servo", "target", "none")
+
+#: how the observers' kernels run (mavobs._jit): ``auto`` picks per run (choose_kernels)
+KERNEL_MODES = ("auto", _jit.COMPILED, _jit.INTERPRETED)
+#: CPU seconds an interpreted pass costs, per observer step and per RK4 sub-step, for the
+#: observers whose kernels run on lists (mavobs._jit ``lists=``); the others always run
+#: compiled. Measured on this project's 2-core box (docs/replay_speed.md).
+INTERP_COST_S = {"hgo": (36e-6, 26e-6), "smo": (37e-6, 28e-6), "iecon2006": (35e-6, 0.0)}
+#: CPU seconds a process that has not imported numba spends importing it and loading the
+#: observer's kernels from numba's cache (0.70-0.82 s measured, docs/replay_speed.md)
+NUMBA_STARTUP_S = 0.7
 
 INPUT_TEXT = {
     "servo": "SERVO_OUTPUT_RAW through the vehicle's rotor model",
@@ -120,6 +131,7 @@ class Replay:
     all_phases: bool = False
     restart: np.ndarray | None = None     # (n,) bool observers restarted here (gap, reboot, reset)
     durations_s: np.ndarray | None = None  # (n,) seconds each sample stands for (phases.durations)
+    kernels: str = _jit.COMPILED          # how the observers' kernels ran (choose_kernels)
 
     @property
     def reference(self) -> np.ndarray:
@@ -287,12 +299,54 @@ def build_inputs(track: Track, idx: np.ndarray, mode: str, vehicle: VehicleParam
     return u, int(ground.sum())
 
 
+def interpreted_cost_s(name: str, vehicle, mask, dts: np.ndarray, paper_configs: bool = False):
+    """Estimated CPU seconds of observer ``name``'s pass over steps ``dts`` run interpreted
+    (INTERP_COST_S; its sub-steps from its own h_max), or None if it only runs compiled."""
+    if name not in INTERP_COST_S:
+        return None
+    a_step, a_sub = INTERP_COST_S[name]
+    config = None if paper_configs else flight_config(name)
+    try:
+        with _jit.interpreted():             # building it must not import numba
+            obs, _, _ = _make(name, vehicle, mask, config)
+    except Exception:                        # noqa: BLE001 - the real pass reports it
+        return None
+    h = getattr(obs, "_h_max", None)
+    d = dts[dts > 0]
+    subs = float(np.maximum(1.0, np.ceil(d / h - 1e-9)).sum()) if h else float(d.size)
+    return a_step * d.size + a_sub * subs
+
+
+def choose_kernels(observers: list[str], vehicle, mask, dts: np.ndarray, kernels: str = "auto",
+                   paper_configs: bool = False) -> str:
+    """``compiled`` or ``interpreted`` for this run (``kernels`` other than auto: that one).
+    auto: compiled where numba is already imported (its start-up is paid), or where any
+    observer only runs compiled, or where the interpreted passes are estimated to cost more
+    than NUMBA_STARTUP_S; else interpreted (a short log: numba is never imported)."""
+    if kernels != "auto":
+        if kernels not in KERNEL_MODES:
+            raise UserError(f"kernels must be one of {', '.join(KERNEL_MODES)}, got {kernels!r}")
+        return kernels
+    if _jit.numba_loaded():
+        return _jit.COMPILED
+    total = 0.0
+    for name in observers:
+        c = interpreted_cost_s(name, vehicle, mask, dts, paper_configs)
+        if c is None:
+            return _jit.COMPILED
+        total += c
+    return _jit.INTERPRETED if total < NUMBA_STARTUP_S else _jit.COMPILED
+
+
 def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
                  input_mode: str = "auto", mask=None, t_from: float | None = None,
                  t_to: float | None = None, keep_stale: bool = False, gap_s: float = 1.0,
-                 progress=None, paper_configs: bool = False, all_phases: bool = False) -> Replay:
+                 progress=None, paper_configs: bool = False, all_phases: bool = False,
+                 kernels: str = "auto") -> Replay:
     """Run every observer in ``observers`` over the track's samples. ``progress(k)`` is
-    called with the number of steps done since its previous call.
+    called with the number of steps done since its previous call. ``kernels``: how the
+    observers' kernels run (KERNEL_MODES, :func:`choose_kernels`; the same functions either
+    way, the same results), recorded in ``Replay.kernels``.
 
     A sample whose measured channels are not all fresh (a position message slower than
     ATTITUDE, or lost) is skipped unless ``keep_stale``: feeding a held position as if measured
@@ -353,8 +407,15 @@ def replay_track(track: Track, observers: list[str], vehicle: VehicleParams, *,
     rep.phase = phases.classify(track, t_all)[idx]
     rep.in_phase = np.ones(idx.size, dtype=bool) if all_phases else rep.phase == phases.AIRBORNE
     rep.durations_s = phases.durations(rep.t_s, restart)
-    for name in observers:
-        rep.runs.append(_run_one(name, vehicle, mask, rep.y, u, dts, restart, progress, paper_configs))
+    run_dts = np.where(restart, 0.0, dts)        # the steps the observers take
+    rep.kernels = choose_kernels(observers, vehicle, mask, run_dts, kernels, paper_configs)
+    prev = _jit.set_mode(rep.kernels)
+    try:
+        for name in observers:
+            rep.runs.append(_run_one(name, vehicle, mask, rep.y, u, dts, restart, progress,
+                                     paper_configs))
+    finally:
+        _jit.set_mode(prev)
     return rep
 
 

@@ -71,10 +71,12 @@ def replay_log(path: str, observers: list[str], vehicle: VehicleParams, *,
                input_mode: str = "auto", gap_s: float = 1.0, mask=None,
                t_from: float | None = None, t_to: float | None = None, keep_stale: bool = False,
                thrust_expo: float | None = None, progress: bool | None = None,
-               paper_configs: bool = False, all_phases: bool = False) -> list[FileResult]:
+               paper_configs: bool = False, all_phases: bool = False,
+               kernels: str = "auto") -> list[FileResult]:
     """Replay one tlog: one FileResult per vehicle replayed (``sysid`` N: that one; None: the
     only one; ``'all'``: each, by system id). The log is read once. ``progress`` None: a bar on
-    long logs when on a terminal. ``all_phases``: score every flight phase, not only airborne."""
+    long logs when on a terminal. ``all_phases``: score every flight phase, not only airborne.
+    ``kernels``: how the observers' kernels run (:func:`mavobs.replay.run.choose_kernels`)."""
     path = str(path)
     dmg = Damage(path, gap_s=gap_s)
     size = os.path.getsize(path) if os.path.exists(path) else 0
@@ -105,7 +107,8 @@ def replay_log(path: str, observers: list[str], vehicle: VehicleParams, *,
             rep = replay_track(track, observers, vehicle, input_mode=input_mode, mask=mask,
                                t_from=t_from, t_to=t_to, keep_stale=keep_stale, gap_s=gap_s,
                                progress=obar.update if obar is not None else None,
-                               paper_configs=paper_configs, all_phases=all_phases)
+                               paper_configs=paper_configs, all_phases=all_phases,
+                               kernels=kernels)
         finally:
             if obar is not None:
                 obar.close()
