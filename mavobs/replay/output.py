@@ -23,6 +23,7 @@ drawn over time the log does not hold.
 from __future__ import annotations
 
 import csv
+from math import isfinite
 from pathlib import Path
 
 import numpy as np
@@ -84,15 +85,18 @@ def write_csv(path: str | Path, replays: list[tuple[str, Replay]]) -> int:
             ph = rep.phase if rep.phase is not None else np.zeros(rep.idx.size, dtype=int)
             er = (tr.est_reset[rep.idx] if tr.est_reset is not None
                   else np.zeros(rep.idx.size, dtype=bool))
+            # every number column of a row as Python floats, formatted as _fmt does (the same
+            # text: numpy's float64 formats as the float it is; 3x faster than per numpy scalar)
+            nums = np.column_stack([rep.y[:, meas_idx], rep.u] + [r.x for r in rep.runs]
+                                   + [rep.reference[:, list(REF_CHANNELS)]]).tolist()
+            t_s = rep.t_s.tolist()
+            seg_l, tb_l, src_l = seg.tolist(), tb.tolist(), src.tolist()
+            ph_l, er_l = np.asarray(ph).tolist(), np.asarray(er).tolist()
             for k in range(rep.idx.size):
-                row = [label, tr.sysid, int(seg[k]), int(tb[k]), f"{rep.t_s[k]:.3f}"]
-                row += [_fmt(v) for v in rep.y[k, meas_idx]]
-                row += [_fmt(v) for v in rep.u[k]]
-                for r in rep.runs:
-                    row += [_fmt(v) for v in r.x[k]]
-                row += [_fmt(rep.reference[k, i]) for i in REF_CHANNELS]
-                row.append(POS_NAMES[src[k]])
-                row += [PHASES[ph[k]], int(er[k])]
+                row = [label, tr.sysid, int(seg_l[k]), int(tb_l[k]), f"{t_s[k]:.3f}"]
+                row += ["" if not isfinite(v) else f"{v + 0.0:.9g}" for v in nums[k]]
+                row.append(POS_NAMES[src_l[k]])
+                row += [PHASES[ph_l[k]], int(er_l[k])]
                 w.writerow(row)
                 rows += 1
     return rows
