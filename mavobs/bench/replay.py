@@ -5,7 +5,8 @@ Figures (best of ``--repeat`` runs each, interleaved so both see the same machin
 
 - ``replay``: :func:`mavobs.replay.session.replay_file` in-process: every record read and
   decoded by pymavlink (mavlogfile, robust parsing), damage counted, measurements built, the
-  observer run, the table scored (no CSV/PNG). Records per second of wall time.
+  observer run with its kernels compiled, the table scored (no CSV/PNG). Records per second
+  of wall time.
 - ``mavlogdump``: ``python -m pymavlink.tools.mavlogdump FILE`` as a subprocess, output to
   /dev/null (it decodes and prints every record). Records per wall second, its start-up
   (interpreter + imports, measured on a one-record copy of the file) included.
@@ -13,7 +14,8 @@ Figures (best of ``--repeat`` runs each, interleaved so both see the same machin
   in-process replay; the goal ratio replay / mavlogdump_net is >= GOAL_X.
 - ``mavobs replay (process)``: the command as a user runs it, ``python -m mavobs replay FILE
   --observer NAME --out X.csv`` as a subprocess (stdout to /dev/null), the whole process:
-  interpreter, imports, numba's kernel loading, decoding, observer, CSV. Its goal is the same
+  interpreter, imports, decoding, observer (its kernels interpreted or compiled as ``--kernels
+  auto`` picks: numba's import and kernel loading where compiled), CSV. Its goal is the same
   GOAL_X against the whole mavlogdump process on the same file (``ratio_process`` =
   mavlogdump seconds / mavobs replay seconds).
 
@@ -165,7 +167,10 @@ def _bench_file(path: str, args) -> dict:
         with open(path, "rb") as f:
             small.write_bytes(f.read(64))
         n_dump = _count_mavlogdump_lines(path)
-        replay_file(path, [args.observer], vehicle, progress=False, t_to=1.0)   # warm: JIT, caches
+        # in-process, start-up excluded: the kernels compiled (interpreted only pays off
+        # where numba's start-up counts, as in the whole-process row: mavobs._jit)
+        replay_file(path, [args.observer], vehicle, progress=False, t_to=1.0,
+                    kernels="compiled")                     # warm: JIT, caches
         env = _env()
         csv = str(Path(d) / "replay.csv")
         _mavobs_replay(path, args.observer, csv, env)        # warm: the page cache, numba's
@@ -173,7 +178,7 @@ def _bench_file(path: str, args) -> dict:
         n_rep = 0
         for _ in range(max(1, args.repeat)):
             t0 = time.perf_counter()
-            res = replay_file(path, [args.observer], vehicle, progress=False)
+            res = replay_file(path, [args.observer], vehicle, progress=False, kernels="compiled")
             t_rep.append(time.perf_counter() - t0)
             n_rep = res.messages
             t_dump.append(_mavlogdump(path))
