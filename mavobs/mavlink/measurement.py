@@ -64,6 +64,7 @@ NaN/inf or physically impossible fields (``MAX_*`` bounds) are dropped and count
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import Counter, deque
 from dataclasses import dataclass, field
@@ -174,6 +175,11 @@ BACK_RATIO = 1.1
 #: that starts late (ArduCopter 4.x: once its EKF has an origin, 20-45 s after boot) takes
 #: over within this time of its start, not after about twice its start delay
 RATE_WINDOW_MS = 10_000
+#: a local stream whose oldest fix in the window is younger than the window less this is one
+#: that began inside it: its rate is compared over its own span
+LOCAL_SPAN_SLACK_MS = 500
+#: ... and it is judged only once it has lasted this long (a stream in bursts does not flap)
+LOCAL_SPAN_MIN_MS = 2_000
 #: a LOCAL_POSITION_NED within this many ms after a GLOBAL_POSITION_INT measures their offset
 ALIGN_MAX_MS = 500
 
@@ -532,9 +538,19 @@ class MeasurementBuilder:
         RATE_WINDOW_MS (DENSER_RATIO to switch to it, BACK_RATIO to switch back)."""
         ng, nl = len(self._t_global), len(self._t_local)
         now = max(self._t_global[-1] if ng else 0, self._t_local[-1] if nl else 0)
+        age = now - self._t_local[0] if nl else 0
+        if nl >= DENSER_MIN_COUNT // 2 and LOCAL_SPAN_MIN_MS <= age < RATE_WINDOW_MS - LOCAL_SPAN_SLACK_MS:
+            # a local stream younger than the window (ArduCopter 4.x starts it at the EKF's
+            # origin): the global fixes of its span only, so it takes over once it is as
+            # dense over its own life, not a window after it began
+            ng = ng - bisect.bisect_left(self._t_global, self._t_local[0])
+            young = True
+        else:
+            young = False
         if self._global_mode:
-            # back to local only after a whole window in global mode (so the counts are of it)
-            self._global_mode = (now - self._mode_ms < RATE_WINDOW_MS
+            # back to local only after a whole window in global mode (so the counts are of it),
+            # or over a young local stream's own span
+            self._global_mode = ((now - self._mode_ms < RATE_WINDOW_MS and not young)
                                  or (ng > BACK_RATIO * nl and ng >= DENSER_MIN_COUNT // 2))
         else:
             self._global_mode = ng >= DENSER_MIN_COUNT and ng > DENSER_RATIO * nl

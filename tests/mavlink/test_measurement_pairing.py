@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavobs.mavlink.measurement import MAX_MISSES, RATE_WINDOW_MS, MeasurementBuilder
+from mavobs.mavlink.measurement import LOCAL_SPAN_MIN_MS, MAX_MISSES, RATE_WINDOW_MS, MeasurementBuilder
 from mavobs.model import state as S
 
 
@@ -167,7 +167,10 @@ def gpi(t_ms, north_m=0.0):
 def test_a_local_position_that_starts_late_takes_over_within_the_rate_window():
     """ArduCopter 4.x: GLOBAL_POSITION_INT from boot, LOCAL_POSITION_NED only once the EKF has
     its origin (here 40 s later), both at 10 Hz. Compared on counts since boot, the local
-    position was ignored until about 120 s (three times its start); the source switches once."""
+    position was ignored until about 120 s (three times its start); on counts over the last
+    10 s, until about 50 s (a live flight armed a few seconds after the origin flew on the
+    quantised global fix); compared over its own span, it takes over once it has lasted
+    LOCAL_SPAN_MIN_MS. The source switches once."""
     b = MeasurementBuilder(sysid=1, compid=1, position_source="auto", hold="never")
     srcs = []
     for k in range(1500):                         # 150 s at 10 Hz
@@ -179,7 +182,7 @@ def test_a_local_position_that_starts_late_takes_over_within_the_rate_window():
         m = b.feed(att(t + 50))
         srcs.append((t, m.position_source))
     first_local = next(t for t, s in srcs if s == "local")
-    assert 41_000 <= first_local <= 41_000 + RATE_WINDOW_MS + 1_000, first_local
+    assert 41_000 + LOCAL_SPAN_MIN_MS <= first_local <= 41_000 + LOCAL_SPAN_MIN_MS + 500, first_local
     assert all(s == "local" for t, s in srcs if t > first_local)
     changes = sum(1 for (_, a), (_, c) in zip(srcs, srcs[1:]) if a != c)
     assert b.stats.source_switches == changes == 1
