@@ -38,12 +38,16 @@ MODE_NAMES = {STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", GUIDED: "GUIDED", LO
 ARMABLE = {STABILIZE, ALT_HOLD, GUIDED, LOITER, GUIDED_NOGPS}
 #: Mode::requires_GPS(): the modes that need a position estimate (ArduCopter mode_*.h)
 NEEDS_POSITION = {GUIDED, LOITER, RTL}
+#: modes with a manual throttle (Mode::has_manual_throttle): no altitude estimate needed to arm
+MANUAL_THROTTLE = {STABILIZE}
 #: AP_Arming::update: a failing pre-arm check is shown every PREARM_DISPLAY_PERIOD (30 s) while
 #: disarmed, from the first 1 Hz update after 30 s of boot; and 4 s after the checks went from
-#: passing to failing (report_immediately)
+#: passing to failing (report_immediately). The 1 Hz task runs at x.1 s after boot, as 4.7 SITL
+#: showed it ("PreArm: Need Position Estimate" at 30.1 s), and once at boot
 PREARM_DISPLAY_US = 30_000_000
 PREARM_REPORT_SOON_US = 4_000_000
 PREARM_TICK_US = 1_000_000
+PREARM_TICK_PHASE_US = 100_000
 #: param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces (libraries/GCS_MAVLink/GCS.h, ArduPilot
 #: 4.x): magic_force_arm_disarm_value 21196 forces an arm or a disarm (the only value MAVLink
 #: defines); magic_force_arm_value 2989 still forces an arm, kept for backwards compatibility,
@@ -304,7 +308,7 @@ class Autopilot:
             return FAILED
         if mode == self.mode:
             return ACCEPTED
-        if self.armed and mode in NEEDS_POSITION and not self.ekf.has_origin(t_us):
+        if self.armed and mode in NEEDS_POSITION and not self.ekf.position_ok(t_us):
             # Copter::set_mode: a mode that requires_GPS() without position_ok() is refused,
             # only while armed (disarmed, the arming checks judge it); GCS: FAILED
             self.text(f"Mode change to {MODE_NAMES[mode]} failed: requires position", mavlink.MAV_SEVERITY_WARNING)
@@ -385,17 +389,19 @@ class Autopilot:
         return self.mode in NEEDS_POSITION
 
     def mandatory_check_failures(self, t_us: int) -> list[str]:
-        """AP_Arming_Copter::mandatory_checks, which even a forced arm runs: the AHRS check
-        (mandatory_gps_checks: "AHRS: EKF3 still initialising" in every mode, "AHRS: waiting
-        for home" in a mode that needs a position; sim_vehicle.ekf)."""
-        why = self.ekf.prearm_failure(t_us, self.needs_position())
-        return [] if why is None else [why]
+        """AP_Arming_Copter::mandatory_checks, which even a forced arm runs: during the EKF
+        warm-up alt_checks ("Need Alt Estimate") and mandatory_gps_checks ("AHRS: waiting for
+        home", "AHRS: not using configured AHRS type", "Need Position Estimate"), for the mode
+        in use (sim_vehicle.ekf)."""
+        return self.ekf.mandatory_failures(t_us, self.needs_position(), self.mode in MANUAL_THROTTLE)
 
     def prearm_failures(self, t_us: int) -> list[str]:
-        """Every failing pre-arm check (AP_Arming_Copter::run_pre_arm_checks runs them all):
-        the GCS failsafe (gcs_failsafe_check), the --prearm-fail checks, the AHRS."""
+        """Every failing pre-arm check (AP_Arming_Copter::run_pre_arm_checks runs them all): the
+        GCS failsafe (gcs_failsafe_check), the --prearm-fail checks, the EKF warm-up's (the
+        altitude, the IMUs' consistency, the EKF attitude, the AHRS and position: sim_vehicle.ekf)."""
         out = ["GCS failsafe on"] if self.failsafe else []
-        return out + list(self.prearm_fail) + self.mandatory_check_failures(t_us)
+        return out + list(self.prearm_fail) + self.ekf.prearm_failures(
+            t_us, self.needs_position(), self.mode in MANUAL_THROTTLE)
 
     def _update_arming_checks(self, t_us: int) -> None:
         """AP_Arming::update at 1 Hz: run the pre-arm checks (the SYS_STATUS pre-arm bit), and
@@ -403,7 +409,8 @@ class Autopilot:
         first update past 30 s of boot), or 4 s after the checks began to fail."""
         if t_us < self._prearm_next_us:
             return
-        self._prearm_next_us = (t_us // PREARM_TICK_US + 1) * PREARM_TICK_US
+        self._prearm_next_us = ((t_us - PREARM_TICK_PHASE_US) // PREARM_TICK_US + 1) * PREARM_TICK_US \
+            + PREARM_TICK_PHASE_US
         if self.armed:
             self.prearm_ok = self._prearm_last_passed = True   # pre_arm_checks: true while armed
             return

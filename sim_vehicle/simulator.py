@@ -101,8 +101,8 @@ class SimConfig:
     #: stamp jitter within a frame, ms (telemetry.Telemetry; --cycle-jitter-ms,
     #: SIM_VEHICLE_CYCLE_JITTER_MS)
     cycle_jitter_ms: float = field(default_factory=lambda: env_cycle_jitter_ms())
-    #: the EKF's warm-up: simulated s to the origin, and to the attitude alignment (None: the
-    #: ArduCopter-like alignment time, at most the warm-up); sim_vehicle.ekf
+    #: the EKF's warm-up, simulated s (4.7 SITL's measured timeline scaled by S / 42), and its
+    #: tilt alignment (None: the timeline's 5.6 s scaled alike); sim_vehicle.ekf
     ekf_warmup_s: float = DEFAULTS.DEFAULT_EKF_WARMUP_S
     ekf_align_s: float | None = None
     #: estimator resets (sim_vehicle.ekf.Reset)
@@ -131,8 +131,7 @@ class Simulator:
         self.plant = Plant(cfg.vehicle, cfg.physics_hz, cfg.loop_hz, cfg.wind, cfg.gusts, cfg.input_dists,
                            yaw_rad=wire.model_from_euler_ned(0.0, 0.0, math.radians(cfg.heading_deg))[2])
         self.sensors = Sensors(self.params, seed=cfg.seed)
-        self.ekf = Estimator(cfg.ekf_warmup_s, cfg.ekf_align_s, cfg.ekf_resets,
-                             align_default_s=DEFAULTS.ARDUCOPTER_EKF_ALIGN_S)
+        self.ekf = Estimator(cfg.ekf_warmup_s, cfg.ekf_align_s, cfg.ekf_resets, elevation_m=cfg.home[2])
         self.ap = AP.Autopilot(self.plant, self.params, log=self._status, ekf=self.ekf,
                                prearm_fail=cfg.prearm_fail,
                                crash_check=cfg.crash_check or cfg.crash_s is not None)
@@ -502,7 +501,7 @@ class Simulator:
         name = MSG_NAME.get(msgid)
         if name is None or (name not in STREAMABLE and name not in ONE_SHOT):
             return AP.FAILED
-        if self.telem.available(name, t_us):      # else accepted, and nothing sent (no origin)
+        if self.telem.available(name, t_us):      # else accepted, nothing sent (EKF warm-up)
             self._after_ack.append(self.telem.build(name, t_us))
         return AP.ACCEPTED
 

@@ -95,8 +95,12 @@ AP_MESSAGE = {
     "HIGHRES_IMU": 96,
 }
 ORDERS = ("ardupilot4", "position-first")
-#: messages ArduPilot sends only once its EKF has an origin (sim_vehicle.ekf)
-NEED_ORIGIN = frozenset({"LOCAL_POSITION_NED", "HOME_POSITION", "GPS_GLOBAL_ORIGIN"})
+#: messages ArduPilot sends only from a stage of its EKF warm-up (sim_vehicle.ekf): the origin
+#: (home set), a horizontal position (GCS_MAVLINK::send_local_position: 4.7 SITL sent none before
+#: "EKF3 IMU0 is using GPS", 22 s after the origin), EKF3 running (NavEKF3::send_status_report)
+NEED_ORIGIN = frozenset({"HOME_POSITION", "GPS_GLOBAL_ORIGIN"})
+NEED_POSITION = frozenset({"LOCAL_POSITION_NED"})
+NEED_EKF = frozenset({"EKF_STATUS_REPORT"})
 
 
 def _i16(v: float) -> int:
@@ -213,10 +217,16 @@ class Telemetry:
         return [0, *cuts]
 
     def available(self, name: str, t_us: int) -> bool:
-        """Whether the autopilot has ``name`` to send at t: GCS_MAVLINK::send_local_position,
-        send_home_position and the origin's sender return without sending before the EKF has
-        an origin (try_send_message still counts them sent)."""
-        return name not in NEED_ORIGIN or self.veh.ekf.has_origin(t_us)
+        """Whether the autopilot has ``name`` to send at t: send_home_position and the origin's
+        sender return without sending before the EKF has an origin, send_local_position before
+        it has a horizontal position, the EKF report before EKF3 has started (try_send_message
+        still counts them sent)."""
+        ekf = self.veh.ekf
+        if name in NEED_ORIGIN:
+            return ekf.has_origin(t_us)
+        if name in NEED_POSITION:
+            return ekf.position_ok(t_us)
+        return name not in NEED_EKF or ekf.started(t_us)
 
     # --- builders --------------------------------------------------------------------------
     def build(self, name: str, t_us: int):
@@ -273,13 +283,13 @@ class Telemetry:
     def _global_position_int(self, t_us):
         """Before the EKF has an origin ArduPilot sends what AP_AHRS::get_location left in its
         location: the raw GPS fix once there is one (NavEKF3_core::getLLH), else lat 0, lon 0,
-        alt 0; relative_alt 0 (no home)."""
+        alt 0; relative_alt 0 (no home). From the origin, the estimate."""
         d = self._ned(t_us)
         ekf = self.veh.ekf
         lat, lon, alt = self.latlon(d["pos"])
         rel_mm = int(round(-d["pos"][2] * 1000))
         if not ekf.has_origin(t_us):
-            lat, lon, alt = self.latlon(d["gps"]) if ekf.aligned(t_us) else (0, 0, 0.0)
+            lat, lon, alt = self.latlon(d["gps"]) if ekf.gps_fix(t_us) else (0, 0, 0.0)
             rel_mm = 0
         vx, vy, vz = (int(max(-32767, min(32767, round(v * 100)))) for v in d["vel"])
         hdg = int(round(math.degrees(d["rpy"][2]) * 100)) % 36000
@@ -291,7 +301,9 @@ class Telemetry:
         lat, lon, alt = self.latlon(d["gps"])       # the receiver's fix: no estimator offset
         gs = math.hypot(d["vel"][0], d["vel"][1])
         cog = int(round(math.degrees(math.atan2(d["vel"][1], d["vel"][0])) * 100)) % 36000
-        fix = M.GPS_FIX_TYPE_3D_FIX if self.veh.ekf.aligned(t_us) else M.GPS_FIX_TYPE_NO_FIX
+        ekf = self.veh.ekf          # AP_GPS: NO_GPS until the receiver is detected, then its fix
+        fix = M.GPS_FIX_TYPE_3D_FIX if ekf.gps_fix(t_us) else \
+            M.GPS_FIX_TYPE_NO_FIX if ekf.reached("gps detected", t_us) else M.GPS_FIX_TYPE_NO_GPS
         return M.MAVLink_gps_raw_int_message(t_us, fix, lat, lon, int(round(alt * 1000)), 70, 120,
                                              int(round(gs * 100)), cog, 12)
 
@@ -356,14 +368,16 @@ class Telemetry:
         # ArduPilot reports the fence healthy whenever it has not been breached, present or not;
         # a clear GEOFENCE health bit makes MAVProxy announce a fence breach
         health = sensors | M.MAV_SYS_STATUS_GEOFENCE
-        # GCS::get_sensor_status_flags: the AHRS healthy once the EKF is aligned (the GPS with
-        # its fix); MAV_SYS_STATUS_PREARM_CHECK present and enabled (ARMING_CHECK on), healthy
+        # GCS::get_sensor_status_flags: the AHRS healthy once the EKF is aligned, the GPS once
+        # it has its fix; MAV_SYS_STATUS_PREARM_CHECK present and enabled (ARMING_CHECK on), healthy
         # while armed or while the pre-arm checks pass (AP_Arming::update at 1 Hz)
         ap = self.veh.ap
         sensors |= M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_PREARM_CHECK
         health |= M.MAV_SYS_STATUS_AHRS
         if not self.veh.ekf.aligned(t_us):
-            health &= ~(M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_GPS)
+            health &= ~M.MAV_SYS_STATUS_AHRS
+        if not self.veh.ekf.gps_fix(t_us):
+            health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
         if ap.armed or ap.prearm_ok:
             health |= M.MAV_SYS_STATUS_PREARM_CHECK
         return M.MAVLink_sys_status_message(sensors, sensors, health, 100, 12600, -1, -1,
@@ -371,7 +385,8 @@ class Telemetry:
 
     def _ekf_status_report(self, t_us):
         """NavEKF3_core::send_status_report: the flags of the warm-up stage (sim_vehicle.ekf);
-        variances of the order of the 4.7 SITL log's on the ground."""
+        variances of the order of the 4.7 SITL log's on the ground. Sent from EKF3's start
+        (:meth:`available`)."""
         return M.MAVLink_ekf_status_report_message(self.veh.ekf.flags(t_us), 0.0075, 0.0042, 1.5e-5, 0.026, 0.0)
 
     def _system_time(self, t_us):
