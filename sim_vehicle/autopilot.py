@@ -107,7 +107,7 @@ class Autopilot:
         self._prearm_next_us = 0
         self.home_offset_ned = (0.0, 0.0, 0.0)   # the estimate's offset when home was set
         self._crash_since_us = None    # crash_check's counter, as the time it started
-        self.crash_check = crash_check   # ArduCopter's FS_CRASH_CHECK (on there; off by default here)
+        self.crash_check = crash_check   # ArduCopter's FS_CRASH_CHECK
         self.mode = STABILIZE
         self.armed = False
         self.submode = "pos"          # GUIDED: pos | vel | angle | takeoff

@@ -244,17 +244,16 @@ def build_parser() -> argparse.ArgumentParser:
                    f"in every cycle (default {DEFAULTS.DEFAULT_CYCLE_JITTER_MS:g}, or "
                    "SIM_VEHICLE_CYCLE_JITTER_MS)")
     r.add_argument("--ekf-warmup", type=float, default=None, metavar="S",
-                   help="simulated seconds from boot until the EKF has its origin: until then arming is "
-                   "FAILED with 'Arm: AHRS: ...', 'PreArm: ...' texts every 30 s, SYS_STATUS's pre-arm bit "
-                   "clear, EKF_STATUS_REPORT flags 0x400 then 0xa7 (0x33f once ready), no LOCAL_POSITION_NED "
-                   "/ HOME_POSITION / GPS_GLOBAL_ORIGIN, GLOBAL_POSITION_INT lat/lon 0 then the raw GPS fix "
-                   f"(ArduCopter-like: {DEFAULTS.ARDUCOPTER_EKF_WARMUP_S:g}, what 4.7 SITL took; default "
-                   f"{DEFAULTS.DEFAULT_EKF_WARMUP_S:g}: ready from boot)")
+                   help="simulated seconds from boot until the EKF has a position, along ArduCopter "
+                   "4.7 SITL's measured timeline scaled by S/42 (EKF_STATUS_REPORT 0x400, 0, 0xa7, "
+                   "0x33f; GPS fix, origin and home at 19.6 s of 42, LOCAL_POSITION_NED only once ready; "
+                   "arming FAILED with one 'Arm: ...' per failing check, 'PreArm: ...' every 30 s, "
+                   "SYS_STATUS's pre-arm bit for the mode it is in) "
+                   f"(default {DEFAULTS.DEFAULT_EKF_WARMUP_S:g}; ArduCopter-like: "
+                   f"{DEFAULTS.ARDUCOPTER_EKF_WARMUP_S:g}, what 4.7 SITL took; 0: ready from boot)")
     r.add_argument("--ekf-align", type=float, default=None, metavar="S",
-                   help="with --ekf-warmup: simulated seconds to the attitude alignment, before which "
-                   "every mode refuses to arm ('AHRS: EKF3 still initialising'); after it only the modes "
-                   "needing a position (GUIDED, LOITER, RTL) wait ('AHRS: waiting for home'). At most the "
-                   f"warm-up (default {DEFAULTS.ARDUCOPTER_EKF_ALIGN_S:g} or the warm-up if shorter)")
+                   help="with --ekf-warmup: simulated seconds to the tilt alignment (5.6 s of 42 on "
+                   "the measured timeline, scaled with the warm-up when not given); at most the warm-up")
     r.add_argument("--prearm-fail", action="append", default=[], metavar="TEXT",
                    help="a pre-arm check that never passes, e.g. 'Hardware safety switch' or 'Throttle below "
                    "failsafe' (ArduCopter's texts for a safety switch and an RC failsafe): 'PreArm: TEXT' every "
@@ -271,9 +270,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "check disarms it once it lies still ('Crash: Disarming: AngErr=..>30, Accel=..<3.0': "
                    "armed, not landed, attitude error over 30 deg and filtered acceleration under 3 m/s^2 "
                    "for 2 s), and it lies on the ground tilted or inverted, sending telemetry (default none)")
-    r.add_argument("--crash-check", action="store_true", default=None,
-                   help="ArduCopter's crash check without a --crash (on in ArduCopter, FS_CRASH_CHECK 1; "
-                   f"default {'on' if DEFAULTS.DEFAULT_CRASH_CHECK else 'off'} here, on with --crash)")
+    r.add_argument("--crash-check", action=argparse.BooleanOptionalAction, default=None,
+                   help="ArduCopter's crash check (FS_CRASH_CHECK 1 there; default "
+                   f"{'on' if DEFAULTS.DEFAULT_CRASH_CHECK else 'off'} here, as there); "
+                   "--no-crash-check: a vehicle lying tilted stays armed")
     s = p.add_argument_group("MAVLink 2 signing")
     s.add_argument("--signing-key", metavar="FILE",
                    help="sign everything sent and accept only correctly signed, fresh packets (unsigned "
@@ -407,7 +407,7 @@ def build(args, on_config=None):
     from sim_vehicle.ekf import parse_reset
     if args.crash is not None and not (math.isfinite(args.crash) and args.crash >= 0):
         raise UserError(f"--crash {args.crash:g}: choose a simulated time >= 0 s")
-    crash_check = DEFAULTS.DEFAULT_CRASH_CHECK if args.crash_check is None else True
+    crash_check = DEFAULTS.DEFAULT_CRASH_CHECK if args.crash_check is None else args.crash_check
     try:
         resets = [parse_reset(r) for r in args.ekf_reset]
     except ValueError as exc:

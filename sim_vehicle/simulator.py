@@ -134,7 +134,7 @@ class Simulator:
         self.ekf = Estimator(cfg.ekf_warmup_s, cfg.ekf_align_s, cfg.ekf_resets, elevation_m=cfg.home[2])
         self.ap = AP.Autopilot(self.plant, self.params, log=self._status, ekf=self.ekf,
                                prearm_fail=cfg.prearm_fail,
-                               crash_check=cfg.crash_check or cfg.crash_s is not None)
+                               crash_check=cfg.crash_check)
         self.crash_us = None if cfg.crash_s is None else int(round(cfg.crash_s * 1e6))
         self.telem = Telemetry(self, default_hz=cfg.stream_hz, order=cfg.msg_order,
                                cycle_jitter_ms=cfg.cycle_jitter_ms, seed=cfg.seed)

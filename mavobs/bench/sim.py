@@ -34,7 +34,9 @@ def _build(duration_s: float, sink_port: int):
     from sim_vehicle.links import UdpLink
     from sim_vehicle.simulator import SimConfig, Simulator
 
-    cfg = SimConfig(vehicle=load_vehicle("ekbf_smc"), lockstep=True, duration_s=duration_s, quiet=True)
+    # ready from boot (no EKF warm-up): the bench measures the flight, not the wait to arm
+    cfg = SimConfig(vehicle=load_vehicle("ekbf_smc"), lockstep=True, duration_s=duration_s, quiet=True,
+                    ekf_warmup_s=0.0)
     link = UdpLink(1, out=("127.0.0.1", sink_port))
     return Simulator(cfg, links=[link])
 
@@ -74,7 +76,7 @@ def bench_kernel(sim_seconds: float) -> dict:
     from mavobs.model.params import load_vehicle
     from sim_vehicle.simulator import SimConfig, Simulator
 
-    sim = Simulator(SimConfig(vehicle=load_vehicle("ekbf_smc"), lockstep=True, quiet=True))
+    sim = Simulator(SimConfig(vehicle=load_vehicle("ekbf_smc"), lockstep=True, quiet=True, ekf_warmup_s=0.0))
     _fly(sim)
     sim.plant.advance_to(1000)
     t0 = time.perf_counter()
@@ -107,7 +109,7 @@ def bench_closed_loop(sim_seconds: float) -> dict:
     port = s.getsockname()[1]
     s.close()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
-    cmd = [sys.executable, "-m", "sim_vehicle", "--lockstep", "--lockstep-start-wait", "30", "--quiet",
+    cmd = [sys.executable, "-m", "sim_vehicle", "--lockstep", "--lockstep-start-wait", "30", "--quiet", "--ekf-warmup", "0",
            "--out", f"127.0.0.1:{port}", "--stream-rate", "0", "--duration", f"{sim_seconds + 5:g}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

@@ -40,16 +40,21 @@ class Flight:
 
 
 def fly(out_dir, observer="hgo", controller="backstepping", mission="hold@3", sim_args=(), seed=3,
-        **kw) -> Flight:
+        ready=True, **kw) -> Flight:
     """Fly ``mission`` with ``observer`` + ``controller`` in-process over loopback UDP against
-    ``sim-vehicle --lockstep --seed SEED *sim_args``; logs in ``out_dir``; scored vs truth."""
+    ``sim-vehicle --lockstep --seed SEED *sim_args``; logs in ``out_dir``; scored vs truth.
+
+    ``ready`` (default): the emulator ready to arm from boot (``--ekf-warmup 0``), so a flight's
+    faults and gusts meet it at the simulated times the test names; ``ready=False`` meets
+    ArduCopter 4.x's 42 s EKF warm-up first, as the demo and the arming tests do."""
     out_dir = Path(out_dir)
     truth = out_dir / f"truth_{observer}_{controller}.csv"
     log = out_dir / f"log_{observer}_{controller}.csv"
     sim_log = out_dir / "sim.log"
     opts = SessionOptions(url="", observer=observer, controller=controller, mission=mission,
                           control=True, log=str(log), quiet=True, heartbeat_timeout_s=20.0, **kw)
-    args = ["--lockstep", "--seed", str(seed), "--truth", str(truth), "--truth-rate", "100",
+    args = ["--lockstep", *(["--ekf-warmup", "0"] if ready else []), "--seed", str(seed),
+            "--truth", str(truth), "--truth-rate", "100",
             "--stream-rate", "0", "--lockstep-timeout", str(LOCKSTEP_TIMEOUT_S), *sim_args]
     console = Console(quiet=True)
     session, result, code = run_session_against_sim(opts, args, sim_log=str(sim_log), console=console)

@@ -27,7 +27,7 @@ pytestmark = pytest.mark.e2e
 #: under load (a busy CI box) has taken over 10 s, the default
 HB_WAIT_S = 60.0
 
-SIM = ["--lockstep", "--seed", "5", "--stream-rate", "0"]
+SIM = ["--lockstep", "--ekf-warmup", "0", "--seed", "5", "--stream-rate", "0"]   # ready from boot
 
 
 def tlog_messages(path):

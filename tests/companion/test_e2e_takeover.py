@@ -22,7 +22,7 @@ from .mavobs_proc import default_signals, finish, read_fd_until, read_until, spa
 
 pytestmark = pytest.mark.e2e
 
-REALTIME = ["--seed", "5", "--stream-rate", "0"]
+REALTIME = ["--ekf-warmup", "0", "--seed", "5", "--stream-rate", "0"]   # ready from boot: the GCS arms at once
 
 
 class Gcs:

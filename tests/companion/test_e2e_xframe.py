@@ -106,7 +106,7 @@ def _bin_means(t, y, edges):
 def test_monitor_of_an_x_frame_uses_the_x_mixer_from_frame_type(tmp_path):
     truth_csv, tlog, mlog = tmp_path / "truth.csv", tmp_path / "sim.tlog", tmp_path / "monitor.csv"
     pilot_port, mon_port = free_udp_port(), free_udp_port()
-    sim = SimProcess(["--out", f"udpout:127.0.0.1:{mon_port}", "--frame", "x", "--seed", "4", "--no-noise",
+    sim = SimProcess(["--out", f"udpout:127.0.0.1:{mon_port}", "--ekf-warmup", "0", "--frame", "x", "--seed", "4", "--no-noise",
                       "--truth", str(truth_csv), "--truth-rate", "200", "--tlog", str(tlog)],
                      port=pilot_port, log_path=str(tmp_path / "sim.log"))
     opts = SessionOptions(url=f"udpin:127.0.0.1:{mon_port}", observer="hgo", control=False,

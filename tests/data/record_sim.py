@@ -57,7 +57,10 @@ def record(name: str, duration_s: float, stream_hz: float, sysid: int, seed: int
     cmd = [sys.executable, "-m", "sim_vehicle", "--out", f"udpout:127.0.0.1:{port}", "--lockstep",
            "--lockstep-timeout", "2", "--duration", str(duration_s), "--tlog", str(tlog),
            "--truth", str(truth), "--truth-rate", "25", "--stream-rate", str(stream_hz),
-           "--sysid", str(sysid), "--seed", str(seed), "--quiet"]
+           "--sysid", str(sysid), "--seed", str(seed), "--quiet",
+           # as the shipped logs were recorded (before sim_vehicle's defaults became ArduCopter
+           # 4.x's): ready from boot, the positions before ATTITUDE; a recording is reproducible
+           "--ekf-warmup", "0", "--msg-order", "position-first"]
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, dialect="ardupilotmega")
     proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
     try:

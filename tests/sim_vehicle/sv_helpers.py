@@ -25,11 +25,16 @@ def free_udp_port() -> int:
 
 
 class SimProc:
-    """``python -m sim_vehicle ARGS``; stdout collected by a reader thread; killed in :meth:`stop`."""
+    """``python -m sim_vehicle ARGS``; stdout collected by a reader thread; killed in :meth:`stop`.
 
-    def __init__(self, args, env=None):
+    ``ready`` (default): an autopilot ready to arm from boot (``--ekf-warmup 0`` before ARGS, so
+    ARGS may still give their own), as ArduPilot's autotest flies its tests once
+    wait_ready_to_arm() returns; the emulator's default is ArduCopter 4.x's 42 s EKF warm-up,
+    which tests/sim_vehicle/test_ekf_warmup.py and the companion's arming tests meet."""
+
+    def __init__(self, args, env=None, ready=True):
         import threading
-        self.args = [sys.executable, "-m", "sim_vehicle", *args]
+        self.args = [sys.executable, "-m", "sim_vehicle", *(["--ekf-warmup", "0"] if ready else []), *args]
         self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, env=env)
         self.lines: list[str] = []
@@ -193,6 +198,23 @@ class LockstepDriver:
                 att = m
         self.pending_tb = att.time_boot_ms
 
+    def _rest_of_frame(self, tb, wait_s: float = 0.1):
+        """ArduCopter 4.x sends ATTITUDE first in its cycle, the positions of the same
+        time_boot_ms after it: once LOCAL_POSITION_NED streams, read on until the one of ``tb``
+        is in (at most ``wait_s``), so a setpoint answers the frame's own position; returns a
+        next frame's ATTITUDE read meanwhile (a lock-step timeout), else None."""
+        lp = self.state.get("LOCAL_POSITION_NED")
+        t_end = time.monotonic() + wait_s
+        while lp is not None and lp.time_boot_ms < tb and time.monotonic() < t_end:
+            m = self.conn.recv_match(blocking=True, timeout=max(t_end - time.monotonic(), 0.001))
+            if m is None:
+                continue
+            if m.get_type() == "ATTITUDE":
+                return m
+            self.state[m.get_type()] = m
+            lp = self.state["LOCAL_POSITION_NED"]
+        return None
+
     def run(self, setpoint, until, sim_budget_s: float, wall_timeout: float = 60.0):
         t_end = time.monotonic() + wall_timeout
         start_ms = None
@@ -201,8 +223,12 @@ class LockstepDriver:
             self._answer(setpoint, self.pending_tb)
             self.pending_tb = None
         self.phase_start_ms = start_ms
+        ahead = None
         while time.monotonic() < t_end:
-            m = self.conn.recv_match(blocking=True, timeout=0.5)
+            if ahead is not None:
+                m, ahead = ahead, None
+            else:
+                m = self.conn.recv_match(blocking=True, timeout=0.5)
             if m is None:
                 continue
             typ = m.get_type()
@@ -210,6 +236,7 @@ class LockstepDriver:
             if typ != "ATTITUDE":
                 continue
             tb = m.time_boot_ms
+            ahead = self._rest_of_frame(tb)
             if start_ms is None:
                 start_ms = self.phase_start_ms = tb
             self.log.append((tb, dict(self.state)))

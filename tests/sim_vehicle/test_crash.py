@@ -16,7 +16,7 @@ from sv_helpers import GUIDED, command, set_interval, set_mode
 
 
 def make_sim(**kw):
-    return Simulator(SimConfig(vehicle=load_vehicle("ekbf_smc"), lockstep=True, quiet=True, noise=False, **kw))
+    return Simulator(SimConfig(ekf_warmup_s=0.0, vehicle=load_vehicle("ekbf_smc"), lockstep=True, quiet=True, noise=False, **kw))
 
 
 def fly(sim, until_s, alt=10.0):
@@ -64,8 +64,14 @@ def test_motor_failure_falls_crash_check_disarms_and_it_lies_there():
     assert math.degrees(math.acos(math.cos(att.roll) * math.cos(att.pitch))) > 30
 
 
-def test_the_crash_check_is_off_by_default_and_never_on_a_landed_vehicle():
-    sim = make_sim()
+def test_the_crash_check_is_on_by_default_can_be_off_and_is_never_on_a_landed_vehicle():
+    sim = make_sim()                                     # ArduCopter's default: FS_CRASH_CHECK 1
+    fly(sim, 10.0)
+    sim.plant.cfg[K.C_FAIL_ROTOR] = 1
+    run_to(sim, 25.0)
+    assert sim.plant.on_ground and not sim.ap.armed
+    assert any(s.startswith("Crash: Disarming") for s in sim.ap.status_texts)
+    sim = make_sim(crash_check=False)
     fly(sim, 10.0)
     sim.plant.cfg[K.C_FAIL_ROTOR] = 1                    # the same failure, no crash check
     run_to(sim, 25.0)

@@ -117,8 +117,16 @@ def test_tlog_is_read_back_by_pymavlink_with_the_same_counts(tmp_path):
     seen: dict = {}
     sent: dict = {}
     try:
-        wait_msg(conn, "HEARTBEAT", 60)
-        seen["HEARTBEAT"] = 1
+        # everything counts from the first packet: in ArduCopter 4.x's order the stream
+        # messages of an instant come before its HEARTBEAT
+        t_hb = time.monotonic() + 60
+        while time.monotonic() < t_hb:
+            m = conn.recv_match(blocking=True, timeout=0.5)
+            if m is not None:
+                seen[m.get_type()] = seen.get(m.get_type(), 0) + 1
+                if m.get_type() == "HEARTBEAT":
+                    break
+        assert seen.get("HEARTBEAT") == 1, seen
         for i in range(5):
             conn.mav.param_request_read_send(1, 1, b"MOT_THST_HOVER", -1)
             conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)

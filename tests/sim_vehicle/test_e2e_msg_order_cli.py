@@ -24,8 +24,8 @@ def _cycles(conn, n=40):
     return seq
 
 
-def test_ardupilot4_order_sends_attitude_before_the_positions_of_its_cycle(udp_sim):
-    sim, conn = udp_sim("--msg-order", "ardupilot4")
+def test_ardupilot4_order_is_the_default_attitude_before_the_positions_of_its_cycle(udp_sim):
+    sim, conn = udp_sim()
     seq = _cycles(conn)
     att = [i for i, (t, _) in enumerate(seq) if t == "ATTITUDE"]
     for i in att[1:-1]:
@@ -34,8 +34,8 @@ def test_ardupilot4_order_sends_attitude_before_the_positions_of_its_cycle(udp_s
         assert {tb for _, tb in seq[i:i + 3]} == {seq[i][1]}
 
 
-def test_position_first_is_the_default_and_jitter_spreads_the_stamps(udp_sim):
-    sim, conn = udp_sim("--cycle-jitter-ms", "5", "--seed", "3")
+def test_position_first_and_jitter_spreads_the_stamps(udp_sim):
+    sim, conn = udp_sim("--msg-order", "position-first", "--cycle-jitter-ms", "5", "--seed", "3")
     seq = _cycles(conn)
     att = [i for i, (t, _) in enumerate(seq) if t == "ATTITUDE"]
     spread = []
@@ -70,5 +70,5 @@ def test_help_names_every_arducopter_option_and_its_arducopter_like_value(capsys
     for opt in ("--msg-order", "--cycle-jitter-ms", "--ekf-warmup", "--ekf-align", "--prearm-fail",
                 "--ekf-reset", "--crash", "--crash-check"):
         assert opt in out, opt
-    assert "ArduCopter-like: 42" in out and "default 0: ready from boot" in out
-    assert "default position-first" in out
+    assert "default 42; ArduCopter-like: 42" in out and "0: ready from boot" in out
+    assert "default ardupilot4" in out and "--no-crash-check" in out

@@ -17,7 +17,7 @@ RESET = Reset(8_000_000, (4.0, -3.0, 0.5), math.radians(30.0))
 
 
 def make_sim(**kw):
-    return Simulator(SimConfig(vehicle=load_vehicle("ekbf_smc"), lockstep=True, quiet=True, noise=False, **kw))
+    return Simulator(SimConfig(ekf_warmup_s=0.0, vehicle=load_vehicle("ekbf_smc"), lockstep=True, quiet=True, noise=False, **kw))
 
 
 def run_to(sim, t_s):

@@ -22,7 +22,7 @@ FRAMES = ("plus", "x", "plus_ardupilot")
 
 def make_sim(frame, vehicle="ekbf_smc"):
     v = load_vehicle(vehicle).replace(frame=frame)
-    return Simulator(SimConfig(vehicle=v, lockstep=True, quiet=True, noise=False))
+    return Simulator(SimConfig(ekf_warmup_s=0.0, vehicle=v, lockstep=True, quiet=True, noise=False))
 
 
 def fly(sim, seconds):

@@ -20,7 +20,7 @@ RATES_IGNORE = AP.RATE_BITS
 
 def make_sim(**kw):
     kw.setdefault("noise", False)
-    return Simulator(SimConfig(vehicle=load_vehicle(kw.pop("vehicle", "ekbf_smc")), lockstep=True,
+    return Simulator(SimConfig(ekf_warmup_s=0.0, vehicle=load_vehicle(kw.pop("vehicle", "ekbf_smc")), lockstep=True,
                                quiet=True, **kw))
 
 

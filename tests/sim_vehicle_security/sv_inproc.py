@@ -15,9 +15,11 @@ GUIDED = 4
 
 
 class InProcSim:
+    """Ready to arm from boot (``--ekf-warmup 0``; the fuzz tests fly it armed at once)."""
+
     def __init__(self, *extra):
         args = build_parser().parse_args(["--lockstep", "--no-noise", "--quiet", "--stream-rate", "10",
-                                          "--listen", "udpin:127.0.0.1:0", *extra])
+                                          "--ekf-warmup", "0", "--listen", "udpin:127.0.0.1:0", *extra])
         self.sim = build(args)
         self.link = self.sim.links[0]
         self.sent: list[bytes] = []
