@@ -97,7 +97,8 @@ class Readiness:
         position, EKF_STATUS_REPORT (ArduCopter's pre-arm bit is for the mode it is in: in
         STABILIZE at boot it is healthy while GUIDED would still refuse 'AHRS: waiting for
         home', so the bit alone does not say the EKF has its origin)."""
-        return self.sys_status_seen and (self.ekf_flags is not None or not self.position)
+        return self.sys_status_seen and (self.prearm_ok is False or self.ekf_flags is not None
+                                         or not self.position)
 
     def waiting_for(self) -> str | None:
         """What the autopilot still lacks to arm, in words, or None when it says it is ready
