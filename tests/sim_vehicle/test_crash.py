@@ -1,7 +1,8 @@
 """A crash (issue 12, sim-vehicle --crash T): motor 1 fails, the vehicle flips and falls, and
 ArduCopter's crash check (crash_check.cpp) disarms it once it lies still with a large attitude
 error: "Crash: Disarming: AngErr=..>30, Accel=..<3.0". It then lies tilted or inverted, still
-sending telemetry. Without --crash / --crash-check the check is off (sim_vehicle.defaults)."""
+sending telemetry. The check is on by default, as in ArduCopter (FS_CRASH_CHECK 1); --no-crash-check
+turns it off."""
 
 import math
 
