@@ -230,6 +230,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default telemetry rate of every stream (default 4; 0 = like a real ArduCopter: "
                    "HEARTBEAT only until asked with SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM)")
     p.add_argument("--quiet", action="store_true", help="no status lines on stdout")
+    j = p.add_argument_group(
+        "physics backend (--physics json: the plant only, served to ArduPilot SITL's JSON model, "
+        "arducopter --model JSON:127.0.0.1; docs/json_backend.md)")
+    j.add_argument("--physics", choices=("internal", "json"), default="internal",
+                   help="internal: our ArduCopter personality flies the plant (default); json: the real "
+                        "firmware does, over udp (servo packets in, one JSON state line out)")
+    j.add_argument("--json-port", type=int, default=9002, metavar="PORT",
+                   help="udp port on 127.0.0.1 the firmware sends to (default 9002, SITL's)")
+    j.add_argument("--json-wait", type=float, default=60.0, metavar="S",
+                   help="exit 2 when no servo packet arrived within S s of the start (default 60)")
+    j.add_argument("--thst-expo", type=float, default=None, metavar="E",
+                   help="the motors' thrust curve, the firmware's MOT_THST_EXPO (default 0.65)")
+    j.add_argument("--pwm-range", default="1000,2000", metavar="MIN,MAX",
+                   help="the firmware's MOT_PWM_MIN,MOT_PWM_MAX in us (default 1000,2000)")
     r = p.add_argument_group(
         "ArduCopter 4.x as it really is (issue 12; each default is sim_vehicle's old behaviour "
         "for now, the ArduCopter-like value is given)")
@@ -600,6 +614,9 @@ def _main(argv: list[str] | None) -> int:
             signal.signal(signal.SIGTERM, _sigterm)
             die_with_parent()
         say = (lambda s: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", flush=True))
+        if args.physics == "json":
+            from sim_vehicle.json_backend import run_json
+            return run_json(args, say)
         sim = _build_kernels(args, notify, say)
         if go_fd is not None:
             notify("waiting")
