@@ -89,6 +89,7 @@ DEFAULT_PORT = 9002
 MIN_FRAME_RATE_HZ = 100
 #: rangefinder sent below this tilt only (deg)
 RNG_MAX_TILT_DEG = 60.0
+_COS_RNG_TILT = math.cos(math.radians(RNG_MAX_TILT_DEG))
 
 START_HINT = ("start ArduPilot SITL with its JSON model, e.g. arducopter --model JSON:127.0.0.1 "
               "--speedup 1 --defaults Tools/autotest/default_params/copter.parm -I0 "
@@ -159,31 +160,72 @@ class JsonPlant:
         self.steps += 1
 
     def state(self) -> dict:
-        """The reply's fields (NED/FRD), as numbers."""
+        """The reply's fields (NED/FRD), as numbers. The closed forms below are
+        :mod:`sim_vehicle.wire`'s conversions written out (F R F of a Z-Y-X attitude is the Z-Y-X
+        attitude (phi, -theta, -psi)); the tests check them equal to wire's, and wire itself
+        is used outside the principal ranges (|roll| > pi or |pitch| > pi/2)."""
+        p = self.plant
+        x = p.x.tolist()
+        phi, theta, psi = x[6], x[7], x[8]
+        cf, sf = math.cos(phi), math.sin(phi)
+        ct, st = math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        dphi, dth, dpsi = x[9], x[10], x[11]
+        # body rates FLU of the Euler-angle rates (wire.body_rates_flu_from_euler_rates), then FRD
+        gyro = [dphi - st * dpsi, -(cf * dth + sf * ct * dpsi), -(-sf * dth + cf * ct * dpsi)]
+        # specific force FLU = R_nwu_flu^T (a_world + g e_up), then FRD
+        acc = p.cst[K.S_ACC:K.S_ACC + 3].tolist()
+        ax, ay, az = acc[0], acc[1], acc[2] + float(p.pv[8])
+        r00, r01, r02 = ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp
+        r10, r11, r12 = ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp
+        r20, r21, r22 = -st, sf * ct, cf * ct
+        accel = [r00 * ax + r10 * ay + r20 * az, -(r01 * ax + r11 * ay + r21 * az),
+                 -(r02 * ax + r12 * ay + r22 * az)]
+        if abs(phi) <= math.pi and abs(theta) <= math.pi / 2:
+            roll, pitch, yaw = phi, -theta, math.atan2(-sp, cp)
+            h1, h2, h3 = 0.5 * roll, 0.5 * pitch, 0.5 * yaw
+            c1, s1, c2, s2, c3, s3 = math.cos(h1), math.sin(h1), math.cos(h2), math.sin(h2), math.cos(h3), math.sin(h3)
+            q = [c1 * c2 * c3 + s1 * s2 * s3, s1 * c2 * c3 - c1 * s2 * s3,
+                 c1 * s2 * c3 + s1 * c2 * s3, c1 * c2 * s3 - s1 * s2 * c3]
+            if q[0] < 0:
+                q = [-q[0], -q[1], -q[2], -q[3]]
+        else:
+            roll, pitch, yaw = wire.euler_ned_from_model(phi, theta, psi)
+            q = list(wire.quat_ned_frd_from_model(phi, theta, psi))
+        out = {
+            "timestamp": p.t_us * 1e-6,
+            "imu": {"gyro": gyro, "accel_body": accel},
+            "position": [x[0], -x[1], -x[2]],
+            "velocity": [x[3], -x[4], -x[5]],
+            "attitude": [roll, pitch, yaw],
+            "quaternion": q,
+        }
+        tilt = cf * ct
+        if tilt > _COS_RNG_TILT:
+            out["rng_1"] = max(x[2], 0.0) / tilt
+        return out
+
+    def state_via_wire(self) -> dict:
+        """The same fields through :mod:`sim_vehicle.wire` and :class:`Plant` (the reference)."""
         p = self.plant
         x = p.x
         phi, theta, psi = float(x[6]), float(x[7]), float(x[8])
-        roll, pitch, yaw = wire.euler_ned_from_model(phi, theta, psi)
-        out = {
+        return {
             "timestamp": p.t_us * 1e-6,
             "imu": {"gyro": list(wire.body_rates_frd_from_model(x[6:9], x[9:12])),
                     "accel_body": list(wire.frd_from_flu(p.specific_force_body_flu()))},
             "position": list(wire.ned_from_nwu(x[0:3])),
             "velocity": list(wire.ned_from_nwu(x[3:6])),
-            "attitude": [roll, pitch, yaw],
+            "attitude": list(wire.euler_ned_from_model(phi, theta, psi)),
             "quaternion": list(wire.quat_ned_frd_from_model(phi, theta, psi)),
         }
-        tilt = math.cos(phi) * math.cos(theta)
-        if tilt > math.cos(math.radians(RNG_MAX_TILT_DEG)):
-            out["rng_1"] = max(float(x[2]), 0.0) / tilt
-        return out
 
     def reply(self) -> bytes:
         s = self.state()
         imu = s["imu"]
 
         def v(a):
-            return "[" + ", ".join(repr(float(c)) for c in a) + "]"
+            return "[" + ", ".join(map(repr, a)) + "]"
         # no space after a colon: SIM_JSON.cpp skips the key and its '":' and sscanf's "[" must
         # meet the bracket at once ("Failed to parse Vector3f" otherwise)
         rng = f',"rng_1":{s["rng_1"]!r}' if "rng_1" in s else ""

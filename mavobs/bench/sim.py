@@ -8,7 +8,11 @@ Three figures, measured side by side in one run:
 2. kernel only: the compiled physics + inner loop without telemetry (the ceiling);
 3. start-up included: ``sim-vehicle --lockstep --duration S`` as a subprocess, wall time;
 4. closed loop: sim-vehicle in a subprocess, a pymavlink client answering every 20 ms frame
-   with SET_ATTITUDE_TARGET (ATTITUDE + LOCAL_POSITION_NED at 50 Hz) over UDP, per docs/lockstep.md.
+   with SET_ATTITUDE_TARGET (ATTITUDE + LOCAL_POSITION_NED at 50 Hz) over UDP, per docs/lockstep.md;
+5. json: ``sim-vehicle --physics json`` (ArduPilot SITL's JSON physics backend, docs/json_backend.md)
+   in a subprocess, a test client playing the firmware's side (400 Hz servo packets, each waiting
+   for its JSON line over loopback UDP): physics steps per wall second, goal >= 2000 (5x real
+   time at 400 Hz); and the same steps in process without sockets (the ceiling).
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ import sys
 import time
 
 GOAL_X = 100.0
+#: --physics json: physics steps (one per servo packet) per wall second
+GOAL_JSON_STEPS_S = 2000.0
 
 
 def add_arguments(p) -> None:
@@ -27,6 +33,9 @@ def add_arguments(p) -> None:
     p.add_argument("--repeat", type=int, default=3, help="in-process runs; the best is reported (default 3)")
     p.add_argument("--no-subprocess", action="store_true", help="skip the start-up-included subprocess run")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--json-steps", type=int, default=20000, metavar="N",
+                   help="servo packets sent to sim-vehicle --physics json (default 20000 = 50 s at 400 Hz)")
+    p.add_argument("--only-json", action="store_true", help="only the --physics json figure")
 
 
 def _build(duration_s: float, sink_port: int):
@@ -141,6 +150,85 @@ def bench_closed_loop(sim_seconds: float) -> dict:
     return {"sim_s": sim_seconds, "wall_s": wall, "speed_x": sim_seconds / wall, "setpoints": frames}
 
 
+def _json_profile(n: int):
+    """The servo PWM of packet k: 1 s on the ground, a climb at 10 % over the hover PWM, then the
+    hover PWM with a +-20 us wobble on motor 1 (the plant flies, not rests)."""
+    from mavobs.model import mixing
+    from mavobs.model.params import load_vehicle
+
+    v = load_vehicle("ekbf_smc")
+    hover = 1000.0 + 1000.0 * float(mixing.actuator_from_thrust_fraction(v.hover_throttle,
+                                                                         mixing.ARDUCOPTER_THST_EXPO))
+    for k in range(n):
+        if k < 400:
+            pwm = [1000.0] * 4
+        elif k < 800:
+            pwm = [hover * 1.1] * 4
+        else:
+            pwm = [hover] * 4
+            pwm[0] += 20.0 if (k // 200) % 2 else -20.0
+            pwm[1] -= 20.0 if (k // 200) % 2 else -20.0
+        yield [int(round(p)) for p in pwm] + [0] * 12
+
+
+def bench_json(steps: int) -> dict:
+    import struct
+
+    from sim_vehicle.json_backend import JsonPlant
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    cmd = [sys.executable, "-m", "sim_vehicle", "--physics", "json", "--json-port", str(port), "--json-wait", "60",
+           "--frame", "plus_ardupilot"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    cli = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    cli.bind(("127.0.0.1", 0))
+    cli.settimeout(5.0)
+    pkts = [struct.pack("<HHI16H", 18458, 400, k, *pwm) for k, pwm in enumerate(_json_profile(steps))]
+    try:
+        while "listening on udp" not in (proc.stdout.readline() or "listening on udp"):
+            pass
+        if proc.poll() is not None:
+            raise RuntimeError("sim-vehicle --physics json exited before listening")
+        cli.sendto(pkts[0], ("127.0.0.1", port))
+        cli.recvfrom(4096)
+        t0 = time.perf_counter()
+        for pk in pkts[1:]:
+            cli.sendto(pk, ("127.0.0.1", port))
+            reply, _ = cli.recvfrom(4096)
+        wall = time.perf_counter() - t0
+        alt = -json.loads(reply)["position"][2]
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        cli.close()
+    from mavobs.model.params import load_vehicle
+    jp = JsonPlant(load_vehicle("ekbf_smc").replace(frame="plus_ardupilot"))
+    prof = list(_json_profile(steps))
+    t1 = time.perf_counter()
+    for pwm in prof:
+        jp.step(pwm, 2500)
+        jp.reply()
+    wall_ip = time.perf_counter() - t1
+    n = steps - 1
+    return {"command": " ".join(cmd[1:3] + cmd[3:5]), "steps": n, "wall_s": wall, "steps_per_s": n / wall,
+            "speed_x_at_400hz": n / wall / 400.0, "final_alt_m": alt, "in_process_steps_per_s": steps / wall_ip,
+            "goal_steps_per_s": GOAL_JSON_STEPS_S, "goal_met": n / wall >= GOAL_JSON_STEPS_S}
+
+
+def _print_json_figure(j: dict) -> None:
+    print(f"  --physics json, a test client as the firmware (400 Hz servo packets, lock-step over UDP): "
+          f"{j['steps_per_s']:7.0f} steps/s = {j['speed_x_at_400hz']:.1f}x real time at 400 Hz "
+          f"({j['steps']} steps in {j['wall_s']:.2f} s; in process without sockets {j['in_process_steps_per_s']:.0f} "
+          f"steps/s); goal >= {j['goal_steps_per_s']:.0f}: {'met' if j['goal_met'] else 'NOT met'}")
+
+
 #: flag bounds: a run is at least the 1 s warm-up (NaN was a traceback, -5 printed "-4848 x real
 #: time") and at most a simulated day
 SIM_SECONDS_RANGE = (1.0, 86400.0)
@@ -151,15 +239,25 @@ def check_args(args) -> None:
     from mavobs.bench import check_range
     check_range("--sim-seconds", args.sim_seconds, *SIM_SECONDS_RANGE, "simulated s")
     check_range("--repeat", args.repeat, 1, MAX_REPEAT)
+    check_range("--json-steps", args.json_steps, 100, 10_000_000)
 
 
 def run(args) -> int:
     check_args(args)
+    if args.only_json:
+        res = {"json_backend": bench_json(args.json_steps)}
+        if args.json:
+            print(json.dumps(res, indent=2))
+        else:
+            print("mavobs bench sim: sim-vehicle --physics json (ArduPilot SITL's JSON physics backend)")
+            _print_json_figure(res["json_backend"])
+        return 0
     res = {"in_process": bench_in_process(args.sim_seconds, args.repeat),
            "kernel_only": bench_kernel(args.sim_seconds)}
     if not args.no_subprocess:
         res["subprocess"] = bench_subprocess(args.sim_seconds)
         res["closed_loop"] = bench_closed_loop(min(args.sim_seconds, 60.0))
+        res["json_backend"] = bench_json(args.json_steps)
     res["goal_x"] = GOAL_X
     res["goal_met"] = res["in_process"]["speed_x"] >= GOAL_X and \
         (args.no_subprocess or res["subprocess"]["under_3s"])
@@ -181,5 +279,7 @@ def run(args) -> int:
         c = res["closed_loop"]
         print(f"  closed loop, pymavlink client answering every 20 ms frame: {c['speed_x']:6.1f} x real time "
               f"({c['sim_s']:g} sim s in {c['wall_s']:.2f} s wall, {c['setpoints']} setpoints)")
+    if "json_backend" in res:
+        _print_json_figure(res["json_backend"])
     print(f"  goal >= {GOAL_X:.0f}x and < 3 s: {'met' if res['goal_met'] else 'NOT met'}")
     return 0

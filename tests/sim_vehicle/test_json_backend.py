@@ -311,3 +311,23 @@ def test_mavlink_options_are_refused():
     r = subprocess.run([sys.executable, "-m", "sim_vehicle", "--physics", "json", "--lockstep"],
                        cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--lockstep does not apply" in r.stderr
+
+
+def test_reply_fields_equal_the_wire_conversions_at_any_attitude():
+    """The written-out NED/FRD conversions of JsonPlant.state are sim_vehicle.wire's (the reference,
+    also used by the MAVLink emulator's telemetry), to rounding, at random states."""
+    from sim_vehicle.json_backend import JsonPlant
+
+    jp = JsonPlant(V.replace(frame="plus_ardupilot"))
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        jp.plant.x[:] = rng.uniform(-3, 3, 12)
+        jp.plant.x[7] = rng.uniform(-1.5, 1.5)
+        jp.plant.cst[19:22] = rng.uniform(-5, 5, 3)
+        a, b = jp.state(), jp.state_via_wire()
+        for k in ("position", "velocity", "attitude", "quaternion"):
+            assert a[k] == pytest.approx(b[k], abs=1e-12), k
+        for k in ("gyro", "accel_body"):
+            assert a["imu"][k] == pytest.approx(b["imu"][k], abs=1e-12), k
+        assert all(type(v) is float for v in a["imu"]["accel_body"] + a["quaternion"] + a["position"])
+        parse_like_sitl(jp.reply().decode().strip())
