@@ -72,10 +72,11 @@ import numpy as np
 
 from mavobs.errors import UserError
 from mavobs.model import mixing
+from mavobs.model.kernels import deriv_into
 from mavobs.model.state import hover_state
 from sim_vehicle import kernel as K
 from sim_vehicle import wire
-from sim_vehicle.physics import Plant
+from sim_vehicle.physics import Plant, rotation_nwu_flu
 
 MAGIC_16 = 18458
 MAGIC_32 = 29569
@@ -124,6 +125,8 @@ class JsonPlant:
         self.ap = _Ap()
         self._rot = np.array(mixing.SERVO_TO_ROTOR)
         self._wmax = vehicle.rotor_speed_max_rad_s
+        self._k = np.zeros(12)
+        self.acc = np.zeros(3)
         self.steps = 0
 
     def _controller_off(self) -> None:
@@ -137,6 +140,7 @@ class JsonPlant:
         p.t_us = 0
         p.x[:] = hover_state(yaw_rad=self.yaw_rad)
         p.w[:] = 0.0
+        self.acc[:] = 0.0
         p.cst[:] = 0.0
         p.cst[K.S_GROUND] = 1.0
         self._controller_off()
@@ -157,6 +161,14 @@ class JsonPlant:
         self.ap.armed = bool(max(pwm[:4]) > self.pwm_min)
         p.dt_us = int(dt_us)
         p.advance_to(p.t_us + p.dt_us)
+        # the acceleration AT the new state (the kernel keeps the one at the step's start,
+        # S_ACC = k1, one step behind the position, velocity and attitude sent with it): the
+        # model's derivative there with the step's inputs and disturbance; at rest on the ground 0
+        if p.cst[K.S_GROUND] > 0.5:
+            self.acc[:] = 0.0
+        else:
+            deriv_into(p.x, p.cst[K.S_U:K.S_U + 5].copy(), p.pv, p.cst[K.S_DIST:K.S_DIST + 6].copy(), self._k)
+            self.acc[:] = self._k[3:6]
         self.steps += 1
 
     def state(self) -> dict:
@@ -174,7 +186,7 @@ class JsonPlant:
         # body rates FLU of the Euler-angle rates (wire.body_rates_flu_from_euler_rates), then FRD
         gyro = [dphi - st * dpsi, -(cf * dth + sf * ct * dpsi), -(-sf * dth + cf * ct * dpsi)]
         # specific force FLU = R_nwu_flu^T (a_world + g e_up), then FRD
-        acc = p.cst[K.S_ACC:K.S_ACC + 3].tolist()
+        acc = self.acc.tolist()
         ax, ay, az = acc[0], acc[1], acc[2] + float(p.pv[8])
         r00, r01, r02 = ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp
         r10, r11, r12 = ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp
@@ -213,7 +225,8 @@ class JsonPlant:
         return {
             "timestamp": p.t_us * 1e-6,
             "imu": {"gyro": list(wire.body_rates_frd_from_model(x[6:9], x[9:12])),
-                    "accel_body": list(wire.frd_from_flu(p.specific_force_body_flu()))},
+                    "accel_body": list(wire.frd_from_flu(
+                        rotation_nwu_flu(phi, theta, psi).T @ (self.acc + [0.0, 0.0, p.pv[8]])))},
             "position": list(wire.ned_from_nwu(x[0:3])),
             "velocity": list(wire.ned_from_nwu(x[3:6])),
             "attitude": list(wire.euler_ned_from_model(phi, theta, psi)),

@@ -323,7 +323,7 @@ def test_reply_fields_equal_the_wire_conversions_at_any_attitude():
     for _ in range(500):
         jp.plant.x[:] = rng.uniform(-3, 3, 12)
         jp.plant.x[7] = rng.uniform(-1.5, 1.5)
-        jp.plant.cst[19:22] = rng.uniform(-5, 5, 3)
+        jp.acc[:] = rng.uniform(-5, 5, 3)
         a, b = jp.state(), jp.state_via_wire()
         for k in ("position", "velocity", "attitude", "quaternion"):
             assert a[k] == pytest.approx(b[k], abs=1e-12), k
@@ -331,3 +331,47 @@ def test_reply_fields_equal_the_wire_conversions_at_any_attitude():
             assert a["imu"][k] == pytest.approx(b["imu"][k], abs=1e-12), k
         assert all(type(v) is float for v in a["imu"]["accel_body"] + a["quaternion"] + a["position"])
         parse_like_sitl(jp.reply().decode().strip())
+
+
+def _qmul(a, b):
+    return [a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]]
+
+
+def _rot(q, v):
+    """Body FRD vector -> earth NED by the quaternion [w, x, y, z]."""
+    w, x, y, z = q
+    p = _qmul(_qmul(q, [0.0, *v]), [w, -x, -y, -z])
+    return np.array(p[1:])
+
+
+def test_position_velocity_attitude_and_imu_agree_over_many_steps(backend):
+    """What an INS does with the replies: velocity integrates to position, gyro (FRD, q body->NED)
+    integrates to the attitude, and R accel_body + g down is the velocity's derivative."""
+    b = backend("--frame", "x")
+    c = 0
+    states = []
+    for k in range(1200):
+        pwm = [HOVER_PWM * 1.1] * 4 if k < 400 else [HOVER_PWM + 15 * math.sin(k / (20 + 7 * m)) for m in range(4)]
+        states.append(b.send(c, pwm))
+        c += 1
+    dt = 0.0025
+    worst = np.zeros(3)
+    for s0, s1 in zip(states[480:], states[481:]):   # the motors settled after the switch at 400
+        v0, v1 = np.array(s0["velocity"]), np.array(s1["velocity"])
+        dp = np.array(s1["position"]) - np.array(s0["position"])
+        worst[0] = max(worst[0], np.abs(dp - 0.5 * (v0 + v1) * dt).max())
+        a0 = _rot(s0["quaternion"], s0["imu"]["accel_body"]) + [0, 0, G]
+        a1 = _rot(s1["quaternion"], s1["imu"]["accel_body"]) + [0, 0, G]
+        worst[1] = max(worst[1], np.abs((v1 - v0) / dt - 0.5 * (a0 + a1)).max())
+        w = 0.5 * (np.array(s0["imu"]["gyro"]) + np.array(s1["imu"]["gyro"]))
+        q_pred = _qmul(s0["quaternion"], [1.0, *(0.5 * w * dt)])
+        q1 = s1["quaternion"]
+        worst[2] = max(worst[2], min(np.abs(np.array(q_pred) / np.linalg.norm(q_pred) - q1).max(),
+                                     np.abs(np.array(q_pred) / np.linalg.norm(q_pred) + q1).max()))
+    assert abs(states[-1]["attitude"][0]) + abs(states[-1]["attitude"][1]) > 0.01   # it moved
+    assert worst[0] < 1e-5          # m per step
+    assert worst[1] < 0.012         # m/s^2 (0.006; the kernel's start-of-step acceleration was 0.023)
+    assert worst[2] < 1e-5
