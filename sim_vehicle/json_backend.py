@@ -30,9 +30,11 @@ and ``SIM_JSON.h``, read at 4.7.0-dev):
   ``imu.gyro`` and ``imu.accel_body`` (body FRD), ``position`` and ``velocity`` (earth NED,
   from the origin), ``attitude`` (roll, pitch, yaw, rad) and ``quaternion``; both attitude forms
   are sent and agree; SIM_JSON.cpp uses the quaternion when both arrive
-  (``state.quaternion.rotation_matrix(dcm)``). Vectors are written ``"key":[a, b, c]``, no space after the colon:
-  ``parse_sensors`` skips the key and its ``\":`` and ``sscanf("[%f, %f, %f]")`` must meet the bracket. Optional ``rng_1`` (m): the slant range to the ground
-  along body down, sent while the tilt is under 60 deg (a SITL rangefinder, RNGFND1_TYPE 100).
+  (``state.quaternion.rotation_matrix(dcm)``). Vectors are written ``"key":[a, b, c]``, no
+  space after the colon: ``parse_sensors`` skips the key and its ``":`` and its
+  ``sscanf("[%f, %f, %f]")`` must meet the bracket at once (else "Failed to parse Vector3f" and
+  SITL never starts). Optional ``rng_1`` (m): the slant range to the ground along body down,
+  sent while the tilt is under 60 deg (a SITL rangefinder, RNGFND1_TYPE 100).
   No ``airspeed`` (a copter: SITL then takes it from the velocity) and no ``windvane``.
 
 Frames (the model is world NWU, body FLU, Z-Y-X Euler, Euler-angle rates; :mod:`sim_vehicle.wire`
@@ -46,7 +48,8 @@ converts with F = diag(1, -1, -1) on both sides):
   Euler-angle rates (:func:`sim_vehicle.wire.body_rates_frd_from_model`), not the Euler rates;
 - ``accel_body``: specific force (what an accelerometer reads, acceleration minus gravity) in
   FRD: at rest level it is (0, 0, -g) = (0, 0, -9.81) m/s^2 (:meth:`Plant.specific_force_body_flu`
-  is (0, 0, +g) in FLU).
+  is (0, 0, +g) in FLU). It is the model's derivative at the state it is sent with (the step's
+  rotor inputs and disturbance), so that it belongs to the same instant as the attitude.
 
 Motor order and motor law: servo output k+1 is ArduPilot motor k+1 and drives model rotor
 ``mavobs.model.mixing.SERVO_TO_ROTOR[k]`` for every layout (``AP_MotorsMatrix::setup_quad_matrix``):
@@ -123,8 +126,6 @@ class JsonPlant:
                            input_dists=input_dists, yaw_rad=yaw_rad)
         self._controller_off()
         self.ap = _Ap()
-        self._rot = np.array(mixing.SERVO_TO_ROTOR)
-        self._wmax = vehicle.rotor_speed_max_rad_s
         self._k = np.zeros(12)
         self.acc = np.zeros(3)
         self.steps = 0
@@ -147,13 +148,10 @@ class JsonPlant:
         self.steps = 0
 
     def rotor_commands(self, pwm) -> np.ndarray:
-        """Model rotor speed commands (4,) rad/s from servo outputs 1..4 (us)."""
-        a = (np.asarray(pwm[:4], dtype=float) - self.pwm_min) / (self.pwm_max - self.pwm_min)
-        a = np.clip(a, 0.0, 1.0)
-        f = (1.0 - self.thrust_expo) * a + self.thrust_expo * a * a
-        w = np.empty(4)
-        w[self._rot] = self._wmax * np.sqrt(f)
-        return w
+        """Model rotor speed commands (4,) rad/s from servo outputs 1..4 (us): the vehicle's
+        motor law, :func:`mavobs.model.mixing.rotor_speeds_from_servo_pwm` (servo order included)."""
+        return mixing.rotor_speeds_from_servo_pwm(pwm[:4], self.vehicle, self.thrust_expo, self.pwm_min,
+                                                  self.pwm_max)
 
     def step(self, pwm, dt_us: int) -> None:
         p = self.plant
