@@ -72,6 +72,7 @@ class Readiness:
         self.origin = False                     # GPS_GLOBAL_ORIGIN seen
         self.last_refusal: str | None = None    # the latest PreArm:/Arm: reason
         self.refusals = 0                       # PreArm:/Arm: texts seen
+        self.reasons: list[str] = []            # the latest RECENT_REASONS of them, oldest first
 
     def feed(self, msg) -> None:
         t = msg.get_type()
@@ -91,6 +92,15 @@ class Readiness:
             if why:
                 self.last_refusal = why
                 self.refusals += 1
+                self.reasons = (self.reasons + [why])[-RECENT_REASONS:]
+
+    def person_needed(self, since: int | None = None) -> str | None:
+        """A reason among the recent ones (those after the ``since``-th text, when given) that
+        does not clear by waiting, else None: ArduCopter sends one "Arm: ..." per failing
+        check, so the one that needs a person may not be the last."""
+        n = len(self.reasons) if since is None else min(self.refusals - since, len(self.reasons))
+        recent = self.reasons[len(self.reasons) - n:] if n > 0 else []
+        return next((r for r in recent if needs_a_person(r)), None)
 
     def reported(self) -> bool:
         """Whether it has said enough to judge: SYS_STATUS and, for a mode that needs a
@@ -113,6 +123,12 @@ class Readiness:
         return None
 
 
+#: how many of the autopilot's latest PreArm:/Arm: reasons are weighed (4.7 SITL sent up to 4
+#: "Arm: ..." texts for one refused attempt, one per failing check)
+RECENT_REASONS = 8
+#: wall seconds of waiting without a word from the autopilot before one arm attempt is made to
+#: hear its reasons (ArduCopter says a failing pre-arm check every 30 s)
+PROBE_AFTER_S = 2.0
 #: wall seconds between two arm attempts while the autopilot refuses (ArduPilot repeats its
 #: pre-arm reasons every 30 s, and answers an attempt with "Arm: <reason>" at once)
 RETRY_S = 2.0
@@ -142,7 +158,8 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
     rq.send_message_intervals(session.link, HEALTH_RATES)
     said_wait = None
     said_refusal = None
-    mode_asked = False       # asked once even when the HEARTBEAT already shows it
+    mode_hb = None           # HEARTBEATs counted when the mode was accepted (asked once even
+                             # when the HEARTBEAT already shows it)
 
     def left() -> float:
         return deadline - now()
@@ -154,10 +171,62 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
             if until_not_ready and rd.waiting_for() is not None:
                 return          # it now says what it lacks: wait for that, not the clock
 
+    def set_mode() -> bool:
+        """Ask for ``mode`` (once, and again whenever the HEARTBEAT shows another); False while
+        it is refused (retried every RETRY_S), raising at the timeout."""
+        nonlocal mode_hb, said_refusal
+        if mode_hb is not None and (session.ap_mode == mode or session._hb_count <= mode_hb + 1):
+            return True         # set, and no HEARTBEAT sent after it has said otherwise
+        n_ref = rd.refusals
+        if rq.set_mode(session.link, mode, on_other=session.dispatch):
+            mode_hb = session._hb_count
+            session.event(f"mode {mode}")
+            return True
+        reason = rd.last_refusal if rd.refusals != n_ref else None
+        if left() <= 0:
+            raise rq.RequestError(f"autopilot refused mode {mode} for {timeout_s:g} s"
+                                  + (f" ({reason})" if reason else ""))
+        if said_refusal != f"mode:{reason}":
+            session.event(f"mode {mode} not accepted yet" + (f" ({reason})" if reason else "")
+                          + f": trying again every {RETRY_S:g} s")
+            said_refusal = f"mode:{reason}"
+        pump_for(min(RETRY_S, max(left(), 0.0)))
+        return False
+
+    def attempt() -> str | None:
+        """One arm request: None once armed, else the refusal in words (raises RequestError
+        on one that needs a person)."""
+        hb0 = session._hb_count
+        n_ref = rd.refusals
+        res = rq.arm(session.link, True, on_other=session.dispatch)
+        if res is None and session._armed_since(hb0, ARM_HEARTBEAT_WAIT_S):
+            # every ack lost (a lossy link, a starved autopilot): its HEARTBEAT decides, as
+            # MAVProxy's and QGroundControl's armed flags do
+            session.event("arm unanswered, but the autopilot's HEARTBEAT says armed (lost acks)")
+            return None
+        if res == mavlink2.MAV_RESULT_ACCEPTED:
+            return None
+        # its reasons come as STATUSTEXTs right after the refusal
+        pump_for(min(0.3, max(left(), 0.0)))
+        reason = rd.last_refusal if rd.refusals != n_ref else None
+        code = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
+        person = rd.person_needed(since=n_ref)
+        what = f"{code}: {person or reason}" if (person or reason) else code
+        if person:
+            raise rq.RequestError(f"autopilot refused to arm ({what}); this does not clear by "
+                                  "waiting: it needs a person at the vehicle or its configuration")
+        return what
+
     first = now() + min(FIRST_STATUS_WAIT_S, timeout_s)
     while not rd.reported() and now() < first:
         session.pump_once()
+    probed = False
+    probe_at = None
     while True:
+        # the mode first: ArduCopter's pre-arm bit is for the mode it is in (in STABILIZE at
+        # boot it clears about 20 s before GUIDED's), and it takes GUIDED while disarmed
+        if not set_mode():
+            continue
         why = rd.waiting_for()
         if why is not None:
             if why != said_wait:
@@ -166,45 +235,28 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
                 said_wait = why
             if left() <= 0:
                 raise rq.RequestError(f"autopilot not ready to arm after {timeout_s:g} s: {why}")
-            if rd.last_refusal and needs_a_person(rd.last_refusal):
-                raise rq.RequestError(f"autopilot cannot arm: {rd.last_refusal} (this does not "
+            person = rd.person_needed()
+            if person:
+                raise rq.RequestError(f"autopilot cannot arm: {person} (this does not "
                                       "clear by waiting: it needs a person at the vehicle or "
                                       "its configuration)")
+            if probe_at is None:
+                probe_at = now() + PROBE_AFTER_S
+            if not probed and rd.refusals == 0 and now() >= probe_at:
+                # asked once to hear its reasons now ("Arm: ..." comes with the refusal) rather
+                # than at its next PreArm text, up to 30 s away: one that needs a person ends
+                # the wait at once
+                probed = True
+                what = attempt()
+                if what is None:
+                    return
+                session.event(f"asked to arm to hear why it is not ready: {what}")
+                continue
             session.pump_once()
             continue
-        if session.ap_mode != mode or not mode_asked:
-            mode_asked = True
-            n_ref = rd.refusals
-            if not rq.set_mode(session.link, mode, on_other=session.dispatch):
-                reason = rd.last_refusal if rd.refusals != n_ref else None
-                if left() <= 0:
-                    raise rq.RequestError(f"autopilot refused mode {mode} for {timeout_s:g} s"
-                                          + (f" ({reason})" if reason else ""))
-                if said_refusal != f"mode:{reason}":
-                    session.event(f"mode {mode} not accepted yet" + (f" ({reason})" if reason else "")
-                                  + f": trying again every {RETRY_S:g} s")
-                    said_refusal = f"mode:{reason}"
-                pump_for(min(RETRY_S, max(left(), 0.0)))
-                continue
-            session.event(f"mode {mode}")
-        hb0 = session._hb_count
-        n_ref = rd.refusals
-        res = rq.arm(session.link, True, on_other=session.dispatch)
-        if res is None and session._armed_since(hb0, ARM_HEARTBEAT_WAIT_S):
-            # every ack lost (a lossy link, a starved autopilot): its HEARTBEAT decides, as
-            # MAVProxy's and QGroundControl's armed flags do
-            session.event("arm unanswered, but the autopilot's HEARTBEAT says armed (lost acks)")
+        what = attempt()
+        if what is None:
             return
-        if res == mavlink2.MAV_RESULT_ACCEPTED:
-            return
-        # its reason comes as a STATUSTEXT right after the refusal
-        pump_for(min(0.3, max(left(), 0.0)))
-        reason = rd.last_refusal if rd.refusals != n_ref else None
-        code = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
-        what = f"{code}: {reason}" if reason else code
-        if reason and needs_a_person(reason):
-            raise rq.RequestError(f"autopilot refused to arm ({what}); this does not clear by "
-                                  "waiting: it needs a person at the vehicle or its configuration")
         if left() <= 0:
             raise rq.RequestError(f"autopilot refused to arm for {timeout_s:g} s ({what})")
         if said_refusal != what:

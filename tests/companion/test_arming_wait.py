@@ -25,8 +25,10 @@ class BootingCopter(FakeAutopilot):
     then (``report_bit``), PreArm texts meanwhile."""
 
     def __init__(self, conn, ready_after=0, ready_s=0.0, why="AHRS: waiting for home",
-                 report_bit=True, refuse_mode=0, bit_healthy=False, ekf_from=None):
+                 report_bit=True, refuse_mode=0, bit_healthy=False, ekf_from=None,
+                 periodic_text=True):
         super().__init__(conn)
+        self.periodic_text = periodic_text   # "PreArm: <why>" every periodic() (ArduCopter: 30 s)
         self.bit_healthy = bit_healthy       # the bit healthy even before it can arm in GUIDED
         self.ekf_from = ekf_from             # EKF_STATUS_REPORT from this periodic() call on
         self.n_periodic = 0
@@ -51,8 +53,12 @@ class BootingCopter(FakeAutopilot):
         if self.ekf_from is not None and self.n_periodic >= self.ekf_from:
             flags = 0x33f if self.ready else 0xa7       # ArduCopter 4.x: with / without origin
             self.mav.ekf_status_report_send(flags, 0, 0, 0, 0, 0)
-        if not self.ready:
-            self.mav.statustext_send(mavlink2.MAV_SEVERITY_CRITICAL, f"PreArm: {self.why}".encode())
+        if not self.ready and self.periodic_text:
+            self.mav.statustext_send(mavlink2.MAV_SEVERITY_CRITICAL, f"PreArm: {self.whys[0]}".encode())
+
+    @property
+    def whys(self):
+        return self.why if isinstance(self.why, list) else [self.why]
 
     def service(self):
         while True:
@@ -65,7 +71,8 @@ class BootingCopter(FakeAutopilot):
                 self.arm_tries += 1
                 if self.arm_tries <= self.ready_after or time.monotonic() < self.ready_at:
                     self.mav.command_ack_send(m.command, mavlink2.MAV_RESULT_FAILED)
-                    self.mav.statustext_send(mavlink2.MAV_SEVERITY_CRITICAL, f"Arm: {self.why}".encode())
+                    for why in self.whys:          # one text per failing check, as ArduCopter
+                        self.mav.statustext_send(mavlink2.MAV_SEVERITY_CRITICAL, f"Arm: {why}".encode())
                     continue
                 self.armed = True
                 self.mav.command_ack_send(m.command, mavlink2.MAV_RESULT_ACCEPTED)
@@ -183,12 +190,32 @@ def test_after_a_refusal_it_arms_once_the_autopilot_says_it_is_ready(copter, mon
     reports say what it lacks: the companion arms once they say ready, not a retry period later."""
     monkeypatch.setattr(arming, "RETRY_S", 30.0)
     monkeypatch.setattr(arming, "FIRST_STATUS_WAIT_S", 0.0)
-    s, ap = copter(ready_s=1.0, report_bit=False, ekf_from=1)
+    s, ap = copter(ready_s=1.0, report_bit=False, ekf_from=25, periodic_text=False)
     t0 = time.monotonic()
     arm_when_ready(s, "GUIDED", timeout_s=60.0)
     took = time.monotonic() - t0
     assert ap.armed and ap.arm_tries == 2, s.events
     assert took < 15.0, took            # not the 30 s retry period
+
+
+def test_the_mode_is_set_before_the_wait_and_the_first_attempt(copter):
+    """ArduCopter's pre-arm bit is for the mode it is in: GUIDED is asked for first."""
+    s, ap = copter(ready_s=1.0)
+    arm_when_ready(s, "GUIDED", timeout_s=20.0)
+    cmds = [m.command for m in ap.received if m.get_type() == "COMMAND_LONG" and m.command in
+            (mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM)]
+    assert cmds == [mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM], cmds
+    assert sum(1 for e in s.events if e == "mode GUIDED") == 1, s.events
+
+
+def test_a_reason_that_needs_a_person_is_heard_at_once_among_several(copter):
+    """Not ready, and its periodic PreArm text not due (ArduCopter repeats it every 30 s): one
+    attempt hears every failing check ("Arm: ..." each, the RC's not last) and ends at once."""
+    s, ap = copter(ready_s=10**6, why=["RC not found", "Need Position Estimate"], periodic_text=False)
+    t0 = time.monotonic()
+    with pytest.raises(rq.RequestError, match="RC not found.*needs a person"):
+        arm_when_ready(s, "GUIDED", timeout_s=60.0)
+    assert time.monotonic() - t0 < 10.0 and ap.arm_tries == 1 and not ap.armed
 
 
 def test_a_refused_mode_is_tried_again(copter):
