@@ -111,7 +111,7 @@ class TelemetryStats:
 
     accepted: Counter = field(default_factory=Counter)
     dropped: Counter = field(default_factory=Counter)
-    out_of_order: int = 0
+    out_of_order: int = 0       # messages older than the newest of their stream (ATTITUDE, positions)
     duplicates: int = 0
     resets: int = 0
     gaps: int = 0
@@ -398,6 +398,8 @@ class MeasurementBuilder:
             return None
         if self._local_ms is not None and m.time_boot_ms <= self._local_ms and \
                 self._local_ms - m.time_boot_ms < self.reset_back_s * 1000:
+            if m.time_boot_ms < self._local_ms:
+                self.stats.out_of_order += 1
             self._drop("LOCAL_POSITION_NED", "old")
             return None
         self._local_ms = m.time_boot_ms
@@ -432,6 +434,8 @@ class MeasurementBuilder:
             return None
         if self._global_ms is not None and m.time_boot_ms <= self._global_ms and \
                 self._global_ms - m.time_boot_ms < self.reset_back_s * 1000:
+            if m.time_boot_ms < self._global_ms:
+                self.stats.out_of_order += 1
             self._drop("GLOBAL_POSITION_INT", "old")
             return None
         prev_ms = self._global_ms
