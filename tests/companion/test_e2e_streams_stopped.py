@@ -102,9 +102,10 @@ def test_an_autopilot_reboot_is_seen_and_the_telemetry_asked_for_again(tmp_path)
     again, the message intervals are forgotten and it streams at its default rate): the monitor
     asks again and counts --duration over both boots."""
     cport = free_udp_port()
-    a = SimProcess(["--seed", "5", "--stream-rate", "0"], port=cport,
+    # each boot ready at once (--ekf-warmup 0): 3 s of the first boot are monitored
+    a = SimProcess(["--seed", "5", "--stream-rate", "0", "--ekf-warmup", "0"], port=cport,
                    log_path=str(tmp_path / "sim_a.log"))
-    b = SimProcess(["--seed", "6"], port=cport,
+    b = SimProcess(["--seed", "6", "--ekf-warmup", "0"], port=cport,
                    log_path=str(tmp_path / "sim_b.log"))
     with a:
         p = spawn(["python", "-m", "mavobs", "run", "--connect", f"udpin:127.0.0.1:{cport}",
