@@ -375,3 +375,12 @@ def test_position_velocity_attitude_and_imu_agree_over_many_steps(backend):
     assert worst[0] < 1e-5          # m per step
     assert worst[1] < 0.012         # m/s^2 (0.006; the kernel's start-of-step acceleration was 0.023)
     assert worst[2] < 1e-5
+
+
+def test_bench_json_figure(capsys):
+    from mavobs import cli
+
+    assert cli.main(["bench", "sim", "--only-json", "--json-steps", "1000", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)["json_backend"]
+    assert res["steps"] == 999 and res["steps_per_s"] > 0 and res["final_alt_m"] > 0.5   # it flew
+    assert res["goal_steps_per_s"] == 2000
