@@ -16,8 +16,8 @@ GCS_MAVLINK::update_send sends a bucket's messages lowest ap_message first
 (bucket_message_ids_to_send.first_set(), GCS.h's enum: MSG_ATTITUDE 3 ... MSG_LOCATION 5
 (GLOBAL_POSITION_INT) ... MSG_SERVO_OUTPUT_RAW 12 ... MSG_LOCAL_POSITION 56 ...
 MSG_ATTITUDE_TARGET 92), so ATTITUDE comes *before* the positions of its time_boot_ms (the
-real 4.7 SITL fixture: all 1108 cycles); ``position-first`` (the Simulator's default for now,
-see sim_vehicle/README.md): sim_vehicle's old order, ATTITUDE last of its frame. ``cycle_jitter_ms`` > 0: each message after the first of a frame is stamped
+real 4.7 SITL fixture: all 1108 cycles); ``position-first``: sim_vehicle's old order, ATTITUDE last
+of its frame (the default is ``ardupilot4``: sim_vehicle/defaults.py). ``cycle_jitter_ms`` > 0: each message after the first of a frame is stamped
 up to that many ms later than the one before it (seeded, non-decreasing, at most that much
 after the first in all), as ArduPilot stamps each message with millis() when it sends it while
 the values are the cycle's; the values stay the frame's.
