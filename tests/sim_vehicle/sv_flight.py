@@ -18,6 +18,19 @@ def param(conn, name, value=None, timeout=10.0):
     return wait_msg(conn, "PARAM_VALUE", timeout, cond=lambda m: m.param_id == name).param_value
 
 
+def hover_free_running(conn, alt=10.0, streams=(("ATTITUDE", 5), ("LOCAL_POSITION_NED", 5))):
+    """GUIDED, arm, take off and a position target ``alt`` m up, set up while an emulator started
+    with --lockstep-start-wait holds at t = 0 (the target goes unanswered: then it free-runs), so
+    whatever the load the vehicle reaches its hover at the same simulated time."""
+    for name, hz in streams:
+        assert set_interval(conn, name, hz) == mavlink.MAV_RESULT_ACCEPTED
+    assert set_mode(conn, GUIDED) == mavlink.MAV_RESULT_ACCEPTED
+    assert command(conn, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert command(conn, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt) == mavlink.MAV_RESULT_ACCEPTED
+    conn.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                                0, 0, -alt, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
 def takeoff(conn, alt=5.0):
     assert set_interval(conn, "ATTITUDE", 50) == mavlink.MAV_RESULT_ACCEPTED
     assert set_interval(conn, "LOCAL_POSITION_NED", 50) == mavlink.MAV_RESULT_ACCEPTED

@@ -13,7 +13,7 @@ from mavobs.model.params import load_vehicle
 from sim_vehicle import autopilot as AP
 from sim_vehicle import kernel as K
 from sim_vehicle.simulator import SimConfig, Simulator
-from sv_helpers import GUIDED, command, set_interval, set_mode
+from sv_flight import hover_free_running
 
 
 def make_sim(**kw):
@@ -94,13 +94,7 @@ def test_e2e_crash_disarms_and_telemetry_goes_on(udp_sim):
     # set up at t = 0 (held there until the position target, which goes unanswered: then
     # free-running), so the motor fails in a hover at 10 m whatever the load
     sim, conn = udp_sim("--crash", "8", "--lockstep-start-wait", "20")
-    for name in ("ATTITUDE", "LOCAL_POSITION_NED"):
-        assert set_interval(conn, name, 5) == 0
-    assert set_mode(conn, GUIDED) == 0
-    assert command(conn, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
-    assert command(conn, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == 0
-    conn.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000,
-                                                0, 0, -10, 0, 0, 0, 0, 0, 0, 0, 0)
+    hover_free_running(conn, 10.0)
     texts, att, hbs, t_ms = [], None, [], 0
     while t_ms < 25_000:
         m = conn.recv_match(type=["ATTITUDE", "STATUSTEXT", "HEARTBEAT", "LOCAL_POSITION_NED"],

@@ -12,9 +12,8 @@ import subprocess
 import sys
 
 import pytest
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sv_helpers import GUIDED, command, set_interval, set_mode
+from sv_flight import hover_free_running
 
 pytestmark = pytest.mark.e2e
 
@@ -39,13 +38,8 @@ def crash_tlog(tmp_path_factory):
         # held at t = 0 until the position target (then free-running, its frames unanswered)
         sim, conn = start("--crash", f"{CRASH_S:g}", "--lockstep-start-wait", "20", "--tlog", str(tlog),
                           "--ekf-reset", f"{RESET_S:g}:{DPOS[0]:g},{DPOS[1]:g},{DPOS[2]:g},{DYAW_DEG:g}")
-        for name in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE"):
-            assert set_interval(conn, name, 10) == 0
-        assert set_mode(conn, GUIDED) == 0
-        assert command(conn, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
-        assert command(conn, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == 0
-        conn.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000,
-                                                    0, 0, -10, 0, 0, 0, 0, 0, 0, 0, 0)
+        hover_free_running(conn, 10.0, streams=[(n, 10) for n in (
+            "ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE")])
         texts, t_ms = [], 0
         while t_ms < END_S * 1000:
             m = conn.recv_match(type=["ATTITUDE", "STATUSTEXT"], blocking=True, timeout=10)

@@ -20,6 +20,7 @@ import pytest
 
 from mavobs.model import mixing
 from mavobs.model.params import DEFAULT_VEHICLE, load_vehicle
+from sv_helpers import free_udp_port
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 V = load_vehicle(DEFAULT_VEHICLE)
@@ -61,19 +62,11 @@ def parse_like_sitl(line: str) -> dict:
     return out
 
 
-def free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 class Backend:
     """The backend as a subprocess and a firmware-side client socket."""
 
     def __init__(self, *extra, wait=20.0):
-        self.port = free_port()
+        self.port = free_udp_port()
         env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "sim_vehicle", "--physics", "json", "--json-port", str(self.port),
