@@ -350,7 +350,8 @@ class JsonServer:
         t0 = time.monotonic()
         last_rx = None
         quiet_said = 0
-        self.say(f"physics json: listening on udp {self.addr[0]}:{self.port} for ArduPilot SITL's servo packets")
+        self.say(f"physics json: listening on udp {self.addr[0]}:{self.port} for ArduPilot SITL's servo packets "
+                 f"(up to {self.wait_s:g} s, --json-wait): {START_HINT}")
         while True:
             try:
                 data, peer = sock.recvfrom(2048)
