@@ -61,7 +61,8 @@ def add_parser(sub) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
                    help="emulator in lock-step with the companion, faster than real time (default)")
-    g.add_argument("--realtime", dest="lockstep", action="store_false", help="emulator in real time")
+    g.add_argument("--realtime", dest="lockstep", action="store_false",
+                   help="emulator in real time (its ArduCopter-like 42 s EKF warm-up before arming then takes 42 s)")
     p.add_argument("--helix", type=float, default=15.0, metavar="S", help="helix duration (default 15 s)")
     p.add_argument("--hold", type=float, default=14.0, metavar="S",
                    help="gust hold duration, gust starts 2 s in (default 14 s)")
