@@ -110,7 +110,7 @@ class SimConfig:
     #: pre-arm checks that never pass: the text after "PreArm: " (--prearm-fail)
     prearm_fail: list = field(default_factory=list)
     #: simulated s at which motor 1 fails (--crash; None: never), and ArduCopter's crash check
-    #: (on with --crash or --crash-check)
+    #: (FS_CRASH_CHECK: on by default as in ArduCopter, --no-crash-check turns it off)
     crash_s: float | None = None
     crash_check: bool = DEFAULTS.DEFAULT_CRASH_CHECK
 
