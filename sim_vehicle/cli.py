@@ -230,6 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default telemetry rate of every stream (default 4; 0 = like a real ArduCopter: "
                    "HEARTBEAT only until asked with SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM)")
     p.add_argument("--quiet", action="store_true", help="no status lines on stdout")
+    from sim_vehicle.px4.cli import add_options as add_px4_options
+    add_px4_options(p)
     j = p.add_argument_group(
         "physics backend (--physics json: the plant only, served to ArduPilot SITL's JSON model, "
         "arducopter --model JSON:127.0.0.1; docs/json_backend.md)")
@@ -617,6 +619,9 @@ def _main(argv: list[str] | None) -> int:
         if args.physics == "json":
             from sim_vehicle.json_backend import run_json
             return run_json(args, say)
+        if args.autopilot == "px4":
+            from sim_vehicle.px4.cli import run as run_px4
+            return run_px4(args, say, notify, go_fd)
         sim = _build_kernels(args, notify, say)
         if go_fd is not None:
             notify("waiting")
