@@ -19,6 +19,7 @@ COMMANDS = {
     "replay": "replay",
     "experiment": "experiment",
     "tune": "tune",
+    "sweep": "sweep",
     "bench": "bench",
     "configs": "configs",
 }

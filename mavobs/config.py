@@ -25,7 +25,7 @@ from mavobs.errors import UserError
 CONFIG_DIR = Path(str(files("mavobs") / "configs"))
 
 #: the kinds of shipped config, each a folder of CONFIG_DIR
-KINDS = ("vehicles", "observers", "controllers", "missions", "experiments")
+KINDS = ("vehicles", "observers", "controllers", "missions", "experiments", "sweeps")
 
 T = TypeVar("T")
 
