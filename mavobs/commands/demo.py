@@ -42,9 +42,17 @@ emulator) in a subprocess, the companion (observer + controller) against it over
 take-off -> helix (paper 3) -> hold under a 6 N gust (paper 1) -> land. Prints tracking and
 estimation errors against the emulator's truth and writes a PNG plot.
 
+With --autopilot ardupilot-json BINARY the autopilot is the real ArduCopter firmware (an
+ArduPilot SITL build) flying the same quadrotor: sim-vehicle --physics json serves it the
+physics over ArduPilot's JSON interface and keeps the truth; the firmware runs in OUT_DIR/
+firmware, its defaults file (Tools/autotest/default_params/copter.parm) is found in the
+ArduPilot tree the binary lies in (or --defaults FILE). It needs about 40 s of its own time
+before it can arm; at --speedup 1 the whole demo takes about 2 minutes.
+
 examples:
   mavobs demo
   mavobs demo --observer smo --controller smc --plot smo_smc.png
+  mavobs demo --autopilot ardupilot-json ~/ardupilot/build/sitl/bin/arducopter
 """
 
 
@@ -59,10 +67,27 @@ def add_parser(sub) -> None:
                    help="controller: {controllers} (default backstepping)")
     p.add_argument("--vehicle", default="ekbf_smc", help="vehicle for both the emulator and the companion")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
+    # default None (= lock-step for the emulator): refused with the firmware, which sets its pace
+    g.add_argument("--lockstep", dest="lockstep", action="store_true", default=None,
                    help="emulator in lock-step with the companion, faster than real time (default)")
     g.add_argument("--realtime", dest="lockstep", action="store_false",
                    help="emulator in real time (its ArduCopter-like 42 s EKF warm-up before arming then takes 42 s)")
+    a = p.add_argument_group("the real firmware (--autopilot ardupilot-json)")
+    a.add_argument("--autopilot", choices=AUTOPILOTS, default="emulator",
+                   help="emulator: sim_vehicle's ArduCopter-like emulator (default); ardupilot-json: the "
+                   "ArduCopter SITL binary given, its physics from sim-vehicle --physics json")
+    a.add_argument("binary", nargs="?", metavar="ARDUCOPTER_BINARY",
+                   help="with --autopilot ardupilot-json: ArduPilot's build/sitl/bin/arducopter")
+    a.add_argument("--defaults", metavar="FILE",
+                   help="the firmware's defaults file (default: Tools/autotest/default_params/copter.parm "
+                   "of the ArduPilot tree the binary lies in)")
+    a.add_argument("--speedup", type=float, default=None, metavar="N",
+                   help=f"the firmware's --speedup, 0 < N <= {MAX_SPEEDUP:g} (default 1: real time)")
+    a.add_argument("--instance", type=int, default=None, metavar="I",
+                   help="the firmware's -I: MAVLink on tcp 5760+10*I, physics on udp 9002+10*I (default 0)")
+    a.add_argument("--frame", choices=FIRMWARE_FRAMES, default=None,
+                   help="the plant's rotor layout: plus_ardupilot = FRAME_TYPE 0, copter.parm's (default); "
+                   "x = FRAME_TYPE 1 (set it in the defaults file)")
     p.add_argument("--helix", type=float, default=15.0, metavar="S", help="helix duration (default 15 s)")
     p.add_argument("--hold", type=float, default=14.0, metavar="S",
                    help="gust hold duration, gust starts 2 s in (default 14 s)")
@@ -97,6 +122,15 @@ def _check_out_dir(out_dir: str) -> None:
         raise UserError(f"--out-dir {out_dir}: cannot create it ({exc.strerror or exc})") from None
     if not os.access(out_dir, os.W_OK | os.X_OK):
         raise UserError(f"--out-dir {out_dir}: not writable")
+
+
+AUTOPILOTS = ("emulator", "ardupilot-json")
+FIRMWARE_FRAMES = ("plus_ardupilot", "x")
+#: the fastest --speedup offered: the firmware then asks 1200 x N physics steps per wall second
+#: of sim-vehicle --physics json, which makes about 4,400 beside it on a 2-core machine
+MAX_SPEEDUP = 3.0
+#: the highest -I (SITL's ports stay below 65536 and apart from the emulator's defaults)
+MAX_INSTANCE = 255
 
 
 #: the longest helix / hold the demo flies (its gust train covers GUST_FIRST_S + GUST_COUNT x
@@ -139,6 +173,40 @@ def _check_args(args) -> None:
                         f"got {args.gust:g}")
 
 
+_FIRMWARE_ONLY = (("binary", "ARDUCOPTER_BINARY"), ("defaults", "--defaults"), ("speedup", "--speedup"),
+                  ("instance", "--instance"), ("frame", "--frame"))
+
+
+def _check_autopilot(args) -> None:
+    """The flags of the one autopilot chosen, and for the firmware its binary, before anything
+    starts (one line each)."""
+    if args.autopilot == "emulator":
+        for name, flag in _FIRMWARE_ONLY:
+            v = getattr(args, name, None)
+            if v is not None:
+                hint = (f" (mavobs demo --autopilot ardupilot-json {v})" if name == "binary" else "")
+                raise UserError(f"{flag if name != 'binary' else v}: for --autopilot ardupilot-json "
+                                f"(the real firmware) only{hint}")
+        return
+    for flag, on in (("--lockstep/--realtime", args.lockstep is not None),
+                     ("--no-noise", args.no_noise), ("--signing-key", bool(args.signing_key))):
+        if on:
+            why = {"--no-noise": "the firmware adds its own sensor noise (SIM_ACC_RND, SIM_GYR_RND...)",
+                   "--signing-key": "set signing up on the firmware itself (MAVProxy: signing setup)",
+                   }.get(flag, "the firmware's --speedup sets the pace")
+            raise UserError(f"{flag} is the emulator's: {why}")
+    from mavobs.companion import firmware
+    args.binary = firmware.check_binary(args.binary)
+    args.speedup = 1.0 if args.speedup is None else args.speedup
+    if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
+        raise UserError(f"--speedup must be > 0 and <= {MAX_SPEEDUP:g}, got {args.speedup:g}")
+    args.instance = 0 if args.instance is None else args.instance
+    if not 0 <= args.instance <= MAX_INSTANCE:
+        raise UserError(f"--instance must be 0..{MAX_INSTANCE}, got {args.instance}")
+    args.frame = args.frame or "plus_ardupilot"
+    args.defaults = firmware.resolve_defaults(args.binary, args.defaults)
+
+
 def gust_windows(first=GUST_FIRST_S, period=GUST_PERIOD_S, count=GUST_COUNT, dur=GUST_DURATION_S):
     return tuple((first + k * period, dur) for k in range(count))
 
@@ -151,6 +219,17 @@ def demo_gusts(hold_s: float, lead_s: float) -> tuple:
     period = max(GUST_PERIOD_S, hold_s - lead_s + LANDING_S)
     count = max(1, math.ceil((GUST_SPAN_S - GUST_FIRST_S) / period))
     return gust_windows(period=period, count=count, dur=dur)
+
+
+def _firmware_text(code, session) -> str:
+    """The firmware's end in words: SIGTERM (-15) or SIGKILL (-9) are the demo's stop."""
+    from mavobs.companion.firmware import exit_words
+    if code is None:
+        return "not started"
+    if code in (-15, -9, 143, 0):
+        return ("stopped by the demo after the interruption, once landed" if session.interrupted
+                else "stopped by the demo when the flight ended")
+    return exit_words(code)
 
 
 def _emulator_text(code, session) -> str:
@@ -216,16 +295,21 @@ def _run(args, out) -> int:
     def say(text: str) -> None:
         print(f"mavobs demo: {text}", file=out, flush=True)
 
+    _check_autopilot(args)
+    real = args.autopilot == "ardupilot-json"
+    if not real and args.lockstep is None:
+        args.lockstep = True
     _check_args(args)
     from mavobs.commands.replay import _check_plot_format, _check_writable
     _check_plot_format(args.plot or "demo.png")
     _check_out_dir(args.out_dir)
     truth = os.path.join(args.out_dir, "truth.csv")
     log = os.path.join(args.out_dir, "companion.csv")
-    simlog = os.path.join(args.out_dir, "sim.log")
+    simlog = os.path.join(args.out_dir, "physics.log" if real else "sim.log")
+    fwlog = os.path.join(args.out_dir, "firmware.log")
     plot = args.plot or os.path.join(args.out_dir, "demo.png")
     # checked before flying (they were tracebacks after the whole flight)
-    for path in (truth, log, simlog):
+    for path in (truth, log, simlog) + ((fwlog,) if real else ()):
         _check_writable("--out-dir", path)
     _check_writable("--plot", plot)
     lead = SessionOptions.gust_lead_s
@@ -233,7 +317,13 @@ def _run(args, out) -> int:
     # of the lead or less is refused above unless --gust 0
     windows = demo_gusts(args.hold, lead) if args.hold > lead else gust_windows()
     sim_args = ["--vehicle", args.vehicle, "--truth", truth, "--truth-rate", "100",
-                "--seed", str(args.seed), "--stream-rate", "0"]
+                "--seed", str(args.seed)]
+    if real:
+        # the firmware connects only once the companion has (SITL's SERIAL0 waits): the
+        # backend's own 60 s wait for it would count our kernels' compiling
+        sim_args += ["--frame", args.frame, "--json-wait", "900"]
+    else:
+        sim_args += ["--stream-rate", "0"]
     sim_args += ["--lockstep"] if args.lockstep else []
     sim_args += ["--no-noise"] if args.no_noise else []
     if args.signing_key:
@@ -242,6 +332,7 @@ def _run(args, out) -> int:
         sim_args += ["--signing-key", args.signing_key]
     for g0, gd in windows:
         sim_args += ["--gust", f"0,0,{args.gust:g},{g0:g},{gd:g}"]
+    fw = _firmware(args, fwlog) if real else None
     opts = SessionOptions(
         url="", observer=args.observer, controller=args.controller, vehicle=args.vehicle,
         mission=f"helix@{args.helix:g}+gust@{args.hold:g}", rate_hz=args.rate, control=True,
@@ -250,22 +341,37 @@ def _run(args, out) -> int:
         # counted from the emulator's "ready" (its kernels compiled or loaded, its link up), so
         # compiling is never in it: simproc.start_beside waits for that without a deadline
         heartbeat_timeout_s=20.0,
+        # the firmware's ~41 s of its own time before it can arm, in wall seconds at its --speedup
+        arm_timeout_s=SessionOptions.arm_timeout_s / min(1.0, args.speedup) if real else SessionOptions.arm_timeout_s,
         signing_key=args.signing_key, require_signed=bool(args.signing_key),
         # in lock-step the emulator may pause up to its 1 s --lockstep-timeout waiting for a
         # setpoint (docs/lockstep.md rule 3): that pacing wait is not stale telemetry
         stale_s=LOCKSTEP_STALE_S if args.lockstep else SessionOptions.stale_s)
     t_wall = time.monotonic()
-    banner = (f"sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
-              f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")
+    if real:
+        banner = (f"ArduCopter SITL {args.binary} (--speedup {args.speedup:g}, -I {args.instance}, in "
+                  f"{fw.workdir}) flying sim-vehicle --physics json (vehicle {args.vehicle}, frame "
+                  f"{args.frame}) <-> companion {args.observer} + {args.controller} over {fw.url}")
+    else:
+        banner = (f"sim_vehicle ({'lock-step' if args.lockstep else 'real time'}, vehicle "
+                  f"{args.vehicle}) <-> companion {args.observer} + {args.controller} over UDP loopback")
     from mavobs.companion.session import Terminated, terminate_as_interrupt
     info: dict = {}
     # SIGTERM / SIGHUP as Ctrl-C: the companion lands and disarms, the emulator is stopped;
     # exit 143 / 129
     with terminate_as_interrupt():
         try:
-            session, result, code = run_session_against_sim(
-                opts, sim_args, sim_log=simlog, console=Console(stream=out, quiet=args.quiet),
-                say=say, before_start=lambda: say(banner), info=info)
+            console = Console(stream=out, quiet=args.quiet)
+            if real:
+                from mavobs.companion.firmware import run_session_against_firmware
+                session, result = run_session_against_firmware(
+                    opts, fw, sim_args, simlog, console=console, say=say,
+                    before_start=lambda: say(banner), info=info)
+                code = info.get("backend_exit")
+            else:
+                session, result, code = run_session_against_sim(
+                    opts, sim_args, sim_log=simlog, console=console, say=say,
+                    before_start=lambda: say(banner), info=info)
         except Terminated as exc:
             print(f"mavobs: terminated ({exc.name})", file=sys.stderr)
             if args.json:
@@ -288,8 +394,14 @@ def _run(args, out) -> int:
         return rc
     gw = session._gust_window
     sc = score_run(log, truth, phases=result.phases, gust_window=gw)
-    rows = [("emulator", "", f"{_emulator_text(code, session)}, log {simlog}")]
-    if "startup_s" in info:
+    if real:
+        rows = [("firmware", "", f"{_firmware_text(info.get('firmware_exit'), session)}, log {fwlog}"),
+                ("physics", "", f"sim-vehicle --physics json: {_emulator_text(code, session)}, log {simlog}")]
+        if "startup_s" in info:
+            rows.append(("start-up", "s", f"{info['startup_s']:.1f} (until the firmware served MAVLink)"))
+    else:
+        rows = [("emulator", "", f"{_emulator_text(code, session)}, log {simlog}")]
+    if "startup_s" in info and not real:
         rows.append(("start-up", "s", f"{info['startup_s']:.1f} (kernels "
                      + ("compiled: the first run" if info.get("kernels_compiled") else "loaded from the cache")
                      + ")"))
@@ -298,6 +410,10 @@ def _run(args, out) -> int:
     for name, v in sc.phase_track.items():
         rows.append((f"  {name}", "m", summary.words(v, "xyz")))
     rows += summary.state_rows("estimate - truth RMS", sc.est_rms)
+    ap_err = autopilot_position_error(read_csv(log), sc)
+    if ap_err is not None:
+        rows.append(("autopilot pos - truth", "m", f"{ap_err[0]:.3f} RMS, {ap_err[1]:.3f} max (its "
+                     "LOCAL_POSITION_NED while controlled)"))
     gust_text = None
     if sc.gust and args.gust > 0:
         gd = sc.gust
@@ -327,11 +443,48 @@ def _run(args, out) -> int:
             print("mavobs demo: tracking failed (RMS >= 1 m or no controlled samples)", file=out, flush=True)
             rc = 1
     if args.json:
-        summary.emit(_doc(args, rc, companion, info, wall, code, simlog, sc, gust_text, plot))
+        summary.emit(_doc(args, rc, companion, info, wall, code, simlog, sc, gust_text, plot, ap_err))
     return rc
 
 
-def _doc(args, rc, companion, info, wall, code, simlog, sc, gust_text, plot) -> dict:
+def _firmware(args, fwlog):
+    """The firmware process (not started) in OUT_DIR/firmware: SITL writes eeprom.bin, logs/
+    and terrain/ in its working directory. --frame x adds FRAME_TYPE 1 to the defaults (SITL
+    reads a comma-separated list, the later file winning)."""
+    from mavobs.companion.firmware import FirmwareProcess
+    workdir = os.path.join(args.out_dir, "firmware")
+    try:
+        os.makedirs(workdir, exist_ok=True)
+        defaults = args.defaults
+        if args.frame == "x":
+            extra = os.path.join(workdir, "frame_x.parm")
+            with open(extra, "w") as f:
+                f.write("FRAME_CLASS 1\nFRAME_TYPE 1\n")
+            defaults = f"{defaults},{os.path.abspath(extra)}"
+    except OSError as exc:
+        raise UserError(f"--out-dir {args.out_dir}: cannot write the firmware's folder {workdir} "
+                        f"({exc.strerror or exc})") from None
+    return FirmwareProcess(args.binary, defaults, os.path.abspath(workdir), fwlog, instance=args.instance,
+                           speedup=args.speedup)
+
+
+def autopilot_position_error(log: dict, sc):
+    """(RMS, max) m of the autopilot's own position (the companion log's measured y_x, y_y,
+    y_z: LOCAL_POSITION_NED in the model frame) against the truth, over the controlled rows;
+    None without those columns or rows."""
+    from mavobs.model import state as S
+    cols = ("y_x", "y_y", "y_z")
+    if not all(c in log for c in cols) or not sc.controlled.any():
+        return None
+    y = np.column_stack([log[c] for c in cols])
+    d = np.linalg.norm(y - sc.truth[:, S.POS], axis=1)[sc.controlled]
+    d = d[np.isfinite(d)]
+    if d.size == 0:
+        return None
+    return float(np.sqrt(np.mean(d * d))), float(np.max(d))
+
+
+def _doc(args, rc, companion, info, wall, code, simlog, sc, gust_text, plot, ap_err=None) -> dict:
     """The demo's JSON document (mavobs.companion.summary: units in the key names)."""
     from mavobs.companion import summary
 
@@ -339,9 +492,17 @@ def _doc(args, rc, companion, info, wall, code, simlog, sc, gust_text, plot) -> 
            "observer": args.observer, "controller": args.controller, "vehicle": args.vehicle,
            "mission": companion.get("mission"), "lockstep": bool(args.lockstep), "seed": args.seed,
            "wall_s": wall,
+           "autopilot": args.autopilot,
            "emulator": {"exit_code": code, "log": simlog, "startup_s": info.get("startup_s"),
                         "kernels_compiled": info.get("kernels_compiled")},
            "files": {"out_dir": args.out_dir, "plot": plot}}
+    if args.autopilot == "ardupilot-json":
+        doc["firmware"] = {"binary": args.binary, "defaults": args.defaults, "speedup": args.speedup,
+                           "instance": args.instance, "frame": args.frame,
+                           "exit_code": info.get("firmware_exit"),
+                           "log": os.path.join(args.out_dir, "firmware.log")}
+    if ap_err is not None:
+        doc["autopilot_position_error_m"] = {"rms": ap_err[0], "max": ap_err[1]}
     if sc is not None:
         doc["scored_against"] = "sim_vehicle's truth (the companion's own figures, against the autopilot's estimate, are under 'companion')"
         doc["tracking_rms_m"] = summary.xyz(sc.track_rms)
