@@ -27,13 +27,18 @@ def add_parser(sub) -> None:
         description="Genetic algorithm (PyGAD) over the 12 SMC parameters (alpha, K per channel) "
         "minimising paper 2's J = sum(x'Rx + u'Qu) over simulated runs of its experiment "
         "(rotational states at pi/4 to the target (2, 2, 2)), the whole population simulated "
-        "at once in numpy.")
+        "at once in numpy; with --workers N or --scheduler each generation is split over the "
+        "workers of the sweeps' Dask engine (the same result as one process).")
     p.add_argument("controller", metavar="CONTROLLER", help="controller to tune: smc")
     p.add_argument("--generations", type=int, default=50, help="GA generations (default 50)")
     p.add_argument("--population", type=int, default=50, help="solutions per generation (50)")
     p.add_argument("--seed", type=int, default=0, help="random seed 0..2**32-1 (default 0)")
     p.add_argument("--workers", type=int, default=1,
-                   help="processes evaluating the population (default 1)")
+                   help="worker processes of an embedded Dask cluster evaluating each generation "
+                   "(default 1: everything in this process)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="evaluate each generation on this Dask scheduler's workers (dask "
+                   "scheduler / dask worker; see docs/sweep.md)")
     p.add_argument("--out", default="smc_tuned.toml", help="gains file to write (smc_tuned.toml)")
     p.add_argument("--vehicle", default="ekbf_smc", help="vehicle name or TOML (ekbf_smc)")
     p.add_argument("--base", default=None,
@@ -80,15 +85,27 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.is_dir() or not out.parent.exists():
         raise ConfigError(f"--out {out}: not a writable file path")
-    res = tune_smc(base, vehicle, scenario, args.generations, args.population, args.seed,
-                   args.workers, progress=not args.no_progress)
+    if args.scheduler is not None and args.workers != 1:
+        raise ConfigError("give --workers N (an embedded cluster) or --scheduler (a running one), "
+                          "not both")
+    if args.scheduler is not None or args.workers > 1:
+        from mavobs.sweep.engine import Engine
+        with Engine(workers=None if args.scheduler else args.workers,
+                    scheduler=args.scheduler) as engine:
+            if args.scheduler is not None:
+                engine.wait_for_workers(1)
+            res = tune_smc(base, vehicle, scenario, args.generations, args.population, args.seed,
+                           args.workers, progress=not args.no_progress, engine=engine)
+    else:
+        res = tune_smc(base, vehicle, scenario, args.generations, args.population, args.seed,
+                       args.workers, progress=not args.no_progress)
     text = gains_toml(base, res, vehicle, scenario, args.generations, args.population, args.seed)
     out.write_text(text)
     # the file must load back as a controller config
     load_controller_config("smc", out)
     print(f"tune smc: {args.generations} generations x {args.population}, seed {args.seed}, "
           f"{res.evaluations} evaluations in {res.wall_s:.1f} s wall, {res.cpu_s:.1f} s CPU"
-          + ("" if args.workers == 1 else " (main process)"))
+          + ("" if args.workers == 1 and args.scheduler is None else " (main process)"))
     print(f"J best {res.cost:.6g}  (base gains {res.base_cost:.6g})")
     names = ("roll", "pitch", "yaw", "z", "x", "y")
     print("alpha " + "  ".join(f"{n}={v:.3f}" for n, v in zip(names, res.params[:6])))

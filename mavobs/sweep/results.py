@@ -107,10 +107,11 @@ def _read_csv(path: Path) -> tuple[list[str], list[dict], int]:
 def read_rows(path: str | Path) -> list[dict]:
     """Every row of a RESULTS file (a Parquet file with its journal, if one is left)."""
     p = Path(path)
-    if not p.is_file():
+    parquet = p.suffix.lower() == ".parquet"
+    if not p.is_file() and not (parquet and journal_of(p).is_file()):
         raise UserError(f"{p}: no such file")
-    if p.suffix.lower() == ".parquet":
-        rows = _read_parquet(p)
+    if parquet:
+        rows = _read_parquet(p) if p.is_file() else []
         j = journal_of(p)
         if j.is_file():
             _, more, _ = _read_csv(j)
@@ -152,6 +153,8 @@ class ResultsWriter:
         self._dirty = False
         csv_path = journal_of(self.path) if self.parquet else self.path
         exists = self.path.exists() or csv_path.exists()
+        self.created = not exists
+        self.written = 0
         if exists and not resume:
             raise UserError(f"{self.path}: exists; --resume completes it, or choose another "
                             "--out (nothing was overwritten)")
@@ -193,6 +196,7 @@ class ResultsWriter:
         self._csv.writerow([_fmt(row.get(c)) for c in self.cols])
         self._fh.flush()
         self.done.add(cid)
+        self.written += 1
         if self.parquet:
             self._rows.append({c: row.get(c) for c in self.cols})
             self._dirty = True
@@ -211,12 +215,17 @@ class ResultsWriter:
         self._dirty = False
 
     def close(self) -> None:
-        """Flush everything; a Parquet file is rewritten with every row and its journal removed."""
+        """Flush everything; a Parquet file is rewritten with every row and its journal removed.
+        A file this writer created and wrote no row to is removed (a sweep that stopped before
+        its first case ended leaves nothing behind; --resume or a new run starts afresh)."""
         fh = getattr(self, "_fh", None)
         if fh is None:
             return
         fh.close()
         self._fh = None
+        if self.created and not self.written:
+            self._csv_path.unlink(missing_ok=True)
+            return
         if self.parquet:
             if self._dirty or not self.path.exists():
                 self._write_parquet()

@@ -4,10 +4,16 @@ Library: PyGAD (3.x). Reasons: it is a maintained GA library whose ``fitness_bat
 hands a whole generation to one fitness call, which is what lets us simulate the population in
 one vectorised numpy pass per step (:mod:`mavobs.tune.cost`); it caches the fitness of
 unchanged solutions (elites), is seeded by ``random_seed``, takes bounded gene spaces, and has
-process-parallel evaluation (``--workers``). DEAP is more flexible but needs the operators, the
+process-parallel evaluation. DEAP is more flexible but needs the operators, the
 loop and the statistics written by hand, and evaluates individual by individual through
 ``map``; scipy's differential_evolution is not a GA (the paper's method) although it would also
 accept a vectorised objective.
+
+Parallel evaluation goes through the sweeps' Dask engine (:mod:`mavobs.sweep.engine`): with an
+``engine`` each generation is cut into one chunk per worker, the chunks are evaluated as Dask
+tasks (on an embedded local cluster, ``--workers N``, or a scheduler's workers,
+``--scheduler``) and put back in order. A candidate's cost does not depend on the chunk it is
+in, so the result is the serial run's. Without an engine everything runs in this process.
 
 Settings: tournament selection (K = 3), uniform crossover, random mutation inside the gene
 bounds, two elites kept. The first individual of the initial population is the base config's
@@ -69,8 +75,11 @@ class _Progress:
 
 
 def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, generations: int,
-             population: int, seed: int, workers: int = 1, progress: bool = True) -> GaResult:
-    """Run the GA; returns the best parameters and the cost history."""
+             population: int, seed: int, workers: int = 1, progress: bool = True,
+             engine=None) -> GaResult:
+    """Run the GA; returns the best parameters and the cost history. ``engine`` (a started
+    :class:`mavobs.sweep.engine.Engine`) evaluates each generation on its workers; without one
+    ``workers`` > 1 uses PyGAD's own process pool."""
     import pygad
 
     if generations < 1 or population < 2:
@@ -81,10 +90,13 @@ def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, genera
     init = rng.uniform(lo, hi, size=(population, 12))
     init[0] = np.clip(base.params, lo, hi)
     workers = max(1, int(workers))
-    batch = population if workers == 1 else math.ceil(population / workers)
+    batch = population if workers == 1 or engine is not None else math.ceil(population / workers)
 
     def fitness(ga, solutions, idx):
-        return -population_cost(np.atleast_2d(solutions), base, vehicle, scenario)
+        sols = np.atleast_2d(solutions)
+        if engine is None:
+            return -population_cost(sols, base, vehicle, scenario)
+        return -_on_engine(engine, sols, base, vehicle, scenario)
 
     progress_ = _Progress(generations, progress)
     history = progress_.history
@@ -97,7 +109,7 @@ def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, genera
         parent_selection_type="tournament", K_tournament=3, keep_elitism=min(2, population - 1),
         crossover_type="uniform", mutation_type="random", mutation_probability=0.15,
         random_seed=seed, on_generation=progress_.on_generation, suppress_warnings=True,
-        parallel_processing=None if workers == 1 else ["process", workers],
+        parallel_processing=None if workers == 1 or engine is not None else ["process", workers],
     )
     try:
         ga.run()
@@ -110,6 +122,15 @@ def tune_smc(base: SmcConfig, vehicle: VehicleParams, scenario: Scenario, genera
     return GaResult(params=np.asarray(sol, dtype=float), cost=-float(fit), base_cost=base_cost,
                     history=tuple(history), wall_s=wall, cpu_s=cpu,
                     evaluations=int(ga.num_fitness_evaluations))
+
+
+def _on_engine(engine, solutions: np.ndarray, base, vehicle, scenario) -> np.ndarray:
+    """population_cost of ``solutions`` (N, 12), one chunk per worker of ``engine``, in order."""
+    n = max(1, engine.n_workers())
+    chunks = [c for c in np.array_split(solutions, min(n, len(solutions))) if len(c)]
+    futures = [engine.client.submit(population_cost, c, base, vehicle, scenario, pure=False,
+                                    retries=2) for c in chunks]
+    return np.concatenate(engine.client.gather(futures))
 
 
 def gains_toml(cfg: SmcConfig, result: GaResult, vehicle: VehicleParams, scenario: Scenario,

@@ -123,3 +123,18 @@ def test_interrupted_sweep_resumes_without_recomputing(tmp_path, cluster):
     assert out.read_bytes().startswith(raw_before)                  # those rows untouched
     after = results.read_rows(out)
     assert sorted(r["case_id"] for r in after) == sorted(c.case_id for c in specmod.load(spec_path).cases)
+
+
+def test_tune_on_the_cluster_gives_the_serial_result(tmp_path, cluster):
+    """`mavobs tune smc --scheduler ADDR` evaluates each generation on the cluster's workers;
+    the gains it finds are the one-process run's."""
+    from mavobs import cli
+    from mavobs.controllers import load_controller_config
+
+    common = ["tune", "smc", "--generations", "2", "--population", "6", "--seed", "3",
+              "--duration", "1", "--dt", "0.01", "--no-progress"]
+    dist, ser = tmp_path / "dist.toml", tmp_path / "ser.toml"
+    assert cli.main([*common, "--scheduler", cluster.address, "--out", str(dist)]) == 0
+    assert cli.main([*common, "--out", str(ser)]) == 0
+    assert load_controller_config("smc", dist).params.tolist() == \
+        load_controller_config("smc", ser).params.tolist()
