@@ -202,6 +202,16 @@ class Px4Vehicle:
         yaw = wire.euler_ned_from_model(*self.plant.x[6:9])[2]
         self.commander.setpoint(OB.parse_position_target(m, yaw), t_us)
 
+    def _on_timesync(self, m, link, st, peer, t_us):
+        """MavlinkTimesync: a request (tc1 0) is answered with our time in ns, ts1 echoed."""
+        if m.tc1 == 0:
+            self._send(M.MAVLink_timesync_message(t_us * 1000, m.ts1), link, peer)
+
+    def _on_mission_request_list(self, m, link, st, peer, t_us):
+        """No mission on board: MISSION_COUNT 0 (of the type asked)."""
+        self._send(M.MAVLink_mission_count_message(m.get_srcSystem(), m.get_srcComponent(), 0,
+                                                   getattr(m, "mission_type", 0)), link, peer)
+
     def _ack(self, cmd: int, res: int, m, link, peer) -> None:
         self._send(M.MAVLink_command_ack_message(cmd, res, 0, 0, m.get_srcSystem(), m.get_srcComponent()),
                    link, peer)
