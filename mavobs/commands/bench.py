@@ -12,6 +12,7 @@ GROUPS = {
     "link": "telemetry-to-setpoint latency over UDP loopback and companion CPU",
     "replay": "tlog replay throughput vs pymavlink's mavlogdump",
     "soak": "long lock-step flight with faults: memory, queues and logs over simulated hours",
+    "sweep": "mavobs sweep on its Dask engine: cases/s with 1 and 2 workers, overhead per case",
 }
 
 

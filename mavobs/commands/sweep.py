@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
           f"({' x '.join(sp.axes) or 'one point'}) on {where} -> {args.out}", file=out, flush=True)
     s = runner.sweep(sp, args.out, engine, resume=args.resume,
                      progress=False if args.no_progress else None)
-    rate = f", {s.run / s.wall_s:.2f} cases/s" if s.run and s.wall_s > 0 else ""
+    rate = f", {s.run / s.run_s:.2f} cases/s" if s.run and s.run_s > 0 else ""
     print(f"mavobs sweep: {s.run} run ({s.ok} ok, {s.fault} with faults, {s.error} errors), "
           f"{s.skipped} already in {args.out}, {s.wall_s:.1f} s{rate}", file=out, flush=True)
     if s.lost:

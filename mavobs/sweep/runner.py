@@ -126,6 +126,7 @@ class Summary:
     lost: list = field(default_factory=list)
     interrupted: bool = False
     wall_s: float = 0.0
+    run_s: float = 0.0
     workers: int | None = None
     scheduler: str | None = None
 
@@ -142,15 +143,18 @@ class Summary:
                 "fault": self.fault, "error": self.error, "lost": list(self.lost),
                 "remaining": self.total - self.skipped - self.run,
                 "interrupted": self.interrupted, "wall_s": self.wall_s,
-                "cases_per_s": self.run / self.wall_s if self.wall_s > 0 else None,
+                "run_s": self.run_s,
+                "cases_per_s": self.run / self.run_s if self.run_s > 0 else None,
                 "workers": self.workers, "scheduler": self.scheduler}
 
 
 def sweep(spec: Spec, out: str, engine, resume: bool = False, progress: bool | None = None,
           fn=run_case, warm_up: bool = True) -> Summary:
     """Run ``spec``'s cases not in ``out`` on ``engine`` (an :class:`~mavobs.sweep.engine.Engine`
-    not yet started), writing rows as they finish; returns the :class:`Summary`. Ctrl-C stops
-    it with every finished row written and a valid file (``summary.interrupted``)."""
+    not yet started, or started by the caller, who then closes it), writing rows as they
+    finish; returns the :class:`Summary` (``wall_s`` from the call, cluster start included;
+    ``run_s`` from the first submission to the last row). Ctrl-C stops it with every finished
+    row written and a valid file (``summary.interrupted``)."""
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -160,10 +164,13 @@ def sweep(spec: Spec, out: str, engine, resume: bool = False, progress: bool | N
     s.skipped = len(spec.cases) - len(todo)
     bar = None
     t0 = time.monotonic()
+    t_run = None
     futures = {}
+    owned = engine.client is None
     try:
         if todo:
-            engine.start()
+            if owned:
+                engine.start()
             if engine.scheduler is not None:
                 engine.wait_for_workers(1)
             warm = _warm_up_cases(todo) if warm_up else []
@@ -174,16 +181,16 @@ def sweep(spec: Spec, out: str, engine, resume: bool = False, progress: bool | N
             bar = tqdm(total=len(todo), unit="case", desc="sweep", dynamic_ncols=True,
                        disable=(not sys.stderr.isatty()) if progress is None else not progress,
                        file=sys.stderr)
+            t_run = time.monotonic()
             futures = {engine.submit(fn, c, key=f"case-{c.case_id}"): c for c in todo}
-            for fut in as_completed(futures):
+            # results come with their futures (one fetch, not one round trip per case); a
+            # case lost with its workers (distributed.KilledWorker) comes as its exception
+            for fut, row in as_completed(futures, with_results=True, raise_errors=False):
                 case = futures[fut]
-                try:
-                    row = fut.result()
-                except Exception as exc:   # distributed.KilledWorker: lost with its workers
-                    s.lost.append(f"{case.case_id}: {type(exc).__name__}")
+                fut.release()
+                if isinstance(row, BaseException) or not isinstance(row, dict):
+                    s.lost.append(f"{case.case_id}: {type(row).__name__}")
                     continue
-                finally:
-                    fut.release()
                 writer.write(row)
                 s.run += 1
                 if row["status"] == "ok":
@@ -201,6 +208,10 @@ def sweep(spec: Spec, out: str, engine, resume: bool = False, progress: bool | N
             writer.close()
             if bar is not None:
                 bar.close()
-            engine.close()
+            if owned:
+                engine.close()
+            elif futures:
+                engine.client.cancel(list(futures))
         s.wall_s = time.monotonic() - t0
+        s.run_s = time.monotonic() - t_run if t_run is not None else 0.0
     return s

@@ -89,6 +89,17 @@ class Cluster:
         with Client(self.address, timeout=30) as c:
             return len(c.scheduler_info()["workers"])
 
+    def processing(self, name: str) -> list[str]:
+        """The keys of the case tasks the worker called ``name`` is running or holds now."""
+        from distributed import Client
+        with Client(self.address, timeout=30) as c:
+            info = c.scheduler_info()["workers"]
+            addr = [a for a, w in info.items() if w.get("name") == name]
+            if not addr:
+                return []
+            keys = c.processing(workers=addr).get(addr[0], ())
+            return [str(k) for k in keys if str(k).startswith("case-")]
+
     def wait_workers(self, n: int) -> None:
         from distributed import Client
         with Client(self.address, timeout=30) as c:

@@ -62,6 +62,9 @@ def test_worker_killed_mid_sweep_every_case_once_with_local_numbers(tmp_path, cl
     try:
         # a case is running on each worker while earlier ones are written: kill one of them
         wait_until(lambda: rows_in(out) >= 2, SWEEP_TIMEOUT_S, "first rows", [proc])
+        # ... and worker w0 is running one (the scheduler says which)
+        running = wait_until(lambda: cluster.processing("w0"), SWEEP_TIMEOUT_S,
+                             "a case on w0", [proc])
         t_kill = time.monotonic() - t0
         victim = cluster.workers[0]
         victim.send_signal(signal.SIGKILL)
@@ -79,6 +82,8 @@ def test_worker_killed_mid_sweep_every_case_once_with_local_numbers(tmp_path, cl
     sp = specmod.load(spec_path)
     assert sorted(ids) == sorted(c.case_id for c in sp.cases)      # each case exactly once
     assert doc["run"] == 12 and doc["lost"] == [] and doc["error"] == 0
+    # the case w0 was running when it died was run again, elsewhere, and written once
+    assert all(ids.count(k.removeprefix("case-")) == 1 for k in running), (running, ids)
     # the same numbers as each case run here, in this process, one after the other
     by_id = {r["case_id"]: r for r in rows}
     for case in sp.cases:
