@@ -99,6 +99,23 @@ class Engine:
         self.client.run(_quiet_worker)
         return self
 
+    def check_workers(self) -> None:
+        """Every worker can import this mavobs (same version): a cluster's workers run the
+        cases with their own installation; without it every case would fail to unpickle."""
+        from mavobs import __version__
+
+        try:
+            info = self.client.get_versions(check=False, packages=["mavobs"])
+        except Exception:          # an older scheduler / worker without the call: the cases tell
+            return
+        for addr, w in (info.get("workers") or {}).items():
+            got = (w or {}).get("packages", {}).get("mavobs")
+            if got != __version__:
+                where = "cannot import mavobs" if got is None else f"has mavobs {got}"
+                raise UserError(f"worker {addr} of {self.scheduler} {where}, this is mavobs "
+                                f"{__version__}: install the same mavobs on every worker "
+                                "(docs/sweep.md)")
+
     def warm_up(self, fn, *args) -> None:
         """Run ``fn(*args)`` on every worker, and on every worker that joins later."""
         from distributed.diagnostics.plugin import WorkerPlugin

@@ -173,6 +173,7 @@ def sweep(spec: Spec, out: str, engine, resume: bool = False, progress: bool | N
                 engine.start()
             if engine.scheduler is not None:
                 engine.wait_for_workers(1)
+                engine.check_workers()
             warm = _warm_up_cases(todo) if warm_up else []
             if warm:
                 from mavobs.sweep.simcase import warm as warm_fn
@@ -189,7 +190,8 @@ def sweep(spec: Spec, out: str, engine, resume: bool = False, progress: bool | N
                 case = futures[fut]
                 fut.release()
                 if isinstance(row, BaseException) or not isinstance(row, dict):
-                    s.lost.append(f"{case.case_id}: {type(row).__name__}")
+                    text = str(row).splitlines()[0] if str(row) else ""
+                    s.lost.append(f"{case.case_id}: {type(row).__name__}: {text}"[:300])
                     continue
                 writer.write(row)
                 s.run += 1
