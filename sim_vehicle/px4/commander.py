@@ -143,19 +143,24 @@ class Commander:
         return None
 
     # --- commands ------------------------------------------------------------------------
-    def set_mode(self, mode, t_us: int) -> int:
-        """DO_SET_MODE / SET_MODE: a modelled (main, sub) mode."""
+    def set_mode(self, mode, t_us: int, say_reject: bool = True) -> int:
+        """DO_SET_MODE / SET_MODE: a modelled (main, sub) mode. ``say_reject``: Commander prints
+        the refusal only for a command from component 190 (MAV_COMP_ID_MISSIONPLANNER: ground
+        stations, MAVSDK)."""
         if mode not in MD.MODELLED:
             self.text(f"sim-vehicle: {MD.name(mode)} is not modelled", mavlink.MAV_SEVERITY_WARNING)
             return DENIED
         if mode == MD.TAKEOFF and self.armed:
             return self.takeoff(float("nan"), t_us)
         if self.armed and not self.can_run(mode, t_us):
-            self.text(f"Switching to {MD.name(mode)} is currently not possible\t", mavlink.MAV_SEVERITY_CRITICAL)
+            if say_reject:
+                self.text(f"Switching to {MD.name(mode)} is currently not possible\t", mavlink.MAV_SEVERITY_CRITICAL)
             return TEMP_REJECTED
         self.intention = mode
         if mode == MD.LAND and self.armed and not self.landed:
             self.text("Landing at current position\t")
+        if mode == MD.RTL and self.armed and self.intention != MD.RTL:
+            self.text("Returning to launch\t")
         self._select(t_us)
         return ACCEPTED
 
@@ -204,9 +209,10 @@ class Commander:
         self._load_cfg()
 
     def takeoff(self, alt_amsl: float, t_us: int) -> int:
-        """MAV_CMD_NAV_TAKEOFF: param7 AMSL (NaN: MIS_TAKEOFF_ALT above home)."""
-        if not self.startup.position_ok(t_us):
-            self.text("Takeoff denied: no valid position\t", mavlink.MAV_SEVERITY_CRITICAL)
+        """MAV_CMD_NAV_TAKEOFF: param7 AMSL (NaN: MIS_TAKEOFF_ALT above home). Commander: the
+        intention AUTO.TAKEOFF (always accepted disarmed; armed only if it can run)."""
+        if self.armed and not self.can_run(MD.TAKEOFF, t_us):
+            self.text("Switching to Takeoff is currently not possible\t", mavlink.MAV_SEVERITY_CRITICAL)
             return TEMP_REJECTED
         self.intention = MD.TAKEOFF
         if self.armed:

@@ -219,15 +219,15 @@ class Px4Vehicle:
     def _on_set_mode(self, m, link, st, peer, t_us):
         """SET_MODE: PX4 turns it into a DO_SET_MODE and acknowledges that command."""
         main, sub = MD.decode(m.custom_mode)
-        res = self._do_set_mode(float(m.base_mode), float(main), float(sub), t_us)
+        res = self._do_set_mode(float(m.base_mode), float(main), float(sub), t_us, m.get_srcComponent() == 190)
         self._ack(M.MAV_CMD_DO_SET_MODE, res, m, link, peer)
 
-    def _do_set_mode(self, base: float, main: float, sub: float, t_us: int) -> int:
+    def _do_set_mode(self, base: float, main: float, sub: float, t_us: int, say_reject: bool = True) -> int:
         if not all(math.isfinite(v) for v in (base, main)):
             return DENIED
         if not int(base) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return UNSUPPORTED
-        return self.commander.set_mode(MD.from_set_mode(main, sub), t_us)
+        return self.commander.set_mode(MD.from_set_mode(main, sub), t_us, say_reject)
 
     def _on_command_long(self, m, link, st, peer, t_us):
         p = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
@@ -252,7 +252,7 @@ class Px4Vehicle:
         elif cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             res = c.rtl(t_us)
         elif cmd == M.MAV_CMD_DO_SET_MODE:
-            res = self._do_set_mode(p[0], p[1], p[2], t_us)
+            res = self._do_set_mode(p[0], p[1], p[2], t_us, m.get_srcComponent() == 190)
         elif cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             res = self._set_interval(st, p[0], p[1], t_us)
         elif cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
