@@ -1,5 +1,5 @@
-"""``mavobs replay FILE.tlog [FILE ...] --observer NAME[,NAME...]``: run observers over
-recorded tlogs and compare them with the autopilot's own estimate (issue 5).
+"""``mavobs replay FILE.tlog|FILE.ulg [FILE ...] --observer NAME[,NAME...]``: run observers over
+recorded tlogs or PX4 ULogs and compare them with the autopilot's own estimate (issues 5, 13).
 
 Prints, per file, the damage found and how much of the log was usable, the inputs used, and a
 table of RMS, MSE, FPM, SPM per observer with the BQR verdict; optionally a CSV (--out) and a
@@ -25,13 +25,18 @@ def add_parser(sub) -> None:
     from mavobs.commands.run import NamesHelp
 
     p = sub.add_parser(
-        "replay", help="run observers over recorded tlogs, against the autopilot's estimate",
+        "replay", help="run observers over recorded tlogs or PX4 ULogs, against the autopilot's "
+        "estimate",
         formatter_class=NamesHelp,
-        description="Replay MAVLink telemetry logs (tlogs: MAVLink 1, 2 or mixed) through one or "
-        "more observers. Observer time is the autopilot's time_boot_ms; the reference is the "
+        description="Replay MAVLink telemetry logs (tlogs: MAVLink 1, 2 or mixed) or PX4 ULogs "
+        "(.ulg, read with pyulog: vehicle_attitude, vehicle_angular_velocity, "
+        "vehicle_local_position with its reset counters, vehicle_status, vehicle_land_detected, "
+        "actuator_outputs, as PX4 streams them over MAVLink; older PX4 topics where a log has "
+        "those) through one or more observers. A file is read by its content, not its name. "
+        "Observer time is the autopilot's time_boot_ms (ULog: timestamp); the reference is the "
         "autopilot's own estimate (LOCAL_POSITION_NED / GLOBAL_POSITION_INT velocities, "
         "ATTITUDE rates). Damage is counted and reported, never fatal.")
-    p.add_argument("files", nargs="+", metavar="FILE.tlog")
+    p.add_argument("files", nargs="+", metavar="FILE.tlog|FILE.ulg")
     p.add_argument("--observer", default="hgo", metavar="NAME[,NAME...]",
                    help="observers side by side, of {observers} (e.g. hgo,smo,ekbf; default hgo, "
                    "as run and demo)")
@@ -47,7 +52,7 @@ def add_parser(sub) -> None:
     p.add_argument("--plot", default=None, metavar="FILE.png",
                    help="write the plot here; the extension picks the format (png, pdf, svg, jpg, "
                    "... as matplotlib supports). With several logs, one plot per log named "
-                   "FILE-<log name without .tlog>.png (e.g. --plot r.png a.tlog b.tlog writes "
+                   "FILE-<log name without .tlog/.ulg>.png (e.g. --plot r.png a.tlog b.tlog writes "
                    "r-a.png and r-b.png; logs of the same name add their folders: "
                    "f1/mav.tlog f2/mav.tlog write r-f1-mav.png and r-f2-mav.png)")
     p.add_argument("--from", dest="t_from", type=float, default=None, metavar="S",
@@ -89,7 +94,7 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true",
                    help="print one JSON document on stdout at the end: a 'logs' list, one entry "
                    "per log and vehicle (its vehicle, damage, time_boot_ms segments, usable "
-                   "samples, flight phases and disarmed_s, autopilot_resets, "
+                   "samples, flight phases and disarmed_s, flight modes, autopilot_resets, "
                    "position_source_switches, inputs, scores per observer and channel with units "
                    "in the key names, BQR), the outcome and exit code; everything else goes to "
                    "stderr")
@@ -147,14 +152,14 @@ def file_labels(paths: list[str]) -> list[str]:
 def plot_paths(plot: str, labels: list[str]) -> list[Path]:
     """Where each log's plot goes: ``plot`` itself for one log (.png added when it has no
     extension, as matplotlib does), else PLOT-<label> with the label's folders joined by '-'
-    and .tlog dropped (r-flight1-mav.png, r-flight2-mav.png); never the same path twice."""
+    and .tlog or .ulg dropped (r-flight1-mav.png, r-flight2-mav.png); never the same path twice."""
     p = Path(plot)
     ext = p.suffix or ".png"
     if len(labels) == 1:
         return [p if p.suffix else p.with_name(p.name + ext)]
     out: list[Path] = []
     for lab in labels:
-        stem = lab[:-5] if lab.lower().endswith(".tlog") else lab
+        stem = lab[:-5] if lab.lower().endswith(".tlog") else lab[:-4] if lab.lower().endswith(".ulg") else lab
         stem = stem.replace("/", "-").replace("#", "-")
         q = p.with_name(f"{p.stem}-{stem}{ext}")
         n = 2

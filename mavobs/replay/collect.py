@@ -35,6 +35,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from mavobs.mavlink.estimator_reset import Reset, ResetDetector
+from mavobs.mavlink.requests import mode_name
 from mavobs.mavlink.measurement import (MeasurementBuilder, servo_vehicle, TelemetryStats, inputs_from_attitude_target,
                                         inputs_from_servo)
 from mavobs.model import state as S
@@ -106,6 +107,8 @@ class _Acc:
     resets: list = field(default_factory=list)      # Reset, in time order
     odo_counter: int | None = None
     last_t_us: int = 0                              # the latest measurement's time
+    modes: list = field(default_factory=list)       # (t_us, name) at each change of flight mode
+    mode_now: str | None = None
 
     def add_input(self, u) -> int:
         if u is None:
@@ -147,6 +150,7 @@ class Track:
     phase_events: list = field(default_factory=list)   # (t_us, text): arm, disarm, crash
     est_reset: np.ndarray | None = None        # (N,) bool the sample after an estimate reset
     autopilot_resets: list = field(default_factory=list)   # Reset (mavobs.mavlink.estimator_reset)
+    modes: list = field(default_factory=list)  # (t_us, name): the flight mode from each change on
 
     @property
     def n(self) -> int:
@@ -199,6 +203,7 @@ class Collector:
             else:
                 self._hb[sysid] = hb
                 self._on_armed(sysid, msg)
+                self._on_mode(sysid, msg)
             return
         if t in ("STATUSTEXT", "EXTENDED_SYS_STATE", "ODOMETRY"):
             acc = self._acc.get(sysid)
@@ -242,6 +247,18 @@ class Collector:
             if armed:
                 acc.crashed_now = 0             # a new flight
             acc.armed_now = armed
+
+    def _on_mode(self, sysid: int, msg) -> None:
+        """The flight mode of the vehicle's HEARTBEAT (mavobs.mavlink.requests.mode_name:
+        ArduCopter's numbers or PX4's main/sub modes; a ULog's HEARTBEAT names its nav_state),
+        recorded where it changes."""
+        acc = self._acc[sysid]
+        if acc.builder.compid not in (None, msg.get_srcComponent()):
+            return
+        name = getattr(msg, "mode_name", None) or mode_name(msg)
+        if name != acc.mode_now:
+            acc.modes.append((acc.last_t_us, name))
+            acc.mode_now = name
 
     @staticmethod
     def _on_phase_or_reset(acc: _Acc, t: str, msg) -> None:
@@ -352,6 +369,7 @@ class Collector:
                 phase_events=list(a.events),
                 est_reset=np.frombuffer(bytes(a.est_reset), dtype=bool).copy(),
                 autopilot_resets=list(a.resets),
+                modes=list(a.modes),
             )
         return out
 

@@ -66,6 +66,7 @@ class Damage:
     span_s: float = 0.0                             # tlog time covered by non-garbage stamps
     naive_span_s: float = 0.0                       # max - min stamp, garbage included
     gap_s: float = 1.0
+    notes: list = field(default_factory=list)       # what the file is, where its name says otherwise
     _stamps: array = field(default_factory=lambda: array("d"), repr=False)
 
     # -- accumulation (called by the reader) --------------------------------------------
@@ -110,9 +111,14 @@ class Damage:
         """Share of the file's bytes in decoded records (8-byte stamp + packet)."""
         return self.decoded_bytes / self.file_bytes if self.file_bytes else 0.0
 
+    def records_text(self) -> str:
+        """How much of the file decoded, for the summary's 'usable' line."""
+        return (f"{self.decoded} of {self.records} records decoded "
+                f"({100 * self.usable_fraction:.1f} % of the bytes)")
+
     def as_dict(self) -> dict:
         return {
-            "path": self.path, "file_bytes": self.file_bytes, "records": self.records,
+            "path": self.path, "format": "tlog", "file_bytes": self.file_bytes, "records": self.records,
             "decoded": self.decoded, "bad": self.bad, "bad_bytes": self.bad_bytes,
             "crc_fail": {str(k): v for k, v in sorted(self.crc_fail.items())},
             "crc_fail_total": self.crc_fail_total, "bad_kinds": dict(self.bad_kinds),
@@ -123,6 +129,7 @@ class Damage:
             "max_back_s": self.max_back_s, "stamp_gaps": self.stamp_gaps,
             "max_stamp_gap_s": self.max_stamp_gap_s, "span_s": self.span_s,
             "naive_span_s": self.naive_span_s, "usable_fraction": self.usable_fraction,
+            "notes": list(self.notes),
         }
 
     def lines(self) -> list[str]:
@@ -160,6 +167,7 @@ class Damage:
         if self.stamp_gaps:
             out.append(f"tlog time gaps > {self.gap_s:g} s: {self.stamp_gaps} "
                        f"(longest {self.max_stamp_gap_s:.1f} s)")
+        out += self.notes
         return out
 
 

@@ -204,7 +204,7 @@ def log_entry(res, label: str) -> dict:
     keys can be added to it (phases, autopilot resets...) without changing the others."""
     from mavobs.replay.run import describe_inputs
     from mavobs.replay.score import CHANNELS
-    from mavobs.replay.session import autopilot_resets
+    from mavobs.replay.session import autopilot_resets, flight_modes
 
     tr, rep, st = res.track, res.replay, res.track.stats
     n_sel = int(rep.idx.size)
@@ -242,6 +242,7 @@ def log_entry(res, label: str) -> dict:
     }
     entry.update(phase_entry(res))
     entry["autopilot_resets"] = autopilot_resets(res)
+    entry["modes"] = flight_modes(res)
     entry["position_source_switches"] = int(st.source_switches)
     return entry
 

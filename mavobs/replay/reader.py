@@ -74,7 +74,7 @@ def _sniff(path: str) -> str:
     if not head.strip(b"\0"):
         return " (it is all zero bytes)"
     if head.startswith(b"ULog"):
-        return " (it looks like a PX4 ULog: convert it, or replay the tlog the ground station wrote)"
+        return " (it is a PX4 ULog: `mavobs replay` reads it as one; read_tlog reads tlogs only)"
     if head[:2] == b"\xa3\x95":
         return " (it looks like an ArduPilot DataFlash .bin log, not a telemetry log)"
     if head.startswith(b"\x89PNG"):
@@ -362,10 +362,11 @@ def _zero_tail(path: str, size: int) -> int:
 
 def check_path(path: str) -> None:
     """One clear error for a missing, unreadable, directory or empty path."""
+    what = "ULog" if str(path).lower().endswith(".ulg") else "tlog"
     if not os.path.exists(path):
         raise ReplayError(f"{path}: no such file")
     if os.path.isdir(path):
-        raise ReplayError(f"{path}: is a directory, not a tlog")
+        raise ReplayError(f"{path}: is a directory, not a {what}")
     if not os.access(path, os.R_OK):
         raise ReplayError(f"{path}: not readable")
     if not stat.S_ISREG(os.stat(path).st_mode):
@@ -374,7 +375,7 @@ def check_path(path: str) -> None:
         raise ReplayError(f"{path}: is a pipe or device, not a file; save the log to a file "
                           "first (replay reads it more than once)")
     if os.path.getsize(path) == 0:
-        raise NotATlogError(f"{path}: empty file, not a tlog")
+        raise NotATlogError(f"{path}: empty file, not a {what}")
 
 
 def read_tlog(path: str, damage: Damage | None = None,

@@ -1,5 +1,10 @@
 """One file end to end: read (damage counted) -> per-vehicle tracks -> observers -> scores.
 
+A file is read by what it holds, not by its name: a PX4 ULog (its magic bytes) through
+:mod:`mavobs.replay.ulog` (pyulog), anything else as a tlog (pymavlink); both give MAVLink
+messages to the same :class:`~mavobs.replay.collect.Collector`. A ``.ulg`` that is a tlog is
+replayed as one and says so; a ``.ulg`` that is neither is one clear error.
+
 The text summary (:func:`summary_lines`) says what was used and how much of the log was
 usable, with every kind of damage found.
 """
@@ -16,7 +21,8 @@ from mavobs.model.params import VehicleParams
 from mavobs.replay import phases
 from mavobs.replay.collect import MIN_ATTITUDE, POS_NAMES, Collector, Track, select_track
 from mavobs.replay.damage import Damage, counted
-from mavobs.replay.reader import ReplayError, read_tlog
+from mavobs.replay.reader import NotATlogError, ReplayError, check_path, read_tlog
+from mavobs.replay import ulog
 from mavobs.replay.run import Replay, describe_inputs, replay_track, time_axis
 from mavobs.replay.score import Score, score, table_lines
 
@@ -78,24 +84,30 @@ def replay_log(path: str, observers: list[str], vehicle: VehicleParams, *,
     long logs when on a terminal. ``all_phases``: score every flight phase, not only airborne.
     ``kernels``: how the observers' kernels run (:func:`mavobs.replay.run.choose_kernels`)."""
     path = str(path)
-    dmg = Damage(path, gap_s=gap_s)
-    size = os.path.getsize(path) if os.path.exists(path) else 0
-    bar = _progress_bar(path, size, progress)
-    done = [0]
-
-    def tick(pos: int) -> None:
-        bar.update(pos - done[0])
-        done[0] = pos
-
+    check_path(path)
+    size = os.path.getsize(path)
     col = Collector(vehicle, position_source=position_source, gap_s=gap_s, thrust_expo=thrust_expo)
-    feed = col.feed
-    try:
-        for msg in read_tlog(path, dmg, progress=tick if bar is not None else None):
-            feed(msg)
-    finally:
-        if bar is not None:
-            bar.close()
+    ulog_read = None
+    if ulog.is_ulog(path):
+        dmg = ulog.UlogDamage(path, gap_s=gap_s)
+        ulog_read = ulog.read_ulog(path, dmg)
+        bar = _progress_bar(path, size, progress, total=ulog_read.n_messages, unit="msg")
+        feed = col.feed
+        try:
+            for n, msg in enumerate(ulog_read.messages()):
+                feed(msg)
+                if bar is not None and n % 4096 == 4095:
+                    bar.update(4096)
+        finally:
+            if bar is not None:
+                bar.close()
+    else:
+        dmg = Damage(path, gap_s=gap_s)
+        _read_tlog_into(col, path, dmg, size, progress)
     tracks = col.tracks()
+    if ulog_read is not None:
+        for tr in tracks.values():
+            tr.autopilot_resets = ulog_read.describe_resets(tr.autopilot_resets)
     chosen = vehicles(tracks, path) if sysid == ALL else [select_track(tracks, path, sysid)]
     out = []
     for track in chosen:
@@ -115,6 +127,34 @@ def replay_log(path: str, observers: list[str], vehicle: VehicleParams, *,
         scores, verdict = score(rep)
         out.append(FileResult(path, dmg, track, rep, scores, verdict, dmg.records))
     return out
+
+
+def _read_tlog_into(col: Collector, path: str, dmg: Damage, size: int, progress) -> None:
+    """Every message of the tlog at ``path`` into ``col``; a ``.ulg`` name that holds a tlog is
+    said in the damage, and one that holds neither is one clear error."""
+    bar = _progress_bar(path, size, progress)
+    done = [0]
+
+    def tick(pos: int) -> None:
+        bar.update(pos - done[0])
+        done[0] = pos
+
+    named_ulog = path.lower().endswith(".ulg")
+    feed = col.feed
+    try:
+        for msg in read_tlog(path, dmg, progress=tick if bar is not None else None):
+            feed(msg)
+    except NotATlogError:
+        if not named_ulog:
+            raise
+        raise ulog.NotAULogError(
+            f"{path}: not a ULog: it does not start with the ULog header ('ULog' 01 12 35)"
+            f"{ulog.sniff(path)}, and it is not a MAVLink tlog either") from None
+    finally:
+        if bar is not None:
+            bar.close()
+    if named_ulog:
+        dmg.notes.append(f"named .ulg but it is a MAVLink tlog, not a PX4 ULog: read as a tlog")
 
 
 def _fmt_s(v: float | None) -> str:
@@ -204,13 +244,13 @@ def summary_lines(res: FileResult) -> list[str]:
     pos_txt = ", ".join(f"{k} {v}" for k, v in pos.items() if v)
     span = float(rep.t_s[-1] - rep.t_s[0]) if n_sel > 1 else 0.0
     out.append(f"usable: {n_sel} of {tr.n} ATTITUDE samples ({100 * n_sel / max(tr.n, 1):.1f} %), "
-               f"{span:.1f} s of autopilot time; {res.damage.decoded} of {res.damage.records} "
-               f"records decoded ({100 * res.damage.usable_fraction:.1f} % of the bytes); "
+               f"{span:.1f} s of autopilot time; {res.damage.records_text()}; "
                f"waiting for a position fix: {counted(rep.skipped_no_fix, 'sample')}; position from "
                f"{pos_txt or 'none'}")
     out += reset_lines(res)
     if rep.phase is not None:
         out += phases.lines(phase_spans(res), rep.all_phases)
+    out += mode_lines(res)
     if rep.stale:
         out.append(f"stale: {counted(rep.stale, 'sample')} without a fresh position (its message slower than "
                    f"ATTITUDE or lost) " + ("fed with the held position (--keep-stale)" if rep.keep_stale
@@ -263,6 +303,22 @@ def reset_lines(res: FileResult) -> list[str]:
                    f"step {math.hypot(dx, dy):.2f} m horizontal, {dz:+.2f} m vertical, yaw "
                    f"{math.degrees(r['dyaw_rad']):+.1f} deg; {r['cause']}")
     return out
+
+
+def flight_modes(res: FileResult) -> list[dict]:
+    """The vehicle's flight modes, from each change on: {t_s, time_boot_ms, mode}, t_s on the
+    replay's time axis (a mode set before the first sample is at 0)."""
+    tr = res.track
+    return [{"t_s": t_of(tr, t_us), "time_boot_ms": int(t_us // 1000), "mode": name}
+            for t_us, name in tr.modes]
+
+
+def mode_lines(res: FileResult) -> list[str]:
+    """One line: the flight modes in order with the time each began."""
+    ms = flight_modes(res)
+    if not ms:
+        return ["modes: none in the log (no HEARTBEAT / vehicle_status from the vehicle)"]
+    return ["modes: " + ", ".join(f"{m['mode']} at {m['t_s']:.1f} s" for m in ms)]
 
 
 def phase_spans(res: FileResult) -> list[dict]:
