@@ -285,3 +285,33 @@ def test_port_in_use_is_refused():
     finally:
         s.close()
     assert r.returncode == 2 and "already in use" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_velocity_and_body_rate_setpoints(px4):
+    """MAVSDK's set_velocity_ned (velocity + yaw, LOCAL_NED) and set_attitude_rate (ATTITUDE_IGNORE,
+    body rates + thrust), as PX4 flies them in OFFBOARD."""
+    v = px4()
+    v.takeoff_and_hold()
+    vel_mask = 0b100111000111          # velocity + yaw
+
+    def vel(s):
+        s.conn.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, vel_mask, 0, 0, 0,
+                                                      1.0, 0.0, 0.0, 0, 0, 0, 0.0, 0)
+    v.stream(vel, hz=20)
+    v.pump(1.0)
+    assert v.set_mode(OFFBOARD) == ACCEPTED
+    v.wait_mode(OFFBOARD, 5)
+    v.until(lambda s: abs(s.latest("LOCAL_POSITION_NED").vx - 1.0) < 0.15
+            and abs(s.latest("LOCAL_POSITION_NED").vz) < 0.2, 20, "1 m/s north")
+    hover = v.param("MPC_THR_HOVER").param_value
+    yaw_rate = 0.5
+
+    def rates(s):
+        s.conn.mav.set_attitude_target_send(0, 1, 1, M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE, [1, 0, 0, 0],
+                                            0.0, 0.0, yaw_rate, hover)
+    v.stream(rates, hz=50)
+    v.until(lambda s: abs(s.latest("ATTITUDE").yawspeed - yaw_rate) < 0.1, 10, "the body yaw rate")
+    v.stream(lambda s: s.send_position(0.0, 0.0, -3.0, 0.0), hz=20)
+    v.until(lambda s: abs(s.latest("ATTITUDE").yawspeed) < 0.1 and s.latest("LOCAL_POSITION_NED").z < -2.0, 20,
+            "back to a position hold")
+    assert v.hb.custom_mode == OFFBOARD and v.armed
