@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from mavobs.mavlink.estimator_reset import MERGE_S
 from mavobs.replay.damage import counted
 from mavobs.replay.reader import ReplayError, check_path
 from mavobs.replay.ulog_file import NotAULogError, UlogDamage, is_ulog, parse, sniff, why_empty
@@ -41,6 +42,7 @@ MAV_AUTOPILOT_PX4 = 12
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 
+MERGE_US = int(MERGE_S * 1e6)
 _ANSI_RE = re.compile(r"\x1b\[[0-9;]*m")
 _TAG_RE = re.compile(r"^\[[^\]]*\]\s*")
 
@@ -104,16 +106,19 @@ class UlogRead:
 
     def describe_resets(self, resets: list) -> list:
         """``resets`` (mavobs.mavlink.estimator_reset.Reset) with the cause of each one that
-        came from the reset counters replaced by what PX4 reported (which counters, their deltas)."""
+        came from the reset counters replaced by what PX4 reported (which counters, their
+        deltas). A counter change belongs to the first reset at most MERGE_S before it (the
+        detector merges announcements that close into the reset they follow) or after it."""
+        said: list[list[str]] = [[] for _ in resets]
+        for t, text in self.reset_events:
+            k = next((i for i, r in enumerate(resets) if r.t_us + MERGE_US >= t), None)
+            if k is not None:
+                said[k].append(text)
         out = []
-        prev = -1
-        for r in resets:
-            if "reset counter" in r.cause:
-                said = [text for t, text in self.reset_events if prev < t <= r.t_us]
-                if said:
-                    r = replace(r, cause=r.cause.replace(
-                        "reset counter", "PX4 reset counter: " + "; ".join(said)))
-            prev = r.t_us
+        for r, texts in zip(resets, said):
+            if "reset counter" in r.cause and texts:
+                r = replace(r, cause=r.cause.replace(
+                    "reset counter", "PX4 reset counter: " + "; ".join(texts)))
             out.append(r)
         return out
 

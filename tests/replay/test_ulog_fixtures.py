@@ -60,6 +60,9 @@ def test_sitl_ulog_reports_px4_resets_phases_and_modes(sitl):
     assert "PX4 reset counter" in causes and "heading 1->2" in causes and "z 1->3" in causes
     inflight = [r for r in rs if "heading 1->2" in r.cause]
     assert len(inflight) == 1 and 16_000_000 <= inflight[0].t_us <= 17_500_000
+    # each counter change is told with its own reset: xy 3->4 is at 3.4 s, not in flight
+    assert "xy 3->4" not in inflight[0].cause
+    assert any("xy 3->4" in r.cause and r.t_us < 5_000_000 for r in rs)
     sp = phase_spans(res)
     kinds = [s["phase"] for s in sp]
     assert kinds[0] == "disarmed" and "airborne" in kinds and kinds[-1] == "disarmed"
