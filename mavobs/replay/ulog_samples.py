@@ -86,10 +86,10 @@ def rates_at(t_src: np.ndarray, v: np.ndarray, t: np.ndarray) -> np.ndarray:
     """``v`` (sampled at ``t_src``, us) at times ``t``: linear between the two logged samples
     around each time when they are at most RATE_BRACKET_US apart, else the latest before it.
 
-    The logger keeps only some of vehicle_angular_velocity's samples (every 8-12 ms in the SITL
-    fixture); PX4's ATTITUDE stream sends the newest one published, which the log may not
-    hold: against the same flight's tlog, the rate interpolated to the attitude's timestamp
-    is off by half as much as the latest logged one (median 0.014 vs 0.029 rad/s roll rate)."""
+    The logger keeps only some of vehicle_angular_velocity's samples; PX4's ATTITUDE stream
+    sends the newest one published, which the log may not hold: interpolated to the attitude's
+    timestamp, the rate is closer to the same flight's tlog than the latest logged one
+    (docs/ulog_replay.md)."""
     k = np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, t_src.size - 1)
     out = v[k].copy()
     nxt = np.minimum(k + 1, t_src.size - 1)

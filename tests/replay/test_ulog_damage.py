@@ -8,6 +8,7 @@ import json
 import random
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mavobs import cli
@@ -157,3 +158,32 @@ def test_a_ulog_without_status_replays_and_says_what_it_lacked(tmp_path):
     assert rd.n_messages > 6000
     assert any(m.startswith("vehicle_status: armed state and modes unknown")
                for m in dmg.topics_missing)
+
+
+def test_a_ulog_without_any_position_replays_attitude_only(tmp_path):
+    from mavobs.model.params import load_vehicle
+    from mavobs.replay.session import replay_file, summary_lines
+    p = _without(tmp_path, {"vehicle_local_position"})
+    res = replay_file(p, ["hgo"], load_vehicle("ekbf_smc"), progress=False, all_phases=True)
+    assert "vehicle_local_position and vehicle_global_position: no position; attitude only" \
+        in res.damage.topics_missing
+    assert res.replay.idx.size > 6000 and not res.replay.mask[:6].any()
+    assert "no position in the log" in "\n".join(summary_lines(res))
+
+
+def test_motor_outputs_from_actuator_motors_where_actuator_outputs_is_absent(tmp_path):
+    """The SITL ULog written again by pyulog with the topics replay reads but actuator_outputs:
+    the motors' normalised commands stand in, mapped to 1000..2000 us, and it is said."""
+    from pyulog import ULog
+
+    from mavobs.replay.ulog_topics import TOPICS
+    u = ULog(str(SITL), message_name_filter_list=[t for t in TOPICS if t != "actuator_outputs"])
+    p = tmp_path / "motors.ulg"
+    u.write_ulog(str(p))
+    dmg = UlogDamage(str(p))
+    rd = read_ulog(str(p), dmg)
+    assert dmg.topics_used["motor outputs"].startswith("actuator_motors")
+    assert "actuator_outputs: motor outputs from actuator_motors" in dmg.topics_missing
+    servo = [m for m in rd.messages() if m.get_type() == "SERVO_OUTPUT_RAW"]
+    pwm = np.array([[m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw] for m in servo])
+    assert len(servo) > 500 and pwm.min() >= 1000 and 1550 < pwm.max() <= 2000  # 0.65 at most
