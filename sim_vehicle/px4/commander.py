@@ -23,8 +23,9 @@ takeoff / land; src/modules/land_detector), over the shared plant and kernel.
 - Offboard loss (armed, in OFFBOARD, no setpoint for COM_OF_LOSS_T): the COM_OBL_RC_ACT fallback
   (0 Position, 1 Altitude, 2 Manual (flown as Altitude: no RC here), 3 Return, 4 Land, 5 Hold,
   6 Terminate, 7 Disarm). PX4 1.16 SIH measured the switch to Position about 1.45 s after the
-  last setpoint: :data:`OFFBOARD_FALLBACK_LATENCY_S` after COM_OF_LOSS_T. The fallback becomes
-  the user's mode here (a new DO_SET_MODE OFFBOARD re-enters).
+  last setpoint: :data:`OFFBOARD_FALLBACK_LATENCY_S` after COM_OF_LOSS_T. The user's intention
+  stays OFFBOARD (failsafe.cpp checkModeFallback leaves it), so a stream that resumes re-enters
+  OFFBOARD; any mode change by the user ends that.
 - Position / Hold with nobody at the sticks (no RC): hold position and altitude.
 
 Everything in simulated integer microseconds; no I/O (texts go to ``log``).
@@ -329,7 +330,8 @@ class Commander:
             fb = OBL_FALLBACK.get(act, MD.POSCTL)
             self.text(f"Failsafe activated: no offboard signal, switching to {MD.name(fb)}\t",
                       mavlink.MAV_SEVERITY_CRITICAL)
-            self.intention = fb
+            # failsafe.cpp checkModeFallback: the user's intention stays OFFBOARD, so setpoints
+            # flowing again put it back in OFFBOARD (a mode change by the user ends that)
             self.nav = fb
             if fb == MD.RTL:
                 self.rtl_stage = "climb"

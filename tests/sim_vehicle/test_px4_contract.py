@@ -158,6 +158,10 @@ def test_takeoff_to_mis_takeoff_alt_then_offboard_position_attitude_and_stream_l
     v.pump(2.0)
     lp1 = v.latest("LOCAL_POSITION_NED")
     assert math.dist((lp0.x, lp0.y, lp0.z), (lp1.x, lp1.y, lp1.z)) < 1.0
+    # the user's intention is still OFFBOARD (failsafe.cpp's mode fallback): setpoints flowing
+    # again put it back in OFFBOARD
+    v.stream(lambda s: s.send_position(1.0, -1.0, -3.0, 0.0), hz=20)
+    v.wait_mode(OFFBOARD, 5)
 
 
 def test_pilot_mode_change_leaves_offboard_and_land_disarms(px4):
