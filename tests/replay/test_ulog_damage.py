@@ -98,10 +98,11 @@ def test_flipped_bytes_in_the_definitions(tmp_path, capsys, sitl_bytes):
     rc = cli.main(["replay", str(p), "--observer", "hgo"])
     cap = capsys.readouterr()
     assert "Traceback" not in cap.err + cap.out
-    if rc == 0:
-        assert "pyulog: file corruption detected" in cap.out
-    else:
-        assert rc == 2 and cap.err.startswith("mavobs: ") and "\n" not in cap.err.strip()
+    # these flips hit the subscriptions of vehicle_status and actuator_outputs: their data is
+    # lost, the replay goes on without them (modes unknown, actuator_motors instead) and says so
+    assert rc == 0 and "pyulog: file corruption detected" in cap.out
+    assert "topic missing: vehicle_status" in cap.out
+    assert "topic missing: actuator_outputs: motor outputs from actuator_motors" in cap.out
 
 
 def test_a_tlog_named_ulg_replays_as_a_tlog_and_says_so(tmp_path, capsys):
