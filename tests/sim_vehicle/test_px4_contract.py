@@ -18,6 +18,7 @@ from px4_helpers import ALTCTL, HOLD, LAND, OFFBOARD, POSCTL, Px4, quat_from_eul
 ACCEPTED = M.MAV_RESULT_ACCEPTED
 TEMP_REJECTED = M.MAV_RESULT_TEMPORARILY_REJECTED
 ARM_DENIED = "Arming denied: Resolve system health failures first"
+RATES = 0x07
 
 
 @pytest.fixture
@@ -319,3 +320,39 @@ def test_velocity_and_body_rate_setpoints(px4):
     v.until(lambda s: abs(s.latest("ATTITUDE").yawspeed) < 0.1 and s.latest("LOCAL_POSITION_NED").z < -2.0, 20,
             "back to a position hold")
     assert v.hb.custom_mode == OFFBOARD and v.armed
+
+
+def test_bad_input_is_counted_and_the_vehicle_flies_on(px4):
+    """Garbage, truncated packets, NaN setpoints, unsupported frames and commands, a NaN PARAM_SET:
+    dropped and counted, never a crash; the HEARTBEAT keeps coming and the vehicle still arms."""
+    v = px4()
+    for junk in (b"\x00" * 10, b"\xfd\x09garbage", bytes(range(256)), b"\xfe"):
+        v.conn.write(junk)          # to the vehicle's address, as pymavlink replies
+    nan = float("nan")
+    v.conn.mav.set_attitude_target_send(0, 1, 1, RATES, [nan, 0, 0, 0], 0, 0, 0, 0.5)
+    v.conn.mav.set_attitude_target_send(0, 1, 1, RATES, [1, 0, 0, 0], 0, 0, 0, nan)
+    v.conn.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_GLOBAL, 0, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0)
+    v.conn.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111111111, 0, 0, 0,
+                                                  0, 0, 0, 0, 0, 0, 0, 0)
+    v.conn.mav.param_set_send(1, 1, b"MPC_THR_HOVER", nan, M.MAV_PARAM_TYPE_REAL32)
+    echo = v.wait("PARAM_VALUE", cond=lambda m: m.param_id == "MPC_THR_HOVER")
+    assert 0.1 < echo.param_value < 0.8                                  # unchanged
+    assert v.command(31999) == M.MAV_RESULT_UNSUPPORTED
+    assert v.command(M.MAV_CMD_COMPONENT_ARM_DISARM, nan) != ACCEPTED
+    v.wait("HEARTBEAT", 5)
+    v.pump(1.5)
+    assert v.hb.custom_mode == HOLD                                       # no setpoint counted
+    assert v.arm() == ACCEPTED
+    out, err = v.sim.stop()
+    assert "Traceback" not in out + err
+    stats = next(line for line in out.splitlines() if "stats" in line)
+    assert "bad_setpoint=" in stats and "bad_setpoint=0" not in stats, stats
+
+
+def test_speedup_runs_simulated_time_faster(px4):
+    v = px4("--speedup", "3")
+    a = v.wait("ATTITUDE", 10)
+    t0 = time.monotonic()
+    b = v.wait("ATTITUDE", 10, cond=lambda m: m.time_boot_ms - a.time_boot_ms >= 6000)
+    assert b.time_boot_ms - a.time_boot_ms >= 6000
+    assert time.monotonic() - t0 < 5.0          # 6 s of simulated time in 2 s of wall time, with margin
