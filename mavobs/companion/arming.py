@@ -47,10 +47,16 @@ def needs_a_person(text: str) -> bool:
     return any(w in t for w in PERSON_WORDS)
 
 
+#: how an arm refusal's STATUSTEXT begins: ArduPilot's "PreArm: X" / "Arm: X", PX4's
+#: "Preflight Fail: X" / "Arming denied: X" (commander's health and arming checks)
+REFUSAL_PREFIXES = ("PreArm: ", "Arm: ", "PreArm:", "Arm:", "Preflight Fail: ", "Preflight Fail:",
+                    "Arming denied: ", "Arming denied:")
+
+
 def refusal_text(text: str) -> str | None:
-    """The reason of an ArduPilot "PreArm: X" / "Arm: X" STATUSTEXT (X), else None."""
+    """The reason of an arm refusal's STATUSTEXT (REFUSAL_PREFIXES: "PreArm: X" -> X), else None."""
     s = text.strip()
-    for prefix in ("PreArm: ", "Arm: ", "PreArm:", "Arm:"):
+    for prefix in REFUSAL_PREFIXES:
         if s.startswith(prefix):
             return s[len(prefix):].strip()
     return None
@@ -139,7 +145,7 @@ HEALTH_RATES = {"SYS_STATUS": 2.0, "EKF_STATUS_REPORT": 2.0}
 FIRST_STATUS_WAIT_S = 1.5
 
 
-def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
+def arm_when_ready(session, mode: str, timeout_s: float, clock=None, set_mode=None) -> None:
     """Put the vehicle in ``mode`` and arm it, waiting for the autopilot's readiness and
     trying again while it refuses for a reason that clears by itself, up to ``timeout_s``
     wall seconds; a refusal that needs a person ends it at once. Raises RequestError (exit 4)
@@ -147,12 +153,14 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
 
     ``session`` provides: ``link``, ``readiness`` (:class:`Readiness`), ``dispatch(msg)``,
     ``pump_once()``, ``event(text)``, ``_hb_count``, ``_armed_since(hb_count, wait_s)``,
-    ``ap_armed``, ``ap_mode``."""
+    ``ap_armed``, ``ap_mode``. ``set_mode(mode) -> bool`` asks for the mode (the session's
+    autopilot dialect; default ArduCopter's numbers)."""
     import time
 
     from mavobs.mavlink import requests as rq
 
     now = clock or time.monotonic
+    ask_mode = set_mode or (lambda m: rq.set_mode(session.link, m, on_other=session.dispatch))
     deadline = now() + timeout_s
     rd: Readiness = session.readiness
     rq.send_message_intervals(session.link, HEALTH_RATES)
@@ -178,7 +186,7 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None) -> None:
         if mode_hb is not None and (session.ap_mode == mode or session._hb_count <= mode_hb + 1):
             return True         # set, and no HEARTBEAT sent after it has said otherwise
         n_ref = rd.refusals
-        if rq.set_mode(session.link, mode, on_other=session.dispatch):
+        if ask_mode(mode):
             mode_hb = session._hb_count
             session.event(f"mode {mode}")
             return True

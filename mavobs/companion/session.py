@@ -1,10 +1,12 @@
 """One companion session over a real link: connect, ask for telemetry, then either monitor
-(observer only; sends nothing but HEARTBEAT and stream requests) or control (GUIDED or
-GUIDED_NOGPS, arm, take off, fly the mission with SET_ATTITUDE_TARGET, land, disarm, put
-GUID_OPTIONS back).
+(observer only; sends nothing but HEARTBEAT and stream requests) or control (arm, take off,
+fly the mission with SET_ATTITUDE_TARGET, land, disarm, put the parameters back) in the
+autopilot's own way, its dialect (mavobs.companion.dialects, chosen from the HEARTBEAT's
+autopilot field): ArduCopter's GUIDED / GUIDED_NOGPS, or PX4's OFFBOARD.
 
 Faults: telemetry stale beyond ``stale_s`` (wall clock) while controlling -> say so (no
-setpoint goes out without telemetry, so the autopilot's GUID_TIMEOUT levels it); nothing at all
+setpoint goes out without telemetry, so the autopilot's own timeout acts: ArduCopter's
+GUID_TIMEOUT levels it, PX4 leaves OFFBOARD after COM_OF_LOSS_T); nothing at all
 for ``link_timeout_s`` -> :class:`LinkError` (one line, exit code 3; flying, LAND is sent once
 unacknowledged and the parameters left changed are named); observer faults are the loop's
 (:mod:`.loop`); the vehicle farther than ``max_track_error_m`` from the reference -> control
@@ -13,14 +15,13 @@ lands and disarms before returning, done when a HEARTBEAT sent after the landing
 disarmed (on the ground, ArduCopter's own LAND disarm is waited for first).
 
 Someone else's decisions: an armed vehicle is refused before anything is written; while we fly,
-a HEARTBEAT out of GUIDED/GUIDED_NOGPS or disarmed (after one showed it armed in our mode) is a
-take-over: setpoints stop at once, nothing is commanded, parameters are restored, exit
+a HEARTBEAT out of our mode (GUIDED/GUIDED_NOGPS; OFFBOARD, or on the way there HOLD and
+TAKEOFF) or disarmed (after one showed it armed in our mode) is a take-over: setpoints stop at once, nothing is commanded, parameters are restored, exit
 EXIT_TAKEN_OVER. An autopilot that signs while we have no key is named as such.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import time
@@ -29,8 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from mavobs.companion.arming import Readiness, arm_when_ready
-from mavobs.companion.hover import HoverThrust
+from mavobs.companion.arming import Readiness
+from mavobs.companion.dialects import Dialect, dialect_for
 from mavobs.companion.log import CsvLog
 from mavobs.companion.loop import CompanionLoop, LoopConfig
 from mavobs.companion.mission import MissionRunner, parse_mission
@@ -38,8 +39,8 @@ from mavobs.companion.report import Console, RateMeter, status_text
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
 from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link_retrying
-from mavobs.mavlink.measurement import MeasurementBuilder, servo_vehicle
-from mavobs.mavlink.setpoint import GUID_OPTIONS_THRUST_AS_THRUST, SetpointLimits, ThrustModel, send_setpoint
+from mavobs.mavlink.measurement import MeasurementBuilder
+from mavobs.mavlink.setpoint import SetpointLimits, send_setpoint
 from mavobs.model import state as S
 from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
 
@@ -61,7 +62,7 @@ AIRBORNE_M = 0.5
 #: descent rate (m/s) at ground contact that is an impact whoever was flying
 CRASH_VZ_M_S = 0.5
 #: exit code when someone else took the vehicle over mid-flight (a pilot's or GCS's mode
-#: change out of GUIDED/GUIDED_NOGPS, or a disarm): control stopped, the vehicle left as it is
+#: change out of our mode, an autopilot's failsafe leaving it, or a disarm): control stopped, the vehicle left as it is
 EXIT_TAKEN_OVER = 5
 #: wall seconds an ATTITUDE held for the position of its instant waits for it (ArduCopter 4.x
 #: sends the position after it, in the same burst: microseconds over UDP, ~7 ms per message
@@ -86,8 +87,9 @@ STREAMS_STOPPED_S = 2.0
 #: 1 Hz): the streams count as stopped only once the link has lived again, without ATTITUDE,
 #: for the whole threshold (a radio at the edge of range ends each dropout with a HEARTBEAT)
 LINK_GAP_S = 1.5
-#: the modes our setpoints are flown in
-OUR_MODES = frozenset({"GUIDED", "GUIDED_NOGPS"})
+#: the mission's start while the autopilot is not yet in our mode (PX4's OFFBOARD is entered
+#: on a stream of setpoints: level hover ones until then), as loop.paused_until_us
+HELD_US = 1 << 62
 #: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
 MAVLINK_IFLAG_SIGNED = 0x01
 
@@ -116,8 +118,8 @@ class Terminated(KeyboardInterrupt):
 
 
 class TakenOver(Exception):
-    """Someone else took the vehicle over while we fly it (the autopilot's HEARTBEAT left
-    GUIDED/GUIDED_NOGPS, or reports it disarmed, and not by our command)."""
+    """Someone else took the vehicle over while we fly it (the autopilot's HEARTBEAT left our
+    mode, or reports it disarmed, and not by our command)."""
 
 
 def terminate_as_interrupt():
@@ -323,6 +325,17 @@ class Session:
         self._count_t0_us: int | None = None
         self._meas_t_last_us: int | None = None
         self.guard: rq.ParamGuard | None = None
+        #: the autopilot's family (ArduCopter GUIDED, PX4 OFFBOARD): from its first HEARTBEAT
+        self.dialect: Dialect | None = None
+        #: the modes that are ours while we fly (the dialect's; PX4: HOLD and TAKEOFF until
+        #: OFFBOARD shows, then OFFBOARD alone)
+        self._our_modes: frozenset = frozenset()
+        self._mission_held = False
+        #: setpoints sent since control started: how many, and the first and last time_boot_ms
+        self._sp_n = 0
+        self._sp_first_ms: int | None = None
+        self._sp_last_ms: int | None = None
+        self._sp_first_wall = 0.0
         self.log: CsvLog | None = None
         self.loop: CompanionLoop | None = None
         #: the autopilot's armed flag and mode, from its first HEARTBEAT on (every one updates
@@ -410,7 +423,7 @@ class Session:
         elif t == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "ignore")
             self.event(f"autopilot says: {text.strip()}")
-            if (self._watch == "armed" and text.strip().lower().startswith("disarming motors")
+            if (self._watch == "armed" and self.dialect is not None and self.dialect.is_disarm_text(text)
                     and msg.get_srcSystem() == self.link.target_system):
                 # a disarm we did not send, known before the next HEARTBEAT (up to a second
                 # later, when the vehicle may already have fallen: not a crash of ours)
@@ -453,6 +466,23 @@ class Session:
         if sp is not None:
             send_setpoint(self.link, sp)
             self.sp_rate.add(sp.time_boot_ms * 1e-3)
+            self._sp_n += 1
+            if self._sp_first_ms is None:
+                self._sp_first_ms = sp.time_boot_ms
+                self._sp_first_wall = time.monotonic()
+            self._sp_last_ms = sp.time_boot_ms
+
+    def streamed_n(self) -> int:
+        """Setpoints sent since control started."""
+        return self._sp_n
+
+    def streamed_s(self) -> float:
+        """How long setpoints have streamed since control started: autopilot seconds between
+        the first and the last one, and no more than the wall seconds since the first (a
+        backlog of telemetry answered at once is a burst to the autopilot, not a stream)."""
+        if self._sp_first_ms is None or self._sp_last_ms is None:
+            return 0.0
+        return min((self._sp_last_ms - self._sp_first_ms) * 1e-3, time.monotonic() - self._sp_first_wall)
 
     def _on_autopilot_heartbeat(self, msg) -> None:
         self.ap_armed = rq.is_armed(msg)
@@ -465,7 +495,7 @@ class Session:
         if self._watch == "land":
             self._watch_landing()
             return
-        ours = self.ap_mode in OUR_MODES
+        ours = self.ap_mode in self._our_modes
         if self._watch == "waiting":
             if ours and self.ap_armed:
                 self._watch = "armed"     # our mode change and arming have shown up
@@ -519,9 +549,9 @@ class Session:
     def _watch_landing(self) -> None:
         """While we land, a mode other than LAND while still armed is someone else's (a pilot
         taking the landing over on the RC): we stop waiting for the touch-down and send no
-        disarm (the vehicle may be flying low under the pilot). Our own mode (GUIDED) is not
-        one: a HEARTBEAT sent just before our LAND can arrive after it."""
-        if self.ap_mode == "LAND" or self.ap_mode in OUR_MODES or not self.ap_armed:
+        disarm (the vehicle may be flying low under the pilot). Our own mode (GUIDED, OFFBOARD)
+        is not one: a HEARTBEAT sent just before our LAND can arrive after it."""
+        if self.ap_mode == self.dialect.land_mode or self.ap_mode in self._our_modes or not self.ap_armed:
             return
         self._watch = None
         m = self.loop.last_meas
@@ -578,6 +608,8 @@ class Session:
         self._health()
         if self.log is not None:
             self.log.tick()
+        if self._mission_held and self.loop.controlling and self.loop.paused_until_us != HELD_US:
+            self.loop.paused_until_us = HELD_US      # a link pause meanwhile ended it early
         self.console.status(lambda: status_text(self.loop, self.meas_rate, self.sp_rate, self.phase_name))
 
     def _on_segment(self, segment: int, t_us: int) -> None:
@@ -638,7 +670,7 @@ class Session:
         if self.loop.controlling and not self._stale_reported and since > self.opts.stale_s:
             self._stale_reported = True
             self.event(f"telemetry stale ({since:.1f} s without ATTITUDE): setpoints stopped, "
-                       "the autopilot's GUID_TIMEOUT will level the vehicle")
+                       f"{self.dialect.hold_text}")
         self._streams_stopped(since, link_age, now)
         if link_age > PEER_CHECK_S and self.peer_alive is not None and not self.peer_alive():
             self.link_lost = True
@@ -706,14 +738,12 @@ class Session:
                        f"{opts.url} (type {hb.type}, autopilot {hb.autopilot}, mode "
                        f"{rq.mode_name(hb)}, {'armed' if rq.is_armed(hb) else 'disarmed'})")
             self._on_autopilot_heartbeat(hb)
-            if opts.control and rq.is_px4(hb):
-                # PX4 flies a companion's attitude setpoints in OFFBOARD (a setpoint stream
-                # first, then the mode), not ArduCopter's GUIDED: refuse rather than send
-                # ArduCopter mode numbers to it
-                raise UserError("the autopilot is PX4: control mode flies ArduCopter's GUIDED, "
-                                "PX4's OFFBOARD is not supported yet; run without --arm "
-                                "(monitor mode works with PX4)")
+            self.dialect = dialect_for(hb, nogps=opts.nogps)
+            if rq.is_px4(hb):
+                # no EKF_STATUS_REPORT from PX4: its SYS_STATUS pre-arm bit and texts say it all
+                self.readiness.position = False
             if opts.control:
+                self.dialect.refuse(opts)
                 self._refuse_if_armed()
                 self._check_signing()
             self._request_telemetry(SETUP_HZ if opts.control else None)
@@ -745,7 +775,7 @@ class Session:
         anything else waits on answers that never come."""
         if self._signing_hint() is None:
             return
-        if rq.param_read(self.link, "GUID_OPTIONS", timeout_s=1.0, on_other=self.dispatch,
+        if rq.param_read(self.link, self.dialect.probe_param, timeout_s=1.0, on_other=self.dispatch,
                          retries=1) is None:
             raise UserError(self._signing_hint())
         self.event("the autopilot signs its messages but answers unsigned requests (a USB "
@@ -885,73 +915,38 @@ class Session:
             self.loop.vehicle = self.vehicle.replace(frame=frame)
             self.event(f"rotor layout '{frame}' (--frame) for the servo inputs")
             return
-        fc, ft = (rq.param_read(self.link, n, timeout_s=0.5, on_other=self.dispatch, retries=1)
-                  for n in ("FRAME_CLASS", "FRAME_TYPE"))
-        self.loop.vehicle, msg = servo_vehicle(self.vehicle, fc, ft, monitor=not self.opts.control)
-        self.event(msg)
+        self.event(self.dialect.servo_frame(self))
 
-    def _control(self) -> None:
-        opts = self.opts
-        link = self.link
-        hover0 = self._param("MOT_THST_HOVER")
-        if hover0 is None or not 0.0 < hover0 < 1.0:
-            hover0 = self.vehicle.hover_throttle
-            self.event(f"MOT_THST_HOVER not readable: starting from the vehicle model's {hover0:.3f}")
-        boost = self._param("ATC_ANGLE_BOOST")
-        gopt = self._param("GUID_OPTIONS")
-        gto = self._param("GUID_TIMEOUT")
-        if gopt is None and self._signing_hint():
-            raise UserError(self._signing_hint())
-        if gopt is None:
-            raise rq.RequestError(f"autopilot on {opts.url} did not answer for GUID_OPTIONS in 6 "
-                                  "tries: not an ArduCopter GUIDED-capable firmware, or a link "
-                                  "losing most of its packets")
-        if any(ph.gust for ph in self.phases) and not opts.gust_windows:
+    def _probe_gust_param(self) -> None:
+        """The vehicle's runtime gust parameter (GUST_PARAMS), when the mission has gust phases."""
+        if any(ph.gust for ph in self.phases) and not self.opts.gust_windows:
             # (probing an absent parameter costs its whole timeout: skipped when the gusts are
             # scheduled on the autopilot's clock anyway)
             for name in GUST_PARAMS:
                 if rq.param_read(self.link, name, timeout_s=0.3, on_other=self.dispatch, retries=0) is not None:
                     self.gust_param = name
                     break
-        if opts.thrust_expo is None:
-            expo = rq.param_read(self.link, "MOT_THST_EXPO", timeout_s=0.3, on_other=self.dispatch, retries=0)
-            if expo is not None and 0.0 <= expo <= 1.0:
-                self.loop.config = dataclasses.replace(self.loop.config, thrust_expo=float(expo))
-        self.loop.thrust = ThrustModel(hover0, self.vehicle.hover_thrust_n, bool(boost and boost > 0.5))
-        self.loop.hover = HoverThrust(hover0) if opts.hover_refine else None
-        self.result.hover_start = hover0
-        self.event(f"MOT_THST_HOVER {hover0:.3f}, ATC_ANGLE_BOOST {int(boost or 0)}, GUID_OPTIONS "
-                   f"{int(gopt)}, GUID_TIMEOUT {gto if gto is not None else '?'} s")
-        self._refuse_if_armed()           # armed meanwhile: still nothing written
-        self.guard = rq.ParamGuard(link, on_other=self.dispatch)
-        want = opts.guid_timeout_s
-        if want is not None and gto is not None and abs(gto - want) > 1e-3:
-            self.guard.set("GUID_TIMEOUT", want, original=gto)
-            self.event(f"GUID_TIMEOUT {gto:g} -> {want:g} s (the autopilot levels sooner if our "
-                       "setpoints stop); restored on exit")
-            gto = want
-        # the body-rate feed-forward is bounded by what the autopilot would turn its target by
-        # if our setpoints stopped for GUID_TIMEOUT (setpoint.SetpointLimits.hold_s)
-        self.loop.config = self.loop.config.with_guid_timeout(gto)
-        if not int(gopt) & GUID_OPTIONS_THRUST_AS_THRUST:
-            self.guard.set("GUID_OPTIONS", int(gopt) | GUID_OPTIONS_THRUST_AS_THRUST, original=gopt)
-            self.event(f"GUID_OPTIONS {int(gopt)} -> {int(gopt) | GUID_OPTIONS_THRUST_AS_THRUST} "
-                       "(thrust means thrust); restored on exit")
-        mode = "GUIDED_NOGPS" if opts.nogps else "GUIDED"
+
+    def new_guard(self) -> rq.ParamGuard:
+        """The parameter guard of the flight: what it sets is put back on exit."""
+        self.guard = rq.ParamGuard(self.link, on_other=self.dispatch)
+        return self.guard
+
+    def _control(self) -> None:
+        dialect = self.dialect
+        dialect.setup(self)
         flying = False
         if self.loop.last_meas is not None:
             self._ground_z = float(self.loop.last_meas.values[S.Z])
+        self._our_modes = dialect.setup_modes | dialect.control_modes
         try:
-            arm_when_ready(self, mode, opts.arm_timeout_s)
+            dialect.arm(self)
             flying = True
             # from the first HEARTBEAT showing it armed in our mode, another mode or a disarm
             # is someone else's (a pilot's RC switch, a second GCS, a failsafe)
-            self._watch = "armed" if self.ap_armed and self.ap_mode in OUR_MODES else "waiting"
+            self._watch = "armed" if self.ap_armed and self.ap_mode in self._our_modes else "waiting"
             self.event("armed")
-            if opts.nogps:
-                self._climb_phase()   # no NAV_TAKEOFF in GUIDED_NOGPS: our controller climbs
-            else:
-                self._takeoff()
+            dialect.takeoff(self)
             self._fly()
             self._watch = None
         except TakenOver as exc:
@@ -973,6 +968,7 @@ class Session:
                 self.event("interrupted: landing and disarming before exit")
         finally:
             self._watch = None
+            self._mission_held = False
             self.loop.stop_control()
             if self.gust_on and self.gust_param is not None:
                 self._set_gust(False)
@@ -981,25 +977,13 @@ class Session:
             elif flying:
                 self._land()
 
-    def _climb_phase(self) -> None:
-        """GUIDED_NOGPS takes no NAV_TAKEOFF (ArduCopter refuses it outside GUIDED): the
-        mission starts with a minimum-jerk climb to the take-off altitude flown by our own
-        controller from where the vehicle stands."""
-        from mavobs.companion.mission import Phase
-        m = self.loop.last_meas
-        x, y, z = (float(v) for v in m.values[S.POS])
-        alt = self.opts.takeoff_alt_m
-        secs = max(2.0, alt / 0.5)
-        spec = f"p2p:{x:.3f},{y:.3f},{z + alt:.3f},{secs:g}"
-        self.loop.mission = MissionRunner([Phase(spec, "p2p", secs + 1.0)] + list(self.loop.mission.phases))
-        self.event(f"GUIDED_NOGPS: climbing to {alt:g} m under our own control ({secs:g} s)")
-
-    def _takeoff(self) -> None:
-        alt = self.opts.takeoff_alt_m
+    def takeoff_command(self, params, alt: float) -> None:
+        """MAV_CMD_NAV_TAKEOFF with the dialect's ``params`` (to ``alt`` m); a refusal stands
+        unless the vehicle climbs anyway (a resent command after a lost ack)."""
         self.phase_name = "takeoff"
         z0 = self.loop.last_meas.values[S.Z]
-        res = rq.command_long(self.link, mavlink2.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, 0, 0, alt),
-                              on_other=self.dispatch)
+        self._takeoff_z0 = z0
+        res = rq.command_long(self.link, mavlink2.MAV_CMD_NAV_TAKEOFF, params, on_other=self.dispatch)
         if res != mavlink2.MAV_RESULT_ACCEPTED:
             # on a lossy link the first ack may be lost and the resent take-off refused
             # ("not landed": it is already climbing): the climb decides
@@ -1015,6 +999,10 @@ class Session:
                        + ("nothing" if res is None else rq.RESULT_TEXT.get(res, str(res)))
                        + " but the vehicle climbs (a resent command after a lost ack)")
         self.event(f"taking off to {alt:g} m")
+
+    def wait_takeoff(self, alt: float) -> None:
+        """Until the vehicle is ``alt`` m above where the take-off began, and nearly still."""
+        z0 = self._takeoff_z0
 
         def up():
             m = self.loop.last_meas
@@ -1055,11 +1043,23 @@ class Session:
         opts = self.opts
         self._align_gust()
         self.loop.start_control()
+        self._sp_n, self._sp_first_ms, self._sp_last_ms = 0, None, None
+        held = self.ap_mode not in self.dialect.control_modes
+        if held:
+            # not yet in our mode (PX4: OFFBOARD comes on the stream): level hover setpoints
+            # until it is, then the settle and the mission
+            self._mission_held = True
+            self.loop.paused_until_us = HELD_US
         self._watch_streams = True
         # raise the telemetry rate only now: the first setpoints lock a lock-stepped autopilot
         # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
         # keep flowing through dispatch)
         self._request_telemetry(quiet=True)
+        if held:
+            self.dialect.enter_control(self)
+            self._our_modes = self.dialect.control_modes
+            self._mission_held = False
+            self.loop.paused_until_us = self.loop.last_meas.t_us + int(self.loop.config.settle_s * 1e6)
         m0 = self.loop.last_meas
         # the start wait counts from the answered request: its resends are paced in wall time,
         # and a lock-stepped autopilot on a lossy link ran 10 s of telemetry time meanwhile
@@ -1142,15 +1142,12 @@ class Session:
         without waiting (it may still get through a link that died one way) and the vehicle is
         left to the autopilot, whose GUID_TIMEOUT levels it and whose own failsafes act."""
         try:
-            self.link.mav.command_long_send(self.link.target_system or 0,
-                                            self.link.target_component or 0,
-                                            mavlink2.MAV_CMD_DO_SET_MODE, 0,
-                                            float(mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
-                                            float(rq.COPTER_MODES["LAND"]), 0, 0, 0, 0, 0)
+            self.dialect.send_mode_once(self.link, self.dialect.land_mode)
         except OSError:
             pass
-        self.event("link lost while flying: LAND sent once, unacknowledged; the vehicle is the "
-                   "autopilot's now (GUID_TIMEOUT levels it, then its own failsafes)")
+        self.event(f"link lost while flying: {self.dialect.land_mode} sent once, unacknowledged; "
+                   f"the vehicle is the autopilot's now ({self.dialect.lost_text}, then its own "
+                   "failsafes)")
 
     def _land(self) -> None:
         self.phase_name = "land"
@@ -1169,7 +1166,7 @@ class Session:
             self._watch = "land"
             # an accepted DO_SET_MODE means ArduCopter is in LAND already (set_mode is done
             # before the ACK); the HEARTBEAT that shows it can come up to a second later
-            land_acked = rq.set_mode(link, "LAND", on_other=self.dispatch)
+            land_acked = self.dialect.set_mode(self, self.dialect.land_mode)
             if (not land_acked
                     and rq.command_long(link, mavlink2.MAV_CMD_NAV_LAND, on_other=self.dispatch)
                     != mavlink2.MAV_RESULT_ACCEPTED):
@@ -1215,16 +1212,22 @@ class Session:
             self.taken_over = str(exc)
             self.flight_fault(str(exc))
         except KeyboardInterrupt:
-            in_land = self.ap_mode == "LAND" or (land_acked and self.ap_mode in OUR_MODES)
-            self.event("interrupted again: leaving the vehicle in LAND mode" if in_land
-                       else f"interrupted again before LAND took effect: the vehicle is left in "
-                       f"{self.ap_mode} (its GUID_TIMEOUT levels it when our setpoints stop)")
+            land = self.dialect.land_mode
+            in_land = self.ap_mode == land or (land_acked and self.ap_mode in self._our_modes)
+            self.event(f"interrupted again: leaving the vehicle in {land} mode" if in_land
+                       else f"interrupted again before {land} took effect: the vehicle is left in "
+                       f"{self.ap_mode} (its {self.dialect.lost_text} when our setpoints stop)")
         finally:
             self._watch = None
 
     # -- the end ----------------------------------------------------------------------------
     def _finish(self, own_link: bool) -> None:
         self.console.done()
+        if self.dialect is not None and self.link is not None and not self.link_lost:
+            try:
+                self.dialect.finish(self)
+            except OSError:
+                pass
         if self.guard is not None and self.link is not None and self.link_lost and self.guard.saved:
             self.event("could not restore parameters (link lost): "
                        + ", ".join(f"{n} (was {v:g})" for n, v in self.guard.saved.items())

@@ -1,7 +1,7 @@
 """Request/response exchanges with an autopilot over a :class:`~mavobs.mavlink.link.Link`:
 telemetry rates (MAV_CMD_SET_MESSAGE_INTERVAL, REQUEST_DATA_STREAM as fallback), parameters
-(read, write with verification, restore on exit), commands with COMMAND_ACK, ArduCopter modes
-and arming.
+(read, write with verification, restore on exit), commands with COMMAND_ACK, modes (ArduCopter's
+numbers, PX4's main and sub modes) and arming.
 
 Waiting functions pass every other message they receive to ``on_other`` (so telemetry keeps
 flowing into the measurement builder) and give up after a wall-clock timeout (link health).
@@ -118,6 +118,16 @@ def send_message_intervals(link, rates_hz: dict[str, float]) -> None:
         link.mav.command_long_send(link.target_system or 0, link.target_component or 0,
                                    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id),
                                    float(-1 if hz <= 0 else int(round(1e6 / hz))), 0, 0, 0, 0, 0)
+
+
+def send_default_intervals(link, names) -> None:
+    """SET_MESSAGE_INTERVAL 0 (the autopilot's default rate) for each message, without waiting:
+    what undoes :func:`send_message_intervals` on exit."""
+    for name in names:
+        msg_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")
+        link.mav.command_long_send(link.target_system or 0, link.target_component or 0,
+                                   mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id), 0.0,
+                                   0, 0, 0, 0, 0)
 
 
 def send_telemetry_request(link, rates_hz: dict[str, float]) -> None:
@@ -241,13 +251,22 @@ class ParamGuard:
 def set_mode(link, mode: str, timeout_s: float = 0.5, on_other=None) -> bool:
     """ArduCopter mode by name via MAV_CMD_DO_SET_MODE; True when accepted."""
     num = COPTER_MODES[mode]
-    res = command_long(link, mavlink2.MAV_CMD_DO_SET_MODE,
-                       (mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, num), timeout_s=timeout_s,
+    return set_mode_params(link, (mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, num), num,
+                           timeout_s=timeout_s, on_other=on_other)
+
+
+def set_mode_params(link, params, custom_mode: int, timeout_s: float = 0.5, on_other=None) -> bool:
+    """MAV_CMD_DO_SET_MODE with ``params`` (param1 base mode, param2.. the autopilot's custom
+    mode: ArduCopter's number; PX4's main and sub mode, as MAVSDK sends them); True when
+    accepted. Unanswered (an older firmware): SET_MODE with ``custom_mode``, which has no ack,
+    and the HEARTBEAT decides."""
+    res = command_long(link, mavlink2.MAV_CMD_DO_SET_MODE, tuple(params), timeout_s=timeout_s,
                        on_other=on_other)
-    if res is None:  # older firmware: SET_MODE has no ack, check the heartbeat
-        link.mav.set_mode_send(link.target_system or 0, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, num)
+    if res is None:
+        link.mav.set_mode_send(link.target_system or 0, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                               int(custom_mode))
         hb = wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and link.is_autopilot(m)
-                      and _from_target(link, m) and m.custom_mode == num, timeout_s, on_other)
+                      and _from_target(link, m) and m.custom_mode == custom_mode, timeout_s, on_other)
         return hb is not None
     return res == mavlink2.MAV_RESULT_ACCEPTED
 
@@ -268,6 +287,23 @@ PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6
                   7: "STABILIZED", 8: "RATTITUDE", 9: "SIMPLE"}
 PX4_AUTO_MODES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND",
                   8: "FOLLOW_TARGET", 9: "PRECLAND"}
+
+
+PX4_MAIN_NUMBERS = {v: k for k, v in PX4_MAIN_MODES.items()}
+PX4_AUTO_NUMBERS = {v: k for k, v in PX4_AUTO_MODES.items()}
+
+
+def px4_mode_numbers(name: str) -> tuple[int, int]:
+    """(main mode, sub mode) of a PX4 mode named as :func:`mode_name` names it ("OFFBOARD",
+    "POSCTL", "AUTO.LOITER"; sub mode 0 outside AUTO). KeyError for an unknown name."""
+    main, _, sub = name.partition(".")
+    return PX4_MAIN_NUMBERS[main], (PX4_AUTO_NUMBERS[sub] if sub else 0)
+
+
+def px4_custom_mode(name: str) -> int:
+    """HEARTBEAT custom_mode of a PX4 mode: main << 16 | sub << 24 (px4_custom_mode.h)."""
+    main, sub = px4_mode_numbers(name)
+    return main << 16 | sub << 24
 
 
 def is_px4(hb) -> bool:

@@ -1,8 +1,9 @@
 """mavobs run against a PX4 autopilot (no PX4 here: a pymavlink stand-in over real UDP loopback
 that speaks as PX4 does: HEARTBEAT with MAV_AUTOPILOT_PX4 and px4_custom_mode, ATTITUDE and
 LOCAL_POSITION_NED at its onboard-mode rates, COMMAND_ACK for SET_MESSAGE_INTERVAL, no
-ArduPilot parameters). Monitor mode works and names PX4's mode; control mode is refused with
-one line, before anything is sent that could move the vehicle."""
+parameters). Monitor mode works and names PX4's mode; control mode, which flies PX4 in OFFBOARD
+(test_e2e_px4_offboard*.py), stops with one line when the parameters it needs do not come,
+before anything is sent that could move the vehicle."""
 
 import math
 import socket
@@ -95,10 +96,13 @@ def test_monitor_mode_runs_against_px4_and_names_its_mode():
         mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_CMD_NAV_TAKEOFF}
 
 
-def test_control_mode_is_refused_on_px4_in_one_line_before_any_command():
+def test_control_mode_on_a_px4_that_answers_no_parameter_stops_before_anything_moves():
+    """--arm chooses the PX4 OFFBOARD dialect from the HEARTBEAT; this stand-in answers no
+    parameter (not a PX4 multicopter firmware, or a dead link for parameters): one line, exit
+    4, and nothing sent but telemetry requests and parameter reads."""
     rc, out, err, rx = _run(["--arm", "--controller", "backstepping", "--mission", "hold@2"])
-    assert rc == 2, out + err
-    assert "PX4" in err and "OFFBOARD" in err and "Traceback" not in err
+    assert rc == 4, out + err
+    assert "MPC_THR_HOVER" in err and "PX4" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1, err
     assert not {m.get_type() for m in rx} & {"SET_ATTITUDE_TARGET", "SET_MODE", "PARAM_SET"}
     assert not any(m.get_type() == "COMMAND_LONG" and m.command != mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL

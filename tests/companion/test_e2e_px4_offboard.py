@@ -1,0 +1,204 @@
+"""`mavobs run --arm` flies sim-vehicle's PX4 personality (`sim-vehicle --autopilot px4`, real
+time, a subprocess) in OFFBOARD over real UDP loopback, as a user flies PX4 SITL: HEARTBEAT
+autopilot 12, arm in Hold, take-off to MIS_TAKEOFF_ALT, a second of setpoints, OFFBOARD (seen in
+the HEARTBEAT), the mission, AUTO.LAND, the land detector's disarm. Scored against the
+emulator's truth. Then the two ways PX4 leaves OFFBOARD under us: a pilot's (GCS) mode change,
+and its own offboard-loss failsafe when our stream stops (the companion frozen with SIGSTOP);
+both are take-overs (exit 5, nothing commanded after)."""
+
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from mavobs.companion.score import score_run
+from mavobs.companion.simproc import free_udp_port
+
+from .mavobs_proc import finish, kill, read_until, spawn
+
+pytestmark = pytest.mark.e2e
+
+OFFBOARD_CM = 6 << 16
+POSCTL_CM = 3 << 16
+
+
+class Px4Sim:
+    """``sim-vehicle --autopilot px4`` on free ports: its offboard link sends to ``port`` (where
+    the companion listens), its ground-station link to ``gcs_port``."""
+
+    def __init__(self, tmp_path, extra=()):
+        self.port, self.gcs_port = free_udp_port(), free_udp_port()
+        self.truth = Path(tmp_path) / "truth.csv"
+        self.log_path = Path(tmp_path) / "sim.log"
+        self.argv = [sys.executable, "-m", "sim_vehicle", "--autopilot", "px4",
+                     "--offboard-port", str(self.port), "--offboard-local-port", "0",
+                     "--gcs-port", str(self.gcs_port), "--gcs-local-port", "0", "--seed", "7",
+                     "--truth", str(self.truth), "--truth-rate", "100", *extra]
+        self.url = f"udpin:127.0.0.1:{self.port}"
+        self.p = None
+
+    def __enter__(self):
+        self._log = open(self.log_path, "w")
+        self.p = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT)
+        return self
+
+    def __exit__(self, *exc):
+        if self.p.poll() is None:
+            self.p.send_signal(signal.SIGINT)
+            try:
+                self.p.wait(10)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait()
+        self._log.close()
+
+    def modes(self):
+        """custom_mode values in the truth, in order (repeats dropped), and the last armed flag."""
+        import csv
+        seen, armed = [], None
+        with open(self.truth) as f:
+            for row in csv.DictReader(f):
+                cm = int(float(row["mode"]))
+                if not seen or seen[-1] != cm:
+                    seen.append(cm)
+                armed = int(float(row["armed"]))
+        return seen, armed
+
+
+def _run(sim, observer, controller, mission, log, extra=()):
+    return spawn([sys.executable, "-m", "mavobs", "run", "--connect", sim.url, "--observer", observer,
+                  "--controller", controller, "--arm", "--mission", mission, "--log", str(log),
+                  "--heartbeat-timeout", "60", "--quiet", *extra])
+
+
+def _phases(text):
+    return [(m.group(1), float(m.group(2)))
+            for m in re.finditer(r"mission phase (\w+) \(.*?\) at t=([0-9.]+) s", text)]
+
+
+def _fly(tmp_path, observer, controller, mission, extra=()):
+    log = tmp_path / "run.csv"
+    with Px4Sim(tmp_path) as sim:
+        p = _run(sim, observer, controller, mission, log, extra)
+        try:
+            out, err = finish(p, 240)
+        except BaseException:
+            kill(p)
+            raise
+    text = out + err
+    return p.returncode, text, sim, log
+
+
+def test_the_hold_takes_off_enters_offboard_holds_lands_and_disarms(tmp_path):
+    """The issue's done-when command (mavobs run ... --observer smo --controller backstepping
+    --arm --mission hold --duration 40)."""
+    rc, text, sim, log = _fly(tmp_path, "smo", "backstepping", "hold", ["--duration", "40"])
+    assert rc == 0, text
+    assert "mode OFFBOARD (seen in the HEARTBEAT)" in text and "landed and disarmed" in text, text
+    assert "parameters restored" in text and "Traceback" not in text
+    modes, armed = sim.modes()
+    assert OFFBOARD_CM in modes and armed == 0, [hex(m) for m in modes]
+    sc = score_run(str(log), str(sim.truth), phases=_phases(text))
+    tr = sc.phase_track["hold"]
+    sel = sc.controlled & np.isfinite(sc.ref[:, 0])
+    worst = float(np.max(np.linalg.norm(sc.truth[sel][:, :3] - sc.ref[sel], axis=1)))
+    after = float(re.search(r"after ([0-9.]+) s of setpoints", text).group(1))
+    print(f"PX4 HOLD smo+backstepping: track rms {np.round(tr, 3)} m, worst {worst:.3f} m, "
+          f"OFFBOARD after {after:.2f} s of setpoints, exit {rc}")
+    assert worst < 0.5, worst
+    assert np.all(tr < 0.15), tr
+
+
+# a few observers with each controller (the GUIDED flights cover every observer): bounds are
+# the GUIDED ones widened for a real-time emulator on a loaded machine
+HELIX_TRACK_M = {"backstepping": (0.2, 0.2, 0.2), "smc": (0.3, 0.3, 0.9)}
+
+
+# (ekbf with the controller's own wrench as inputs: the emulator's SERVO_OUTPUT_RAW numbers its
+# channels by the papers' rotors, not by PX4's motor order, so servo torques come out wrong)
+@pytest.mark.parametrize("observer,controller,extra", [("hgo", "smc", ()),
+                                                       ("ekbf", "backstepping", ("--inputs", "command"))])
+def test_hold_then_helix_in_offboard(tmp_path, observer, controller, extra):
+    rc, text, sim, log = _fly(tmp_path, observer, controller, "hold@2+helix@8", extra)
+    assert rc == 0, text
+    assert "landed and disarmed" in text and "Traceback" not in text
+    sc = score_run(str(log), str(sim.truth), phases=_phases(text))
+    tr = sc.phase_track
+    print(f"PX4 HELIX {observer}+{controller}: hold {np.round(tr.get('hold'), 3)} helix "
+          f"{np.round(tr.get('helix'), 3)} est pos {np.round(sc.est_rms[:3], 3)}")
+    assert set(tr) == {"hold", "helix"}, tr
+    assert np.all(tr["helix"] < HELIX_TRACK_M[controller]), tr
+
+
+class Gcs:
+    def __init__(self, port):
+        self.m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=250,
+                                            source_component=190)
+
+    def set_mode(self, main, sub=0, timeout=20.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.m.mav.heartbeat_send(6, 8, 0, 0, 4)
+            self.m.mav.command_long_send(1, 1, 176, 0, 1, main, sub, 0, 0, 0, 0)
+            ack = self.m.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
+            if ack is not None and ack.command == 176:
+                return ack.result
+        return None
+
+    def close(self):
+        self.m.close()
+
+
+def test_a_pilots_mode_change_out_of_offboard_leaves_the_vehicle_to_the_pilot(tmp_path):
+    with Px4Sim(tmp_path) as sim:
+        gcs = Gcs(sim.gcs_port)
+        p = _run(sim, "hgo", "backstepping", "hold@600", tmp_path / "run.csv")
+        lines = []
+        try:
+            assert read_until(p, lines, "mission phase hold", 120), "".join(lines)
+            time.sleep(1.0)
+            assert gcs.set_mode(3) == 0                    # POSCTL, from the ground station
+            out, err = finish(p, 30)
+        except BaseException:
+            kill(p)
+            raise
+        finally:
+            gcs.close()
+    text = "".join(lines) + out
+    assert p.returncode == 5, text + err
+    assert "pilot took over (mode POSCTL)" in text and "landing" not in text.split("pilot took over")[1]
+    modes, armed = sim.modes()
+    assert modes[-1] == POSCTL_CM and armed == 1, [hex(m) for m in modes]     # flying, the pilot's
+    assert "parameters restored" in text and "Traceback" not in text + err
+
+
+def test_the_offboard_loss_failsafe_when_our_stream_stops_is_a_take_over(tmp_path):
+    """The companion frozen (SIGSTOP) for 3 s mid-hold: no setpoint for COM_OF_LOSS_T, PX4 falls
+    back to Position mode by itself; thawed, the companion sees it and commands nothing."""
+    with Px4Sim(tmp_path) as sim:
+        p = _run(sim, "hgo", "backstepping", "hold@600", tmp_path / "run.csv")
+        lines = []
+        try:
+            assert read_until(p, lines, "mission phase hold", 120), "".join(lines)
+            time.sleep(1.0)
+            p.send_signal(signal.SIGSTOP)
+            time.sleep(3.0)
+            p.send_signal(signal.SIGCONT)
+            out, err = finish(p, 60)
+        except BaseException:
+            p.send_signal(signal.SIGCONT)
+            kill(p)
+            raise
+    text = "".join(lines) + out
+    assert p.returncode == 5, text + err
+    assert "pilot took over (mode POSCTL)" in text, text
+    modes, armed = sim.modes()
+    assert modes[-1] == POSCTL_CM and armed == 1, [hex(m) for m in modes]
+    assert "Failsafe activated" in sim.log_path.read_text()
+    assert "parameters restored" in text and "Traceback" not in text + err
