@@ -55,7 +55,12 @@ def add_parser(sub) -> None:
 
 
 def _resolve_spec(name: str) -> Path:
+    """A sweep file's path, or a shipped one by name (``observers_vs_controllers``, or as
+    ``mavobs configs`` names it, ``sweeps/observers_vs_controllers``)."""
     from mavobs import config
+    shipped = name.removeprefix("sweeps/").removesuffix(".toml")
+    if not Path(name).exists() and name.startswith("sweeps/") and "/" not in shipped:
+        return config.resolve("sweeps", shipped)
     return config.resolve("sweeps", name)
 
 

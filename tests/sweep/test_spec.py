@@ -133,3 +133,11 @@ def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
                    "--scheduler", f"tcp://127.0.0.1:{port}"])
     err = capsys.readouterr().err
     assert rc == 2 and "cannot reach a Dask scheduler" in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("name", ["observers_vs_controllers", "sweeps/observers_vs_controllers"])
+def test_shipped_sweep_by_name(tmp_path, capsys, name):
+    # resolved (the next check, of --out, is the one that speaks)
+    assert cli.main(["sweep", name, "--out", str(tmp_path / "r.txt")]) == 2
+    err = capsys.readouterr().err
+    assert "must end in .csv or .parquet" in err, err
