@@ -154,7 +154,7 @@ def _read_tlog_into(col: Collector, path: str, dmg: Damage, size: int, progress)
         if bar is not None:
             bar.close()
     if named_ulog:
-        dmg.notes.append(f"named .ulg but it is a MAVLink tlog, not a PX4 ULog: read as a tlog")
+        dmg.notes.append("named .ulg but it is a MAVLink tlog, not a PX4 ULog: read as a tlog")
 
 
 def _fmt_s(v: float | None) -> str:
