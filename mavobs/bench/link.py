@@ -68,6 +68,8 @@ MAX_SECONDS = 3600.0
 #: SCHED_FIFO priority of both processes with --realtime (low: above every normal process only)
 RT_PRIORITY = 10
 WARM_S = 1.0
+#: how long the stand-in waits after its last frame for the replies still due (s)
+GRACE_S = 3.0
 T_MS0 = 1000
 
 
@@ -127,6 +129,15 @@ def autopilot_main(argv=None) -> None:
                 t_sent = sent.pop(msg.time_boot_ms, None)
                 if t_sent is not None:
                     lat.append(time.monotonic() - t_sent)
+    # replies to the window's last frames still on their way are latencies too (a loaded
+    # companion answers late, not never): wait for them, bounded
+    t_grace = time.monotonic() + GRACE_S
+    while sent and time.monotonic() < t_grace:
+        msg = link.recv(timeout_s=0.05)
+        if msg is not None and msg.get_type() == "SET_ATTITUDE_TARGET":
+            t_sent = sent.pop(msg.time_boot_ms, None)
+            if t_sent is not None:
+                lat.append(time.monotonic() - t_sent)
     link.close()
     print(json.dumps({"latency_s": lat, "frames": len(late), "late_s": late}))
 
@@ -169,7 +180,7 @@ def _serve(name: str, answer, rate: float, seconds: float, realtime: bool) -> di
         compute: list[float] = []
         cpu0 = wall0 = None
         t_win_ms = T_MS0 + WARM_S * 1000
-        t_end = time.monotonic() + WARM_S + seconds + 20.0
+        t_end = time.monotonic() + WARM_S + seconds + GRACE_S + 20.0
         while proc.poll() is None and time.monotonic() < t_end:
             msg = link.recv(timeout_s=0.05)
             if msg is None:

@@ -129,23 +129,43 @@ def test_arm_disarm_param1_other_than_0_or_1_is_unsupported(udp_sim):
     assert command(conn, ARM, 0) == ACCEPTED                 # on the ground: land_complete
 
 
-def _interval(conn, msgid):
-    res = command(conn, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, msgid)
-    mi = wait_msg(conn, "MESSAGE_INTERVAL", 10, cond=lambda m: m.message_id == msgid & 0xFFFF)
-    return res, mi.interval_us
+def _set_interval(conn, msgid, interval_us, tries=4):
+    """SET_MESSAGE_INTERVAL's ACK result, sent again when the ACK is lost (see _interval)."""
+    for i in range(tries):
+        try:
+            return command(conn, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, interval_us, timeout=5.0)
+        except AssertionError:
+            if i == tries - 1:
+                raise
+
+
+def _interval(conn, msgid, tries=4):
+    """GET_MESSAGE_INTERVAL's (ACK result, interval_us), asked again when an answer is lost, as a
+    GCS does (UDP: with ATTITUDE at 1 kHz a loaded reader can fall behind the stream and the
+    kernel drops datagrams past the socket's buffer)."""
+    for i in range(tries):
+        try:
+            res = command(conn, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, msgid, timeout=5.0)
+            mi = wait_msg(conn, "MESSAGE_INTERVAL", 5.0, cond=lambda m: m.message_id == msgid & 0xFFFF)
+            return res, mi.interval_us
+        except AssertionError:
+            if i == tries - 1:
+                raise
 
 
 def test_set_message_interval_clamps_as_ardupilot_and_get_always_answers(udp_sim):
-    sim, conn = udp_sim("--speedup", "4", "--stream-rate", "4", lockstep=False)
+    # real time: the cases below set ATTITUDE to 1 kHz, which at --speedup 4 is 4,000 datagrams
+    # a second that a loaded reader cannot keep up with (the kernel drops what its buffer cannot
+    # hold, COMMAND_ACKs among them, however often they are asked for)
+    sim, conn = udp_sim("--speedup", "1", "--stream-rate", "4", lockstep=False)
     att = mavlink.MAVLINK_MSG_ID_ATTITUDE
-    set_iv = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
     cases = [(2.0 ** 31, 60_000_000), (1e15, 60_000_000), (90e6, 60_000_000), (1.0, 1000),
              (-5.0, 1000), (500.0, 1000), (20_000.0, 20_000), (-1.0, -1), (0.0, 250_000)]
     for iv, want in cases:
-        assert command(conn, set_iv, att, iv) == ACCEPTED, iv
+        assert _set_interval(conn, att, iv) == ACCEPTED, iv
         assert _interval(conn, att) == (ACCEPTED, want), iv
     # ids without a message: SET fails; GET answers 0 (not available) and FAILED
-    assert command(conn, set_iv, 12345, 100_000) == FAILED
+    assert _set_interval(conn, 12345, 100_000) == FAILED
     assert _interval(conn, 12345) == (FAILED, 0)
     assert _interval(conn, 70_000) == (FAILED, 0)
     out, _ = sim.stop()

@@ -112,7 +112,9 @@ def test_tlog_is_read_back_by_pymavlink_with_the_same_counts(tmp_path):
     port = free_udp_port()
     conn = connect(f"udpin:127.0.0.1:{port}")
     tlog = tmp_path / "sim.tlog"
-    sim = SimProc(["--out", f"127.0.0.1:{port}", "--speedup", "5", "--duration", "6", "--stream-rate", "10",
+    # real time, 8 s: the GCS's messages below must reach a running emulator, and one that ran
+    # its 6 s at --speedup 5 (1.2 s of wall time) was gone before a loaded GCS had sent them
+    sim = SimProc(["--out", f"127.0.0.1:{port}", "--speedup", "1", "--duration", "8", "--stream-rate", "10",
                    "--tlog", str(tlog)])
     seen: dict = {}
     sent: dict = {}
@@ -158,4 +160,4 @@ def test_tlog_is_read_back_by_pymavlink_with_the_same_counts(tmp_path):
         d[m.get_type()] = d.get(m.get_type(), 0) + 1
     assert from_sim == seen
     assert to_sim == sent
-    assert from_sim["ATTITUDE"] == pytest.approx(60, abs=2)   # 10 Hz for 6 s
+    assert from_sim["ATTITUDE"] == pytest.approx(80, abs=2)   # 10 Hz for 8 s
