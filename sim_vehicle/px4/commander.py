@@ -16,7 +16,8 @@ takeoff / land; src/modules/land_detector), over the shared plant and kernel.
   detector, "Disarmed by auto preflight disarming" COM_DISARM_PRFLT s after an arm without
   takeoff.
 - MAV_CMD_NAV_TAKEOFF: param7 is an altitude AMSL (NaN: MIS_TAKEOFF_ALT above home, "Using
-  default takeoff altitude"); AUTO.TAKEOFF climbs at MPC_TKO_SPEED, then AUTO.LOITER (Hold).
+  default takeoff altitude"); AUTO.TAKEOFF waits COM_SPOOLUP_TIME after arming, climbs at
+  MPC_TKO_SPEED, then AUTO.LOITER (Hold) at the takeoff altitude.
 - AUTO.LAND / MAV_CMD_NAV_LAND: descend at MPC_LAND_SPEED; the land detector ("Landing
   detected": 1 s on the ground, no vertical speed) then COM_DISARM_LAND. AUTO.RTL: climb to
   RTL_RETURN_ALT, return, land.
@@ -336,6 +337,13 @@ class Commander:
             if fb == MD.RTL:
                 self.rtl_stage = "climb"
             self._load_cfg()
+            self._targets()
+        if self.nav == MD.TAKEOFF and self.landed and self.armed_us is not None and \
+                t_us < self.armed_us + int(self.params["COM_SPOOLUP_TIME"] * 1e6):
+            # TakeoffHandling: the motors spool up for COM_SPOOLUP_TIME after arming before the
+            # climb (the real SIH log: "Takeoff detected" about 1 s after the takeoff command)
+            self.plant.tgt[K.T_MODE] = K.M_IDLE
+        elif self.nav == MD.TAKEOFF and self.plant.tgt[K.T_MODE] == K.M_IDLE:
             self._targets()
         if self.nav == MD.TAKEOFF and self.takeoff_alt_nwu is not None:
             if abs(x[S.Z] - self.takeoff_alt_nwu) < TAKEOFF_ACCEPT_M and abs(x[S.VZ]) < 0.3:

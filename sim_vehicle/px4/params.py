@@ -32,6 +32,7 @@ def default_table(hover_thrust: float, sysid: int = 1) -> ParamTable:
         P("COM_DISARM_PRFLT", 10.0, REAL32, -1.0, 20.0,
           "disarm this long after arming if no takeoff happened, s (< 0: never)"),
         P("COM_ARM_WO_GPS", 0, INT32, 0, 2, "arming without GPS: 0 refused"),
+        P("COM_SPOOLUP_TIME", 1.0, REAL32, 0.0, 5.0, "motor spool-up after arming before a takeoff climbs, s"),
         P("NAV_DLL_ACT", 0, INT32, 0, 6, "GCS connection loss action (0: none)"),
         P("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.0, 1000.0, "default takeoff altitude above home, m"),
         P("MPC_THR_HOVER", round(float(hover_thrust), 4), REAL32, 0.1, 0.8, "hover thrust, normalised 0..1"),
