@@ -49,6 +49,9 @@ def add_parser(sub) -> None:
     p.add_argument("--report", metavar="RESULTS",
                    help="summarise RESULTS: mean and 95 %% interval per metric and grid point, "
                    "and figures")
+    p.add_argument("--by", metavar="AXIS,AXIS",
+                   help="with --report: group by these axes (default: the grid axes; random "
+                   "draws and seeds are pooled)")
     p.add_argument("--figures", metavar="DIR",
                    help="with --report: where the figures go (default RESULTS_figures/)")
     p.set_defaults(func=run)
@@ -70,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
         if args.spec or args.out or args.resume:
             raise UserError("--report RESULTS takes no sweep file, --out or --resume")
         return _report(args, out)
-    if args.figures:
-        raise UserError("--figures goes with --report")
+    if args.figures or args.by:
+        raise UserError("--figures and --by go with --report")
     if not args.spec:
         raise UserError("give a sweep file (mavobs sweep SPEC.toml --out RESULTS), or --report "
                         "RESULTS")
@@ -122,7 +125,8 @@ def _jsonable(v):
 def _report(args, out) -> int:
     from mavobs.sweep import report
 
-    rows, summary = report.report(args.report)
+    by = [a.strip() for a in args.by.split(",") if a.strip()] if args.by else None
+    rows, summary = report.report(args.report, by)
     print(report.table(summary), file=out, flush=True)
     fig_dir = args.figures or str(Path(args.report).with_suffix("")) + "_figures"
     paths = report.figures(rows, summary, fig_dir)

@@ -1,6 +1,6 @@
-"""``mavobs sweep --report RESULTS``: per grid point and metric, the mean and its 95 %
-confidence interval (Student's t on the point's seeds and draws: mean +- t(0.975, n-1) s/sqrt(n);
-one sample has no interval), and figures: box plots of the main metrics per observer (or per
+"""``mavobs sweep --report RESULTS``: per grid point (or per combination of the axes
+``--by`` names) and metric, the mean and its 95 % confidence interval (Student's t on the
+point's seeds and random draws: mean +- t(0.975, n-1) s/sqrt(n); one sample has no interval), and figures: box plots of the main metrics per observer (or per
 the first axis when the observer is not swept) and, with two or more axes, a heat map of the
 mean tracking RMS over the first two.
 
@@ -25,12 +25,19 @@ BOX_METRICS = ("tracking_rms_m", "estimate_rms_m")
 
 
 def axes_of(rows: list[dict]) -> list[str]:
-    """The axis columns of a RESULTS file: between case_id and seed."""
+    """The grid axes of a RESULTS file: the columns between case_id and seed, up to "draw"
+    (the drawn axes after it are pooled with the seeds: Monte Carlo samples of a point)."""
     cols = list(rows[0])
     try:
-        return cols[cols.index("case_id") + 1:cols.index("seed")]
+        axes = cols[cols.index("case_id") + 1:cols.index("seed")]
     except ValueError:
         raise UserError("RESULTS has no case_id / seed columns: not a sweep's file") from None
+    return axes[:axes.index("draw")] if "draw" in axes else axes
+
+
+def all_axes(rows: list[dict]) -> list[str]:
+    cols = list(rows[0])
+    return [c for c in cols[cols.index("case_id") + 1:cols.index("seed")] if c != "draw"]
 
 
 def interval(values) -> dict:
@@ -49,12 +56,17 @@ def interval(values) -> dict:
     return {"n": n, "n_inf": n_inf, "mean": mean, "lo": mean - half, "hi": mean + half}
 
 
-def summarise(rows: list[dict]) -> dict:
+def summarise(rows: list[dict], by: list[str] | None = None) -> dict:
     """{"axes": [...], "points": [{"point": {...}, "cases": n, "errors": k, "metrics": {m:
-    interval}}], "errors": k}"""
+    interval}}], "errors": k}: per grid point, or per combination of the axes ``by``."""
     if not rows:
         raise UserError("RESULTS has no rows")
-    axes = axes_of(rows)
+    axes = axes_of(rows) if by is None else list(by)
+    known = all_axes(rows)
+    for a in axes:
+        if a not in known:
+            raise UserError(f"--by {a}: not an axis of this RESULTS (its axes: "
+                            f"{', '.join(known) or 'none'})")
     groups: dict = defaultdict(list)
     for r in rows:
         groups[tuple(r[a] for a in axes)].append(r)
@@ -171,6 +183,6 @@ def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
 
 
-def report(path: str | Path) -> tuple[list[dict], dict]:
+def report(path: str | Path, by: list[str] | None = None) -> tuple[list[dict], dict]:
     rows = results.read_rows(path)
-    return rows, summarise(rows)
+    return rows, summarise(rows, by)

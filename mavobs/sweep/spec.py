@@ -16,7 +16,8 @@
     gust_n = {uniform = [0, 6]}          # uniform, loguniform [lo, hi]; normal [mean, sd]; choice [..]
 
 Cases are grid point x random draw x seed, in that order (the draws made once, from the
-``[random]`` seed, in the order of the file: the same file gives the same cases). Each case's
+``[random]`` seed, in the order of the file: the same file gives the same cases). With draws,
+each row names its draw (column ``draw``, its index) before the drawn values. Each case's
 ``case_id`` is the first 16 hex digits of the SHA-256 of its kind and all its fields (defaults
 filled in, seed included) as canonical JSON: the same case has the same id wherever and
 whenever it runs, and a change of any field is a new case.
@@ -48,6 +49,8 @@ MAX_SEEDS = 100_000
 SWEEP_KEYS = ("kind", "duration_s", "seeds", "name")
 #: fields a case has that are not swept: set by the sweep itself
 _RESERVED = ("seed",)
+#: the column of a draw's index (0 .. samples - 1) when the sweep has [random] axes
+DRAW = "draw"
 
 
 def case_class(kind: str):
@@ -75,7 +78,8 @@ class Spec:
     path: str
     kind: str
     name: str
-    axes: tuple[str, ...]          # the grid axes, then the random ones (column names)
+    axes: tuple[str, ...]          # the columns between case_id and seed: the grid axes,
+                                   # then (with draws) "draw" and the drawn axes
     grid_axes: tuple[str, ...]
     cases: tuple[Case, ...]
 
@@ -246,15 +250,17 @@ def load(path: str | Path) -> Spec:
     draws = [{k: _draw(rng, d, f"{where} [random].{k}") for k, d in raxes.items()}
              for _ in range(samples or 1)] if raxes else [{}]
     grid_axes = tuple(grid)
-    axes = grid_axes + tuple(raxes)
+    # with draws, a "draw" column (the draw's index) between the grid axes and the drawn ones:
+    # the report pools draws and seeds per grid point
+    axes = grid_axes + ((DRAW,) + tuple(raxes) if raxes else ())
     cases = []
     seen: dict[str, Any] = {}
     for values in itertools.product(*grid.values()):
         point = dict(zip(grid_axes, values))
-        for draw in draws:
+        for i_draw, draw in enumerate(draws):
             for seed in seeds:
-                flat = {**base, **point, **draw}
-                params = _unflatten(flat)
+                flat = {**base, **point, **draw, DRAW: i_draw}
+                params = _unflatten({k: v for k, v in flat.items() if k != DRAW})
                 params["seed"] = seed
                 obj = config.build(cls, params, where=_where(where, point, draw, seed))
                 full = _jsonable(dataclasses.asdict(obj))

@@ -149,3 +149,36 @@ def test_report_of_a_file_that_is_no_results(tmp_path, capsys):
     assert cli.main(["sweep", "--report", str(p)]) == 2
     err = capsys.readouterr().err
     assert "not a sweep's RESULTS" in err and "Traceback" not in err
+
+
+def test_report_pools_draws_and_seeds_per_grid_point(tmp_path, capsys):
+    """With [random] axes the rows name their draw; a grid point's statistics take every draw
+    and seed of it; --by groups by the drawn axis as well."""
+    import json
+    axes = ("observer", "draw", "gust_n")
+    rng = np.random.default_rng(5)
+    rows = []
+    for i in range(12):
+        r = _row(i, ("hgo", "smo")[i % 2], float(rng.uniform(0, 3)), rng)
+        r = {"case_id": r.pop("case_id"), "observer": r.pop("observer"), "draw": (i // 2) % 3,
+             **r}
+        rows.append(r)
+    draws = {}
+    for r in rows:                   # the same draw has the same drawn value at every point
+        r["gust_n"] = draws.setdefault(r["draw"], r["gust_n"])
+    path = tmp_path / "r.csv"
+    w = results.ResultsWriter(path, results.columns(axes), resume=False)
+    for r in rows:
+        w.write(r)
+    w.close()
+    assert cli.main(["sweep", "--report", str(path), "--figures", str(tmp_path / "f"),
+                     "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["axes"] == ["observer"]
+    assert sorted(p["cases"] for p in doc["points"]) == [6, 6]
+    assert cli.main(["sweep", "--report", str(path), "--figures", str(tmp_path / "f"),
+                     "--by", "observer,gust_n", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["axes"] == ["observer", "gust_n"] and len(doc["points"]) == 6
+    assert cli.main(["sweep", "--report", str(path), "--by", "wind"]) == 2
+    assert "not an axis" in capsys.readouterr().err

@@ -34,7 +34,8 @@ def test_expansion_and_stable_ids(tmp_path):
     p = _write(tmp_path, GOOD)
     a, b = specmod.load(p), specmod.load(p)
     assert len(a.cases) == 2 * 2 * 3 * 2
-    assert a.axes == ("observer", "controller", "gust_n")
+    assert a.axes == ("observer", "controller", "draw", "gust_n")
+    assert {c.axes["draw"] for c in a.cases} == {0, 1, 2}
     assert [c.case_id for c in a.cases] == [c.case_id for c in b.cases]
     assert len({c.case_id for c in a.cases}) == len(a.cases)
     assert {c.seed for c in a.cases} == {0, 1}
