@@ -48,6 +48,8 @@ class Px4:
         self.sim = SimProc([*args, *extra], ready=False)
         self.texts: list[str] = []
         self._chunks: dict[int, list[str]] = {}
+        #: called at every read (e.g. to read the ground-station link too)
+        self.also = None
         self.acks: list = []
         self._send = None
         self._period = 0.05
@@ -77,6 +79,8 @@ class Px4:
 
     def _one(self, timeout: float):
         self._tick()
+        if self.also is not None:
+            self.also()
         m = self.conn.recv_match(blocking=True, timeout=min(timeout, self._period if self._send else 0.05))
         if m is None:
             return None
