@@ -71,6 +71,15 @@ CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABIL
                 | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
 
 
+def output_from_thrust(t: float, f: float) -> float:
+    """PX4's thrust model (THR_MDL_FAC f): thrust fraction t = (1 - f) u + f u^2 of the motor
+    output u, 0..1; the output for a thrust (the root in 0..1; f = 0: u = t)."""
+    t = min(max(t, 0.0), 1.0)
+    if f <= 1e-6:
+        return t
+    return (-(1.0 - f) + math.sqrt((1.0 - f) ** 2 + 4.0 * f * t)) / (2.0 * f)
+
+
 class LinkStreams:
     """One MAVLink instance's schedule: message name -> interval (us) and next due time."""
 
@@ -256,13 +265,15 @@ class Builder:
     def _servo_output_raw(self, t_us):
         """PX4's actuator outputs of the four motors, 1000..2000 us (900 disarmed, as SIH's
         PWM_MAIN_DISn), from the rotor commands: channel k is the papers' rotor k, PWM 1000 +
-        1000 x its thrust fraction (the kernel's linear thrust, THR_MDL_FAC 0)."""
+        1000 u, u the output PX4's thrust model gives the rotor's thrust fraction
+        (:func:`output_from_thrust`, THR_MDL_FAC)."""
         p = self.veh.plant
         if not self.veh.commander.armed:
             return M.MAVLink_servo_output_raw_message(t_us, 0, *([900] * 8), *([900] * 8))
         wmax = p.lim[1]
+        f = float(self.veh.params["THR_MDL_FAC"])
         frac = [min(max(w / wmax, 0.0), 1.0) ** 2 for w in p.rotor_commands()]
-        pwm = [int(round(1000 + 1000 * f)) for f in frac]
+        pwm = [int(round(1000 + 1000 * output_from_thrust(t, f))) for t in frac]
         return M.MAVLink_servo_output_raw_message(t_us, 0, *pwm, 900, 900, 900, 900, *([900] * 8))
 
     def _vfr_hud(self, t_us):

@@ -356,3 +356,22 @@ def test_speedup_runs_simulated_time_faster(px4):
     b = v.wait("ATTITUDE", 10, cond=lambda m: m.time_boot_ms - a.time_boot_ms >= 6000)
     assert b.time_boot_ms - a.time_boot_ms >= 6000
     assert time.monotonic() - t0 < 5.0          # 6 s of simulated time in 2 s of wall time, with margin
+
+
+def test_servo_outputs_follow_thr_mdl_fac(px4):
+    """SERVO_OUTPUT_RAW in hover: PWM 1000 + 1000 u with PX4's thrust model thrust = (1 - f) u + f u^2
+    (THR_MDL_FAC f): u = the hover thrust at f = 0, its square root at f = 1."""
+    v = px4()
+    v.takeoff_and_hold()
+    hover = v.param("MPC_THR_HOVER").param_value
+
+    def mean_pwm():
+        vals = []
+        for _ in range(20):
+            m = v.wait("SERVO_OUTPUT_RAW", 5)
+            vals.append((m.servo1_raw + m.servo2_raw + m.servo3_raw + m.servo4_raw) / 4.0)
+        return sum(vals) / len(vals)
+    assert mean_pwm() == pytest.approx(1000 + 1000 * hover, abs=40)
+    v.conn.mav.param_set_send(1, 1, b"THR_MDL_FAC", 1.0, M.MAV_PARAM_TYPE_REAL32)
+    v.wait("PARAM_VALUE", cond=lambda m: m.param_id == "THR_MDL_FAC" and m.param_value == 1.0)
+    assert mean_pwm() == pytest.approx(1000 + 1000 * math.sqrt(hover), abs=40)
