@@ -16,6 +16,7 @@ import contextlib
 import logging
 import os
 import signal
+import warnings
 
 from mavobs.errors import UserError
 
@@ -92,9 +93,13 @@ class Engine:
                                 f"there within {CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: "
                                 f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
             return self
-        self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                    processes=True, host="127.0.0.1", dashboard_address=None,
-                                    silence_logs=logging.CRITICAL)
+        with warnings.catch_warnings():
+            # no dashboard; the scheduler's small HTTP server (health, metrics) listens on its
+            # host, 127.0.0.1, at 8787 or, taken (another sweep), a free port: said as a warning
+            warnings.filterwarnings("ignore", message="Port .* is already in use")
+            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                        processes=True, host="127.0.0.1",
+                                        dashboard_address=None, silence_logs=logging.CRITICAL)
         self.client = Client(self.cluster)
         self.client.run(_quiet_worker)
         return self

@@ -100,8 +100,8 @@ def table(summary: dict, metrics=REPORT_METRICS) -> str:
     widths = [max(len(h), *(len(r[i]) for r in lines)) if lines else len(h)
               for i, h in enumerate(head)]
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
-    out = [fmt.format(*head), fmt.format(*("-" * w for w in widths))]
-    out += [fmt.format(*r) for r in lines]
+    out = [fmt.format(*head).rstrip(), fmt.format(*("-" * w for w in widths))]
+    out += [fmt.format(*r).rstrip() for r in lines]
     tail = f"{summary['rows']} rows"
     if summary["errors"]:
         tail += f", {summary['errors']} with status error (left out)"
@@ -138,7 +138,7 @@ def figures(rows: list[dict], summary: dict, out_dir: str | Path) -> list[str]:
             ax.set_ylabel(m)
             ax.set_xlabel(by or "")
             ax.grid(alpha=0.3)
-        fig.suptitle(f"sweep: {len(good)} cases per {by or 'sweep'}")
+        fig.suptitle(f"sweep: {len(good)} cases" + (f", by {by}" if by else ""))
         fig.tight_layout()
         p = out_dir / f"box_{by or 'all'}.png"
         fig.savefig(p, dpi=110)
@@ -157,6 +157,7 @@ def figures(rows: list[dict], summary: dict, out_dir: str | Path) -> list[str]:
                     grid[i, j] = float(np.mean(v))
         fig, ax = plt.subplots(figsize=(1.4 * len(xb) + 3, 0.8 * len(xa) + 2.5))
         im = ax.imshow(grid, cmap="viridis", aspect="auto")
+        mid = np.nanmean([np.nanmin(grid), np.nanmax(grid)]) if np.isfinite(grid).any() else 0
         ax.set_xticks(range(len(xb)), [str(v) for v in xb], rotation=30, ha="right")
         ax.set_yticks(range(len(xa)), [str(v) for v in xa])
         ax.set_xlabel(b)
@@ -164,8 +165,8 @@ def figures(rows: list[dict], summary: dict, out_dir: str | Path) -> list[str]:
         for i in range(len(xa)):
             for j in range(len(xb)):
                 if np.isfinite(grid[i, j]):
-                    ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center", color="w",
-                            fontsize=8)
+                    ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center", fontsize=8,
+                            color="k" if grid[i, j] > mid else "w")
         fig.colorbar(im, ax=ax, label="mean tracking_rms_m")
         fig.tight_layout()
         p = out_dir / f"heatmap_{_safe(a)}_{_safe(b)}.png"

@@ -24,7 +24,7 @@ from mavobs.sweep.spec import Case, Spec, instance
 #: the fields of a case that decide what is built (names, files, gains): cases that share
 #: them are checked once
 BUILD_KEYS = ("vehicle", "observer", "observer_config", "observer_gains", "mask", "controller",
-              "gains", "controller_gains", "mission")
+              "gains", "controller_gains", "flight_configs", "mission")
 
 
 def run_case(case: Case) -> dict:

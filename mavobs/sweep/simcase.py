@@ -4,7 +4,9 @@
 Every field of :class:`SimCase` may be fixed in the sweep file's ``[base]`` table or swept in
 ``[grid]`` / ``[random]``; ``observer_gains`` and ``controller_gains`` are tables of fields of
 the observer's / controller's config (``observer_gains.eps``), applied over ``observer_config``
-/ ``gains`` (the shipped config of that name when empty).
+/ ``gains``; when those are empty, the shipped config of the observer's / controller's name
+(the paper's), or with ``flight_configs = true`` the ``*_flight`` one where there is one, as
+``mavobs run`` flies them (smc_flight: Table 2's z row cannot reject a gust; ekbf_flight...).
 
 The vehicle starts at rest at ``start_m`` (world NWU, z up; the loop has no ground), the
 estimate at the truth plus ``est_pos_offset_m``; every observer sample measures the state with
@@ -45,6 +47,7 @@ class SimCase:
     controller: str = "backstepping"
     gains: str = ""
     controller_gains: dict = field(default_factory=dict)
+    flight_configs: bool = False
     mission: str = "p2p:1,1,1,3"
     start_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     physics_dt_s: float = 0.001
@@ -112,13 +115,18 @@ def build(case: SimCase):
     from mavobs.model.params import load_vehicle
     from mavobs.observers import make_observer
 
+    from mavobs.controllers import flight_gains
+    from mavobs.observers import flight_config
+
     veh = load_vehicle(case.vehicle)
     mask = case.mask or None
-    obs = make_observer(case.observer, veh, mask=mask, config=case.observer_config or None)
+    ocfg = case.observer_config or (flight_config(case.observer) if case.flight_configs else None)
+    gains = case.gains or (flight_gains(case.controller) if case.flight_configs else None)
+    obs = make_observer(case.observer, veh, mask=mask, config=ocfg)
     if case.observer_gains:
         cfg = _with_gains(obs.config, case.observer_gains, f"observer_gains ({case.observer})")
         obs = make_observer(case.observer, veh, mask=mask, config=cfg)
-    ccfg = load_controller_config(case.controller, case.gains or None)
+    ccfg = load_controller_config(case.controller, gains)
     ccfg = _with_gains(ccfg, case.controller_gains, f"controller_gains ({case.controller})")
     ctl = make_controller(case.controller, veh, ccfg)
     traj = common.trajectory(case.mission) if case.mission else None
