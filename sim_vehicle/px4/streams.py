@@ -28,6 +28,7 @@ import numpy as np
 
 from pymavlink.dialects.v20 import common as M
 
+from mavobs.model import mixing
 from sim_vehicle import kernel as K
 from sim_vehicle import wire
 
@@ -69,15 +70,6 @@ CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABIL
                 | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
-
-
-def output_from_thrust(t: float, f: float) -> float:
-    """PX4's thrust model (THR_MDL_FAC f): thrust fraction t = (1 - f) u + f u^2 of the motor
-    output u, 0..1; the output for a thrust (the root in 0..1; f = 0: u = t)."""
-    t = min(max(t, 0.0), 1.0)
-    if f <= 1e-6:
-        return t
-    return (-(1.0 - f) + math.sqrt((1.0 - f) ** 2 + 4.0 * f * t)) / (2.0 * f)
 
 
 class LinkStreams:
@@ -264,16 +256,18 @@ class Builder:
 
     def _servo_output_raw(self, t_us):
         """PX4's actuator outputs of the four motors, 1000..2000 us (900 disarmed, as SIH's
-        PWM_MAIN_DISn), from the rotor commands: channel k is the papers' rotor k, PWM 1000 +
-        1000 u, u the output PX4's thrust model gives the rotor's thrust fraction
-        (:func:`output_from_thrust`, THR_MDL_FAC)."""
+        PWM_MAIN_DISn), from the rotor commands. Motor order as PX4 numbers a quad's motors,
+        the same as ArduCopter's (quad X, SIH 10040: 1 front-right, 2 back-left, 3 front-left,
+        4 back-right; quad +: 1 right, 2 left, 3 front, 4 back), i.e.
+        :data:`mavobs.model.mixing.SERVO_TO_ROTOR`; PWM 1000 + 1000 u, u the output PX4's thrust
+        model ``thrust = (1 - f) u + f u^2`` (THR_MDL_FAC f) gives the rotor's thrust fraction
+        (w / w_max)^2: ArduPilot's MOT_THST_EXPO curve has that very form
+        (:func:`mavobs.model.mixing.servo_pwm_from_rotor_speeds`)."""
         p = self.veh.plant
         if not self.veh.commander.armed:
             return M.MAVLink_servo_output_raw_message(t_us, 0, *([900] * 8), *([900] * 8))
-        wmax = p.lim[1]
         f = float(self.veh.params["THR_MDL_FAC"])
-        frac = [min(max(w / wmax, 0.0), 1.0) ** 2 for w in p.rotor_commands()]
-        pwm = [int(round(1000 + 1000 * output_from_thrust(t, f))) for t in frac]
+        pwm = [int(round(v)) for v in mixing.servo_pwm_from_rotor_speeds(p.rotor_commands(), p.vehicle, f)]
         return M.MAVLink_servo_output_raw_message(t_us, 0, *pwm, 900, 900, 900, 900, *([900] * 8))
 
     def _vfr_hud(self, t_us):

@@ -1,0 +1,61 @@
+"""In-process checks of the PX4 personality's pure parts: custom_mode encoding as
+px4_custom_mode.h, the bytewise INT32 parameter encoding, and the motor order of
+SERVO_OUTPUT_RAW as PX4 numbers a quad's motors."""
+
+from __future__ import annotations
+
+import struct
+
+import pytest
+
+from mavobs.model.params import load_vehicle
+from sim_vehicle import kernel as K
+from sim_vehicle.px4 import modes as MD
+from sim_vehicle.px4 import params as PP
+from sim_vehicle.px4.vehicle import Px4Config, Px4Vehicle
+
+
+def test_custom_mode_encoding_as_px4():
+    assert MD.encode(MD.OFFBOARD) == 0x00060000
+    assert MD.encode(MD.LOITER) == 0x03040000
+    assert MD.encode(MD.TAKEOFF) == 0x02040000
+    assert MD.encode(MD.LAND) == 0x06040000
+    assert MD.encode(MD.RTL) == 0x05040000
+    assert MD.encode(MD.POSCTL) == 0x00030000
+    assert MD.decode(0x06040000) == (4, 6)
+    assert MD.from_set_mode(4, 0) == MD.LOITER            # AUTO without a sub mode: Hold
+    assert MD.from_set_mode(6, float("nan")) == MD.OFFBOARD
+    assert MD.base_mode(MD.LOITER, False) == 0x1D and MD.base_mode(MD.LOITER, True) == 0x9D
+    assert MD.base_mode(MD.OFFBOARD, True) == 0x91
+
+
+def test_int32_parameters_travel_bytewise():
+    t = PP.default_table(0.3)
+    p = t.param("COM_OBL_RC_ACT")
+    t.set("COM_OBL_RC_ACT", 5)
+    wire = PP.to_wire(p)
+    assert struct.unpack("<i", struct.pack("<f", wire))[0] == 5
+    assert PP.from_wire(p, wire, PP.INT32) == 5
+    f = t.param("COM_OF_LOSS_T")
+    assert PP.to_wire(f) == pytest.approx(1.0) and PP.from_wire(f, 2.5, PP.REAL32) == 2.5
+
+
+@pytest.mark.parametrize("frame, expected", [
+    # the rotor (model index) on each of PX4's motors 1..4
+    ("plus", (1, 3, 0, 2)),            # quad +: 1 right, 2 left, 3 front, 4 back (the papers' 0 front,
+                                       # 1 right, 2 rear, 3 left)
+    ("x", (1, 3, 0, 2)),               # quad X: 1 front-right, 2 back-left, 3 front-left, 4 back-right
+                                       # (model X rotors: 0 front-left, 1 front-right, 2 back-right, 3 back-left)
+])
+def test_servo_outputs_in_px4_motor_order(frame, expected):
+    veh = Px4Vehicle(Px4Config(vehicle=load_vehicle("ekbf_smc").replace(frame=frame), noise=False, quiet=True))
+    veh.commander.armed = True
+    wmax = veh.plant.lim[1]
+    w = [0.2 * wmax, 0.4 * wmax, 0.6 * wmax, 0.8 * wmax]      # distinct speed per model rotor
+    veh.plant.cst[K.S_WCMD:K.S_WCMD + 4] = w
+    m = veh.builder.build("SERVO_OUTPUT_RAW", 0)
+    pwm = (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw)
+    assert pwm == tuple(round(1000 + 1000 * (w[r] / wmax) ** 2) for r in expected)   # THR_MDL_FAC 0
+    veh.params.set("THR_MDL_FAC", 1.0)
+    m = veh.builder.build("SERVO_OUTPUT_RAW", 0)
+    assert m.servo1_raw == round(1000 + 1000 * w[expected[0]] / wmax)
