@@ -19,10 +19,41 @@ from sim_vehicle.params import INT32, REAL32, Param, ParamError, ParamTable
 __all__ = ["ParamError", "default_table", "to_wire", "from_wire", "INT32", "REAL32"]
 
 
-def default_table(hover_thrust: float, sysid: int = 1) -> ParamTable:
+#: SYS_AUTOSTART per layout: SIH quad X (10040) for the X, the generic quad + (5001) for both "+"
+#: layouts (CA_ROTORn_KM tells their spin apart)
+AUTOSTART = {"x": 10040, "plus": 5001, "plus_ardupilot": 5001}
+
+
+def geometry(vehicle) -> list[Param]:
+    """PX4's control-allocation geometry of the vehicle (read-only here: the plant is fixed):
+    CA_AIRFRAME 0 (multirotor), CA_ROTOR_COUNT 4, and per PX4 motor n+1 (the ArduPilot motor order
+    of :mod:`mavobs.model.mixing`, which is PX4's) its position CA_ROTORn_PX forward / PY right (m)
+    and moment coefficient CA_ROTORn_KM = d / b (m), positive for a counter-clockwise rotor."""
+    import math
+
+    from mavobs.model.mixing import layout
+
+    lay = layout(vehicle)
+    km = vehicle.drag_coeff_n_m_s2 / vehicle.thrust_coeff_n_s2
+    out = [Param("CA_AIRFRAME", 0, INT32, 0, 0, "airframe: 0 multirotor (read-only)"),
+           Param("CA_ROTOR_COUNT", 4, INT32, 4, 4, "number of rotors (read-only)")]
+    for n, (ang, yaw) in enumerate(lay.motors):
+        px = round(vehicle.arm_m * math.cos(math.radians(ang)), 6)
+        py = round(vehicle.arm_m * math.sin(math.radians(ang)), 6)
+        k = round(km if yaw > 0 else -km, 7)
+        e = 1e-6      # a float32 round trip of the value is still the value
+        out += [Param(f"CA_ROTOR{n}_PX", px, REAL32, px - e, px + e, f"motor {n + 1} position forward, m (read-only)"),
+                Param(f"CA_ROTOR{n}_PY", py, REAL32, py - e, py + e, f"motor {n + 1} position right, m (read-only)"),
+                Param(f"CA_ROTOR{n}_KM", k, REAL32, k - e, k + e,
+                      f"motor {n + 1} moment coefficient, m; > 0 counter-clockwise (read-only)")]
+    return out
+
+
+def default_table(hover_thrust: float, sysid: int = 1, vehicle=None) -> ParamTable:
     """The table, in PARAM_VALUE index order. ``hover_thrust``: the vehicle's true hover thrust,
-    normalised 0..1 (MPC_THR_HOVER's default)."""
+    normalised 0..1 (MPC_THR_HOVER's default); ``vehicle``: adds its geometry (:func:`geometry`)."""
     P = Param
+    frame = getattr(vehicle, "frame", "x")
     return ParamTable([
         P("COM_OF_LOSS_T", 1.0, REAL32, 0.0, 60.0,
           "offboard loss timeout, s: no setpoint for this long -> offboard signal lost"),
@@ -48,8 +79,9 @@ def default_table(hover_thrust: float, sysid: int = 1) -> ParamTable:
           "thrust model factor: thrust = (1 - f) u + f u^2 of the motor output u (0: linear)"),
         P("MAV_SYS_ID", sysid, INT32, 1, 250, "MAVLink system id (takes effect after a restart)"),
         P("MAV_TYPE", 2, INT32, 0, 22, "MAV_TYPE in HEARTBEAT (2: quadrotor)"),
-        P("SYS_AUTOSTART", 10040, INT32, 0, 9999999, "airframe (10040: sihsim_quadx)"),
-    ])
+        P("SYS_AUTOSTART", AUTOSTART.get(frame, 10040), INT32, 0, 9999999,
+          "airframe (10040 sihsim_quadx, 5001 quad +)"),
+    ] + (geometry(vehicle) if vehicle is not None else []))
 
 
 def to_wire(p: Param) -> float:

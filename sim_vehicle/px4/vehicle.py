@@ -71,7 +71,7 @@ class Px4Vehicle:
         gains = arducopter_table(cfg.vehicle, sysid=cfg.sysid, noise=cfg.noise)
         self.sensors = Sensors(gains, seed=cfg.seed)
         hover = cfg.vehicle.hover_thrust_n / self.plant.max_thrust_n
-        self.params = PP.default_table(hover, sysid=cfg.sysid)
+        self.params = PP.default_table(hover, sysid=cfg.sysid, vehicle=cfg.vehicle)
         self.startup = Startup(cfg.warmup_s)
         self.commander = Commander(self.plant, self.params, gains, self.startup, self._status)
         self.commander.origin_amsl_m = cfg.home[2]

@@ -59,3 +59,20 @@ def test_servo_outputs_in_px4_motor_order(frame, expected):
     veh.params.set("THR_MDL_FAC", 1.0)
     m = veh.builder.build("SERVO_OUTPUT_RAW", 0)
     assert m.servo1_raw == round(1000 + 1000 * w[expected[0]] / wmax)
+
+
+def test_geometry_parameters_describe_the_layout():
+    """CA_ROTORn_PX/PY/KM (PX4's control allocation, motor n+1): the X's motor 1 front-right CCW,
+    motor 3 front-left CW; the papers' "+" motor 3 front spinning CCW; read-only."""
+    from sim_vehicle.params import ParamError
+    v = load_vehicle("ekbf_smc")
+    x = PP.default_table(0.3, vehicle=v.replace(frame="x"))
+    assert x["CA_ROTOR0_PX"] > 0 and x["CA_ROTOR0_PY"] > 0 and x["CA_ROTOR0_KM"] > 0
+    assert x["CA_ROTOR2_PX"] > 0 and x["CA_ROTOR2_PY"] < 0 and x["CA_ROTOR2_KM"] < 0
+    assert x["CA_ROTOR0_KM"] == pytest.approx(v.drag_coeff_n_m_s2 / v.thrust_coeff_n_s2, rel=1e-4)
+    plus = PP.default_table(0.3, vehicle=v)
+    assert plus["CA_ROTOR2_PX"] == pytest.approx(v.arm_m) and plus["CA_ROTOR2_KM"] > 0
+    assert plus["SYS_AUTOSTART"] == 5001 and x["SYS_AUTOSTART"] == 10040
+    with pytest.raises(ParamError):
+        plus.set("CA_ROTOR2_PX", 1.0)
+    plus.set("CA_ROTOR2_PX", struct.unpack("<f", struct.pack("<f", plus["CA_ROTOR2_PX"]))[0])
