@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     runner.check_cases(sp)
     where = args.scheduler or f"{engine.workers} local worker process(es)"
     print(f"mavobs sweep: {sp.name}: {len(sp.cases)} {sp.kind} cases "
-          f"({' x '.join(sp.axes) or 'one point'}) on {where} -> {args.out}", file=out, flush=True)
+          f"({' x '.join(a for a in sp.axes if a != 'draw') or 'one point'}) on {where} -> {args.out}", file=out, flush=True)
     s = runner.sweep(sp, args.out, engine, resume=args.resume,
                      progress=False if args.no_progress else None)
     rate = f", {s.run / s.run_s:.2f} cases/s" if s.run and s.run_s > 0 else ""

@@ -76,3 +76,20 @@ def test_ctrl_c_at_the_terminal_then_resume_parquet(tmp_path):
     assert doc["already_done"] == k and doc["run"] == 12 - k
     rows = results.read_rows(out)
     assert sorted(r["case_id"] for r in rows) == sorted(c.case_id for c in specmod.load(spec).cases)
+
+
+def test_more_cases_than_the_window_all_once(tmp_path, capsys):
+    """Cases go to the engine a window at a time (4 per worker, at least 16), the next as each
+    ends: 40 short cases on one worker are each written once."""
+    from mavobs import cli
+    from mavobs.sweep import runner
+    assert runner.WINDOW_MIN < 40
+    spec = tmp_path / "s.toml"
+    spec.write_text("[sweep]\nduration_s = 0.2\nseeds = 40\n[grid]\nobserver = [\"hgo\"]\n")
+    out = tmp_path / "r.csv"
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-progress",
+                     "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["run"] == 40
+    rows = results.read_rows(out)
+    assert sorted(r["case_id"] for r in rows) == sorted(c.case_id for c in specmod.load(spec).cases)
