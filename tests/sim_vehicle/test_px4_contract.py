@@ -79,10 +79,13 @@ def test_start_up_arming_refused_until_ekf2_has_a_position(px4):
     pre-arm health bit clear and arming denied; then all of them."""
     v = px4(warmup=None)
     sys0 = v.wait("SYS_STATUS")
-    if not sys0.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK:
-        assert v.arm() == TEMP_REJECTED
-        v.until(lambda s: any(ARM_DENIED in t for t in s.texts), 5, "the arming refusal text")
-    v.wait("HOME_POSITION", 30)
+    assert v.latest("ATTITUDE").time_boot_ms < 4000        # read well before the start-up ends
+    assert not sys0.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+    assert not sys0.onboard_control_sensors_health & M.MAV_SYS_STATUS_SENSOR_GPS
+    assert v.arm() == TEMP_REJECTED
+    v.until(lambda s: any(ARM_DENIED in t for t in s.texts), 5, "the arming refusal text")
+    home = v.wait("HOME_POSITION", 30)
+    assert home.time_usec == pytest.approx(4.5e6, abs=0.05e6)      # the real SIH: 4.47 s
     gp = v.wait("GLOBAL_POSITION_INT", 10)
     assert abs(gp.lat - 473977420) < 2000 and abs(gp.lon - 85455940) < 3000      # PX4 SITL's origin
     st = v.wait("SYS_STATUS", 10, cond=lambda m: m.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK)

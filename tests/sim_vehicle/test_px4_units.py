@@ -76,3 +76,15 @@ def test_geometry_parameters_describe_the_layout():
     with pytest.raises(ParamError):
         plus.set("CA_ROTOR2_PX", 1.0)
     plus.set("CA_ROTOR2_PX", struct.unpack("<f", struct.pack("<f", plus["CA_ROTOR2_PX"]))[0])
+
+
+def test_ports_are_px4_sitls():
+    """px4-rc.mavlink: API link binds 14580+N and sends to 14540+N, GCS link binds 18570+N and sends
+    to 14550."""
+    from sim_vehicle.cli import build_parser
+    from sim_vehicle.px4.cli import ports
+    p = build_parser()
+    assert ports(p.parse_args(["--autopilot", "px4"])) == (14580, 14540, 18570, 14550)
+    assert ports(p.parse_args(["--autopilot", "px4", "--px4-instance", "2"])) == (14582, 14542, 18572, 14550)
+    assert ports(p.parse_args(["--autopilot", "px4", "--offboard-port", "20000", "--offboard-local-port", "0",
+                               "--gcs-port", "0"])) == (0, 20000, 18570, 0)
