@@ -159,10 +159,6 @@ class Commander:
                 self.text(f"Switching to {MD.name(mode)} is currently not possible\t", mavlink.MAV_SEVERITY_CRITICAL)
             return TEMP_REJECTED
         self.intention = mode
-        if mode == MD.LAND and self.armed and not self.landed:
-            self.text("Landing at current position\t")
-        if mode == MD.RTL and self.armed and self.intention != MD.RTL:
-            self.text("Returning to launch\t")
         self._select(t_us)
         return ACCEPTED
 
@@ -233,10 +229,18 @@ class Commander:
         self.takeoff_alt_nwu = max(self.home_nwu[2] + rel, float(self.plant.x[S.Z]))
 
     def land(self, t_us: int) -> int:
-        return self.set_mode(MD.LAND, t_us)
+        """MAV_CMD_NAV_LAND (Commander says so for the command, not for a DO_SET_MODE)."""
+        res = self.set_mode(MD.LAND, t_us)
+        if res == ACCEPTED:
+            self.text("Landing at current position\t")
+        return res
 
     def rtl(self, t_us: int) -> int:
-        return self.set_mode(MD.RTL, t_us)
+        """MAV_CMD_NAV_RETURN_TO_LAUNCH (the text for the command only, as Commander)."""
+        res = self.set_mode(MD.RTL, t_us)
+        if res == ACCEPTED:
+            self.text("Returning to launch\t")
+        return res
 
     def setpoint(self, sp: OB.Setpoint, t_us: int) -> None:
         """A valid offboard setpoint: refreshes the signal; flown in OFFBOARD."""

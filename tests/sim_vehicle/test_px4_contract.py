@@ -378,3 +378,25 @@ def test_servo_outputs_follow_thr_mdl_fac(px4):
     v.conn.mav.param_set_send(1, 1, b"THR_MDL_FAC", 1.0, M.MAV_PARAM_TYPE_REAL32)
     v.wait("PARAM_VALUE", cond=lambda m: m.param_id == "THR_MDL_FAC" and m.param_value == 1.0)
     assert mean_pwm() == pytest.approx(1000 + 1000 * math.sqrt(hover), abs=40)
+
+
+def test_return_climbs_comes_home_lands_and_disarms(px4):
+    """MAV_CMD_NAV_RETURN_TO_LAUNCH: AUTO.RTL climbs to RTL_RETURN_ALT, flies home, lands; the land
+    detector disarms it."""
+    v = px4()
+    v.conn.mav.param_set_send(1, 1, b"RTL_RETURN_ALT", 4.0, M.MAV_PARAM_TYPE_REAL32)
+    v.wait("PARAM_VALUE", cond=lambda m: m.param_id == "RTL_RETURN_ALT")
+    v.takeoff_and_hold()
+    v.stream(lambda s: s.send_position(4.0, 0.0, -3.0, 0.0), hz=20)
+    v.pump(1.0)
+    assert v.set_mode(OFFBOARD) == ACCEPTED
+    v.until(lambda s: s.latest("LOCAL_POSITION_NED").x > 3.5, 30, "4 m north")
+    v.stream(None)
+    assert v.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == ACCEPTED
+    v.wait_mode(0x05040000, 5)
+    assert any("Returning to launch" in t for t in v.texts)
+    v.until(lambda s: s.latest("LOCAL_POSITION_NED").z < -3.7, 20, "the climb to RTL_RETURN_ALT")
+    v.until(lambda s: abs(s.latest("LOCAL_POSITION_NED").x) < 1.0, 30, "back over home")
+    v.until(lambda s: not s.armed, 60, "landed and disarmed")
+    lp = v.latest("LOCAL_POSITION_NED")
+    assert math.hypot(lp.x, lp.y) < 1.5 and abs(lp.z) < 0.3
