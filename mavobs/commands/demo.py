@@ -47,7 +47,7 @@ ArduPilot SITL build) flying the same quadrotor: sim-vehicle --physics json serv
 physics over ArduPilot's JSON interface and keeps the truth; the firmware runs in OUT_DIR/
 firmware, its defaults file (Tools/autotest/default_params/copter.parm) is found in the
 ArduPilot tree the binary lies in (or --defaults FILE). It needs about 40 s of its own time
-before it can arm; at --speedup 1 the whole demo takes about 2 minutes.
+before it can arm (docs/json_backend.md).
 
 examples:
   mavobs demo
