@@ -268,7 +268,6 @@ class Commander:
         earlier, so it can)."""
         want = self.intention
         if want != self.nav and self.can_run(want, t_us):
-            old = self.nav
             self.nav = want
             if want == MD.RTL:
                 self.rtl_stage = "climb"
@@ -276,7 +275,6 @@ class Commander:
                 self._start_takeoff(float("nan"), t_us)
             self._load_cfg()
             self._targets()
-            del old
         elif want == self.nav:
             self._targets()
 
@@ -386,7 +384,6 @@ class Commander:
                 self.took_off = True
                 self.landed_since_us = None
                 self.text("Takeoff detected\t")
-                self._targets_after_takeoff()
             return
         if self.plant.on_ground and abs(float(x[S.VZ])) < LAND_VZ_MAX:
             if self.land_since_us is None:
@@ -401,9 +398,6 @@ class Commander:
                     self.plant.tgt[K.T_MODE] = K.M_IDLE
         else:
             self.land_since_us = None
-
-    def _targets_after_takeoff(self) -> None:
-        """A vehicle taking off in OFFBOARD keeps its setpoint; nothing else to change."""
 
     def _rtl_update(self) -> None:
         t = self.plant.tgt

@@ -30,10 +30,11 @@ from sim_vehicle.px4 import offboard as OB
 from sim_vehicle.px4 import params as PP
 from sim_vehicle.px4.commander import ACCEPTED, DENIED, FAILED, FORCE_CODE, Commander
 from sim_vehicle.px4.estimator import PX4_WARMUP_S, Startup
-from sim_vehicle.px4.streams import ID as MSG_ID, NAME as MSG_NAME, Builder, LinkStreams
+from sim_vehicle.px4.streams import NAME as MSG_NAME, Builder
 
 M = mavlink
-TICK_US = 20_000          # the commander's periodic update (PX4's commander runs at 50 Hz... 100 Hz)
+#: the commander's periodic update at least every 20 ms (it also runs at every stream event)
+TICK_US = 20_000
 UNSUPPORTED = M.MAV_RESULT_UNSUPPORTED
 
 
