@@ -5,11 +5,13 @@ Figures:
 
 - ``case_10s_s``: wall seconds of one 10 s simulated case (``--reference-s``) run in this
   process, kernels warm: what a case of a real sweep costs;
-- ``cases_per_s`` for 1 and 2 workers: ``--cases`` simulate cases of ``--case-s`` simulated
+- ``cases_per_s`` for 1 and 2 workers (both clusters started and warmed first, then their runs
+  interleaved ``--repeat`` times, the best of each kept, so both meet the same load):
+  ``--cases`` simulate cases of ``--case-s`` simulated
   seconds each (hgo / smo + backstepping, distinct seeds) through :func:`mavobs.sweep.runner.sweep`
   (submission, the worker, the row back, the CSV row written and flushed), timed from the first
-  submission to the last row, the workers started and warmed before (each worker's kernels
-  compiled or loaded before its first case); the goal is 2 workers >= GOAL_SPEEDUP x 1 worker;
+  submission to the last row (each worker's kernels compiled or loaded before its first case);
+  the goal is 2 workers >= GOAL_SPEEDUP x 1 worker;
 - ``overhead_per_case_s``: ``--noop`` no-op cases (a row of the same shape, nothing run)
   through the same path on 1 worker, wall / count: the engine's cost per case, as a share of
   ``case_10s_s`` (goal < GOAL_OVERHEAD_PCT %); and ``latency_s``, one case submitted and its
@@ -40,6 +42,8 @@ def add_arguments(p) -> None:
                    help="simulated seconds of the case the overhead is compared with (10)")
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2], metavar="N",
                    help="worker counts to measure (default 1 2)")
+    p.add_argument("--repeat", type=int, default=2,
+                   help="runs of each worker count, interleaved; the best is kept (2)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
@@ -50,7 +54,8 @@ def _loadavg() -> str | None:
         return None
 
 
-def _spec(tmp: str, name: str, seeds: int, duration_s: float, observers) -> str:
+def _spec(tmp: str, name: str, seeds, duration_s: float, observers) -> str:
+    """A sweep file: ``seeds`` a count or a list (distinct cases for each repeat)."""
     p = os.path.join(tmp, f"{name}.toml")
     obs = ", ".join(f'"{o}"' for o in observers)
     Path(p).write_text(f"[sweep]\nkind = \"simulate\"\nduration_s = {duration_s!r}\n"
@@ -60,7 +65,7 @@ def _spec(tmp: str, name: str, seeds: int, duration_s: float, observers) -> str:
 
 def run(args) -> int:
     from mavobs.bench import check_range
-    from mavobs.sweep import runner, simcase, spec as specmod
+    from mavobs.sweep import results, runner, simcase, spec as specmod
     from mavobs.sweep.engine import Engine
     from mavobs import config
 
@@ -68,6 +73,7 @@ def run(args) -> int:
     check_range("--case-s", args.case_s, 0.1, 600.0, "s")
     check_range("--noop", args.noop, 1, 100_000)
     check_range("--reference-s", args.reference_s, 0.1, 600.0, "s")
+    check_range("--repeat", args.repeat, 1, 100)
     for w in args.workers:
         check_range("--workers", w, 1, 64)
     load0 = _loadavg()
@@ -76,7 +82,10 @@ def run(args) -> int:
     observers = ("hgo", "smo")
     with tempfile.TemporaryDirectory(prefix="mavobs-bench-sweep-") as tmp:
         seeds = max(1, args.cases // len(observers))
-        sp = specmod.load(_spec(tmp, "cases", seeds, args.case_s, observers))
+        # each repeat its own cases (other seeds): nothing a scheduler may still hold
+        sps = [specmod.load(_spec(tmp, f"cases{r}", list(range(r * seeds, (r + 1) * seeds)),
+                                  args.case_s, observers)) for r in range(args.repeat)]
+        sp = sps[0]
         noop = specmod.load(_spec(tmp, "noop", args.noop, 0.1, observers[:1]))
         # the reference case, in this process, kernels warm
         simcase.warm([{"observer": o} for o in observers])
@@ -85,27 +94,36 @@ def run(args) -> int:
         t = time.perf_counter()
         simcase.run(ref)
         doc["case_10s_s"] = case_ref = time.perf_counter() - t
-        for w in args.workers:
-            fig: dict = {}
-            with Engine(workers=w) as eng:
+        engines = {}
+        try:
+            for w in args.workers:              # all started and warmed before any is timed
+                eng = engines[w] = Engine(workers=w).start()
                 eng.warm_up(simcase.warm, [{"observer": o} for o in observers])
-                s = runner.sweep(sp, os.path.join(tmp, f"cases_{w}.csv"), eng, progress=False)
-                fig["cases_per_s"] = s.run / s.run_s
-                fig["run_s"] = s.run_s
-                from mavobs.sweep import results
-                rows = results.read_rows(os.path.join(tmp, f"cases_{w}.csv"))
-                fig["case_wall_mean_s"] = sum(r["wall_s"] for r in rows) / len(rows)
-                if w == 1:
-                    n = runner.sweep(noop, os.path.join(tmp, "noop.csv"), eng, progress=False,
-                                     fn=runner.run_noop, warm_up=False)
-                    fig["overhead_per_case_s"] = n.run_s / n.run
-                    lat = []
-                    for c in noop.cases[:20]:
-                        t = time.perf_counter()
-                        eng.submit(runner.run_noop, c, key=f"lat-{c.case_id}").result()
-                        lat.append(time.perf_counter() - t)
-                    fig["latency_s"] = sorted(lat)[len(lat) // 2]
-            doc["workers"][str(w)] = fig
+            best: dict = {w: None for w in args.workers}
+            for r in range(args.repeat):        # interleaved: each count meets the same load
+                for w, eng in engines.items():
+                    path = os.path.join(tmp, f"cases_{w}_{r}.csv")
+                    s = runner.sweep(sps[r], path, eng, progress=False, warm_up=False)
+                    rows = results.read_rows(path)
+                    fig = {"cases_per_s": s.run / s.run_s, "run_s": s.run_s,
+                           "case_wall_mean_s": sum(x["wall_s"] for x in rows) / len(rows)}
+                    if best[w] is None or fig["cases_per_s"] > best[w]["cases_per_s"]:
+                        best[w] = fig
+            if 1 in engines:
+                eng = engines[1]
+                n = runner.sweep(noop, os.path.join(tmp, "noop.csv"), eng, progress=False,
+                                 fn=runner.run_noop, warm_up=False)
+                best[1]["overhead_per_case_s"] = n.run_s / n.run
+                lat = []
+                for c in noop.cases[:20]:
+                    t = time.perf_counter()
+                    eng.submit(runner.run_noop, c, key=f"lat-{c.case_id}").result()
+                    lat.append(time.perf_counter() - t)
+                best[1]["latency_s"] = sorted(lat)[len(lat) // 2]
+        finally:
+            for eng in engines.values():
+                eng.close()
+        doc["workers"] = {str(w): fig for w, fig in best.items()}
     doc["loadavg"] = [load0, _loadavg()]
     one = doc["workers"].get("1")
     two = doc["workers"].get("2")
