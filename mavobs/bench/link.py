@@ -68,8 +68,10 @@ MAX_SECONDS = 3600.0
 #: SCHED_FIFO priority of both processes with --realtime (low: above every normal process only)
 RT_PRIORITY = 10
 WARM_S = 1.0
-#: how long the stand-in waits after its last frame for the replies still due (s)
-GRACE_S = 3.0
+#: after its last frame the stand-in waits for the replies still due while they keep coming
+#: (each within QUIET_S of the one before), at most GRACE_S (s)
+GRACE_S = 10.0
+QUIET_S = 1.5
 T_MS0 = 1000
 
 
@@ -132,12 +134,14 @@ def autopilot_main(argv=None) -> None:
     # replies to the window's last frames still on their way are latencies too (a loaded
     # companion answers late, not never): wait for them, bounded
     t_grace = time.monotonic() + GRACE_S
-    while sent and time.monotonic() < t_grace:
+    t_quiet = time.monotonic() + QUIET_S
+    while sent and time.monotonic() < min(t_grace, t_quiet):
         msg = link.recv(timeout_s=0.05)
         if msg is not None and msg.get_type() == "SET_ATTITUDE_TARGET":
             t_sent = sent.pop(msg.time_boot_ms, None)
             if t_sent is not None:
                 lat.append(time.monotonic() - t_sent)
+                t_quiet = time.monotonic() + QUIET_S
     link.close()
     print(json.dumps({"latency_s": lat, "frames": len(late), "late_s": late}))
 
