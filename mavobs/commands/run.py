@@ -9,8 +9,9 @@ from mavobs.errors import UserError
 
 DESCRIPTION = """\
 Run an observer (and, with --arm, a controller) beside a MAVLink autopilot: ArduCopter in
-GUIDED mode, or sim-vehicle. Without --arm it only monitors: it never sends a setpoint, a mode
-change, an arm command or a parameter write (only HEARTBEAT and telemetry requests).
+GUIDED mode, PX4 in OFFBOARD (chosen from the autopilot's HEARTBEAT), or sim-vehicle. Without
+--arm it only monitors: it never sends a setpoint, a mode change, an arm command or a parameter
+write (only HEARTBEAT and telemetry requests).
 
 examples:
   sim-vehicle &                       # real time, sends to udp 127.0.0.1:14550 like ArduPilot SITL
@@ -19,6 +20,8 @@ examples:
   mavobs run --connect udpin:0.0.0.0:14550 --observer hgo --controller backstepping \\
       --mission helix@20+gust@10 --arm --log run.csv
   mavobs run --connect /dev/ttyACM0 --baud 921600 --observer ekbf      # monitor a real autopilot
+  sim-vehicle --autopilot px4 &       # PX4 SITL's ports: sends its offboard link to udp 14540
+  mavobs run --connect udpin:127.0.0.1:14540 --observer smo --arm --mission hold   # PX4 OFFBOARD
 """
 
 
@@ -82,13 +85,16 @@ def add_run_arguments(p, connect_required: bool = True) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--monitor", action="store_true", help="observer only (the default)")
     g.add_argument("--arm", action="store_true",
-                   help="control mode: GUIDED, arm, take off, fly the mission, land, disarm")
-    p.add_argument("--nogps", action="store_true", help="use GUIDED_NOGPS instead of GUIDED")
+                   help="control mode: arm, take off, fly the mission in the autopilot's offboard "
+                   "mode (ArduCopter: GUIDED; PX4: OFFBOARD, entered once our setpoints stream), "
+                   "land, disarm")
+    p.add_argument("--nogps", action="store_true",
+                   help="ArduCopter: use GUIDED_NOGPS instead of GUIDED (refused for PX4)")
     p.add_argument("--takeoff-alt", type=float, default=2.0, metavar="M", help="take-off altitude (default 2 m)")
     p.add_argument("--guid-timeout", type=float, default=1.0, metavar="S",
-                   help="GUID_TIMEOUT set while flying (restored on exit): how long the autopilot "
+                   help="ArduCopter: GUID_TIMEOUT set while flying (restored on exit): how long the autopilot "
                    "holds our last setpoint if they stop before it levels the vehicle (default 1 s; "
-                   "ArduCopter's own is 3 s; 0 leaves the autopilot's)")
+                   "ArduCopter's own is 3 s; 0 leaves the autopilot's). PX4's own COM_OF_LOSS_T is left as it is")
     p.add_argument("--frame", choices=("auto", "plus", "x", "plus_ardupilot"), default=None,
                    help="rotor layout of SERVO_OUTPUT_RAW: auto reads FRAME_CLASS/FRAME_TYPE (the "
                    "default with --arm; monitor mode reads no parameter unless told: it then "

@@ -183,3 +183,29 @@ class MissionRunner:
             return r
         return Reference(r.pos_m + self._offset, r.vel_m_s, r.acc_m_s2, r.jerk_m_s3, r.snap_m_s4,
                          r.yaw_rad, r.yaw_rate_rad_s, r.yaw_acc_rad_s2)
+
+
+def align_gust(phases, t_control_s: float, windows, lead_s: float):
+    """Gusts scheduled on the autopilot's clock (``windows``: (start_s, duration_s) in
+    autopilot time) and a mission whose control starts at ``t_control_s``: the phases with a
+    first hold long enough that the first 'gust' phase starts ``lead_s`` before the first
+    window it can reach. Returns (phases, window met or None, notes: lines to say)."""
+    phases = list(phases)
+    gi = next((i for i, ph in enumerate(phases) if ph.gust), None)
+    if gi is None or not windows or any(ph.duration_s is None for ph in phases[:gi]):
+        return phases, None, []
+    pre = sum(ph.duration_s for ph in phases[:gi])
+    starts = sorted(w[0] for w in windows if w[0] >= t_control_s + pre + lead_s + 0.1)
+    if not starts:
+        return phases, None, ["no scheduled gust left to reach: gust phase flown as a plain hold"]
+    notes = []
+    align = starts[0] - lead_s - (t_control_s + pre)
+    if align > 0.02:
+        phases = [Phase("hold", "hold", align)] + phases
+        notes.append(f"gust scheduled by the autopilot at t={starts[0]:.2f} s: holding {align:.1f} s "
+                     "first so the gust phase meets it")
+    early = [w for w in windows if w[0] < starts[0] and w[0] + w[1] > t_control_s]
+    if early:
+        notes.append(f"note: the autopilot's scheduled gust at t={early[-1][0]:.2f} s falls before "
+                     "the gust phase (control started late)")
+    return phases, (starts[0], next(w[1] for w in windows if w[0] == starts[0])), notes

@@ -34,7 +34,7 @@ from mavobs.companion.arming import Readiness
 from mavobs.companion.dialects import Dialect, dialect_for
 from mavobs.companion.log import CsvLog
 from mavobs.companion.loop import CompanionLoop, LoopConfig
-from mavobs.companion.mission import MissionRunner, parse_mission
+from mavobs.companion.mission import MissionRunner, align_gust, parse_mission
 from mavobs.companion.report import Console, RateMeter, status_text
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
@@ -211,13 +211,9 @@ class SessionOptions:
     #: real ArduCopter needs 20-45 s after boot: EKF origin, home, GPS)
     arm_timeout_s: float = 120.0
     stale_s: float = 0.5
-    #: GUID_TIMEOUT (s) set while flying, restored on exit; None leaves the autopilot's. When
-    #: our setpoints stop (link loss, a hung companion) ArduCopter holds the last one, its body
-    #: rate still turning the target and its thrust held, until GUID_TIMEOUT levels it and holds
-    #: the climb rate at zero: over a 5 s blackout mid-hold (6 seeds, sim_vehicle integrating
-    #: the held rate as ArduCopter does) the vehicle left the hold by 2.1-13.1 m and touched the
-    #: ground twice with ArduCopter's 3 s, 2.1-4.4 m and never with 1 s (PX4's own offboard-loss
-    #: time, COM_OF_LOSS_T, is 1 s too)
+    #: ArduCopter's GUID_TIMEOUT (s) set while flying, restored on exit (None leaves the
+    #: autopilot's): how long it holds our last setpoint, turning by its body rate, before it
+    #: levels the vehicle when our setpoints stop (README's blackout row: why 1 s)
     guid_timeout_s: float | None = 1.0
     link_timeout_s: float = 10.0
     max_track_error_m: float = 1.0      # control lost beyond this for 2 s: land (0: off)
@@ -518,27 +514,6 @@ class Session:
             why = (f"pilot took over (mode {self.ap_mode}){t}: control stopped, the vehicle is "
                    f"left in {self.ap_mode}")
         raise TakenOver(why)
-
-    def _disarm_on_the_ground(self, auto_wait_s: float = 3.0, timeout_s: float = 20.0) -> None:
-        """On the ground in LAND: ArduCopter disarms itself once its land detector trips (about
-        a second at idle on the ground), and refuses a GCS disarm until then ("Disarm: not
-        landed"). So wait for that first, then ask, again every 2 s, until a HEARTBEAT says
-        disarmed."""
-        hb = self._hb_count
-        t0 = time.monotonic()
-        asked = None
-        while not self._disarmed_since(hb):
-            now = time.monotonic()
-            if now - t0 > timeout_s:
-                raise UserError(f"timed out after {timeout_s:g} s waiting for the disarm on the "
-                                "ground (the vehicle is in LAND)")
-            if now - t0 >= auto_wait_s and (asked is None or now - asked >= 2.0):
-                asked = now
-                self.link.mav.command_long_send(self.link.target_system or 0,
-                                                self.link.target_component or 0,
-                                                mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0,
-                                                0, 0, 0, 0, 0, 0, 0)
-            self.pump_once()
 
     def _landing_timeout_s(self, z_m: float) -> float:
         """Wall time allowed for a landing from model-frame height ``z_m``: a minute, or three
@@ -977,67 +952,19 @@ class Session:
             elif flying:
                 self._land()
 
-    def takeoff_command(self, params, alt: float) -> None:
-        """MAV_CMD_NAV_TAKEOFF with the dialect's ``params`` (to ``alt`` m); a refusal stands
-        unless the vehicle climbs anyway (a resent command after a lost ack)."""
-        self.phase_name = "takeoff"
-        z0 = self.loop.last_meas.values[S.Z]
-        self._takeoff_z0 = z0
-        res = rq.command_long(self.link, mavlink2.MAV_CMD_NAV_TAKEOFF, params, on_other=self.dispatch)
-        if res != mavlink2.MAV_RESULT_ACCEPTED:
-            # on a lossy link the first ack may be lost and the resent take-off refused
-            # ("not landed": it is already climbing): the climb decides
-            def climbing():
-                m = self.loop.last_meas
-                return m is not None and m.values[S.Z] - z0 > 0.2
-            try:
-                self.pump_until(climbing, 3.0, "climb")
-            except UserError:
-                why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
-                raise rq.RequestError(f"autopilot refused take-off ({why})") from None
-            self.event("take-off answered "
-                       + ("nothing" if res is None else rq.RESULT_TEXT.get(res, str(res)))
-                       + " but the vehicle climbs (a resent command after a lost ack)")
-        self.event(f"taking off to {alt:g} m")
-
-    def wait_takeoff(self, alt: float) -> None:
-        """Until the vehicle is ``alt`` m above where the take-off began, and nearly still."""
-        z0 = self._takeoff_z0
-
-        def up():
-            m = self.loop.last_meas
-            return m is not None and m.values[S.Z] - z0 >= 0.95 * alt and abs(m.values[S.VZ]) < 0.2
-        self.pump_until(up, 60.0, f"take-off to {alt:g} m")
-
     def _align_gust(self) -> None:
-        """With gusts scheduled on the autopilot's clock (no runtime gust parameter), hold
-        first for as long as needed so that the first 'gust' phase starts ``gust_lead_s``
-        before the first scheduled window it can reach."""
-        phases = self.loop.mission.phases
-        gi = next((i for i, ph in enumerate(phases) if ph.gust), None)
-        if gi is None or self.gust_param is not None or not self.opts.gust_windows:
-            return
-        if any(ph.duration_s is None for ph in phases[:gi]):
+        """With gusts scheduled on the autopilot's clock (no runtime gust parameter): the
+        mission's first gust phase meets the first window it can reach (mission.align_gust)."""
+        if self.gust_param is not None or not self.opts.gust_windows:
             return
         t_c = self.loop.last_meas.t_us * 1e-6 + self.loop.config.settle_s
-        pre = sum(ph.duration_s for ph in phases[:gi])
-        lead = self.opts.gust_lead_s
-        starts = sorted(w[0] for w in self.opts.gust_windows if w[0] >= t_c + pre + lead + 0.1)
-        if not starts:
-            self.event("no scheduled gust left to reach: gust phase flown as a plain hold")
-            return
-        align = starts[0] - lead - (t_c + pre)
-        if align > 0.02:
-            from mavobs.companion.mission import Phase
-            phases = [Phase("hold", "hold", align)] + list(phases)
-            self.event(f"gust scheduled by the autopilot at t={starts[0]:.2f} s: holding {align:.1f} s "
-                       "first so the gust phase meets it")
-        early = [w for w in self.opts.gust_windows if w[0] < starts[0] and w[0] + w[1] > t_c]
-        if early:
-            self.event(f"note: the autopilot's scheduled gust at t={early[-1][0]:.2f} s falls before "
-                       "the gust phase (control started late)")
-        self.loop.mission = MissionRunner(phases)
-        self._gust_window = (starts[0], next(w[1] for w in self.opts.gust_windows if w[0] == starts[0]))
+        phases, window, notes = align_gust(self.loop.mission.phases, t_c, self.opts.gust_windows,
+                                           self.opts.gust_lead_s)
+        for text in notes:
+            self.event(text)
+        if window is not None:
+            self.loop.mission = MissionRunner(phases)
+            self._gust_window = window
 
     def _fly(self) -> None:
         opts = self.opts
@@ -1193,7 +1120,7 @@ class Session:
                 try:
                     self.pump_until(down, self._landing_timeout_s(z0), "landing")
                     if not self._disarmed_since(hb0):
-                        self._disarm_on_the_ground()
+                        self.dialect.disarm_on_the_ground(self)
                     break
                 except KeyboardInterrupt as exc:
                     if self.interrupted:

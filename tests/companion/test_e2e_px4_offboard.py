@@ -64,11 +64,47 @@ class Px4Sim:
         seen, armed = [], None
         with open(self.truth) as f:
             for row in csv.DictReader(f):
-                cm = int(float(row["mode"]))
+                try:
+                    cm = int(float(row["mode"]))
+                    int(float(row["armed"]))
+                except (TypeError, ValueError):
+                    continue             # the line the emulator is writing now
                 if not seen or seen[-1] != cm:
                     seen.append(cm)
                 armed = int(float(row["armed"]))
         return seen, armed
+
+
+class Gcs:
+    def __init__(self, port):
+        self.m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=250,
+                                            source_component=190)
+
+    def set_mode(self, main, sub=0, timeout=20.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.m.mav.heartbeat_send(6, 8, 0, 0, 4)
+            self.m.mav.command_long_send(1, 1, 176, 0, 1, main, sub, 0, 0, 0, 0)
+            ack = self.m.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
+            if ack is not None and ack.command == 176:
+                return ack.result
+        return None
+
+    def param_set(self, name, value, timeout=60.0):
+        """PARAM_SET until its echo carries ``value`` (the emulator may still be starting)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.m.mav.heartbeat_send(6, 8, 0, 0, 4)
+            self.m.mav.param_set_send(1, 1, name.encode(), float(value), 9)
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                pv = self.m.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+                if pv is not None and pv.param_id == name and abs(pv.param_value - value) < 1e-6:
+                    return True
+        return False
+
+    def close(self):
+        self.m.close()
 
 
 def _run(sim, observer, controller, mission, log, extra=()):
@@ -82,12 +118,29 @@ def _phases(text):
             for m in re.finditer(r"mission phase (\w+) \(.*?\) at t=([0-9.]+) s", text)]
 
 
+#: COM_OF_LOSS_T (s) for the flights scored on their tracking: PX4's 1 s is PX4's rule, tested
+#: below, but a CI box at load 10 on 2 cores descheduled a companion or the emulator for over a
+#: second and PX4 fell back to Position mid-flight (a take-over, exit 5). These flights measure
+#: tracking, so their emulator waits longer
+SCORED_LOSS_T_S = 5.0
+#: and their emulator runs at half speed: PX4 runs in real time only (no lock-step), and at
+#: load 8-10 with two flights at once (each companion ~17 % of a core, each emulator ~30 %) the
+#: setpoints of a real-time flight came late enough to crash it 2 s into the mission in 3 of 4
+#: flights; in slow motion the same stall costs half the simulated time
+SCORED_SPEEDUP = 0.5
+
+
 def _fly(tmp_path, observer, controller, mission, extra=()):
     log = tmp_path / "run.csv"
-    with Px4Sim(tmp_path) as sim:
+    with Px4Sim(tmp_path, ["--speedup", str(SCORED_SPEEDUP)]) as sim:
+        gcs = Gcs(sim.gcs_port)
+        try:
+            assert gcs.param_set("COM_OF_LOSS_T", SCORED_LOSS_T_S), "the emulator took no COM_OF_LOSS_T"
+        finally:
+            gcs.close()
         p = _run(sim, observer, controller, mission, log, extra)
         try:
-            out, err = finish(p, 240)
+            out, err = finish(p, 400)
         except BaseException:
             kill(p)
             raise
@@ -97,7 +150,7 @@ def _fly(tmp_path, observer, controller, mission, extra=()):
 
 def test_the_hold_takes_off_enters_offboard_holds_lands_and_disarms(tmp_path):
     """The issue's done-when command (mavobs run ... --observer smo --controller backstepping
-    --arm --mission hold --duration 40)."""
+    --arm --mission hold --duration 40), the emulator in slow motion (SCORED_SPEEDUP)."""
     rc, text, sim, log = _fly(tmp_path, "smo", "backstepping", "hold", ["--duration", "40"])
     assert rc == 0, text
     assert "mode OFFBOARD (seen in the HEARTBEAT)" in text and "landed and disarmed" in text, text
@@ -120,12 +173,12 @@ def test_the_hold_takes_off_enters_offboard_holds_lands_and_disarms(tmp_path):
 HELIX_TRACK_M = {"backstepping": (0.2, 0.2, 0.2), "smc": (0.3, 0.3, 0.9)}
 
 
-# (ekbf with the controller's own wrench as inputs: the emulator's SERVO_OUTPUT_RAW numbers its
-# channels by the papers' rotors, not by PX4's motor order, so servo torques come out wrong)
-@pytest.mark.parametrize("observer,controller,extra", [("hgo", "smc", ()),
-                                                       ("ekbf", "backstepping", ("--inputs", "command"))])
-def test_hold_then_helix_in_offboard(tmp_path, observer, controller, extra):
-    rc, text, sim, log = _fly(tmp_path, observer, controller, "hold@2+helix@8", extra)
+@pytest.mark.parametrize("observer,controller", [("hgo", "smc"), ("ekbf", "backstepping")])
+def test_hold_then_helix_in_offboard(tmp_path, observer, controller):
+    rc, text, sim, log = _fly(tmp_path, observer, controller, "hold@2+helix@8")
+    # the servo inputs through the layout PX4's control allocation (CA_ROTORn_*) describes
+    assert "CA_ROTOR0..3 (+90 deg CW, -90 deg CW, +0 deg CCW, +180 deg CCW): servo inputs " \
+        "through the 'plus' layout" in text, text
     assert rc == 0, text
     assert "landed and disarmed" in text and "Traceback" not in text
     sc = score_run(str(log), str(sim.truth), phases=_phases(text))
@@ -134,25 +187,6 @@ def test_hold_then_helix_in_offboard(tmp_path, observer, controller, extra):
           f"{np.round(tr.get('helix'), 3)} est pos {np.round(sc.est_rms[:3], 3)}")
     assert set(tr) == {"hold", "helix"}, tr
     assert np.all(tr["helix"] < HELIX_TRACK_M[controller]), tr
-
-
-class Gcs:
-    def __init__(self, port):
-        self.m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=250,
-                                            source_component=190)
-
-    def set_mode(self, main, sub=0, timeout=20.0):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            self.m.mav.heartbeat_send(6, 8, 0, 0, 4)
-            self.m.mav.command_long_send(1, 1, 176, 0, 1, main, sub, 0, 0, 0, 0)
-            ack = self.m.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
-            if ack is not None and ack.command == 176:
-                return ack.result
-        return None
-
-    def close(self):
-        self.m.close()
 
 
 def test_a_pilots_mode_change_out_of_offboard_leaves_the_vehicle_to_the_pilot(tmp_path):
@@ -191,6 +225,12 @@ def test_the_offboard_loss_failsafe_when_our_stream_stops_is_a_take_over(tmp_pat
             time.sleep(3.0)
             p.send_signal(signal.SIGCONT)
             out, err = finish(p, 60)
+            # thawed, the companion answers its backlog before it reads the fallback's
+            # HEARTBEAT, and PX4 (its intention still OFFBOARD) re-enters OFFBOARD on that
+            # stream; once the companion stopped, it falls back again 1.45 s later
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and sim.modes()[0][-1] != POSCTL_CM:
+                time.sleep(0.2)
         except BaseException:
             p.send_signal(signal.SIGCONT)
             kill(p)

@@ -24,7 +24,12 @@ AUTO_LAND = (4.0, 6.0)
 
 
 class Px4Thread:
+    """FakePX4 on a free port, its offboard-loss fallback off unless asked for (``fallback_s``):
+    a loaded machine can stall the companion for more than PX4's 1.45 s, and the tests of the
+    other exits must not meet the failsafe's take-over instead."""
+
     def __init__(self, **kw):
+        kw.setdefault("fallback_s", 1e9)
         self.port = free_udp_port()
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{self.port}", source_system=1,
                                                source_component=1)
@@ -76,7 +81,7 @@ def test_ctrl_c_or_sigterm_in_offboard_lands_in_auto_land_and_waits_for_the_disa
 @pytest.mark.parametrize("how", ["pilot", "failsafe"])
 def test_leaving_offboard_is_a_take_over_nothing_commanded_after(how):
     kw = (dict(pilot_at_s=(3.0, "POSCTL")) if how == "pilot"
-          else dict(silent_from_s=3.0, silent_for_s=2.5))
+          else dict(silent_from_s=3.0, silent_for_s=2.5, fallback_s=1.45))
     with Px4Thread(**kw) as ap:
         p = _run(ap)
         lines = []

@@ -21,6 +21,9 @@ from .fake_autopilot import FakePX4, serve_px4
 
 def _fly(mission="hold@3", opts_kw=None, **px4_kw):
     link, conn = memory_link()
+    # the offboard-loss fallback only where a test asks for it (a loaded machine can stall the
+    # session past PX4's 1.45 s, and the other flows must not meet the failsafe instead)
+    px4_kw.setdefault("fallback_s", 1e9)
     px4 = FakePX4(conn, **px4_kw)
     stop = threading.Event()
     th = threading.Thread(target=serve_px4, args=(px4, stop), daemon=True)
@@ -120,7 +123,8 @@ def test_a_pilots_mode_change_out_of_offboard_is_a_take_over():
 def test_the_offboard_loss_failsafe_is_a_take_over_too():
     """Telemetry stops for 2.5 s: no setpoint goes out without it, PX4 falls back to Position
     mode after COM_OF_LOSS_T, and the companion leaves it there."""
-    session, result, err, px4, events = _fly("hold@600", silent_from_s=2.0, silent_for_s=2.5)
+    session, result, err, px4, events = _fly("hold@600", silent_from_s=2.0, silent_for_s=2.5,
+                                             fallback_s=1.45)
     text = "\n".join(events)
     assert result.exit_code == EXIT_TAKEN_OVER, text
     assert any("telemetry stale" in e and "COM_OF_LOSS_T" in e for e in events), text
@@ -165,3 +169,35 @@ def test_offboard_never_shown_gives_up_and_lands(monkeypatch):
     assert isinstance(err, rq.RequestError) and "did not enter OFFBOARD" in str(err), (err, text)
     assert len(px4.offboard_asks) >= 2          # asked again while the HEARTBEAT said otherwise
     assert "landed and disarmed" in text and not px4.armed
+
+
+@pytest.mark.parametrize("layout,expect", [
+    ([(0.15, 0.15, 0.05), (-0.15, -0.15, 0.05), (0.15, -0.15, -0.05), (-0.15, 0.15, -0.05)], "x"),
+    ([(0.0, 0.2, 0.05), (0.0, -0.2, 0.05), (0.2, 0.0, -0.05), (-0.2, 0.0, -0.05)], "plus_ardupilot"),
+    ([(0.0, 0.2, -0.05), (0.0, -0.2, -0.05), (0.2, 0.0, 0.05), (-0.2, 0.0, 0.05)], "plus"),
+    ([(0.0, 0.2, 0.05), (0.0, -0.2, 0.05), (0.2, 0.0, 0.05), (-0.2, 0.0, 0.05)], None),
+])
+def test_the_servo_layout_is_read_from_px4s_control_allocation(layout, expect):
+    """CA_ROTORn_PX/PY (forward/right, m) and CA_ROTORn_KM (> 0: counter-clockwise) of motors
+    1..4, matched to the layouts mavobs models; an unmodelled one keeps the vehicle's and says so."""
+    params = {}
+    for n, (px, py, km) in enumerate(layout):
+        params.update({f"CA_ROTOR{n}_PX": px, f"CA_ROTOR{n}_PY": py, f"CA_ROTOR{n}_KM": km})
+    link, conn = memory_link()
+    px4 = FakePX4(conn, params=params)
+    stop = threading.Event()
+    th = threading.Thread(target=serve_px4, args=(px4, stop), daemon=True)
+    th.start()
+    try:
+        s = Session(SessionOptions(url="memory:", control=True, quiet=True), console=Console(quiet=True),
+                    link=link)
+        s.prepare()
+        s.link.wait_heartbeat(timeout_s=10)
+        text = PX4Offboard().servo_frame(s)
+    finally:
+        stop.set()
+        th.join(5)
+    if expect is None:
+        assert "does not model" in text and s.loop.vehicle.frame == s.vehicle.frame, text
+    else:
+        assert s.loop.vehicle.frame == expect and f"'{expect}' layout" in text, text

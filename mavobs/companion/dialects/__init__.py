@@ -20,6 +20,8 @@ A dialect says
 
 from __future__ import annotations
 
+import time
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavobs.errors import UserError
@@ -39,6 +41,8 @@ class Dialect:
     hold_text = "?"
     #: the same, said after "the vehicle is the autopilot's now (" / "(its "
     lost_text = "?"
+    #: wall seconds on the ground before a disarm is sent (the land detector's own comes first)
+    ground_disarm_wait_s = 3.0
 
     def __init__(self, nogps: bool = False):
         self.nogps = nogps
@@ -96,6 +100,63 @@ class Dialect:
 
     def takeoff(self, session) -> None:
         raise NotImplementedError
+
+    def disarm_on_the_ground(self, session, timeout_s: float = 20.0) -> None:
+        """On the ground in the landing mode, not yet disarmed: the autopilot's land detector
+        disarms by itself (ArduCopter about a second at idle on the ground, refusing a GCS
+        disarm until then: "Disarm: not landed"; PX4 COM_DISARM_LAND 2 s after it detects the
+        landing). So wait ``ground_disarm_wait_s`` for that, then ask, again every 2 s, until a
+        HEARTBEAT says disarmed."""
+        hb = session._hb_count
+        t0 = time.monotonic()
+        asked = None
+        link = session.link
+        while not session._disarmed_since(hb):
+            now = time.monotonic()
+            if now - t0 > timeout_s:
+                raise UserError(f"timed out after {timeout_s:g} s waiting for the disarm on the "
+                                f"ground (the vehicle is in {self.land_mode})")
+            if now - t0 >= self.ground_disarm_wait_s and (asked is None or now - asked >= 2.0):
+                asked = now
+                link.mav.command_long_send(link.target_system or 0, link.target_component or 0,
+                                           mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                           0, 0, 0, 0, 0, 0, 0)
+            session.pump_once()
+
+    def takeoff_command(self, session, params, alt: float) -> None:
+        """MAV_CMD_NAV_TAKEOFF with ``params`` (to ``alt`` m); a refusal stands unless the
+        vehicle climbs anyway (a resent command after a lost ack)."""
+        from mavobs.mavlink import requests as rq
+        from mavobs.model import state as S
+        session.phase_name = "takeoff"
+        z0 = session.loop.last_meas.values[S.Z]
+        self._takeoff_z0 = z0
+        res = rq.command_long(session.link, mavlink2.MAV_CMD_NAV_TAKEOFF, params, on_other=session.dispatch)
+        if res != mavlink2.MAV_RESULT_ACCEPTED:
+            # on a lossy link the first ack may be lost and the resent take-off refused
+            # ("not landed": it is already climbing): the climb decides
+            def climbing():
+                m = session.loop.last_meas
+                return m is not None and m.values[S.Z] - z0 > 0.2
+            try:
+                session.pump_until(climbing, 3.0, "climb")
+            except UserError:
+                why = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
+                raise rq.RequestError(f"autopilot refused take-off ({why})") from None
+            session.event("take-off answered "
+                          + ("nothing" if res is None else rq.RESULT_TEXT.get(res, str(res)))
+                          + " but the vehicle climbs (a resent command after a lost ack)")
+        session.event(f"taking off to {alt:g} m")
+
+    def wait_takeoff(self, session, alt: float) -> None:
+        """Until the vehicle is ``alt`` m above where the take-off began, and nearly still."""
+        from mavobs.model import state as S
+        z0 = self._takeoff_z0
+
+        def up():
+            m = session.loop.last_meas
+            return m is not None and m.values[S.Z] - z0 >= 0.95 * alt and abs(m.values[S.VZ]) < 0.2
+        session.pump_until(up, 60.0, f"take-off to {alt:g} m")
 
     def enter_control(self, session) -> None:
         """After the loop started streaming setpoints: the vehicle into the control mode."""

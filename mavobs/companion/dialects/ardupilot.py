@@ -115,8 +115,8 @@ class ArduCopterGuided(Dialect):
             self._climb_phase(session)   # no NAV_TAKEOFF in GUIDED_NOGPS: our controller climbs
             return
         alt = session.opts.takeoff_alt_m
-        session.takeoff_command((0, 0, 0, math.nan, 0, 0, alt), alt)
-        session.wait_takeoff(alt)
+        self.takeoff_command(session, (0, 0, 0, math.nan, 0, 0, alt), alt)
+        self.wait_takeoff(session, alt)
 
     @staticmethod
     def _climb_phase(session) -> None:

@@ -62,6 +62,7 @@ class PX4Offboard(Dialect):
     land_mode = "AUTO.LAND"
     hold_text = "PX4 leaves OFFBOARD after COM_OF_LOSS_T (its offboard-loss failsafe)"
     lost_text = "offboard-loss failsafe acts after COM_OF_LOSS_T"
+    ground_disarm_wait_s = 4.0      # "Landing detected" ~1 s after touch-down, disarm 2 s later
 
     def __init__(self, nogps: bool = False):
         super().__init__(nogps)
@@ -91,11 +92,38 @@ class PX4Offboard(Dialect):
         return text.strip().lower().startswith("disarmed by")
 
     def servo_frame(self, session) -> str:
-        # PX4's quad X (airframe 4001, SIH 10040) numbers its motors as ArduCopter's QUAD X:
-        # 1 front right, 2 rear left (both CCW), 3 front left, 4 rear right (CW)
+        """The rotor layout of SERVO_OUTPUT_RAW from PX4's control allocation (1.14+): motor
+        n+1 at CA_ROTORn_PX forward, CA_ROTORn_PY right (m), spinning counter-clockwise when
+        CA_ROTORn_KM > 0, matched to mavobs.model.mixing.LAYOUTS (PX4 numbers a quad's motors
+        as ArduCopter does: X 1 front right, 2 back left, 3 front left, 4 back right). Not
+        readable (an older PX4): the vehicle file's layout."""
+        import math
+
+        from mavobs.model import mixing
         v = session.vehicle
-        return (f"PX4: servo inputs through vehicle {v.name}'s '{v.frame}' layout (PX4's quad X "
-                "motor order is ArduCopter's; --frame sets another, --inputs command ignores them)")
+        geo = []
+        for n in range(4):
+            vals = []
+            for k in ("PX", "PY", "KM"):
+                val = rq.param_read(session.link, f"CA_ROTOR{n}_{k}", timeout_s=0.5,
+                                    on_other=session.dispatch, retries=1)
+                if val is None or not math.isfinite(val):
+                    return (f"CA_ROTOR{n}_{k} not readable: servo inputs through vehicle {v.name}'s "
+                            f"'{v.frame}' layout (--frame sets another, --inputs command ignores them)")
+                vals.append(val)
+            px, py, km = vals
+            geo.append((math.degrees(math.atan2(py, px)), 1.0 if km > 0 else -1.0))
+        fifth = rq.param_read(session.link, "CA_ROTOR4_PX", timeout_s=0.3, on_other=session.dispatch,
+                              retries=0)
+        where = ", ".join(f"{a:+.0f} deg {'CCW' if k > 0 else 'CW'}" for a, k in geo)
+        for name, lay in mixing.LAYOUTS.items():
+            if fifth is None and all(abs((a - la + 180.0) % 360.0 - 180.0) < 10.0 and k == lk
+                                     for (a, k), (la, lk) in zip(geo, lay.motors)):
+                session.loop.vehicle = v.replace(frame=name)
+                return f"CA_ROTOR0..3 ({where}): servo inputs through the '{name}' layout"
+        return (f"CA_ROTOR0..{'4+' if fifth is not None else '3'} ({where}): a rotor layout mavobs "
+                f"does not model: servo inputs through vehicle {v.name}'s '{v.frame}' layout are "
+                "wrong; use --inputs command")
 
     def setup(self, session) -> None:
         opts = session.opts
@@ -151,8 +179,8 @@ class PX4Offboard(Dialect):
     def takeoff(self, session) -> None:
         alt = session.opts.takeoff_alt_m
         # param7 is an AMSL altitude on PX4: NaN takes MIS_TAKEOFF_ALT above home (as MAVSDK)
-        session.takeoff_command((math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan), alt)
-        session.wait_takeoff(alt)
+        self.takeoff_command(session, (math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan), alt)
+        self.wait_takeoff(session, alt)
 
     def enter_control(self, session) -> None:
         """The loop streams level hover setpoints (its mission held back): after PRESTREAM_S of
