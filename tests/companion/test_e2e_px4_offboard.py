@@ -4,7 +4,8 @@ autopilot 12, arm in Hold, take-off to MIS_TAKEOFF_ALT, a second of setpoints, O
 the HEARTBEAT), the mission, AUTO.LAND, the land detector's disarm. Scored against the
 emulator's truth. Then the two ways PX4 leaves OFFBOARD under us: a pilot's (GCS) mode change,
 and its own offboard-loss failsafe when our stream stops (the companion frozen with SIGSTOP);
-both are take-overs (exit 5, nothing commanded after)."""
+both are take-overs (exit 5, nothing commanded after); and a Ctrl-C, which lands in AUTO.LAND
+(exit 130)."""
 
 import re
 import signal
@@ -26,6 +27,7 @@ pytestmark = pytest.mark.e2e
 
 OFFBOARD_CM = 6 << 16
 POSCTL_CM = 3 << 16
+AUTO_LAND_CM = 4 << 16 | 6 << 24
 
 
 class Px4Sim:
@@ -241,4 +243,25 @@ def test_the_offboard_loss_failsafe_when_our_stream_stops_is_a_take_over(tmp_pat
     modes, armed = sim.modes()
     assert modes[-1] == POSCTL_CM and armed == 1, [hex(m) for m in modes]
     assert "Failsafe activated" in sim.log_path.read_text()
+    assert "parameters restored" in text and "Traceback" not in text + err
+
+
+def test_ctrl_c_in_offboard_lands_in_auto_land_and_waits_for_the_land_detectors_disarm(tmp_path):
+    with Px4Sim(tmp_path) as sim:
+        p = _run(sim, "hgo", "backstepping", "hold@600", tmp_path / "run.csv")
+        lines = []
+        try:
+            assert read_until(p, lines, "mission phase hold", 120), "".join(lines)
+            time.sleep(1.0)
+            p.send_signal(signal.SIGINT)
+            out, err = finish(p, 90)
+        except BaseException:
+            kill(p)
+            raise
+    text = "".join(lines) + out
+    modes, armed = sim.modes()
+    assert p.returncode == 130, text + err
+    assert "interrupted: landing and disarming before exit" in text and "landed and disarmed" in text, text
+    assert AUTO_LAND_CM in modes and armed == 0, [hex(m) for m in modes]
+    assert "Disarmed by landing" in sim.log_path.read_text()
     assert "parameters restored" in text and "Traceback" not in text + err
