@@ -17,6 +17,10 @@ Figures:
   ``case_10s_s`` (goal < GOAL_OVERHEAD_PCT %); and ``latency_s``, one case submitted and its
   result awaited, one after the other (the round trip of a lone case).
 
+- ``plain_processes_cases_per_s``: the same cases in 1 and 2 plain processes
+  (multiprocessing, no engine, no file), interleaved with the engine's runs: the parallelism the
+  machine gives at that moment, against which the engine's speed-up is read.
+
 Everything runs on this machine, whose load (``/proc/loadavg`` before and after) is printed
 with the figures: on a machine shared with other work 2 workers cannot reach 2 cores' worth.
 """
@@ -24,6 +28,7 @@ with the figures: on a machine shared with other work 2 workers cannot reach 2 c
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import tempfile
 import time
@@ -63,6 +68,13 @@ def _spec(tmp: str, name: str, seeds, duration_s: float, observers) -> str:
     return p
 
 
+def _run_fields(fields: dict) -> float:
+    """One simulate case from its fields, in a plain process (the baseline)."""
+    from mavobs import config
+    from mavobs.sweep import simcase
+    return simcase.run(config.build(simcase.SimCase, dict(fields), where="bench"))["wall_s"]
+
+
 def run(args) -> int:
     from mavobs.bench import check_range
     from mavobs.sweep import results, runner, simcase, spec as specmod
@@ -94,11 +106,16 @@ def run(args) -> int:
         t = time.perf_counter()
         simcase.run(ref)
         doc["case_10s_s"] = case_ref = time.perf_counter() - t
-        engines = {}
+        engines, pools = {}, {}
+        plain = {w: 0.0 for w in args.workers}
+        ctx = multiprocessing.get_context("spawn")
         try:
             for w in args.workers:              # all started and warmed before any is timed
                 eng = engines[w] = Engine(workers=w).start()
                 eng.warm_up(simcase.warm, [{"observer": o} for o in observers])
+                pools[w] = ctx.Pool(w, initializer=simcase.warm,
+                                    initargs=([{"observer": o} for o in observers],))
+                pools[w].map(_run_fields, [sp.cases[0].params] * w)   # every process up
             best: dict = {w: None for w in args.workers}
             for r in range(args.repeat):        # interleaved: each count meets the same load
                 for w, eng in engines.items():
@@ -109,6 +126,14 @@ def run(args) -> int:
                            "case_wall_mean_s": sum(x["wall_s"] for x in rows) / len(rows)}
                     if best[w] is None or fig["cases_per_s"] > best[w]["cases_per_s"]:
                         best[w] = fig
+                    # the machine's own parallelism at that moment: the same cases in w
+                    # plain processes (multiprocessing), no engine, no file
+                    pool = pools[w]
+                    t = time.perf_counter()
+                    pool.map(_run_fields, [c.params for c in sps[r].cases], chunksize=1)
+                    rate = len(sps[r].cases) / (time.perf_counter() - t)
+                    if rate > plain[w]:
+                        plain[w] = rate
             if 1 in engines:
                 eng = engines[1]
                 n = runner.sweep(noop, os.path.join(tmp, "noop.csv"), eng, progress=False,
@@ -123,12 +148,19 @@ def run(args) -> int:
         finally:
             for eng in engines.values():
                 eng.close()
+            for pool in pools.values():
+                pool.terminate()
+                pool.join()
+        for w, fig in best.items():
+            fig["plain_processes_cases_per_s"] = plain[w]
         doc["workers"] = {str(w): fig for w, fig in best.items()}
     doc["loadavg"] = [load0, _loadavg()]
     one = doc["workers"].get("1")
     two = doc["workers"].get("2")
     if one and two:
         doc["speedup_2_over_1"] = two["cases_per_s"] / one["cases_per_s"]
+        doc["plain_speedup_2_over_1"] = (two["plain_processes_cases_per_s"]
+                                         / one["plain_processes_cases_per_s"])
         doc["speedup_met"] = doc["speedup_2_over_1"] >= GOAL_SPEEDUP
     if one:
         doc["overhead_pct_of_case"] = 100.0 * one["overhead_per_case_s"] / case_ref
@@ -140,13 +172,15 @@ def run(args) -> int:
           f"{doc['loadavg'][1] or 'n/a'}; {os.cpu_count()} cores")
     print(f"one {args.reference_s:g} s simulated case in this process: {case_ref:.2f} s wall")
     print(f"{'workers':>8}  {'cases/s':>8}  {'run s':>7}  {'case wall s':>11}  "
-          f"({len(sp.cases)} cases of {args.case_s:g} s)")
+          f"{'plain procs cases/s':>19}  ({len(sp.cases)} cases of {args.case_s:g} s)")
     for w, fig in doc["workers"].items():
         print(f"{w:>8}  {fig['cases_per_s']:8.3f}  {fig['run_s']:7.1f}  "
-              f"{fig['case_wall_mean_s']:11.2f}")
+              f"{fig['case_wall_mean_s']:11.2f}  {fig['plain_processes_cases_per_s']:19.3f}")
     if "speedup_2_over_1" in doc:
         print(f"2 workers / 1 worker: {doc['speedup_2_over_1']:.2f}x (goal >= {GOAL_SPEEDUP}x: "
-              f"{'met' if doc['speedup_met'] else 'NOT met'})")
+              f"{'met' if doc['speedup_met'] else 'NOT met'}); the same cases in 2 / 1 plain "
+              f"processes, no engine, at the same time: {doc['plain_speedup_2_over_1']:.2f}x "
+              f"(what this machine gives now)")
     if one:
         print(f"engine overhead per case (1 worker, {args.noop} no-op cases): "
               f"{1e3 * one['overhead_per_case_s']:.1f} ms = {doc['overhead_pct_of_case']:.2f} % "

@@ -167,6 +167,19 @@ def _bound(port: int) -> bool:
         s.close()
 
 
+def _die_with_parent() -> None:
+    """In the companion's child process (Linux): SIGTERM when its parent, the worker, dies
+    (a worker killed mid-case must not leave a flight behind; SIGTERM lands and exits 143).
+    Elsewhere nothing: the emulator stopping ends the companion's link within its timeout."""
+    try:
+        import ctypes
+        import signal as _signal
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(_signal.SIGTERM), 0, 0, 0)     # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _stop(proc: subprocess.Popen | None) -> None:
     if proc is None or proc.poll() is not None:
         return
@@ -199,6 +212,8 @@ def run(case: FlightCase) -> dict:
                                          *companion_args(case, sim.url, log)],
                                         stdout=fo, stderr=fe, stdin=subprocess.DEVNULL,
                                         start_new_session=True,
+                                        preexec_fn=_die_with_parent if sys.platform == "linux"
+                                        else None,
                                         env=dict(os.environ, PYTHONUNBUFFERED="1"))
             bind_by = time.monotonic() + BIND_TIMEOUT_S
             while not _bound(sim.port):
