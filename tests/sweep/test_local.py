@@ -1,6 +1,6 @@
 """``mavobs sweep`` on its embedded LocalCluster: Ctrl-C at a terminal (SIGINT to the whole
-process group, the worker processes included) leaves a valid Parquet RESULTS, no traceback and
-no process behind; ``--resume`` completes it without running a finished case again."""
+process group, the worker processes included) leaves a valid RESULTS (CSV; Parquet where
+pyarrow is installed), no traceback and no process behind; ``--resume`` completes it without running a finished case again."""
 
 from __future__ import annotations
 
@@ -34,12 +34,14 @@ def _group_gone(pgid: int) -> bool:
     return False
 
 
-def test_ctrl_c_at_the_terminal_then_resume_parquet(tmp_path):
-    pytest.importorskip("pyarrow")
+@pytest.mark.parametrize("ext", [".csv", ".parquet"])
+def test_ctrl_c_at_the_terminal_then_resume(tmp_path, ext):
+    if ext == ".parquet":
+        pytest.importorskip("pyarrow")
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC)
-    out = tmp_path / "r.parquet"
-    journal = results.journal_of(out)
+    out = tmp_path / f"r{ext}"
+    journal = results.journal_of(out) if ext == ".parquet" else out
 
     def journal_rows():
         try:
@@ -62,7 +64,9 @@ def test_ctrl_c_at_the_terminal_then_resume_parquet(tmp_path):
     err = (tmp_path / "a.err").read_text()
     assert rc == 130, err
     assert "Traceback" not in err and "--resume" in err, err
-    assert out.is_file() and not journal.exists()   # the Parquet file holds every row
+    assert out.is_file()
+    if ext == ".parquet":
+        assert not journal.exists()                 # the Parquet file holds every row
     k = len(results.read_rows(out))
     assert 2 <= k < 12
     proc = mavobs(["sweep", str(spec), "--out", str(out), "--workers", "2", "--no-progress",
