@@ -126,7 +126,7 @@ def faults(session) -> list[str]:
 
 
 def _hover(session) -> dict | None:
-    """The hover throttle (MOT_THST_HOVER and as learnt) and, apart, the vertical force that
+    """The hover throttle (MOT_THST_HOVER / MPC_THR_HOVER and as learnt) and, apart, the vertical force that
     was being compensated (a disturbance is not a hover throttle: mavobs.companion.hover)."""
     loop = session.loop
     start = session.result.hover_start
@@ -181,11 +181,11 @@ def run_rows(session) -> list[tuple[str, str, str]]:
         rows.append(("tracking RMS", "m", words(st.tracking_rms(), "xyz")))
         hv = _hover(session)
         if hv is not None:
+            name = getattr(session.dialect, "hover_param", "MOT_THST_HOVER")
             if hv["refined"]:
-                text = (f"{hv['mot_thst_hover']:.4f} (MOT_THST_HOVER) -> {hv['hover_throttle']:.4f} "
-                        "refined")
+                text = f"{hv['mot_thst_hover']:.4f} ({name}) -> {hv['hover_throttle']:.4f} refined"
             else:
-                text = f"{hv['mot_thst_hover']:.4f} (MOT_THST_HOVER, fixed: --no-hover-refine)"
+                text = f"{hv['mot_thst_hover']:.4f} ({name}, fixed: --no-hover-refine)"
             rows.append(("hover throttle", "", text))
             if "compensated_force_peak_n" in hv:
                 rows.append(("vertical force", "N", f"compensated: peak "

@@ -9,6 +9,7 @@ flowing into the measurement builder) and give up after a wall-clock timeout (li
 
 from __future__ import annotations
 
+import struct
 import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -164,9 +165,28 @@ def _pid(msg) -> str:
     return pid.rstrip("\x00")
 
 
-def param_read(link, name: str, timeout_s: float = 1.0, on_other=None, retries: int = 5) -> float | None:
-    """PARAM_REQUEST_READ ``name``; its value, or None when the autopilot has no such parameter
-    or does not answer (ArduPilot does not answer an unknown name, so the two look alike).
+#: integer MAV_PARAM_TYPEs -> the struct format their bytes take in a bytewise PARAM_VALUE
+_BYTEWISE = {mavlink2.MAV_PARAM_TYPE_UINT8: "<B", mavlink2.MAV_PARAM_TYPE_INT8: "<b",
+             mavlink2.MAV_PARAM_TYPE_UINT16: "<H", mavlink2.MAV_PARAM_TYPE_INT16: "<h",
+             mavlink2.MAV_PARAM_TYPE_UINT32: "<I", mavlink2.MAV_PARAM_TYPE_INT32: "<i"}
+
+
+def param_value(m, bytewise: bool = False) -> float:
+    """PARAM_VALUE's value. ``bytewise``: the autopilot packs an integer parameter's bytes into
+    the float field (PX4: MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE), ArduPilot casts it
+    (MAVLink's parameter protocol, "Parameter encoding")."""
+    fmt = _BYTEWISE.get(m.param_type) if bytewise else None
+    if fmt is None:
+        return float(m.param_value)
+    raw = struct.pack("<f", m.param_value)
+    return float(struct.unpack_from(fmt, raw)[0])
+
+
+def param_read(link, name: str, timeout_s: float = 1.0, on_other=None, retries: int = 5,
+               bytewise: bool = False) -> float | None:
+    """PARAM_REQUEST_READ ``name``; its value (see :func:`param_value` for ``bytewise``), or None
+    when the autopilot has no such parameter or does not answer (ArduPilot does not answer an
+    unknown name, so the two look alike).
     Six tries a second apart: at 20 % loss each way a read is lost with probability 0.36, and
     three tries failed together in one run in 20 (seen in CI-like runs)."""
     for _ in range(retries + 1):
@@ -175,7 +195,7 @@ def param_read(link, name: str, timeout_s: float = 1.0, on_other=None, retries: 
         m = wait_for(link, lambda m: m.get_type() == "PARAM_VALUE" and _pid(m) == name
                      and _from_target(link, m), timeout_s, on_other)
         if m is not None:
-            return float(m.param_value)
+            return param_value(m, bytewise)
     return None
 
 

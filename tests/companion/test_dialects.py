@@ -80,3 +80,25 @@ def test_a_gust_phase_is_aligned_to_the_first_window_it_can_reach():
     out, window, notes = align_gust(phases, 10.0, [(5.0, 1.0)], 2.0)
     assert window is None and out == list(phases) and "no scheduled gust left" in notes[0]
     assert align_gust(parse_mission("hold@2"), 10.0, [(20.0, 1.0)], 2.0)[1] is None
+
+
+def test_a_bytewise_integer_parameter_is_read_as_its_bytes_and_a_cast_one_as_its_value():
+    """PX4 packs an INT32 parameter's bytes into PARAM_VALUE's float (CA_ROTOR_COUNT 4 reads as
+    a denormal 5.6e-45 taken as a float); ArduPilot casts it (4 -> 4.0)."""
+    import struct
+    from types import SimpleNamespace
+
+    from pymavlink.dialects.v20 import ardupilotmega as m2
+
+    from mavobs.mavlink.requests import param_value
+    packed = struct.unpack("<f", struct.pack("<i", 4))[0]
+    px4 = SimpleNamespace(param_value=packed, param_type=m2.MAV_PARAM_TYPE_INT32)
+    assert param_value(px4, bytewise=True) == 4.0
+    assert param_value(px4) < 1e-30                       # the same bytes taken as a float
+    neg = SimpleNamespace(param_value=struct.unpack("<f", struct.pack("<i", -1))[0],
+                          param_type=m2.MAV_PARAM_TYPE_INT32)
+    assert param_value(neg, bytewise=True) == -1.0
+    ap = SimpleNamespace(param_value=4.0, param_type=m2.MAV_PARAM_TYPE_INT8)
+    assert param_value(ap) == 4.0
+    real = SimpleNamespace(param_value=0.49, param_type=m2.MAV_PARAM_TYPE_REAL32)
+    assert param_value(real, bytewise=True) == pytest.approx(0.49)

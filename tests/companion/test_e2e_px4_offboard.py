@@ -183,6 +183,7 @@ def test_hold_then_helix_in_offboard(tmp_path, observer, controller):
         "through the 'plus' layout" in text, text
     assert rc == 0, text
     assert "landed and disarmed" in text and "Traceback" not in text
+    assert re.search(r"hover throttle +[0-9.]+ \(MPC_THR_HOVER\) -> [0-9.]+ refined", text), text
     sc = score_run(str(log), str(sim.truth), phases=_phases(text))
     tr = sc.phase_track
     print(f"PX4 HELIX {observer}+{controller}: hold {np.round(tr.get('hold'), 3)} helix "

@@ -176,11 +176,17 @@ def test_offboard_never_shown_gives_up_and_lands(monkeypatch):
     ([(0.0, 0.2, 0.05), (0.0, -0.2, 0.05), (0.2, 0.0, -0.05), (-0.2, 0.0, -0.05)], "plus_ardupilot"),
     ([(0.0, 0.2, -0.05), (0.0, -0.2, -0.05), (0.2, 0.0, 0.05), (-0.2, 0.0, 0.05)], "plus"),
     ([(0.0, 0.2, 0.05), (0.0, -0.2, 0.05), (0.2, 0.0, 0.05), (-0.2, 0.0, 0.05)], None),
+    # a hexacopter whose first four rotors happen to sit like a '+': CA_ROTOR_COUNT tells (a real
+    # PX4 has CA_ROTOR0..11_* whatever its airframe)
+    ([(0.0, 0.2, 0.05), (0.0, -0.2, 0.05), (0.2, 0.0, -0.05), (-0.2, 0.0, -0.05), 6], None),
 ])
 def test_the_servo_layout_is_read_from_px4s_control_allocation(layout, expect):
-    """CA_ROTORn_PX/PY (forward/right, m) and CA_ROTORn_KM (> 0: counter-clockwise) of motors
-    1..4, matched to the layouts mavobs models; an unmodelled one keeps the vehicle's and says so."""
-    params = {}
+    """CA_ROTOR_COUNT, then CA_ROTORn_PX/PY (forward/right, m) and CA_ROTORn_KM (> 0:
+    counter-clockwise) of motors 1..4, matched to the layouts mavobs models; an unmodelled one
+    keeps the vehicle's and says so."""
+    count = layout[-1] if isinstance(layout[-1], int) else 4
+    layout = [r for r in layout if not isinstance(r, int)]
+    params = {"CA_ROTOR_COUNT": count}
     for n, (px, py, km) in enumerate(layout):
         params.update({f"CA_ROTOR{n}_PX": px, f"CA_ROTOR{n}_PY": py, f"CA_ROTOR{n}_KM": km})
     link, conn = memory_link()

@@ -36,6 +36,8 @@ class Dialect:
     arm_mode = "?"
     #: a parameter every firmware of the family answers (the signing probe)
     probe_param = "?"
+    #: the parameter the hover throttle starts from (the summary names it)
+    hover_param = "?"
     land_mode = "?"
     #: what the autopilot does when our setpoints stop, for the messages that say so
     hold_text = "?"

@@ -37,6 +37,7 @@ GUIDED_MODES = frozenset({"GUIDED", "GUIDED_NOGPS"})
 class ArduCopterGuided(Dialect):
     name = "ArduCopter GUIDED"
     probe_param = "GUID_OPTIONS"
+    hover_param = "MOT_THST_HOVER"
     land_mode = "LAND"
     hold_text = "the autopilot's GUID_TIMEOUT will level the vehicle"
     lost_text = "GUID_TIMEOUT levels it"

@@ -59,6 +59,7 @@ class PX4Offboard(Dialect):
     name = "PX4 OFFBOARD"
     arm_mode = HOLD
     probe_param = "MPC_THR_HOVER"
+    hover_param = "MPC_THR_HOVER"
     land_mode = "AUTO.LAND"
     hold_text = "PX4 leaves OFFBOARD after COM_OF_LOSS_T (its offboard-loss failsafe)"
     lost_text = "offboard-loss failsafe acts after COM_OF_LOSS_T"
@@ -101,6 +102,15 @@ class PX4Offboard(Dialect):
 
         from mavobs.model import mixing
         v = session.vehicle
+        # a real PX4 has CA_ROTOR0..11_* whatever its airframe: the count says how many are used
+        count = rq.param_read(session.link, "CA_ROTOR_COUNT", timeout_s=0.5,
+                              on_other=session.dispatch, retries=1, bytewise=True)
+        if count is None or not math.isfinite(count):
+            return (f"CA_ROTOR_COUNT not readable: servo inputs through vehicle {v.name}'s "
+                    f"'{v.frame}' layout (--frame sets another, --inputs command ignores them)")
+        if int(count) != 4:
+            return (f"CA_ROTOR_COUNT {int(count)}: a rotor layout mavobs does not model: servo "
+                    f"inputs through vehicle {v.name}'s '{v.frame}' layout are wrong; use --inputs command")
         geo = []
         for n in range(4):
             vals = []
@@ -113,15 +123,13 @@ class PX4Offboard(Dialect):
                 vals.append(val)
             px, py, km = vals
             geo.append((math.degrees(math.atan2(py, px)), 1.0 if km > 0 else -1.0))
-        fifth = rq.param_read(session.link, "CA_ROTOR4_PX", timeout_s=0.3, on_other=session.dispatch,
-                              retries=0)
         where = ", ".join(f"{a:+.0f} deg {'CCW' if k > 0 else 'CW'}" for a, k in geo)
         for name, lay in mixing.LAYOUTS.items():
-            if fifth is None and all(abs((a - la + 180.0) % 360.0 - 180.0) < 10.0 and k == lk
+            if all(abs((a - la + 180.0) % 360.0 - 180.0) < 10.0 and k == lk
                                      for (a, k), (la, lk) in zip(geo, lay.motors)):
                 session.loop.vehicle = v.replace(frame=name)
                 return f"CA_ROTOR0..3 ({where}): servo inputs through the '{name}' layout"
-        return (f"CA_ROTOR0..{'4+' if fifth is not None else '3'} ({where}): a rotor layout mavobs "
+        return (f"CA_ROTOR0..3 ({where}): a rotor layout mavobs "
                 f"does not model: servo inputs through vehicle {v.name}'s '{v.frame}' layout are "
                 "wrong; use --inputs command")
 
