@@ -1,8 +1,7 @@
 """The campaign loop of ``mavobs sweep``: check every case, skip those RESULTS already holds
 (``--resume``), submit the rest to the engine, write each row as its case finishes.
 
-Cases are handed to the engine a window at a time (:data:`WINDOW_PER_WORKER` per worker), the
-next one as each ends. Exactly once: rows are keyed by ``case_id``; a case whose worker died is run again by the
+Exactly once: rows are keyed by ``case_id``; a case whose worker died is run again by the
 scheduler and written when it first finishes; a finished case is never written twice (the
 writer skips an id it holds). A case that fails (an exception in the observer, a flight that
 could not start) is a row with ``status = "error"`` and the reason in ``faults``: run again it
@@ -13,7 +12,6 @@ has no row: ``--resume`` runs it.
 from __future__ import annotations
 
 import contextlib
-import itertools
 import json
 import signal
 import sys
@@ -80,9 +78,6 @@ def check_cases(spec: Spec) -> None:
             raise
 
 
-#: cases in flight on the engine at once: this many per worker, at least WINDOW_MIN
-WINDOW_PER_WORKER = 4
-WINDOW_MIN = 16
 #: at most this many distinct (observer, controller, ...) set-ups warmed up per worker
 WARM_UP_MAX = 6
 
@@ -188,27 +183,20 @@ def sweep(spec: Spec, out: str, engine, resume: bool = False, progress: bool | N
                        disable=(not sys.stderr.isatty()) if progress is None else not progress,
                        file=sys.stderr)
             t_run = time.monotonic()
-            # a window of cases in flight (the scheduler holds a few per worker, not a million
-            # at once), the next submitted as each one ends
-            queue = iter(todo)
-            window = max(WINDOW_MIN, WINDOW_PER_WORKER * max(1, s.workers or 1))
-            for c in itertools.islice(queue, window):
-                futures[engine.submit(fn, c, key=f"case-{c.case_id}")] = c
-            # results come with their futures (one fetch, not one round trip per case); a
-            # case lost with its workers (distributed.KilledWorker) comes as its exception
-            done = as_completed(list(futures), with_results=True, raise_errors=False)
-            for fut, row in done:
+            futures = {engine.submit(fn, c, key=f"case-{c.case_id}"): c for c in todo}
+            # each result fetched when its future is done (as_completed(with_results=True)
+            # stalled, a finished future never yielded, in 4 of 12 bench runs of 200 no-op
+            # cases); a case lost with its workers (distributed.KilledWorker) raises
+            for fut in as_completed(list(futures)):
                 case = futures.pop(fut)
-                fut.release()
-                nxt = next(queue, None)
-                if nxt is not None:
-                    f = engine.submit(fn, nxt, key=f"case-{nxt.case_id}")
-                    futures[f] = nxt
-                    done.add(f)
-                if isinstance(row, BaseException) or not isinstance(row, dict):
-                    text = str(row).splitlines()[0] if str(row) else ""
-                    s.lost.append(f"{case.case_id}: {type(row).__name__}: {text}"[:300])
+                try:
+                    row = fut.result()
+                except Exception as exc:
+                    text = str(exc).splitlines()[0] if str(exc) else ""
+                    s.lost.append(f"{case.case_id}: {type(exc).__name__}: {text}"[:300])
                     continue
+                finally:
+                    fut.release()
                 writer.write(row)
                 s.run += 1
                 if row["status"] == "ok":

@@ -82,12 +82,9 @@ def test_ctrl_c_at_the_terminal_then_resume(tmp_path, ext):
     assert sorted(r["case_id"] for r in rows) == sorted(c.case_id for c in specmod.load(spec).cases)
 
 
-def test_more_cases_than_the_window_all_once(tmp_path, capsys):
-    """Cases go to the engine a window at a time (4 per worker, at least 16), the next as each
-    ends: 40 short cases on one worker are each written once."""
+def test_many_short_cases_all_once(tmp_path, capsys):
+    """40 short cases on one worker are each written once."""
     from mavobs import cli
-    from mavobs.sweep import runner
-    assert runner.WINDOW_MIN < 40
     spec = tmp_path / "s.toml"
     spec.write_text("[sweep]\nduration_s = 0.2\nseeds = 40\n[grid]\nobserver = [\"hgo\"]\n")
     out = tmp_path / "r.csv"
