@@ -262,7 +262,7 @@ def test_help_says_several_logs_get_a_plot_each(capsys):
     with pytest.raises(SystemExit):
         cli.main(["replay", "--help"])
     helptext = " ".join(capsys.readouterr().out.split())
-    assert "With several logs, one plot per log named FILE-<log name without .tlog>.png" in helptext
+    assert "With several logs, one plot per log named FILE-<log name without .tlog/.ulg>.png" in helptext
 
 
 def test_progress_bar_on_request(capsys):
