@@ -13,6 +13,11 @@ estimate at the truth plus ``est_pos_offset_m``; every observer sample measures 
 Gaussian noise of ``noise_pos_m`` (positions), ``noise_vel_m_s``, ``noise_att_rad`` and
 ``noise_rate_rad_s`` (standard deviations), drawn from ``seed``: the case's numbers are a
 function of its fields alone.
+
+A case whose loop diverges (:func:`mavobs.simulate.simulate`: non-finite or huge state, an
+input refused) is a fault, and so is one that loses control without diverging numerically: the
+tracking error above :data:`LOST_TRACK_M` for :data:`LOST_HOLD_S` of the run in all (the
+bound and hold ``mavobs run`` lands on, ``--max-track-error``); its metrics are still reported.
 """
 
 from __future__ import annotations
@@ -31,6 +36,9 @@ from mavobs.sweep import casemetrics
 
 #: the longest gust (s): 0 in the file means "to the end of the run"
 _FOREVER = math.inf
+#: control lost: the tracking error's norm above this (m) for LOST_HOLD_S seconds in all
+LOST_TRACK_M = 1.0
+LOST_HOLD_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -167,6 +175,9 @@ def run(case: SimCase) -> dict:
                    control_dt=case.control_dt_s, gusts=gusts, noise_std=noise,
                    seed=case.seed, actuator=case.actuator)
     faults = [f"diverged: {res.reason}"] if res.diverged else []
+    lost = lost_track(res.t, res.pos_error)
+    if lost:
+        faults.append(lost)
     if len(res.t):
         m = casemetrics.from_errors(res.t, -res.pos_error, res.est_error[:, POS],
                                     case.settle_tol_m, case.score_from_s)
@@ -175,6 +186,23 @@ def run(case: SimCase) -> dict:
     m.update(n_faults=len(faults), faults="; ".join(faults),
              wall_s=time.perf_counter() - t0)
     return m
+
+
+def lost_track(t, track_err) -> str:
+    """The fault text if the tracking error ``track_err`` (N, 3) m at ``t`` (N,) s was above
+    LOST_TRACK_M for LOST_HOLD_S seconds in all (sample spacing counted), else ""."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2:
+        return ""
+    norm = np.linalg.norm(np.asarray(track_err, dtype=float), axis=1)
+    far = ~(norm <= LOST_TRACK_M)          # NaN counts as far
+    dt = np.diff(t, append=t[-1])
+    far_s = float(np.sum(dt[far]))
+    if far_s < LOST_HOLD_S - 1e-9:
+        return ""
+    first = float(t[np.argmax(far)])
+    return (f"control lost: the tracking error was above {LOST_TRACK_M:g} m for {far_s:.1f} s "
+            f"(from t={first:.2f} s, peak {float(np.nanmax(norm)):.1f} m)")
 
 
 def warm(cases: list[dict]) -> None:
