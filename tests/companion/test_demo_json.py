@@ -103,8 +103,8 @@ def _fake_tree(tmp_path):
 
 
 def _free_instance():
-    """An -I whose TCP and UDP ports are free now (random: parallel workers rarely meet)."""
-    rng = random.Random()
+    """An -I whose TCP and UDP ports are free now (seeded draws; a taken one is skipped)."""
+    rng = random.Random(14)
     for _ in range(200):
         inst = rng.randrange(100, 256)
         try:
