@@ -1,10 +1,14 @@
-"""``mavobs experiment NAME [--plot DIR] [--seed N] [--json] [--quick] [--config F] [--gains F]``: reproduce a paper's
-experiment in-process and print its claims table (one row per claim: the paper's claim, our
-measured number, whether it holds). Exit 0 when the experiment ran, whatever the claims say;
-non-zero only on errors (unknown name: one line, exit 2)."""
+"""``mavobs experiment NAME [--plot DIR] [--seed N] [--json] [--quick] [--config F] [--gains F]
+[--seeds N] [--envelope] [--workers N | --scheduler ADDR]``: reproduce a paper's experiment
+in-process and print its claims table (one row per claim of the paper, in its words: the
+paper's number, ours, whether it holds, the readings it depends on, its envelope and 95 %
+interval), then the rows beyond the paper (not counted). Exit 0 when the experiment ran,
+whatever the claims say; non-zero only on errors (unknown name: one line, exit 2)."""
 
 from __future__ import annotations
 
+import contextlib
+import inspect
 import sys
 from pathlib import Path
 
@@ -34,6 +38,17 @@ def add_parser(sub) -> None:
                    help="shortened runs (a smoke test; claims are then indicative only)")
     p.add_argument("--config", metavar="FILE",
                    help="a scenario TOML replacing configs/experiments/NAME.toml (single NAME only)")
+    p.add_argument("--seeds", type=int, default=None, metavar="N",
+                   help="seeds of the claims under noise, for their 95 %% interval (default: "
+                   "each experiment's ci_seeds, 30; --quick: 3)")
+    p.add_argument("--envelope", action="store_true",
+                   help="run each declared reading over its range and print where each claim "
+                   "holds (many runs: on --workers processes or a --scheduler)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes of the embedded Dask cluster for --envelope and the seeds "
+                   "(default: one per core)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="a running Dask scheduler instead of the embedded cluster")
     p.add_argument("--gains", metavar="FILE",
                    help="controller gains TOML (e.g. written by `mavobs tune smc`) replacing the "
                    "experiment's shipped controller config (single NAME only)")
@@ -60,26 +75,72 @@ def run(args) -> int:
             plot_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UserError(f"--plot {args.plot}: cannot create directory ({exc.strerror})") from None
+    if args.seeds is not None and not 1 <= args.seeds <= MAX_SEEDS:
+        raise UserError(f"--seeds {args.seeds}: choose 1..{MAX_SEEDS}")
+    parallel = args.envelope or args.workers is not None or args.scheduler is not None
     all_claims = []
-    for n in names:
-        mod = get(n)
-        out = mod.run(seed=args.seed, quick=args.quick, config=args.config, gains=args.gains)
-        all_claims.extend(out.claims)
-        figures = mod.plot(out, plot_dir) if plot_dir is not None else []
-        if not args.json:
-            print(f"== {n}: {EXPERIMENTS[n]}")
-            print(format_table(out.claims))
-            for t in out.tables:
-                print()
-                print(t)
-            for f in figures:
-                print(f"figure: {f}")
-            held = sum(c.holds for c in out.claims)
-            print(f"{held}/{len(out.claims)} claims hold")
-            print()
-        elif figures:
-            for f in figures:
-                print(f"figure: {f}", file=sys.stderr)
+    with _engine(args) if parallel else contextlib.nullcontext() as engine:
+        for n in names:
+            all_claims.extend(_one(n, args, plot_dir, engine))
     if args.json:
         print(to_json(all_claims))
     return 0
+
+
+MAX_SEEDS = 1000
+
+
+@contextlib.contextmanager
+def _engine(args):
+    from mavobs.sweep.engine import Engine
+
+    with Engine(workers=args.workers, scheduler=args.scheduler) as engine:
+        if args.scheduler:
+            engine.check_workers()
+            engine.wait_for_workers(1)
+        yield engine
+
+
+def _call(fn, **kw):
+    """``fn(**kw)`` with only the keywords ``fn`` takes."""
+    params = inspect.signature(fn).parameters
+    return fn(**{k: v for k, v in kw.items() if k in params})
+
+
+def _one(n: str, args, plot_dir, engine) -> list:
+    mod = get(n)
+    kw = dict(seed=args.seed, quick=args.quick, config=args.config, gains=args.gains,
+              seeds=args.seeds, engine=engine)
+    out = _call(mod.run, **kw)
+    notes = []
+    if args.envelope:
+        from mavobs.experiments import envelope
+
+        readings = mod.readings(args.config) if hasattr(mod, "readings") else {}
+        if readings:
+            env, notes = envelope.compute(n, readings, engine, quick=args.quick,
+                                          config=args.config, gains=args.gains)
+            out.with_envelopes(env)
+        else:
+            notes = [f"{n}: no readings declared"]
+    figures = mod.plot(out, plot_dir) if plot_dir is not None else []
+    if args.json:
+        for line in [*notes, *(f"figure: {f}" for f in figures)]:
+            print(line, file=sys.stderr)
+        return out.claims
+    print(f"== {n}: {EXPERIMENTS[n]}")
+    print(format_table(out.paper_claims()))
+    if out.extra_rows():
+        print()
+        print(f"-- {n}: beyond the paper (extensions and diagnostics, not counted)")
+        print(format_table(out.extra_rows()))
+    for t in out.tables:
+        print()
+        print(t)
+    for line in notes:
+        print(f"note: {line}")
+    for f in figures:
+        print(f"figure: {f}")
+    print(out.summary())
+    print()
+    return out.claims

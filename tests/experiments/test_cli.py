@@ -17,7 +17,9 @@ def test_json_rows_and_plots(tmp_path, capsys):
     rc = cli.main(["experiment", "ekbf_smc", "--quick", "--json", "--plot", str(tmp_path / "fig")])
     assert rc == 0
     rows = json.loads(capsys.readouterr().out)
-    assert rows and all(set(r) == {"experiment", "claim", "paper", "measured", "holds"} for r in rows)
+    need = {"experiment", "claim", "quote", "where", "paper", "measured", "holds", "reading",
+            "envelope", "ci95", "condition"}
+    assert rows and all(need <= set(r) for r in rows)
     assert all(r["experiment"] == "ekbf_smc" and isinstance(r["holds"], bool) for r in rows)
     pngs = sorted((tmp_path / "fig").glob("*.png"))
     assert pngs and all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
@@ -26,7 +28,7 @@ def test_json_rows_and_plots(tmp_path, capsys):
 def test_table_output_and_config_errors(tmp_path, capsys):
     rc = cli.main(["experiment", "ekbf_smc", "--quick"])
     out = capsys.readouterr().out
-    assert rc == 0 and "== ekbf_smc" in out and "claims hold" in out and "| holds" in out
+    assert rc == 0 and "== ekbf_smc" in out and "claims of the paper hold" in out and "| holds" in out
     bad = tmp_path / "bad.toml"
     bad.write_text("duration_s = 1.0\nbogus = 3\n")
     assert cli.main(["experiment", "ekbf_smc", "--config", str(bad)]) == 2
