@@ -71,6 +71,14 @@ def test_the_wheel_ships_its_configs_and_not_the_source_tree(wheel_venv):
     assert r.returncode == 0 and (work / "quad.toml").read_text().strip()
 
 
+def test_the_wheel_ships_both_personalities(wheel_venv):
+    bindir, work, env = wheel_venv
+    for autopilot in ("arducopter", "px4"):
+        r = _run([str(bindir / "sim-vehicle"), "--autopilot", autopilot, "--help"], cwd=work,
+                 env=env, timeout=120)
+        assert r.returncode == 0 and "--autopilot" in r.stdout, r.stderr[-2000:]
+
+
 def test_the_wheel_flies_the_demo_from_another_folder(wheel_venv):
     bindir, work, env = wheel_venv
     r = _run([str(bindir / "mavobs"), "demo", "--quiet", "--helix", "6", "--hold", "6"],
@@ -86,13 +94,21 @@ def test_the_wheel_flies_the_demo_from_another_folder(wheel_venv):
      "--out", "g.toml"],
     ["bench", "replay", "--repeat", "1", "--json"],
     ["run", "--vehicle", "quad_missing.toml", "--connect", "udpin:127.0.0.1:1"],
+    ["replay", str(ROOT / "tests" / "data" / "px4-1.16-sih-offboard.ulg"), "--observer", "hgo",
+     "--out", "u.csv"],
+    ["sweep", "{sweep}", "--out", "s.csv", "--workers", "1", "--no-progress"],
+    ["experiment", "smfo2023", "--quick", "--json"],
 ])
 def test_the_wheel_runs_every_command_from_another_folder(wheel_venv, argv):
     bindir, work, env = wheel_venv
     sample = subprocess.run([str(bindir / "python"), "-c", "from mavobs.data import SAMPLE_TLOG; "
                              "print(SAMPLE_TLOG)"], capture_output=True, text=True, env=env,
                             cwd=work, check=True).stdout.strip()
-    argv = [a.replace("{sample}", sample) for a in argv]
+    spec = work / "tiny_sweep.toml"
+    spec.write_text('[sweep]\nkind = "simulate"\nduration_s = 1.0\nseeds = 1\n'
+                    '[base]\nvehicle = "ekbf_smc"\nmission = "hold:0,0,1"\n'
+                    '[grid]\nobserver = ["hgo", "smo"]\ncontroller = ["backstepping"]\n')
+    argv = [a.replace("{sample}", sample).replace("{sweep}", str(spec)) for a in argv]
     r = _run([str(bindir / "mavobs"), *argv], cwd=work, env=env, timeout=900)
     out = r.stdout + r.stderr
     assert "Traceback" not in out, out[-3000:]
@@ -100,4 +116,5 @@ def test_the_wheel_runs_every_command_from_another_folder(wheel_venv, argv):
         assert r.returncode == 2 and "quad_missing.toml" in r.stderr, out[-2000:]
     else:
         assert r.returncode == 0, out[-3000:]
-        assert "choose one of (none)" not in out and "tests/data" not in out
+        assert "choose one of (none)" not in out
+        assert "tests/data" not in out or argv[0] == "replay"
