@@ -49,6 +49,7 @@ import numpy as np
 
 from mavobs import metrics
 from mavobs.experiments import common
+from mavobs.experiments import readings as rdg
 from mavobs.experiments.claims import Outcome
 from mavobs.model import mixing
 from mavobs.model.dynamics import f, hover_input
@@ -77,6 +78,8 @@ class Scenario:
     est_att0_deg: tuple[float, float, float] = (10.0, 10.0, 8.0)
     est_rate0_rad_s: tuple[float, float, float] = (0.48, 0.48, 0.48)
     noise_rel: float = 0.05
+    noise_amplitude_sigmas: float = 1.0
+    ci_seeds: int = 30
     conv_frac: float = 0.1
     track_from_frac: float = 0.5
     track_tol_m: float = 0.02
@@ -112,7 +115,12 @@ class Scenario:
 
 
 def load(path=None) -> Scenario:
-    return common.load_scenario(Scenario, NAME, path)
+    return rdg.load(Scenario, NAME, path)[0]
+
+
+def readings(config=None) -> dict:
+    """{name: Reading} declared in the scenario file ([readings.*])."""
+    return rdg.load(Scenario, NAME, config)[1]
 
 
 def initial_estimate(sc: Scenario) -> np.ndarray:
