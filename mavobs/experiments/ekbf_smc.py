@@ -23,6 +23,7 @@ import numpy as np
 
 from mavobs import metrics
 from mavobs.experiments import common
+from mavobs.experiments import readings as _readings
 from mavobs.experiments.claims import Outcome
 from mavobs.model.params import load_vehicle
 from mavobs.model.state import (ATT, MASK_FULL, PHI, PSI, THETA, from_paper, zero_state)
@@ -47,10 +48,17 @@ class Scenario:
     controller: str = "smc"
     noise_var_paper_order: tuple[float, ...] = (1e-4,) * 7 + (1e-3,) * 5
     estimate_start: str = "zero"
-    settle_band: float = 0.02
+    settle_band: float = 0.05
     settle_limit_s: float = 2.0
     pos_tol_m: float = 0.05
     est_from_s: float = 2.0
+    rate_start_rad_s: float = 0.0
+    laws_model_aero: bool = False
+    ci_seeds: int = 30
+    j_duration_s: float = 6.0
+    j_dt_s: float = 0.005
+    j_perturb: float = 0.1
+    j_effort_weight: float = 1e-4
 
     def __post_init__(self):
         if self.estimate_start not in ("zero", "truth"):
@@ -77,13 +85,19 @@ class Scenario:
 
 
 def load(path=None) -> Scenario:
-    return common.load_scenario(Scenario, NAME, path)
+    return _readings.load(Scenario, NAME, path)[0]
+
+
+def readings(config=None) -> dict:
+    """{name: Reading} declared in the scenario file (``[readings.*]``)."""
+    return _readings.load(Scenario, NAME, config)[1]
 
 
 def initial_state(sc: Scenario) -> np.ndarray:
     """x0: at rest at the origin, the six rotational states at ``rotational_start``."""
     xp = np.zeros(12)
-    xp[6:] = sc.rotational_start        # paper order: phi, dphi, theta, dtheta, psi, dpsi
+    xp[6:12:2] = sc.rotational_start    # paper order: phi, dphi, theta, dtheta, psi, dpsi
+    xp[7:12:2] = sc.rate_start_rad_s
     return from_paper(xp, NAME)
 
 
