@@ -53,6 +53,7 @@ import numpy as np
 from mavobs import metrics
 from mavobs.errors import UserError
 from mavobs.experiments import common
+from mavobs.experiments import readings as _readings
 from mavobs.experiments.claims import Outcome
 from mavobs.model.disturbances import InputDisturbance
 from mavobs.model.dynamics import hover_input, jacobian_u
@@ -84,6 +85,8 @@ class Scenario:
     channel: int = 0
     amplitude: float = 2.0
     period_s: float = 4.0
+    alpha: float = 0.99
+    offset_scale: float = 1.0
     start_s: float = 0.0
     start_pos_m: tuple[float, float, float] = (0.0, 0.0, 1.0)
     estimate_offset: tuple[float, ...] = (0.1, -0.1, 0.1, 0.05, -0.05, 0.05,
@@ -110,6 +113,7 @@ class Scenario:
             "start_pos_m": (-100.0, 100.0, "m"),
             "estimate_offset": (-10.0, 10.0, "(m, m/s, rad, rad/s)"),
             "conv_frac": (1e-6, 1.0, "(fraction)"),
+            "offset_scale": (0.0, 100.0, "(times estimate_offset)"),
             "jump_guard_s": (0.0, self.period_s, "s (within one period)"),
             "conv_limit_s": (0.0, self.duration_s, "s (within duration_s)"),
         })
@@ -119,7 +123,21 @@ class Scenario:
 
 
 def load(path=None) -> Scenario:
-    return common.load_scenario(Scenario, NAME, path)
+    return _readings.load(Scenario, NAME, path)[0]
+
+
+def readings(config=None) -> dict:
+    """{name: Reading} declared in configs/experiments/smfo2023.toml (or ``config``)."""
+    return _readings.load(Scenario, NAME, config)[1]
+
+
+def channel_amplitude(sc: Scenario, veh) -> float:
+    """The disturbance's amplitude in its channel's unit: ``amplitude`` N on U1; on a torque
+    channel the torque with the same ||D xi|| (amplitude I_axis / m N m), so that the reading's
+    bound rho > ||D xi|| holds on every channel."""
+    if sc.channel == 0:
+        return float(sc.amplitude)
+    return float(sc.amplitude) * float(veh.inertia_kg_m2[sc.channel - 1]) / float(veh.mass_kg)
 
 
 def input_map(obs, veh) -> np.ndarray:
@@ -146,7 +164,7 @@ def _guarded(t, e, xi, sc: Scenario) -> np.ndarray:
     """|e| with the samples within ``jump_guard_s`` after a jump of the disturbance (a square
     or sawtooth edge, which no filter follows instantly) set to NaN."""
     a = np.abs(np.asarray(e, dtype=float)).copy()
-    for j in np.flatnonzero(np.abs(np.diff(xi)) > 0.5 * sc.amplitude) + 1:
+    for j in np.flatnonzero(np.abs(np.diff(xi)) > 0.5 * np.max(np.abs(xi))) + 1:
         a[(t >= t[j]) & (t < t[j] + sc.jump_guard_s)] = np.nan
     return a
 
@@ -161,7 +179,7 @@ def settle_time(t, e, xi, sc: Scenario) -> tuple[float, float]:
     a = _guarded(t, e, xi, sc)
     last = t >= t[-1] - sc.period_s
     env = 1.1 * np.nanmax(a[last])
-    rel = float(np.sqrt(np.nanmean(a[last] ** 2)) / sc.amplitude)
+    rel = float(np.sqrt(np.nanmean(a[last] ** 2)) / np.max(np.abs(xi)))
     bad = np.flatnonzero(~(np.isnan(a) | (a <= env)))
     if bad.size == 0:
         return 0.0, rel
@@ -172,18 +190,22 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
     """Run every (disturbance, observer) pair; indices per shape and observer name (or the
     reason it could not run). ``substep``: the observers' max_substep_s replaced."""
     x0 = hover_state(sc.start_pos_m)
-    x_hat0 = x0 + np.asarray(sc.estimate_offset, dtype=float)
+    x_hat0 = x0 + sc.offset_scale * np.asarray(sc.estimate_offset, dtype=float)
     ch = sc.channel
     idx: dict = {}
     for shape in SHAPES:
-        xi = InputDisturbance(channel=ch, shape=shape, amplitude=sc.amplitude,
+        xi = InputDisturbance(channel=ch, shape=shape, amplitude=channel_amplitude(sc, veh),
                               period_s=sc.period_s, start_s=sc.start_s)
         idx[shape] = {}
         for name in sc.observers:
             try:
                 obs = common.observer(name, veh, mask=MASK_FULL)
+                cfg = obs.config
+                if name == "smfo":                  # the reading alpha
+                    cfg = dataclasses.replace(cfg, alpha=sc.alpha)
                 if substep is not None:
-                    cfg = dataclasses.replace(obs.config, max_substep_s=substep)
+                    cfg = dataclasses.replace(cfg, max_substep_s=substep)
+                if cfg is not obs.config:
                     obs = common.observer(name, veh, mask=MASK_FULL, cfg=cfg)
             except (common.Missing, AttributeError, TypeError, UserError) as exc:
                 # UserError: the sub-step check's finer step is beyond what this observer's
