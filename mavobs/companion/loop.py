@@ -40,6 +40,7 @@ from mavobs.mavlink.estimator_reset import ResetDetector
 from mavobs.mavlink.measurement import Measurement, MeasurementBuilder, inputs_from_servo
 from mavobs.mavlink.setpoint import Setpoint, SetpointLimits, ThrustModel, build_setpoint
 from mavobs.model import mixing
+from mavobs.model.angles import wrap_pi
 from mavobs.model import state as S
 from mavobs.model.params import VehicleParams
 
@@ -482,7 +483,7 @@ class CompanionLoop:
             d = [0.0, 0.0, 0.0]
             i0 = S.ATT.start
             for i in self._att_idx:
-                d[i - i0] = abs((xl[i] - yl[i] + math.pi) % (2 * math.pi) - math.pi)
+                d[i - i0] = abs(wrap_pi(xl[i] - yl[i]))
             if _beyond(d, c.divergence_att_rad):
                 k = d.index(max(d))
                 return (f"diverged: {S.STATE_NAMES[S.PHI + k]} {d[k]:.2f} rad off the measurement "
@@ -520,7 +521,7 @@ class CompanionLoop:
             if math.isfinite(yv):
                 d = xl[i] - yv
                 if i in self._att_set:
-                    d = (d + math.pi) % (2 * math.pi) - math.pi
+                    d = wrap_pi(d)
                 sq[i] = d * d
                 n[i] = 1.0
         self.stats.est_sq += sq

@@ -15,6 +15,7 @@ import numpy as np
 
 from mavobs.errors import UserError
 from mavobs.model import state as S
+from mavobs.model.angles import wrap_pi_array
 
 
 def read_csv(path: str) -> dict[str, np.ndarray]:
@@ -72,7 +73,7 @@ def score_run(log_csv: str, truth_csv: str, phases=(), gust_window=None) -> Scor
     ref = np.column_stack([log["ref_x"], log["ref_y"], log["ref_z"]])
     ctrl = np.isfinite(log["sp_thrust_norm"])
     err = est - truth
-    err[:, S.ATT] = (err[:, S.ATT] + math.pi) % (2 * math.pi) - math.pi
+    err[:, S.ATT] = wrap_pi_array(err[:, S.ATT])
     if ctrl.any():
         i0, i1 = np.flatnonzero(ctrl)[[0, -1]]
         mission = np.zeros_like(ctrl)

@@ -20,6 +20,7 @@ import numpy as np
 
 from mavobs.controllers.base import Reference
 from mavobs.errors import UserError
+from mavobs.model.angles import wrap_pi  # noqa: F401  (re-exported for the controllers)
 from mavobs.model import state as S
 from mavobs.model.mixing import mixer_matrix
 from mavobs.model.params import VehicleParams
@@ -200,11 +201,6 @@ def _allocate_kernel(minv, thrust_min_n, thrust_max_n, w2min, w2max, b, lb, drag
     # = mixer_matrix(p) @ w^2, written out (paper 2 eq. 7)
     return (b * (w1 + w2 + w3 + w4), lb * (w4 - w2), lb * (w3 - w1), drag * (w2 + w4 - w1 - w3),
             math.sqrt(w2) + math.sqrt(w4) - math.sqrt(w1) - math.sqrt(w3))
-
-
-def wrap_pi(a: float) -> float:
-    """Angle wrapped into [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def sat(x: float, width: float) -> float:

@@ -59,6 +59,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mavobs.model.angles import wrap_pi as _wrap
+
 from mavobs.model import state as S
 
 #: horizontal / vertical residual (m) beyond the motion allowance that is a reset
@@ -111,10 +113,6 @@ class Reset:
         """JSON-ready: t_us, dpos_m [x, y, z] (NWU), dyaw_rad, cause."""
         return {"t_us": int(self.t_us), "dpos_m": [float(v) for v in self.dpos_m],
                 "dyaw_rad": float(self.dyaw_rad), "cause": self.cause}
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 class ResetDetector:

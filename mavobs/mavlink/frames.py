@@ -23,6 +23,8 @@ import math
 
 import numpy as np
 
+from mavobs.model.angles import wrap_pi  # noqa: F401  (frames re-exports it)
+
 _D = np.array([1.0, -1.0, -1.0])
 
 
@@ -171,8 +173,3 @@ def model_euler_from_quat_ned_frd(q) -> np.ndarray:
     """Model [phi, theta, psi] from a NED->FRD quaternion [w, x, y, z]."""
     r, p, y = euler_from_quat(q)
     return euler_ned_to_model(r, p, y)
-
-
-def wrap_pi(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from mavobs import config as _config
+from mavobs.model.angles import wrap_pi_array
 from mavobs.model import state as S
 from mavobs.model.params import VehicleParams, load_vehicle
 from mavobs.observers.base import check_mask
@@ -49,8 +50,8 @@ def mask_or_default(mask, default) -> np.ndarray:
 
 
 def wrap_angle(a):
-    """Wrap radians into [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+    """Wrap radians into [-pi, pi) (:func:`mavobs.model.angles.wrap_pi_array`)."""
+    return wrap_pi_array(a)
 
 
 def innovation(y: np.ndarray, x: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -15,16 +15,10 @@ import math
 import numpy as np
 
 from mavobs import _jit
+from mavobs.model.angles import wrap_pi_kernel
 from mavobs.model.kernels import deriv_into, jac_x_into
 
-_TWO_PI = 2.0 * math.pi
-
-
-@_jit.njit(cache=True)
-def _wrap(a):
-    if -math.pi <= a < math.pi:          # the common case, no floating modulo
-        return a
-    return (a + math.pi) % _TWO_PI - math.pi
+_wrap = wrap_pi_kernel
 
 
 @_jit.njit(cache=True, lists=("out",))

@@ -20,6 +20,7 @@ import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from mavobs.model import state as S
+from mavobs.model.angles import wrap_pi_kernel as _wrap
 from mavobs.model.kernels import rk4_into
 from mavobs.observers._common import ANGLE_IDX, n_substeps, wrap_angle
 from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
@@ -38,10 +39,10 @@ def _propagate_rows(X, u, pv, dist, h, n_sub, k1, k2, k3, k4, tmp):
 
 @numba.njit(cache=True)
 def _wrap_cols(D, lo, hi):
-    """D[:, lo:hi] wrapped into [-pi, pi) in place (the formula of _common.wrap_angle)."""
+    """D[:, lo:hi] wrapped into [-pi, pi) in place (mavobs.model.angles)."""
     for i in range(D.shape[0]):
         for j in range(lo, hi):
-            D[i, j] = (D[i, j] + np.pi) % (2.0 * np.pi) - np.pi
+            D[i, j] = _wrap(D[i, j])
 
 
 @numba.njit(cache=True)
@@ -92,9 +93,9 @@ def _ukf_step(x, P, u, pv, dist, h, n_sub, Wm, Wc, scale, qd, rd, meas, ang_lo, 
     Dz = Z - zp
     r = z - zp
     for j in ang_z:
-        r[j] = (r[j] + np.pi) % (2.0 * np.pi) - np.pi
+        r[j] = _wrap(r[j])
         for i in range(2 * n + 1):
-            Dz[i, j] = (Dz[i, j] + np.pi) % (2.0 * np.pi) - np.pi
+            Dz[i, j] = _wrap(Dz[i, j])
     Sz = _weighted_cov(Dz, Dz, Wc) + rd
     Dx = X - xm
     _wrap_cols(Dx, ang_lo, ang_hi)
@@ -109,7 +110,7 @@ def _ukf_step(x, P, u, pv, dist, h, n_sub, Wm, Wc, scale, qd, rd, meas, ang_lo, 
     for j in range(m):
         innov[meas[j]] = z[j] - xm[meas[j]]
     for j in ang_z:
-        innov[meas[j]] = (innov[meas[j]] + np.pi) % (2.0 * np.pi) - np.pi
+        innov[meas[j]] = _wrap(innov[meas[j]])
     ok = np.all(np.isfinite(xp)) and np.all(np.isfinite(Pp))
     return xp, Pp, innov, ok
 

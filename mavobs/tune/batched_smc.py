@@ -12,6 +12,7 @@ from mavobs.controllers.base import Reference
 from mavobs.controllers.common import Allocator
 from mavobs.controllers.common import MIN_TILT_COS
 from mavobs.controllers.smc import SmcConfig
+from mavobs.model.angles import wrap_pi_array
 from mavobs.model.params import VehicleParams
 
 
@@ -22,7 +23,7 @@ def _sw(s: np.ndarray, width: float) -> np.ndarray:
 
 
 def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    return wrap_pi_array(a)
 
 
 class BatchSmc:
