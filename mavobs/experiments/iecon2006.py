@@ -4,40 +4,33 @@ at Ts = 1/14 s (section IV.B); positions and Euler angles measured, velocities e
 
 The vehicle starts at rest at the origin; the observer starts off (positions [-10, -10, 10] cm,
 velocities 0.08 m/s, angles (psi, theta, phi) = (8, 10, 10) deg, rates 0.48 rad/s, the
-paper's initial conditions). Controller and observer run at Ts. A second run corrupts the
-measurements with zero-mean Gaussian noise of standard deviation 5 % of each measured value
-(the paper's "amplitude equivalent to 5 % on the corresponding measures"; our reading).
+paper's initial conditions). Controller and observer run at Ts. The runs with noise corrupt
+the measurements with zero-mean Gaussian noise of standard deviation
+``noise_rel / noise_amplitude_sigmas`` times each measured value, over ``ci_seeds`` seeds
+(mapped with :func:`mavobs.experiments.envelope.pmap`, so ``--workers`` spreads them).
 
-Two plants (``plants`` in the toml), every claim on each:
+The claims of the paper (Sec. IV.B, Figs. 2-4), tested on the paper's plant, the Euler model
+x(k+1) = x(k) + Ts f(x, u) of eq. 11 (the system Theorem 1 is stated for,
+:mod:`mavobs.experiments.iecon2006_loop`), over the paper's horizon:
 
-- "paper": the Euler-discretised model x(k+1) = x(k) + Ts f(x(k), u(k)) (eq. 5 / 11), the
-  system Theorem 1 is stated for and the model the controller and observer are designed on
-  (:func:`_run_paper_plant`);
-- "continuous": our continuous model, RK4 at Ts / 70, the input held over each sample
-  (:func:`mavobs.simulate.simulate`), i.e. what a real vehicle is.
+- ``estimation-before-tracking``: "the estimation error converges to zero rapidly with respect
+  to the tracking error" (Fig. 3): the times after which the position estimation and tracking
+  error norms stay within ``conv_frac`` of their initial values (:func:`metrics.convergence_time`);
+- ``helix-tracked``: the helix tracked (Figs. 2-3): RMS position error over the second half;
+- ``velocity-estimates``: the linear and angular velocity estimates converge to the actual
+  ones (Fig. 4);
+- ``noise-tracking``: "good performance and robustness ... in the presence of noisy
+  measurements": the RMS position error under noise, its 95 % interval over the seeds;
+- ``noise-convergence``: the errors still converge under the noise: the estimation and
+  tracking errors settle (RMS over the second half) within ``conv_frac`` of their initial
+  norms, the 95 % interval over the seeds.
 
-Measured (seed 0, 20 s). Paper's plant: estimation converges in 1.00 s, tracking in 2.14 s;
-RMS tracking error 0.06 cm over the second half. Continuous plant: estimation 1.36 s, RMS
-2.22 cm (same as with the observer started on the truth): the controller's Euler chain
-X(k+1) = X + Ts dX ignores Ts^2/2 ddX, which on a held-input continuous plant leaves a
-steady radius/phase error on the helix (0.18 m radius for 0.2, visible in the figure) -- a
-property of the paper's Euler design at Ts = 1/14 s, not of the start; our 2 cm tolerance
-says NO. Split: the controller fed the truth tracks at 1.19 cm; the observer's Euler
-prediction (eq. 10 misses Ts^2/2 ddq per step on the continuous plant) adds the rest. With 5 % noise both plants give 5.4 cm RMS (the noise itself is 8.5 cm RMS, 9.5 cm
-std at the top of the helix): the tracking error is 64 % of the noise, above our 5 cm
-tolerance, so NO (the paper prints no number for "good performance").
+The numbers the paper does not print (horizon, what the noise's "amplitude" is, the
+convergence band, the two pass marks) are the readings of configs/experiments/iecon2006.toml,
+each with its justification; ``--envelope`` sweeps them.
 
-History: the coupled loop used to be thrown about 35 m (RMS 11 m) from the paper's start:
-the observer's first step after reset was a pure prediction (the runner never hands it y(0)),
-so the 10 deg / 0.48 rad/s initial error drove the controller one sample longer; the first
-step now corrects with its own measurement (mavobs/observers/iecon2006.py).
-
-Claims (DIGEST.md, paper 3): the estimation error converges faster than the tracking error
-(the observer reacts before the controller: convergence time = when the error norm falls to
-``conv_frac`` of its initial value and stays there, :func:`mavobs.metrics.convergence_time`,
-on the position errors, metres, for both; on the continuous plant the tracking error's steady
-2.2 cm sits at 10 % of its initial 22 cm, so its time, 19 s, is fragile); the helix is tracked;
-still tracked with 5 % noise.
+Beyond the paper (not counted): the same rows on our continuous plant (RK4 at Ts/70, input
+held), and that loop with the observer started on the truth.
 """
 
 from __future__ import annotations
@@ -48,17 +41,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavobs import metrics
-from mavobs.experiments import common
+from mavobs.experiments import common, envelope
 from mavobs.experiments import readings as rdg
 from mavobs.experiments.claims import Outcome
-from mavobs.model import mixing
-from mavobs.model.dynamics import f, hover_input
+from mavobs.experiments.iecon2006_loop import (
+    PLANTS,
+    initial_estimate,
+    noisy_seed,
+    rms_after,
+)
 from mavobs.model.params import load_vehicle
-from mavobs.model.state import (MASK_POSE, N_STATE, PHI, POS, PSI, THETA, VEL, RATE,
-                                zero_state)
-from mavobs.simulate import SimResult, reference_fn, simulate
+from mavobs.model.state import POS, RATE, VEL, zero_state
 
 NAME = "iecon2006"
+MAX_SEEDS = 1000
+QUICK_SEEDS = 3
+
+__all__ = ["NAME", "PLANTS", "Scenario", "initial_estimate", "load", "plot", "readings", "run"]
 
 
 @dataclass(frozen=True)
@@ -69,7 +68,7 @@ class Scenario:
     mission: str = "helix"
     ts_s: float = 1.0 / 14.0
     physics_substeps: int = 70
-    duration_s: float = 20.0
+    duration_s: float = 10.0
     quick_duration_s: float = 6.0
     observer: str = "iecon2006"
     controller: str = "iecon2006"
@@ -111,10 +110,13 @@ class Scenario:
             "track_from_frac": (0.0, 0.99, "(fraction of the run)"),
             "track_tol_m": (1e-9, 100.0, "m"),
             "noisy_track_tol_m": (1e-9, 100.0, "m"),
+            "noise_amplitude_sigmas": (0.1, 10.0, "(standard deviations)"),
+            "ci_seeds": (1, MAX_SEEDS, "(seeds)"),
         })
 
 
 def load(path=None) -> Scenario:
+    """The scenario of configs/experiments/iecon2006.toml (or ``path``), readings applied."""
     return rdg.load(Scenario, NAME, path)[0]
 
 
@@ -123,198 +125,270 @@ def readings(config=None) -> dict:
     return rdg.load(Scenario, NAME, config)[1]
 
 
-def initial_estimate(sc: Scenario) -> np.ndarray:
-    x = zero_state()
-    x[POS] = sc.est_pos0_m
-    x[VEL] = sc.est_vel0_m_s
-    x[PHI], x[THETA], x[PSI] = np.radians(sc.est_att0_deg)
-    x[RATE] = sc.est_rate0_rad_s
-    return x
-
-
-def _run(sc, veh, T, noise_rel, seed, x_hat0=None, gains=None):
-    obs = common.observer(sc.observer, veh, mask=MASK_POSE)
-    ctl = common.controller(sc.controller, veh, gains)
-    traj = common.trajectory(sc.mission)
-    x_hat0 = initial_estimate(sc) if x_hat0 is None else x_hat0
-    return simulate(veh, obs, ctl, traj, zero_state(), x_hat0, T,
-                    physics_dt=sc.ts_s / sc.physics_substeps, observer_dt=sc.ts_s,
-                    control_dt=sc.ts_s, noise_rel=noise_rel, seed=seed)
-
-
-def _run_paper_plant(sc, veh, T, noise_rel, seed, x_hat0=None, gains=None) -> SimResult:
-    """The loop on the paper's plant: the Euler-discretised model (eq. 5/11),
-    x(k+1) = x(k) + Ts f(x(k), u(k)), the system Theorem 1 is stated for. Same sequencing as
-    :func:`mavobs.simulate.simulate` (measure y(k), observer step with u(k-1), controller on
-    x^(k), input held over the sample; noise std ``noise_rel |x|``, seeded)."""
-    obs = common.observer(sc.observer, veh, mask=MASK_POSE)
-    ctl = common.controller(sc.controller, veh, gains)
-    ref_of = reference_fn(common.trajectory(sc.mission))
-    Ts = sc.ts_s
-    n = int(round(T / Ts)) + 1
-    rng = np.random.default_rng(seed)
-    m_inv = np.linalg.inv(mixing.mixer_matrix(veh))
-    w2 = (veh.rotor_speed_min_rad_s**2, veh.rotor_speed_max_rad_s**2)
-    x = zero_state()
-    x_hat = (initial_estimate(sc) if x_hat0 is None else np.asarray(x_hat0, float)).copy()
-    obs.reset(x_hat.copy())
-    ctl.reset()
-    u = np.append(hover_input(veh), 0.0)
-    rows = {k: [] for k in ("t", "x", "y", "xh", "rp", "rv", "ry", "u", "at")}
-    diverged, reason = False, ""
-    for k in range(n):
-        t = k * Ts
-        y = x + rng.standard_normal(N_STATE) * noise_rel * np.abs(x) if noise_rel else x.copy()
-        if k > 0:
-            x_hat = np.asarray(obs.step(y, u, Ts).x, dtype=float)
-        ref = ref_of(t)
-        cmd = ctl.update(t, x_hat, ref, Ts)
-        u = np.empty(5)
-        u[:4] = cmd.wrench
-        u[4] = mixing.rotor_residual(np.sqrt(np.clip(m_inv @ u[:4], *w2)))
-        for key, v in zip(rows, (t, x.copy(), y, x_hat.copy(), ref.pos_m, ref.vel_m_s,
-                                 ref.yaw_rad, u.copy(), np.asarray(cmd.att_target_rad))):
-            rows[key].append(v)
-        x = x + Ts * f(t, x, u, veh)
-        if not np.all(np.isfinite(x)) or np.abs(x).max() > 1e6:
-            diverged, reason = True, f"plant diverged at t={t:.3f}s"
-            break
-    a = {k: np.array(v, dtype=float) for k, v in rows.items()}
-    N = a["t"].size
-    return SimResult(a["t"], a["x"], a["y"], a["xh"], a["rp"], a["rv"], a["ry"], a["u"],
-                     np.zeros((N, 4)), np.zeros((N, 6)), None, a["at"], diverged, reason)
-
-
-PLANTS = {
-    "paper": ("paper's plant (Euler model, eq. 11)", _run_paper_plant),
-    "continuous": ("continuous plant (RK4, Ts/70)", None),
+#: row key -> (claim, the paper's words, where, readings it depends on)
+ROWS = {
+    "estimation-before-tracking": (
+        ("the estimation error converges faster than the tracking error (the observer reacts "
+         "before the controller)"),
+        ("the estimation error converges to zero rapidly with respect to the tracking error, "
+         "this means that the observer reacts before the controller"),
+        "Sec. IV.B, Fig. 3", ("duration_s", "conv_frac")),
+    "helix-tracked": (
+        "the helix is tracked (the position tracking error converges)",
+        ("The following simulations have been achieved in order to show the performances of "
+         "the trajectory tracking controller combined with the observer design"),
+        "Sec. IV.B, Figs. 2-3; Theorem 1", ("duration_s", "track_tol_m")),
+    "velocity-estimates": (
+        "the linear and angular velocity estimates converge to the actual velocities",
+        ("figure 4 shows the evolution of the actual linear and angular velocities of the "
+         "rotorcraft compared to their estimates"),
+        "Sec. IV.B, Fig. 4; Theorem 1", ("duration_s", "conv_frac")),
+    "noise-tracking": (
+        "the helix is still tracked with the measurement noise",
+        ("We remark the good performance and robustness of the tracking controller-observer "
+         "in the presence of noisy measurements"),
+        "Sec. IV.B", ("duration_s", "noise_amplitude_sigmas", "noisy_track_tol_m")),
+    "noise-convergence": (
+        "the estimation and tracking errors still converge under the measurement noise",
+        ("the output measurements are corrupted by an additive Gaussian noise with zero mean "
+         "and amplitude equivalent to 5% on the corresponding measures. We remark the good "
+         "performance and robustness of the tracking controller-observer"),
+        "Sec. IV.B", ("duration_s", "noise_amplitude_sigmas", "conv_frac")),
 }
+MATCHED_KEY = "continuous-observer-on-truth"
 
 
-def _runner(plant):
-    fn = PLANTS[plant][1]
-    return _run if fn is None else fn
+class _Rows:
+    """Adds the rows of one plant: the paper's plant as claims of the paper, the continuous
+    plant beyond the paper (keys prefixed ``continuous-``)."""
+
+    def __init__(self, out: Outcome, sc: Scenario, rd: dict, plant: str, cond: str):
+        self.out, self.sc, self.rd, self.plant, self.cond = out, sc, rd, plant, cond
+        self.beyond = plant != "paper"
+        self.label = PLANTS[plant][0]
+
+    def key(self, row: str) -> str:
+        return row if not self.beyond else f"{self.plant}-{row}"
+
+    def add(self, row: str, paper: str, measured: str, holds: bool, why: str = "",
+            ci95=None, condition: str | None = None, why_beyond: str = ""):
+        """``why``: the one line of a row that does not hold on the paper's plant;
+        ``why_beyond``: the same on the continuous plant (default: ``why``, recast as ours)."""
+        claim, quote, where, names = ROWS[row]
+        if self.beyond:
+            claim = f"{claim} [{self.label}]"
+            if why_beyond:
+                why = f"our deviation: not the paper's plant (eq. 11): {why_beyond}"
+            elif not why.startswith("our deviation"):
+                why = "our deviation: not the paper's plant (eq. 11); " + why.split(": ", 1)[-1]
+        names = [n for n in names if n in self.rd]
+        fn = self.out.beyond if self.beyond else self.out.add
+        fn(claim, paper, measured, holds, key=self.key(row), quote=quote, where=where,
+           reading=rdg.values(self.rd, self.sc, names) if names else None, ci95=ci95,
+           condition=condition or self.cond, why="" if holds else why)
+
+    def blocked(self, why: str) -> None:
+        taken = {c.key for c in self.out.claims}
+        for row, (claim, quote, where, _) in ROWS.items():
+            if self.key(row) in taken:
+                continue
+            if self.beyond:
+                claim = f"{claim} [{self.label}]"
+            self.out.blocked(claim, "not measured", why, key=self.key(row), quote=quote,
+                             where=where, beyond=self.beyond)
 
 
-def _claims(out: Outcome, sc: Scenario, veh, T, seed, gains, plant: str, quick: bool) -> None:
-    """The three claims of paper 3 on one plant; runs stored as ``<plant>_clean`` etc."""
-    label, run_fn = PLANTS[plant][0], _runner(plant)
-    sfx = f" [{label}]"
-    c_fast = "estimation error converges faster than the tracking error (position)" + sfx
-    c_track = f"helix tracked at Ts = {sc.ts_s:.4g} s" + sfx
-    c_noise = f"still tracking with {sc.noise_rel:.0%} measurement noise" + sfx
-    try:
-        clean = run_fn(sc, veh, T, 0.0, seed, gains=gains)
-    except common.Missing as exc:
-        for c, p in ((c_fast, "observer reacts before the controller (Fig. 3)"),
-                     (c_track, "good tracking (Fig. 3)"), (c_noise, "good performance")):
-            out.blocked(c, p, str(exc))
+def _cm(v: float) -> str:
+    return f"{v * 100:.2f} cm"
+
+
+def _clean_rows(r: _Rows, res, T: float) -> None:
+    """The three noise-free rows from one run ``res`` (stored numbers ``<plant>_*``)."""
+    sc, n, p = r.sc, r.out.numbers, r.plant
+    t0 = sc.track_from_frac * T
+    if res.diverged:
+        for row in ("estimation-before-tracking", "helix-tracked", "velocity-estimates"):
+            r.add(row, "the loop must stay bounded", f"diverged: {res.reason}", False,
+                  f"our deviation: the loop diverged ({res.reason})")
         return
-    out.runs[f"{plant}_clean"] = clean
-    if clean.diverged:
-        out.add(c_track, "good tracking (Fig. 3)", f"diverged: {clean.reason}", False)
-        return
-    e_est = np.linalg.norm(clean.est_error[:, POS], axis=1)
-    e_trk = np.linalg.norm(clean.pos_error, axis=1)
-    t_est = metrics.convergence_time(clean.t, e_est, sc.conv_frac * e_est[0])
-    t_trk = metrics.convergence_time(clean.t, e_trk, sc.conv_frac * e_trk[0])
-    out.numbers[f"{plant}_t_est_s"] = t_est
-    out.numbers[f"{plant}_t_track_s"] = t_trk
-    out.add(c_fast, f"observer reacts before the controller (Fig. 3); we compare the times to "
-            f"{sc.conv_frac:.0%} of the initial error (both must converge)",
-            f"estimation {t_est:.2f} s ({t_est / sc.ts_s:.0f} samples), tracking {t_trk:.2f} s "
-            f"({t_trk / sc.ts_s:.0f} samples)", math.isfinite(t_trk) and t_est < t_trk)
-    late = clean.after(sc.track_from_frac * T)
-    rms_c = float(np.sqrt(np.mean(e_trk[late] ** 2)))
-    out.numbers[f"{plant}_rms_track_clean_m"] = rms_c
-    out.numbers[f"{plant}_max_track_clean_m"] = float(np.max(e_trk))
-    out.add(c_track, f"good tracking (Fig. 3); we test RMS over t >= {sc.track_from_frac * T:g} s"
-            f" < {sc.track_tol_m:g} m", f"RMS position error {rms_c * 100:.2f} cm (max over "
-            f"the run {np.max(e_trk) * 100:.1f} cm)", rms_c < sc.track_tol_m)
-    if sc.matched_start_check and not quick and plant == "continuous":
-        # not a paper claim: the same loop with the observer started on the truth, to tell the
-        # effect of the paper's initial estimation error from the loop's steady behaviour
-        m = run_fn(sc, veh, T, 0.0, seed, x_hat0=zero_state(), gains=gains)
-        out.runs[f"{plant}_matched"] = m
-        e_m = np.linalg.norm(m.pos_error, axis=1)
-        rms_m = float(np.sqrt(np.mean(e_m[m.after(sc.track_from_frac * T)] ** 2)))
-        out.numbers[f"{plant}_rms_track_matched_m"] = rms_m
-        out.numbers[f"{plant}_max_track_matched_m"] = float(np.max(e_m[m.after(sc.track_from_frac * T)]))
-        out.add("(extra) helix tracked with the observer started on the truth" + sfx,
-                f"not in the paper; same tolerance {sc.track_tol_m:g} m",
-                f"RMS position error {rms_m * 100:.2f} cm", (not m.diverged) and rms_m < sc.track_tol_m)
-    noisy = run_fn(sc, veh, T, sc.noise_rel, seed, gains=gains)
-    out.runs[f"{plant}_noisy"] = noisy
-    if noisy.diverged:
-        out.add(c_noise, "good performance and robustness", f"diverged: {noisy.reason}", False)
-        return
-    e_n = np.linalg.norm(noisy.pos_error, axis=1)
-    rms_n = float(np.sqrt(np.mean(e_n[noisy.after(sc.track_from_frac * T)] ** 2)))
-    rms_meas = float(metrics.rms(np.linalg.norm(noisy.y[:, POS] - noisy.x[:, POS], axis=1)))
-    out.numbers[f"{plant}_rms_track_noisy_m"] = rms_n
-    out.numbers[f"{plant}_rms_meas_noise_m"] = rms_meas
-    out.add(c_noise, f"good performance and robustness; we test RMS < {sc.noisy_track_tol_m:g} m",
-            f"RMS position error {rms_n * 100:.2f} cm (measurement noise RMS "
-            f"{rms_meas * 100:.2f} cm)", rms_n < sc.noisy_track_tol_m)
+    e_est = np.linalg.norm(res.est_error[:, POS], axis=1)
+    e_trk = np.linalg.norm(res.pos_error, axis=1)
+    band = sc.conv_frac
+    t_est = metrics.convergence_time(res.t, e_est, band * e_est[0])
+    t_trk = metrics.convergence_time(res.t, e_trk, band * e_trk[0])
+    rms_late = rms_after(res, e_trk, t0)
+    n.update({f"{p}_t_est_s": t_est, f"{p}_t_track_s": t_trk,
+              f"{p}_rms_track_clean_m": rms_late, f"{p}_max_track_clean_m": float(e_trk.max())})
+
+    def samples(t):
+        return f"{t:.2f} s ({t / sc.ts_s:.0f} samples)" if math.isfinite(t) else "never"
+
+    holds = math.isfinite(t_est) and math.isfinite(t_trk) and t_est < t_trk
+    why = ""
+    if not holds:
+        why = (f"the paper's omission: no convergence band printed; with ours ({band:.0%} of the "
+               f"initial norm) the tracking error ({_cm(rms_late)} RMS late, from "
+               f"{_cm(e_trk[0])}) does not settle in {T:g} s" if not math.isfinite(t_trk) else
+               "a contradiction in the paper: the tracking error settles first although Fig. 3 "
+               "shows the estimation error first")
+    r.add("estimation-before-tracking",
+          f"no times printed; we compare the times after which the position estimation and "
+          f"tracking error norms stay within {band:.0%} of their initial values",
+          f"estimation {samples(t_est)}, tracking {samples(t_trk)}", holds, why)
+
+    yaw_rms = rms_after(res, np.degrees(res.yaw_error), t0)
+    n[f"{p}_rms_yaw_clean_deg"] = yaw_rms
+    ok = rms_late < sc.track_tol_m
+    r.add("helix-tracked",
+          f"no error printed; we test the RMS position error over t >= {t0:g} s < "
+          f"{sc.track_tol_m:g} m",
+          f"RMS position error {_cm(rms_late)} (yaw {yaw_rms:.2g} deg; max over the run "
+          f"{e_trk.max() * 100:.1f} cm from the {e_trk[0] * 100:.1f} cm start)", ok,
+          f"the paper's omission: no tracking error printed; {_cm(rms_late)} RMS over the "
+          f"second half is above our {sc.track_tol_m:g} m",
+          why_beyond=f"the controller's and observer's Euler models miss Ts^2/2 of the "
+          f"acceleration per sample on a held-input plant: a steady {_cm(rms_late)} error")
+
+    e_v = np.linalg.norm(res.est_error[:, VEL], axis=1)
+    e_w = np.linalg.norm(res.est_error[:, RATE], axis=1)
+    t_v = metrics.convergence_time(res.t, e_v, band * e_v[0])
+    t_w = metrics.convergence_time(res.t, e_w, band * e_w[0])
+    n.update({f"{p}_t_vel_s": t_v, f"{p}_t_rate_s": t_w,
+              f"{p}_vel_err_end_m_s": float(e_v[-1]), f"{p}_rate_err_end_rad_s": float(e_w[-1])})
+    ok = math.isfinite(t_v) and math.isfinite(t_w)
+    r.add("velocity-estimates",
+          f"Fig. 4 draws the estimates over the actual velocities; we test that the linear and "
+          f"the Euler-rate estimation error norms each stay within {band:.0%} of their initial "
+          f"values after a finite time",
+          f"linear {samples(t_v)} (from {e_v[0]:.3g} to {e_v[-1]:.2g} m/s at {T:g} s), angular "
+          f"{samples(t_w)} (from {e_w[0]:.3g} to {e_w[-1]:.2g} rad/s)", ok,
+          f"the paper's omission: Fig. 4 prints no band; a velocity estimation error stays above "
+          f"{band:.0%} of its start until {T:g} s",
+          why_beyond=f"the observer's Euler prediction (eq. 10) misses Ts^2/2 of the "
+          f"acceleration per sample: a steady {e_v[-1]:.2g} m/s velocity error "
+          f"({e_v[-1] / e_v[0]:.0%} of its start)")
 
 
-def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
-    """The experiment on each plant of ``plants`` (the paper's Euler model first, then the
-    continuous plant); ``gains`` a controller config file (e.g. from ``mavobs tune``)
-    replacing the shipped one."""
-    sc = load(config)
+def _noise_rows(r: _Rows, T: float, seed: int, n_seeds: int, gains, engine) -> object:
+    """The two rows under noise, over ``n_seeds`` seeds from ``seed`` (the first run kept)."""
+    sc, p = r.sc, r.plant
+    nrel = sc.noise_rel / sc.noise_amplitude_sigmas
+    t0 = sc.track_from_frac * T
+    tasks = [(sc, p, T, nrel, seed + i, gains, i == 0) for i in range(n_seeds)]
+    results = envelope.pmap(noisy_seed, tasks, engine)
+    nums = [a for a, _ in results]
+    first = results[0][1]
+    cond = (f"{r.cond}, noise std {nrel:.3g} x each measured value, seeds {seed}.."
+            f"{seed + n_seeds - 1} ({n_seeds})")
+    bad = [(seed + i, a["reason"]) for i, a in enumerate(nums) if a["diverged"]]
+    if bad:
+        for row in ("noise-tracking", "noise-convergence"):
+            r.add(row, "the loop must stay bounded", f"diverged on {len(bad)} of {n_seeds} "
+                  f"seeds (seed {bad[0][0]}: {bad[0][1]})", False,
+                  f"our deviation: the loop diverged under the noise ({bad[0][1]})",
+                  condition=cond)
+        return first
+
+    def stat(vals):
+        vals = np.asarray(vals, float)
+        ci = envelope.ci95(vals) if vals.size > 1 else None
+        return float(vals.mean()), ci, (ci[1] if ci else float(vals.mean()))
+
+    def iv(ci, scale=100.0, unit=" cm"):
+        return f"; 95 % [{ci[0] * scale:.2f}, {ci[1] * scale:.2f}]{unit}" if ci else ""
+
+    trk, ci_t, hi_t = stat([a["rms_track"] for a in nums])
+    meas = float(np.mean([a["rms_meas"] for a in nums]))
+    num = r.out.numbers
+    num.update({f"{p}_rms_track_noisy_m": trk, f"{p}_rms_track_noisy_ci95": ci_t,
+                f"{p}_rms_meas_noise_m": meas, f"{p}_noise_seeds": n_seeds})
+    seeds_txt = f"over {n_seeds} seeds" if n_seeds > 1 else "one seed"
+    r.add("noise-tracking",
+          f"no number printed; we test the 95 % interval of the mean RMS position error over "
+          f"t >= {t0:g} s ({seeds_txt}) below {sc.noisy_track_tol_m:g} m",
+          f"RMS position error {_cm(trk)}{iv(ci_t)} (position noise RMS {_cm(meas)})",
+          hi_t < sc.noisy_track_tol_m,
+          f"the paper's omission: no horizon nor number for 'good performance'; with the noise "
+          f"{nrel:.0%} of each measure (RMS {_cm(meas)}, growing with the height) the error "
+          f"reaches {_cm(hi_t)} over {T:g} s",
+          ci95=ci_t, condition=cond)
+
+    r_est = [a["rms_est"] / a["est0"] for a in nums]
+    r_trk = [a["rms_track"] / a["track0"] for a in nums]
+    worst, ci_w, hi_w = stat([max(a, b) for a, b in zip(r_est, r_trk)])
+    est = float(np.mean([a["rms_est"] for a in nums]))
+    num.update({f"{p}_noise_conv_ratio": worst, f"{p}_noise_conv_ratio_ci95": ci_w,
+                f"{p}_rms_est_noisy_m": est, f"{p}_noise_est_ratio": float(np.mean(r_est)),
+                f"{p}_noise_track_ratio": float(np.mean(r_trk))})
+    band = sc.conv_frac
+    r.add("noise-convergence",
+          f"no number printed; we test that the estimation and tracking errors settle within "
+          f"{band:.0%} of their initial norms (RMS over t >= {t0:g} s): the 95 % interval of the "
+          f"mean of the larger ratio ({seeds_txt}) below {band:g}",
+          f"estimation RMS {_cm(est)} = {np.mean(r_est):.1%} of its start, tracking "
+          f"{_cm(trk)} = {np.mean(r_trk):.1%}; larger ratio {worst:.3f}"
+          + (f" (95 % [{ci_w[0]:.3f}, {ci_w[1]:.3f}])" if ci_w else ""),
+          hi_w < band,
+          f"the paper's omission: no band for convergence under noise; the errors settle at "
+          f"the noise's level (estimation {_cm(est)} RMS under {_cm(meas)} of position noise), "
+          f"up to {hi_w:.1%} of their initial norms, above our {band:.0%}",
+          ci95=ci_w, condition=cond)
+    return first
+
+
+def _matched_row(out: Outcome, sc, rd, veh, T, seed, gains) -> None:
+    """Beyond the paper: the continuous loop with the observer started on the truth, which
+    tells the paper's initial estimation error from the loop's steady behaviour."""
+    m = PLANTS["continuous"][1](sc, veh, T, 0.0, seed, x_hat0=zero_state(), gains=gains)
+    out.runs["continuous_matched"] = m
+    e_m = np.linalg.norm(m.pos_error, axis=1)
+    rms_m = rms_after(m, e_m, sc.track_from_frac * T)
+    out.numbers["continuous_rms_track_matched_m"] = rms_m
+    ok = (not m.diverged) and rms_m < sc.track_tol_m
+    out.beyond("the helix is tracked with the observer started on the truth [continuous plant]",
+               f"not an experiment of the paper; same pass mark {sc.track_tol_m:g} m",
+               f"RMS position error {_cm(rms_m)}", ok, key=MATCHED_KEY,
+               reading=rdg.values(rd, sc, ["duration_s", "track_tol_m"]),
+               condition=f"continuous plant, {T:g} s, no noise, observer on the truth",
+               why="" if ok else (f"our deviation: not the paper's plant; the controller's Euler "
+                                  f"chain X(k+1) = X + Ts dX ignores Ts^2/2 ddX on a held-input "
+                                  f"plant: a steady {_cm(rms_m)} error"))
+
+
+def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=None,
+        seeds=None, engine=None) -> Outcome:
+    """The claims on the paper's plant, then (beyond the paper) on the continuous plant.
+
+    ``gains``: a controller config file replacing the shipped one; ``overrides``: {reading:
+    value}; ``seeds``: seeds of the rows under noise (default the scenario's ``ci_seeds``,
+    --quick 3); ``engine``: a :class:`mavobs.sweep.engine.Engine` the seeds run on."""
+    sc, rd = rdg.load(Scenario, NAME, config)
+    sc = rdg.apply(sc, rd, overrides)
+    n_seeds = seeds if seeds is not None else (QUICK_SEEDS if quick else sc.ci_seeds)
+    if not 1 <= n_seeds <= MAX_SEEDS:
+        raise ValueError(f"seeds: choose 1..{MAX_SEEDS}, got {n_seeds}")
     out = Outcome(NAME)
     veh = load_vehicle(sc.vehicle)
     T = sc.quick_duration_s if quick else sc.duration_s
+    k_end = round(T / sc.ts_s)
     for plant in sc.plants:
-        _claims(out, sc, veh, T, seed, gains, plant, quick)
+        label, run_fn = PLANTS[plant]
+        r = _Rows(out, sc, rd, plant, f"{label}, {T:g} s (k = 0..{k_end}), the paper's initial "
+                  "conditions")
+        try:
+            clean = run_fn(sc, veh, T, 0.0, seed, gains=gains)
+            out.runs[f"{plant}_clean"] = clean
+            _clean_rows(r, clean, T)
+            if plant == "continuous" and sc.matched_start_check and not quick:
+                _matched_row(out, sc, rd, veh, T, seed, gains)
+            out.runs[f"{plant}_noisy"] = _noise_rows(r, T, seed, n_seeds, gains, engine)
+        except common.Missing as exc:
+            r.blocked(str(exc))
     return out
 
 
 def plot(out: Outcome, out_dir) -> list:
-    from mavobs.experiments import plots
+    """The paper's figures (Figs. 2-4) of each run: :mod:`mavobs.experiments.iecon2006_plots`."""
+    from mavobs.experiments import iecon2006_plots
 
-    paths = []
-    for key, res in out.runs.items():
-        fig, ax = plots.grid(3, 2, f"{NAME} ({key}): positions and angles, actual, estimate "
-                             "and desired (cf. Fig. 3)")
-        for i in range(3):
-            ax[i, 0].plot(res.t, res.ref_pos[:, i], "k--", label="desired")
-            ax[i, 0].plot(res.t, res.x[:, i], label="actual")
-            ax[i, 0].plot(res.t, res.x_hat[:, i], ":", label="estimate")
-            plots.label(ax[i, 0], i)
-        for i, k in enumerate((PSI, THETA, PHI)):
-            if k == PSI:
-                ax[i, 1].plot(res.t, res.ref_yaw, "k--", label="desired")
-            ax[i, 1].plot(res.t, res.x[:, k], label="actual")
-            ax[i, 1].plot(res.t, res.x_hat[:, k], ":", label="estimate")
-            plots.label(ax[i, 1], k)
-        ax[0, 0].legend(fontsize=7)
-        paths.append(plots.save(fig, out_dir, f"{NAME}_{key}"))
-        fig, ax = plots.grid(3, 2, f"{NAME} ({key}): velocities and their estimates (cf. Fig. 4)")
-        for i in range(3):
-            ax[i, 0].plot(res.t, res.x[:, 3 + i], label="actual")
-            ax[i, 0].plot(res.t, res.x_hat[:, 3 + i], ":", label="estimate")
-            plots.label(ax[i, 0], 3 + i)
-            ax[i, 1].plot(res.t, res.x[:, 9 + i])
-            ax[i, 1].plot(res.t, res.x_hat[:, 9 + i], ":")
-            plots.label(ax[i, 1], 9 + i)
-        ax[0, 0].legend(fontsize=7)
-        paths.append(plots.save(fig, out_dir, f"{NAME}_{key}_velocities"))
-    for plant in PLANTS:
-        if f"{plant}_clean" not in out.runs:
-            continue
-        import matplotlib.pyplot as plt
-
-        res = out.runs[f"{plant}_clean"]
-        fig = plt.figure(figsize=(6, 5))
-        a3 = fig.add_subplot(projection="3d")
-        a3.plot(*res.x[:, POS].T, label="actual")
-        a3.plot(*res.ref_pos.T, "k--", lw=0.9, label="desired")    # on top: visible where they agree
-        a3.set_xlabel("x [m]")
-        a3.set_ylabel("y [m]")
-        a3.set_zlabel("z [m]")
-        a3.legend()
-        plots.suptitle(fig, f"{NAME}: helix in 3D, {PLANTS[plant][0]} (cf. Fig. 2)", 6.0)
-        paths.append(plots.save(fig, out_dir, f"{NAME}_{plant}_helix3d"))
-    return paths
+    return iecon2006_plots.plot(out, out_dir)

@@ -1,52 +1,120 @@
 """Paper 3's claims on the real scenario (configs/experiments/iecon2006.toml: helix, Ts = 1/14 s,
-20 s, the paper's initial observer error, then 5 % noise), on the paper's Euler plant (eq. 11)
-and on the continuous plant."""
+the paper's 10 s, the paper's initial observer error, then 5 % noise over seeds), on the paper's
+Euler plant (eq. 11), and beyond the paper on the continuous plant; the readings, the rows'
+keys in --json, the seeds on the Dask engine, the figures."""
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mavobs.experiments import iecon2006
+from mavobs import cli, config
+from mavobs.experiments import claims, iecon2006, iecon2006_loop
 from mavobs.model.params import load_vehicle
+
+SEEDS = 4
+PAPERS = Path(__file__).resolve().parents[3] / "shared" / "papers"
+PAPER_KEYS = {"estimation-before-tracking", "helix-tracked", "velocity-estimates",
+              "noise-tracking", "noise-convergence"}
+BEYOND_KEYS = {f"continuous-{k}" for k in PAPER_KEYS} | {"continuous-observer-on-truth"}
 
 
 @pytest.fixture(scope="module")
 def out():
-    o = iecon2006.run(seed=0)
+    o = iecon2006.run(seed=0, seeds=SEEDS)
     if any(c.measured.startswith("blocked:") for c in o.claims):
         pytest.skip("blocked: " + "; ".join(c.measured for c in o.claims if c.measured.startswith("blocked")))
     return o
 
 
-def row(out, start, plant):
-    label = iecon2006.PLANTS[plant][0]
-    return next(c for c in out.claims if c.claim.startswith(start) and label in c.claim)
+def row(out, key):
+    return next(c for c in out.claims if c.key == key)
+
+
+def test_every_row_has_an_explicit_distinct_key(out):
+    keys = [c.key for c in out.claims]
+    assert len(keys) == len(set(keys))
+    assert {c.key for c in out.paper_claims()} == PAPER_KEYS
+    assert {c.key for c in out.extra_rows()} == BEYOND_KEYS
+    assert len({c.claim for c in out.claims}) == len(out.claims)     # no two rows share a text
+
+
+def test_rows_carry_the_papers_words_and_readings(out):
+    text = Path(config.resolve("experiments", "iecon2006")).read_text(encoding="utf-8")
+    src = PAPERS / "iecon2006-discrete-controller-observer.txt"
+    paper = src.read_text(encoding="utf-8") if src.is_file() else None     # beside the checkout
+    rd = iecon2006.readings()
+    for c in out.paper_claims():
+        assert c.quote and c.where.startswith("Sec. IV.B") and c.condition
+        assert c.reading and set(c.reading) <= set(rd)
+        assert all(c.reading[n] == rd[n].value for n in c.reading)
+        if paper is not None:
+            assert " ".join(c.quote.split()) in " ".join(paper.split())
+    assert "[readings.duration_s]" in text
+
+
+def test_why_of_every_row_that_does_not_hold(out):
+    for c in out.claims:
+        if c.holds:
+            assert c.why == ""
+        else:
+            assert c.why.startswith(claims.WHY_KINDS) and "\n" not in c.why, c
+        if c.beyond:
+            assert not c.holds or c.why == ""
+            assert not c.why or c.why.startswith("our deviation")
 
 
 @pytest.mark.parametrize("plant", ["paper", "continuous"])
 def test_rows_agree_with_their_numbers(out, plant):
     sc = iecon2006.load()
     n = out.numbers
+    pre = "" if plant == "paper" else "continuous-"
     t_est, t_trk = n[f"{plant}_t_est_s"], n[f"{plant}_t_track_s"]
-    assert row(out, "estimation error converges faster", plant).holds == (
+    assert row(out, pre + "estimation-before-tracking").holds == (
         math.isfinite(t_trk) and t_est < t_trk)
-    assert row(out, "helix tracked", plant).holds == (n[f"{plant}_rms_track_clean_m"] < sc.track_tol_m)
-    assert row(out, "still tracking", plant).holds == (n[f"{plant}_rms_track_noisy_m"] < sc.noisy_track_tol_m)
+    assert row(out, pre + "helix-tracked").holds == (n[f"{plant}_rms_track_clean_m"] < sc.track_tol_m)
+    assert row(out, pre + "velocity-estimates").holds == (
+        math.isfinite(n[f"{plant}_t_vel_s"]) and math.isfinite(n[f"{plant}_t_rate_s"]))
+    ci = n[f"{plant}_rms_track_noisy_ci95"]
+    assert row(out, pre + "noise-tracking").holds == (ci[1] < sc.noisy_track_tol_m)
+    ci = n[f"{plant}_noise_conv_ratio_ci95"]
+    assert row(out, pre + "noise-convergence").holds == (ci[1] < sc.conv_frac)
 
 
-def test_paper_plant_reproduces_fig3(out):
+def test_noise_rows_carry_a_95_interval_over_the_seeds(out):
+    for key in ("noise-tracking", "noise-convergence", "continuous-noise-tracking"):
+        c = row(out, key)
+        lo, hi = c.ci95
+        assert lo < hi and f"({SEEDS})" in c.condition
+    n = out.numbers
+    lo, hi = n["paper_rms_track_noisy_ci95"]
+    assert lo <= n["paper_rms_track_noisy_m"] <= hi
+    assert n["paper_noise_seeds"] == SEEDS
+    for plant in ("paper", "continuous"):
+        # the loop filters the noise: its tracking error stays below the position noise it is fed
+        assert n[f"{plant}_rms_track_noisy_m"] < n[f"{plant}_rms_meas_noise_m"] < 0.1
+    for c in out.claims:
+        if "noise" not in c.key:
+            assert c.ci95 is None
+
+
+def test_paper_plant_reproduces_figs_3_and_4(out):
     # on the system of Theorem 1 (Euler model) the loop from the paper's offset start converges:
-    # estimation (about 1 s) before tracking (about 2 s), then sub-millimetre tracking
+    # estimation (about 1 s) before tracking (about 2 s), then sub-centimetre tracking; the
+    # velocity estimation error goes to zero (the observer's error dynamics are exact there)
     n = out.numbers
     assert n["paper_t_est_s"] < 1.5 < n["paper_t_track_s"] < 3.0
     assert n["paper_rms_track_clean_m"] < 2e-3
     assert n["paper_max_track_clean_m"] < 0.5      # transient from the 22 cm start, no swing
+    assert n["paper_vel_err_end_m_s"] < 1e-6 and n["paper_rate_err_end_rad_s"] < 1e-6
+    assert max(n["paper_t_vel_s"], n["paper_t_rate_s"]) < 3.0
 
 
 def test_continuous_plant_from_paper_start_is_not_thrown(out):
-    # regression of the lost first measurement (observer's first step was a pure prediction):
-    # the vehicle used to be thrown ~35 m (RMS 11 m); now the start costs nothing in steady state
+    # the paper's 10 deg / 0.48 rad/s initial error must not throw the vehicle on the continuous
+    # plant: the start costs nothing in steady state (same error as the observer on the truth)
     n = out.numbers
     assert n["continuous_max_track_clean_m"] < 0.6
     assert n["continuous_rms_track_clean_m"] < 0.03
@@ -54,18 +122,77 @@ def test_continuous_plant_from_paper_start_is_not_thrown(out):
     assert n["continuous_t_est_s"] < 2.0
 
 
-def test_noise_runs_as_measured(out):
-    # 5 % relative noise: the tracking error stays below the measurement noise's own RMS
-    for plant in ("paper", "continuous"):
-        rms, meas = out.numbers[f"{plant}_rms_track_noisy_m"], out.numbers[f"{plant}_rms_meas_noise_m"]
-        assert rms < meas and rms < 0.1
-
-
 def test_paper_plant_loop_is_the_euler_model():
-    # _run_paper_plant's plant step is x + Ts f(x, u): with the observer started on the truth
+    # run_paper_plant's plant step is x + Ts f(x, u): with the observer started on the truth
     # and no noise, the observer (the same Euler model, eq. 10) never leaves the truth
     sc = iecon2006.load()
     veh = load_vehicle(sc.vehicle)
-    r = iecon2006._run_paper_plant(sc, veh, 2.0, 0.0, 0, x_hat0=np.zeros(12))
+    r = iecon2006_loop.run_paper_plant(sc, veh, 2.0, 0.0, 0, x_hat0=np.zeros(12))
     assert not r.diverged
     np.testing.assert_allclose(r.x_hat, r.x, atol=1e-9)
+
+
+@pytest.mark.parametrize("sigmas", [1.0, 2.0])
+def test_noise_std_is_the_read_fraction_of_each_measure(sigmas):
+    # the noise reading: std = noise_rel / noise_amplitude_sigmas of each measured value
+    sc = iecon2006.load()
+    nrel = sc.noise_rel / sigmas
+    _, res = iecon2006_loop.noisy_seed((sc, "paper", 10.0, nrel, 3, None, True))
+    x, y = res.x[1:, :3], res.y[1:, :3]
+    ok = np.abs(x) > 0.05
+    z = ((y - x)[ok] / np.abs(x[ok]))
+    assert z.size > 200
+    assert abs(np.std(z) / nrel - 1.0) < 0.15 and abs(np.mean(z)) < 0.2 * nrel
+
+
+def test_readings_load_and_overrides_apply():
+    rd = iecon2006.readings()
+    assert set(rd) == {"duration_s", "noise_amplitude_sigmas", "conv_frac", "track_tol_m",
+                       "noisy_track_tol_m"}
+    sc = iecon2006.load()
+    for name, r in rd.items():
+        assert getattr(sc, name) == r.value and r.lo <= r.value <= r.hi
+        assert len(r.grid()) <= 9 and len(r.justification) > 80
+    # an override is applied (a pass mark no run can meet fails the row) and named in the row
+    o = iecon2006.run(quick=True, seeds=2, overrides={"noisy_track_tol_m": 1e-4})
+    c = row(o, "noise-tracking")
+    assert not c.holds and c.reading["noisy_track_tol_m"] == 1e-4
+    assert c.why.startswith(claims.WHY_KINDS)
+    with pytest.raises(config.ConfigError, match="unknown reading 'bogus'"):
+        iecon2006.run(quick=True, seeds=1, overrides={"bogus": 1.0})
+
+
+def test_seeds_on_the_dask_engine_match_in_process():
+    from mavobs.sweep.engine import Engine
+
+    local = iecon2006.run(quick=True, seeds=3)
+    with Engine(workers=2) as eng:
+        remote = iecon2006.run(quick=True, seeds=3, engine=eng)
+    for k in ("paper_rms_track_noisy_m", "paper_noise_conv_ratio", "continuous_rms_track_noisy_m"):
+        assert remote.numbers[k] == pytest.approx(local.numbers[k], rel=1e-12)
+    assert [c.as_dict() for c in remote.claims] == [c.as_dict() for c in local.claims]
+
+
+def test_json_rows_carry_keys_and_figures_include_the_xy_view(tmp_path, capsys):
+    rc = cli.main(["experiment", "iecon2006", "--quick", "--json", "--seeds", "2",
+                   "--plot", str(tmp_path)])
+    assert rc == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert {r["key"] for r in rows} == PAPER_KEYS | BEYOND_KEYS - {"continuous-observer-on-truth"}
+    need = {"experiment", "key", "claim", "quote", "where", "paper", "measured", "holds",
+            "reading", "envelope", "ci95", "condition", "why", "beyond"}
+    assert all(need <= set(r) for r in rows)
+    names = {p.name for p in tmp_path.glob("*.png")}
+    assert {"iecon2006_paper_helix.png", "iecon2006_paper_clean.png",
+            "iecon2006_paper_clean_velocities.png", "iecon2006_paper_noisy.png"} <= names
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in tmp_path.glob("*.png"))
+
+
+def test_bad_seeds_and_scenario_values_are_config_errors(tmp_path):
+    with pytest.raises(ValueError, match="seeds"):
+        iecon2006.run(quick=True, seeds=0)
+    bad = tmp_path / "bad.toml"
+    text = Path(config.resolve("experiments", "iecon2006")).read_text(encoding="utf-8")
+    bad.write_text(text.replace("ci_seeds = 30", "ci_seeds = 0"))
+    with pytest.raises(config.ConfigError, match="ci_seeds"):
+        iecon2006.load(bad)
