@@ -23,7 +23,10 @@ x(k+1) = x(k) + Ts f(x, u) of eq. 11 (the system Theorem 1 is stated for,
   measurements": the RMS position error under noise, its 95 % interval over the seeds;
 - ``noise-convergence``: the errors still converge under the noise: the estimation and
   tracking errors settle (RMS over the second half) within ``conv_frac`` of their initial
-  norms, the 95 % interval over the seeds.
+  norms, the 95 % interval over the seeds;
+- ``theorem1-exponential``: Theorem 1's exponential convergence to zero of both errors: from
+  one quarter of the run to the next the error's peak falls at least at half the rate of the
+  slowest designed pole (:func:`slowest_pole`, 0.80), or it is at numerical zero.
 
 The numbers the paper does not print (horizon, what the noise's "amplitude" is, the
 convergence band, the two pass marks) are the readings of configs/experiments/iecon2006.toml,
@@ -35,6 +38,7 @@ held), and that loop with the observer started on the truth.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -155,7 +159,36 @@ ROWS = {
          "performance and robustness of the tracking controller-observer"),
         "Sec. IV.B", ("duration_s", "noise_amplitude_sigmas", "conv_frac")),
 }
+ROWS["theorem1-exponential"] = (
+    "the tracking and estimation errors converge exponentially to zero (Theorem 1)",
+    ("The coupled controller-observer was shown using Lyapunov analysis to yield global "
+     "stability and exponential convergence to zero of the tracking error and the estimation "
+     "error of the closed loop dynamics"),
+    "Sec. III, Theorem 1; Sec. V", ("duration_s",))
 MATCHED_KEY = "continuous-observer-on-truth"
+#: an error below this fraction of its start is zero to numerical precision
+NUMERICAL_ZERO = 1e-9
+
+
+def slowest_pole(obs, ctl) -> float:
+    """|p| of the slowest designed pole of the coupled loop: the controller's chains
+    (eigenvalues of A_j - B_j L_j, eq. 8, the companion matrix of each L_j) and the observer's
+    placed poles (Sec. IV.B: 0.70..0.75)."""
+    mags = [max(obs.config.poles1), max(obs.config.poles2)]
+    for name in ("L1", "L2", "L3", "L4"):
+        gains = np.asarray(getattr(ctl.config, name), dtype=float)
+        comp = np.eye(gains.size, k=1)
+        comp[-1, :] = -gains
+        mags.append(float(np.abs(np.linalg.eigvals(comp)).max()))
+    return float(max(np.abs(mags)))
+
+
+def _decay(err: np.ndarray) -> tuple[float, float, float]:
+    """(peak over the last quarter, peak over the quarter before, their ratio) of an (N,)
+    error norm."""
+    q = max(1, err.size // 4)
+    last, before = float(err[-q:].max()), float(err[-2 * q:-q].max())
+    return last, before, (last / before if before > 0 else 0.0)
 
 
 class _Rows:
@@ -202,12 +235,46 @@ def _cm(v: float) -> str:
     return f"{v * 100:.2f} cm"
 
 
-def _clean_rows(r: _Rows, res, T: float) -> None:
-    """The three noise-free rows from one run ``res`` (stored numbers ``<plant>_*``)."""
+def _theorem_row(r: _Rows, res, rho: float) -> None:
+    """Theorem 1: both errors decay exponentially to zero. The designed poles predict a decay
+    of rho^(N/4) from one quarter of the run to the next; the row asks for at least half that
+    rate (in log), or an error at numerical zero."""
+    n, p = r.out.numbers, r.plant
+    q = max(1, res.t.size // 4)
+    e_trk = np.hypot(np.linalg.norm(res.pos_error, axis=1), res.yaw_error)
+    e_est = np.linalg.norm(res.est_error, axis=1)
+    bound = rho ** (q / 2)
+    n["slowest_pole"] = rho
+    parts, ok = [], True
+    for name, e, unit in (("tracking", e_trk, "m, rad"), ("estimation", e_est, "SI")):
+        last, _, ratio = _decay(e)
+        zero = last <= NUMERICAL_ZERO * e[0]
+        ok = ok and (zero or ratio < bound)
+        n[f"{p}_{name}_decay_ratio"] = ratio
+        n[f"{p}_{name}_last_quarter"] = last
+        n[f"{p}_{name}_start"] = float(e[0])
+        parts.append(f"{name} {e[0]:.3g} -> {last:.2g} ({unit}) over the last quarter"
+                     + (" (numerical zero)" if zero else f", {ratio:.3f} of the quarter before"))
+    r.add("theorem1-exponential",
+          f"no rate printed; the slowest designed pole |p| = {rho:.2f} (L1..L4, H) predicts a "
+          f"decay of {rho ** q:.1e} from one quarter of the run to the next ({q} samples); we "
+          f"ask for at least half that rate in log (ratio < {bound:.2g}) or numerical zero",
+          "; ".join(parts), ok,
+          f"the paper's omission: X and Y's characteristic number 3 ('see [14]') leaves the "
+          f"thrust U1(k+1), U1(k+2) of their chains unstated; our controller holds U1 over "
+          f"them, so x, y keep a {n[f'{p}_tracking_last_quarter'] * 100:.2f} cm residual "
+          f"(z and psi decay)",
+          why_beyond="the controller's and observer's Euler models miss Ts^2/2 of the "
+          "acceleration per sample on a held-input plant: the errors stop at a steady level")
+
+
+def _clean_rows(r: _Rows, res, T: float, rho: float) -> None:
+    """The noise-free rows from one run ``res`` (stored numbers ``<plant>_*``)."""
     sc, n, p = r.sc, r.out.numbers, r.plant
     t0 = sc.track_from_frac * T
     if res.diverged:
-        for row in ("estimation-before-tracking", "helix-tracked", "velocity-estimates"):
+        for row in ("estimation-before-tracking", "helix-tracked", "velocity-estimates",
+                    "theorem1-exponential"):
             r.add(row, "the loop must stay bounded", f"diverged: {res.reason}", False,
                   f"our deviation: the loop diverged ({res.reason})")
         return
@@ -267,6 +334,7 @@ def _clean_rows(r: _Rows, res, T: float) -> None:
           why_beyond=f"the observer's Euler prediction (eq. 10) misses Ts^2/2 of the "
           f"acceleration per sample: a steady {e_v[-1]:.2g} m/s velocity error "
           f"({e_v[-1] / e_v[0]:.0%} of its start)")
+    _theorem_row(r, res, rho)
 
 
 def _noise_rows(r: _Rows, T: float, seed: int, n_seeds: int, gains, engine) -> object:
@@ -369,8 +437,14 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
         raise ValueError(f"seeds: choose 1..{MAX_SEEDS}, got {n_seeds}")
     out = Outcome(NAME)
     veh = load_vehicle(sc.vehicle)
-    T = sc.quick_duration_s if quick else sc.duration_s
+    if quick:     # the rows then name the horizon run (a smoke test: the claims indicative)
+        sc = dataclasses.replace(sc, duration_s=min(sc.duration_s, sc.quick_duration_s))
+    T = sc.duration_s
     k_end = round(T / sc.ts_s)
+    try:
+        rho = slowest_pole(common.observer(sc.observer, veh), common.controller(sc.controller, veh, gains))
+    except common.Missing:
+        rho = math.nan
     for plant in sc.plants:
         label, run_fn = PLANTS[plant]
         r = _Rows(out, sc, rd, plant, f"{label}, {T:g} s (k = 0..{k_end}), the paper's initial "
@@ -378,7 +452,7 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
         try:
             clean = run_fn(sc, veh, T, 0.0, seed, gains=gains)
             out.runs[f"{plant}_clean"] = clean
-            _clean_rows(r, clean, T)
+            _clean_rows(r, clean, T, rho)
             if plant == "continuous" and sc.matched_start_check and not quick:
                 _matched_row(out, sc, rd, veh, T, seed, gains)
             out.runs[f"{plant}_noisy"] = _noise_rows(r, T, seed, n_seeds, gains, engine)

@@ -17,7 +17,7 @@ from mavobs.model.params import load_vehicle
 SEEDS = 4
 PAPERS = Path(__file__).resolve().parents[3] / "shared" / "papers"
 PAPER_KEYS = {"estimation-before-tracking", "helix-tracked", "velocity-estimates",
-              "noise-tracking", "noise-convergence"}
+              "noise-tracking", "noise-convergence", "theorem1-exponential"}
 BEYOND_KEYS = {f"continuous-{k}" for k in PAPER_KEYS} | {"continuous-observer-on-truth"}
 
 
@@ -47,7 +47,7 @@ def test_rows_carry_the_papers_words_and_readings(out):
     paper = src.read_text(encoding="utf-8") if src.is_file() else None     # beside the checkout
     rd = iecon2006.readings()
     for c in out.paper_claims():
-        assert c.quote and c.where.startswith("Sec. IV.B") and c.condition
+        assert c.quote and c.where.startswith("Sec. ") and c.condition
         assert c.reading and set(c.reading) <= set(rd)
         assert all(c.reading[n] == rd[n].value for n in c.reading)
         if paper is not None:
@@ -81,6 +81,12 @@ def test_rows_agree_with_their_numbers(out, plant):
     assert row(out, pre + "noise-tracking").holds == (ci[1] < sc.noisy_track_tol_m)
     ci = n[f"{plant}_noise_conv_ratio_ci95"]
     assert row(out, pre + "noise-convergence").holds == (ci[1] < sc.conv_frac)
+    q = (round(sc.duration_s / sc.ts_s) + 1) // 4
+    bound = n["slowest_pole"] ** (q / 2)
+    decays = [n[f"{plant}_{e}_decay_ratio"] < bound
+              or n[f"{plant}_{e}_last_quarter"] <= 1e-9 * n[f"{plant}_{e}_start"]
+              for e in ("tracking", "estimation")]
+    assert row(out, pre + "theorem1-exponential").holds == all(decays)
 
 
 def test_noise_rows_carry_a_95_interval_over_the_seeds(out):
@@ -120,6 +126,26 @@ def test_continuous_plant_from_paper_start_is_not_thrown(out):
     assert n["continuous_rms_track_clean_m"] < 0.03
     assert abs(n["continuous_rms_track_clean_m"] - n["continuous_rms_track_matched_m"]) < 2e-3
     assert n["continuous_t_est_s"] < 2.0
+
+
+def test_theorem1_on_the_paper_plant(out):
+    # the observer's error dynamics are exact on the Euler model: the estimation error reaches
+    # numerical zero; the tracking error decays from 22 cm to below 0.2 cm
+    n = out.numbers
+    assert n["paper_estimation_last_quarter"] < 1e-9
+    assert n["paper_tracking_last_quarter"] < 2e-3
+    assert n["continuous_estimation_last_quarter"] > 1e-4       # the continuous plant: a floor
+
+
+def test_slowest_pole_is_the_papers_design():
+    # the paper's L1..L4 (companion matrices of eq. 8) and H's poles 0.70..0.75: slowest 0.80
+    from mavobs.experiments import common
+
+    sc = iecon2006.load()
+    veh = load_vehicle(sc.vehicle)
+    rho = iecon2006.slowest_pole(common.observer(sc.observer, veh),
+                                 common.controller(sc.controller, veh))
+    assert rho == pytest.approx(0.80, abs=0.005)
 
 
 def test_paper_plant_loop_is_the_euler_model():
