@@ -1,46 +1,49 @@
 """Paper 4 (smfo2023): disturbance reconstruction by the sliding-mode classical observer (SMCO)
 and its Riemann-Liouville fractional version (SMFO), Section 4 and Table 3.
 
-The paper simulates its linearised hover model open loop, all 12 states measured, Ts = 25 ms,
-with bounded additive input disturbances xi_1 sine, xi_2 square, xi_3 sawtooth, one per run,
-from non-zero initial conditions. It prints neither amplitudes, periods nor the disturbed input
-channel; configs/experiments/smfo2023.toml chooses them (thrust channel U1, so that the plant
-stays level and the nonlinear plant coincides with the paper's linear model). Our plant is the
-nonlinear model (RK4 at 1 kHz) at hover thrust plus xi(t); the observers step every 25 ms with
-the commanded (undisturbed) input and never see xi.
+Setting. The paper simulates its linearised hover model open loop, all 12 states measured,
+Ts = 25 ms, with bounded additive input disturbances xi_1 sine, xi_2 square, xi_3 sawtooth, one
+per run, from non-zero initial conditions. Our plant is the nonlinear model (RK4 at 1 kHz) at
+hover thrust plus xi(t); the observers step every 25 ms with the commanded (undisturbed) input
+and never see xi. The observers' disturbance estimate is the filtered equivalent injection
+(12,) in state coordinates (eq. 24; configs/observers/smco.toml ``reconstruction``), mapped
+to the input channels by least squares through the observer's input matrix.
 
-The observers' disturbance estimate is the filtered equivalent injection (12,) in state
-coordinates (paper 4 eq. 24: v -> D2 xi on the sliding surface); it is mapped to the input
-channels by least squares through the observer's input matrix (``input_matrix`` of the observer
-if it has one, else the continuous hover linearisation's df/du), ``xi_hat = pinv(D) d_hat``.
+Readings (configs/experiments/smfo2023.toml ``[readings.*]``, each with its justification):
+the paper prints neither the SMFO's order alpha, the amplitudes, the period, the disturbed
+channel nor the initial conditions. ``--envelope`` sweeps each over its range.
 
-Disturbance estimate: the filtered equivalent injection of the error equation, v + F22s e
-(configs/observers/smco.toml ``reconstruction``; mavobs/observers/smco.py explains why). Before
-that fix the estimate was the filtered v alone (eq. 24 literally), which for observers stepped
-by Euler at 25 ms is biased by -F22s mean(e): 86 % of the sine's amplitude, 81 % of the square's.
+The claims, one row each, in the paper's words (:func:`run`): Table 3 (the MSE and the SPM
+lower for the SMFO in all cases, BQR = SMFO per disturbance, and the table's values as far as
+they are scale-free: the SMFO's relative margins over the SMCO, within a decade of the
+paper's); "a convergence time of 5 s" (Figs. 3-5), "the same convergence time" (Figs. 9-11),
+the SMCO's oscillations in (5, 7) s and (5, 11) s (Figs. 3-4) and the SMFO "without
+oscillations" (Figs. 6-8).
 
-Measured (seed 0, 20 s; MSE SMCO/SMFO). Before the fix: sine 0.0522/0.1164, square
-0.4504/0.5796, sawtooth 0.2009/0.2401; steady RMS error SMCO 11.1/13.8/8.0 %, SMFO
-17.0/19.4/11.6 %; 0 of 6 claims. After: sine 0.0168/0.0570, square 0.4228/0.5007, sawtooth
-0.1982/0.2185; steady RMS error SMCO 5.6/0.0/2.5 %, SMFO 11.7/5.8/5.2 %; the two square and
-sawtooth convergence rows hold, BQR = SMCO for all three (the square's MSE is dominated by the
-25 ms after each edge, which neither observer can follow).
+Definitions. e = xi_hat - xi on the disturbed channel, |e| ignored for ``jump_guard_s`` after
+each jump of a square or sawtooth (no filter follows an edge). The steady band: the largest
+guarded |e| over the last disturbance period plus 2 % of the amplitude (VISIBLE_FRAC). An
+excursion: a maximal run of samples out of the band (two less than 0.5 s apart are one). The
+convergence time t_c: the end of the initial excursion, one that starts within 0.5 s of t = 0
+(0 if there is none), the moment the reconstruction first joins the disturbance, as read off a
+figure; "5 s" holds for t_c within 0.5 s of 5 s (the paper's times are whole seconds), "the
+same convergence time" for |t_c SMCO - t_c SMFO| <= 0.5 s. An oscillation in (a, b): an
+excursion after t_c that starts inside (a, b), none starting after b; "without oscillations":
+no excursion after t_c.
 
-Why BQR = SMCO (genuine, not a defect we found): the SMFO integrates its right-hand side g
-with a Riemann-Liouville integral of order alpha, so sliding (x^_F tracking y) makes g follow
-the fractional derivative D^alpha of the state, not its derivative; for a disturbance at
-frequency w the reconstruction is off by w^(alpha - 1) in gain and (1 - alpha) 90 deg in phase
-(alpha = 0.95: 4.5 deg, about 8 % RMS on the sine), and a step is followed by the power-law
-memory's slow tail (the square's 2.3 s transient). The paper's Table 3 has SMCO and SMFO
-within 0.04-1.4 % of each other, which suggests an alpha much closer to 1; the paper prints
-none and alpha = 0.95 stays our (prior) choice. Our SMCO shows none of the paper's
-oscillations in (5, 7) s and (5, 11) s.
+SPM (a stated condition, not a reading). The paper prints no formula, only "the SPM
+represents a measure of the dispersion concerning its FPM" (Sec. 4.2). We read MSE, FPM and
+SPM as moments of the reconstruction error (mavobs.metrics: MSE = mean e^2, FPM = mean e,
+SPM = mean (e - FPM)^2), the indices of "the quality of convergence"; then SPM <= MSE always,
+which Table 3 (SPM > MSE in every row) contradicts: the paper's absolute values are not
+moments of one error, and only their scale-free part (the SMFO's margins) is compared. The
+other reading (moments of xi_hat itself) is a row beyond the paper.
 
-Indices (:mod:`mavobs.metrics`) on the reconstruction error e = xi_hat - xi of the disturbed
-channel, over the whole run: MSE = mean e^2, FPM = mean e, SPM = mean (e - FPM)^2; BQR names the
-observer with both the smaller MSE and SPM. The paper's Table 3 is printed beside ours; the
-absolute values are not comparable (unknown amplitudes, and the paper's SPM > MSE shows it
-computes its moments differently, see mavobs.metrics).
+Why the order decides Table 3 (closed form): the SMFO integrates its right-hand side g with
+a Riemann-Liouville integral of order alpha, so sliding (x^_F tracking y) makes g follow
+D^alpha of the state, not its derivative; for a disturbance at frequency w the
+reconstruction is off by w^(alpha - 1) in gain and (1 - alpha) 90 deg in phase. At alpha = 1
+the SMFO is the SMCO (BQR = none).
 """
 
 from __future__ import annotations
@@ -59,6 +62,7 @@ from mavobs.model.disturbances import InputDisturbance
 from mavobs.model.dynamics import hover_input, jacobian_u
 from mavobs.model.params import load_vehicle
 from mavobs.model.state import MASK_FULL, hover_state
+from mavobs.observers.smfo import ALPHA_MAX
 from mavobs.simulate import simulate
 
 NAME = "smfo2023"
@@ -70,6 +74,18 @@ PAPER_TABLE3 = {
     "sawtooth": ((2.995, 2.983), (0.345, 0.344), (3.216, 3.171), "SMFO"),
 }
 CHANNEL_NAMES = ("U1 thrust", "tau_x", "tau_y", "tau_z")
+#: "the disturbances' reconstruction has a convergence time of 5 s" (Sec. 4.1)
+PAPER_CONV_S = 5.0
+#: half the whole second the paper's times are printed to
+TIME_TOL_S = 0.5
+#: the SMCO's oscillation windows (Sec. 4.1): xi_1 (5, 7) s, xi_2 (5, 11) s
+OSC_WINDOWS = {"sine": (5.0, 7.0), "square": (5.0, 11.0)}
+#: the steady band: the largest guarded |e| over the last period plus this fraction of the
+#: amplitude, the smallest departure a figure shows (about a line's width on an axis spanning
+#: the disturbance); a smaller one is not an oscillation anyone "perceives"
+VISIBLE_FRAC = 0.02
+ALL_READINGS = ("alpha", "amplitude", "period_s", "channel", "offset_scale")
+SMCO_READINGS = ("amplitude", "period_s", "channel", "offset_scale")
 
 
 @dataclass(frozen=True)
@@ -93,7 +109,6 @@ class Scenario:
                                           0.02, -0.02, 0.02, 0.01, -0.01, 0.01)
     conv_frac: float = 0.1
     jump_guard_s: float = 0.25
-    conv_limit_s: float = 6.0
     substep_check_s: float = 0.001
 
     def __post_init__(self):
@@ -115,8 +130,10 @@ class Scenario:
             "conv_frac": (1e-6, 1.0, "(fraction)"),
             "offset_scale": (0.0, 100.0, "(times estimate_offset)"),
             "jump_guard_s": (0.0, self.period_s, "s (within one period)"),
-            "conv_limit_s": (0.0, self.duration_s, "s (within duration_s)"),
         })
+        if not 0.0 <= self.alpha < ALPHA_MAX:
+            raise ValueError(f"alpha: must be in 0..{ALPHA_MAX:g} ({ALPHA_MAX:g} excluded; "
+                             f"mavobs/observers/smfo.py), got {self.alpha}")
         if self.substep_check_s != 0 and not 1e-4 <= self.substep_check_s <= self.observer_dt_s:
             raise ValueError(f"substep_check_s: 0 (off) or 0.0001..{self.observer_dt_s:g} s "
                              f"(observer_dt_s), got {self.substep_check_s:g}")
@@ -169,21 +186,55 @@ def _guarded(t, e, xi, sc: Scenario) -> np.ndarray:
     return a
 
 
-def settle_time(t, e, xi, sc: Scenario) -> tuple[float, float]:
-    """(transient time s, steady relative error) of a reconstruction.
+def excursions(t, a, band: float, merge_s: float = TIME_TOL_S) -> list[tuple[float, float]]:
+    """[(start s, end s)] of the maximal runs of samples with ``a`` > ``band`` (NaN counts as
+    inside); end is the time of the first sample back inside (t[-1] if none). Runs less than
+    ``merge_s`` apart are one (the paper's times resolve whole seconds: a shorter return
+    into the band is not a convergence it could see)."""
+    out_ = np.nan_to_num(a, nan=0.0) > band
+    runs, i, n = [], 0, out_.size
+    while i < n:
+        if out_[i]:
+            j = i
+            while j < n and out_[j]:
+                j += 1
+            start, end = float(t[i]), float(t[min(j, n - 1)])
+            if runs and start - runs[-1][1] < merge_s:
+                runs[-1] = (runs[-1][0], end)
+            else:
+                runs.append((start, end))
+            i = j
+        else:
+            i += 1
+    return runs
 
-    Steady error: RMS of the guarded error (:func:`_guarded`) over the last disturbance period,
-    relative to the amplitude. Transient time: from t[0] until the guarded error stays inside
-    its last-period envelope (max over the last period, plus 10 %) for good -- the time the
-    transient takes to die out, whatever the steady accuracy."""
+
+def convergence(t, e, xi, sc: Scenario) -> dict:
+    """The convergence of a reconstruction (module docstring, Definitions): ``t_c`` s from
+    t[0], ``band`` (the steady band), ``later`` (excursions after t_c, absolute times),
+    ``settle_s`` (end of the last excursion: transient over for good) and ``steady_rel`` (RMS
+    guarded error over the last period relative to the amplitude)."""
     a = _guarded(t, e, xi, sc)
     last = t >= t[-1] - sc.period_s
-    env = 1.1 * np.nanmax(a[last])
+    band = float(np.nanmax(a[last])) + VISIBLE_FRAC * float(np.max(np.abs(xi)))
+    runs = excursions(t, a, band)
+    t_c = 0.0
+    if runs and runs[0][0] - t[0] < TIME_TOL_S:    # the initial transient (reaching phase)
+        t_c = runs[0][1] - float(t[0])
+        runs = runs[1:]
+    settle = (runs[-1][1] - float(t[0])) if runs else t_c
     rel = float(np.sqrt(np.nanmean(a[last] ** 2)) / np.max(np.abs(xi)))
-    bad = np.flatnonzero(~(np.isnan(a) | (a <= env)))
-    if bad.size == 0:
-        return 0.0, rel
-    return float(t[min(bad[-1] + 1, t.size - 1)] - t[0]), rel
+    return {"t_c": t_c, "band": band, "later": runs, "settle_s": settle, "steady_rel": rel}
+
+
+def oscillation_in(conv: dict, window: tuple[float, float]) -> tuple[bool, str]:
+    """(an excursion after t_c starts inside ``window`` and none after it, words)."""
+    a, b = window
+    inside = [r for r in conv["later"] if a < r[0] < b]
+    after = [r for r in conv["later"] if r[0] >= b]
+    words = (f"{len(inside)} excursion(s) out of its steady band in ({a:g}, {b:g}) s, "
+             f"{len(after)} after; converged at {conv['t_c']:.2f} s")
+    return bool(inside) and not after, words
 
 
 def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, substep=None) -> dict:
@@ -219,13 +270,15 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
                 continue
             xh = reconstruction(res, obs, veh)[:, ch]
             e = xh - res.xi[:, ch]
-            ts, rel = settle_time(res.t, e, res.xi[:, ch], sc)
+            if not np.all(np.isfinite(e)):
+                idx[shape][name] = f"{name}: the reconstruction is not finite"
+                continue
             if out is not None:
                 out.runs[f"{shape}_{name}"] = (res, xh)
+            conv = convergence(res.t, e, res.xi[:, ch], sc)
             idx[shape][name] = {
                 "mse": float(metrics.mse(e)), "fpm": float(metrics.fpm(e)),
-                "spm": float(metrics.spm(e)), "settle_s": ts, "steady_rel": rel,
-                "mse_after_5s": float(metrics.mse(e[res.after(5.0)])) if T > 5.0 else float("nan"),
+                "spm": float(metrics.spm(e)), **conv,
                 # least-squares gain of xi_hat on xi after 1 s (1 = full amplitude recovered)
                 "gain": float(np.polyfit(res.xi[res.after(1.0), ch], xh[res.after(1.0)], 1)[0]),
                 "mse_zero_estimate": float(metrics.mse(res.xi[:, ch])),
@@ -236,51 +289,37 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
         if all(isinstance(r.get(n), dict) for n in ("smco", "smfo")):
             r["bqr"] = metrics.bqr({"SMCO": (r["smco"]["mse"], r["smco"]["spm"]),
                                     "SMFO": (r["smfo"]["mse"], r["smfo"]["spm"])})
+            r["bqr_signal"] = metrics.bqr({"SMCO": (r["smco"]["mse"], r["smco"]["spm_signal"]),
+                                           "SMFO": (r["smfo"]["mse"], r["smfo"]["spm_signal"])})
     return idx
 
 
-def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
-    """The experiment (open loop: no controller, so ``gains`` must be None)."""
+def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=None,
+        seeds=None, engine=None) -> Outcome:
+    """The experiment (open loop: no controller, so ``gains`` must be None). Noise-free as the
+    paper, so ``seeds`` and ``engine`` change nothing (one run; no seed interval).
+    ``overrides``: {reading: value} (the envelope's grid points); the sub-step sensitivity
+    table is run only on the declared readings' values."""
     if gains is not None:
         raise UserError("smfo2023 runs open loop (no controller): --gains does not apply")
-    sc = load(config)
+    sc0, rd = _readings.load(Scenario, NAME, config)
+    sc = _readings.apply(sc0, rd, overrides)
     out = Outcome(NAME)
     veh = load_vehicle(sc.vehicle)
     T = sc.quick_duration_s if quick else sc.duration_s
-    ch = sc.channel
     idx = _indices(sc, veh, T, seed, out)
     out.numbers["indices"] = idx
-    for i, shape in enumerate(SHAPES, start=1):
-        r = idx[shape]
-        pm, _pf, ps, pb = PAPER_TABLE3[shape]
-        claim = f"xi_{i} ({shape} on {CHANNEL_NAMES[ch]}): BQR = SMFO (smaller MSE and SPM)"
-        paper = (f"MSE {pm[0]}/{pm[1]}, SPM {ps[0]}/{ps[1]} (SMCO/SMFO): BQR = {pb}")
-        missing = [n for n in ("smco", "smfo") if not isinstance(r.get(n), dict)]
-        if missing:
-            why = "; ".join(f"{n}: {r.get(n, 'not configured')}" for n in missing)
-            out.blocked(claim, paper, why)
-            out.blocked(f"xi_{i}: reconstruction converges in about 5 s", "about 5 s", why)
-            continue
-        c, f = r["smco"], r["smfo"]
-        best = r["bqr"]
-        why = "" if best == "SMFO" else (f" (gain {c['gain']:.3f}/{f['gain']:.3f}; the SMFO's "
-                                         "RL integral lags, see notes)")
-        out.add(claim, paper, f"MSE {c['mse']:.4g}/{f['mse']:.4g}, SPM {c['spm']:.4g}/"
-                f"{f['spm']:.4g}: BQR = {best}" + why, best == "SMFO")
-        worst = max(c["settle_s"], f["settle_s"])
-        acc = max(c["steady_rel"], f["steady_rel"])
-        out.add(f"xi_{i}: reconstruction converges in about 5 s (both observers)",
-                f"about 5 s (we test: transient over within {sc.conv_limit_s:g} s, then RMS "
-                f"error <= {sc.conv_frac:.0%} of the amplitude, edges excluded)",
-                f"transient SMCO {c['settle_s']:.2f} s, SMFO {f['settle_s']:.2f} s; steady "
-                f"RMS error SMCO {c['steady_rel']:.1%}, SMFO {f['steady_rel']:.1%}",
-                worst <= sc.conv_limit_s and acc <= sc.conv_frac)
+    out.numbers["scenario"] = sc
+    from mavobs.experiments import smfo2023_rows
+
+    smfo2023_rows.add_rows(out, sc, rd, idx, T)
     out.tables.append(table3(idx, sc, T))
-    if sc.substep_check_s > 0 and not quick:
+    if sc.substep_check_s > 0 and not quick and not overrides:
         # sensitivity, not a claim: the same runs with the observers integrated in sub-steps
         # of substep_check_s between the 25 ms samples (does the ranking depend on Euler at Ts?)
         fine = _indices(sc, veh, T, seed, None, substep=sc.substep_check_s)
         out.numbers["indices_substep"] = fine
+        smfo2023_rows.add_substep_row(out, sc, rd, fine, T)
         out.tables.append(table3(fine, sc, T, note=f"observers sub-stepped at "
                                  f"{sc.substep_check_s * 1e3:g} ms (sensitivity check, not a claim)"))
     return out
@@ -289,10 +328,10 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None) -> Outcome:
 def table3(idx, sc: Scenario, T: float, note: str = "") -> str:
     """The paper's Table 3 beside ours (SMCO / SMFO per index)."""
     head = (f"Table 3, paper vs ours ({CHANNEL_NAMES[sc.channel]} disturbance, amplitude "
-            f"{sc.amplitude:g}, period {sc.period_s:g} s, indices over 0..{T:g} s"
-            + (f"; {note}" if note else "") + ")")
-    lines = [head, f"{'':10s} {'':6s} {'MSE SMCO/SMFO':>22s} {'FPM SMCO/SMFO':>22s} "
-             f"{'SPM SMCO/SMFO':>22s}  BQR"]
+            f"{sc.amplitude:g}, period {sc.period_s:g} s, alpha {sc.alpha:g}, indices over "
+            f"0..{T:g} s" + (f"; {note}" if note else "") + ")")
+    lines = [head, (f"{'':10s} {'':6s} {'MSE SMCO/SMFO':>22s} {'FPM SMCO/SMFO':>22s} "
+                    f"{'SPM SMCO/SMFO':>22s}  BQR")]
     for i, shape in enumerate(SHAPES, start=1):
         pm, pf, ps, pb = PAPER_TABLE3[shape]
         lines.append(f"xi_{i} {shape:8s} paper {pm[0]:>10.3f}/{pm[1]:<10.3f} {pf[0]:>10.3f}/"
@@ -304,48 +343,22 @@ def table3(idx, sc: Scenario, T: float, note: str = "") -> str:
                          f"{f['fpm']:<10.4g} {c['spm']:>10.4g}/{f['spm']:<10.4g}  "
                          f"{r.get('bqr', '?')}")
             lines.append(f"{'':14s}xi^   {'':21s} {c['fpm_signal']:>10.4g}/{f['fpm_signal']:<10.4g} "
-                         f"{c['spm_signal']:>10.4g}/{f['spm_signal']:<10.4g}  (moments of xi_hat)")
+                         f"{c['spm_signal']:>10.4g}/{f['spm_signal']:<10.4g}  "
+                         f"{r.get('bqr_signal', '?')} (moments of xi_hat)")
         else:
             why = "; ".join(f"{n}: {r[n]}" for n in ("smco", "smfo") if isinstance(r.get(n), str))
             lines.append(f"{'':14s}ours  (blocked{': ' + why if why else ''})")
-    lines.append("ours: MSE, FPM, SPM of the error xi_hat - xi (mavobs.metrics); xi^: FPM, SPM of "
-                 "the reconstruction itself (the paper's SPM > MSE suggests this reading)")
+    lines.append("ours: MSE, FPM, SPM of the error xi_hat - xi (mavobs.metrics; the reading the "
+                 "claims use); xi^: FPM, SPM of the reconstruction itself (the other reading, "
+                 "which allows the paper's SPM > MSE)")
     return "\n".join(lines)
 
 
 def plot(out: Outcome, out_dir) -> list:
-    from mavobs.experiments import plots
+    """The paper's Figs. 9-11 (reconstructions), 12-14 (MSE) and 15-17 (FPM, SPM)."""
+    from mavobs.experiments import smfo2023_plots
 
-    paths = []
-    if not out.runs:
-        return paths
-    fig, ax = plots.grid(3, 1, f"{NAME}: disturbance reconstruction, SMCO vs SMFO "
-                         "(cf. Figs. 9-11)", height=2.6)
-    for i, shape in enumerate(SHAPES):
-        for name, style in (("smco", "-"), ("smfo", "--")):
-            key = f"{shape}_{name}"
-            if key in out.runs:
-                res, xh = out.runs[key]
-                if name == "smco":
-                    ax[i, 0].plot(res.t, res.xi[:, out_channel(res)], "k", lw=1.5, label="xi")
-                ax[i, 0].plot(res.t, xh, style, label=name.upper())
-        ax[i, 0].set_ylabel(f"xi_{i + 1} ({shape})")
-        ax[i, 0].legend(fontsize=7)
-    ax[2, 0].set_xlabel("t [s]")
-    paths.append(plots.save(fig, out_dir, f"{NAME}_reconstruction"))
-    fig, ax = plots.grid(3, 1, f"{NAME}: running MSE of the reconstruction (cf. Figs. 12-14)",
-                         height=2.6)
-    for i, shape in enumerate(SHAPES):
-        for name in ("smco", "smfo"):
-            key = f"{shape}_{name}"
-            if key in out.runs:
-                res, xh = out.runs[key]
-                e = xh - res.xi[:, out_channel(res)]
-                ax[i, 0].plot(res.t, np.cumsum(e * e) / np.arange(1, e.size + 1), label=name.upper())
-        ax[i, 0].set_ylabel(f"MSE xi_{i + 1}")
-        ax[i, 0].legend(fontsize=7)
-    paths.append(plots.save(fig, out_dir, f"{NAME}_mse"))
-    return paths
+    return smfo2023_plots.plot(out, out_dir)
 
 
 def out_channel(res) -> int:

@@ -40,10 +40,8 @@ import numpy as np
 
 from mavobs import config as _config
 from mavobs.model import state as S
-
 from mavobs.observers.fractional import gl_derivative_weights, truncation_bound
 from mavobs.observers.smco import SMCO, SMCOConfig
-
 
 #: memory cap: the ring buffer holds 12 float64 per sample plus one GL weight: 104 bytes a
 #: sample, so 1e6 samples (at Ts = 25 ms, 7 hours of history) are 104 MB; 1e9 was an 89 GiB

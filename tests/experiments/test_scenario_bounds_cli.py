@@ -36,8 +36,8 @@ CASES = [
     ("ireaco2013", "control_dt_s", "100.0", "whole multiple"),
     ("smfo2023", "physics_dt_s", "1e-9", "1e-05..0.01"),
     ("smfo2023", "duration_s", "1e9", "0.1..600"),
-    ("smfo2023", "channel", "7", "0..3"),
-    ("smfo2023", "period_s", "0.0", ".."),
+    ("smfo2023", "jump_guard_s", "100.0", "0..4"),   # channel, period_s: readings now
+    ("smfo2023", "conv_frac", "0.0", "1e-06..1"),
     ("iecon2006", "ts_s", "1e-9", "0.001..1"),
     ("iecon2006", "physics_substeps", "100000000", "1..10000"),
     ("iecon2006", "duration_s", "1e9", "0.1..600"),

@@ -10,16 +10,17 @@ import re
 
 import numpy as np
 import pytest
+from obsplant import offset_start
 
 from mavobs import cli
 from mavobs.config import CONFIG_DIR, ConfigError
-from mavobs.model import dynamics, state as S
+from mavobs.model import dynamics
+from mavobs.model import state as S
 from mavobs.model.integrators import rk4_step
 from mavobs.model.params import load_vehicle
 from mavobs.observers import make_observer
 from mavobs.observers.fractional import ring_weighted_sum
 from mavobs.observers.smfo import ALPHA_MAX, SMFOConfig
-from obsplant import offset_start
 
 P = load_vehicle("smfo2023")
 X0 = S.hover_state((0.0, 0.0, 1.0))
@@ -36,7 +37,7 @@ def _integrate_with_observer_weights(obs, beta, h, t_end):
     a = obs.config.alpha
     L = obs._weights.size
     buf, out = np.zeros((L, 1)), np.zeros(1)
-    n = int(round(t_end / h))
+    n = round(t_end / h)
     x, head, count = 0.0, -1, 0
     for k in range(n):
         head = (head + 1) % L
