@@ -32,8 +32,15 @@ The numbers the paper does not print (horizon, what the noise's "amplitude" is, 
 convergence band, the two pass marks) are the readings of configs/experiments/iecon2006.toml,
 each with its justification; ``--envelope`` sweeps them.
 
-Beyond the paper (not counted): the same rows on our continuous plant (RK4 at Ts/70, input
-held), and that loop with the observer started on the truth.
+On the paper's plant the controller runs the paper's attitude prediction, the Euler form
+(``paper_attitude_prediction = "euler"``, eq. 5-7, exact on that model); the shipped
+controller config's held-torque form ("zoh", mavobs/controllers/iecon2006.py) is made for
+held-input continuous plants.
+
+Beyond the paper (not counted): the two rows under noise on the paper's plant with the
+held-torque form (``paper-zoh-*``), the paper's rows on our continuous plant (RK4 at Ts/70,
+input held, the shipped controller config), and that loop with the observer started on the
+truth.
 """
 
 from __future__ import annotations
@@ -88,9 +95,13 @@ class Scenario:
     track_tol_m: float = 0.02
     noisy_track_tol_m: float = 0.05
     matched_start_check: bool = True
+    paper_attitude_prediction: str = "euler"
     plants: tuple[str, ...] = ("paper", "continuous")
 
     def __post_init__(self):
+        if self.paper_attitude_prediction not in ("euler", "zoh"):
+            raise ValueError("paper_attitude_prediction: 'euler' (the paper's form) or 'zoh', "
+                             f"got {self.paper_attitude_prediction!r}")
         bad = [p for p in self.plants if p not in ("paper", "continuous")]
         if bad or not self.plants:
             raise ValueError(f"plants: choose from 'paper', 'continuous' (got {list(self.plants)})")
@@ -166,6 +177,9 @@ ROWS["theorem1-exponential"] = (
      "error of the closed loop dynamics"),
     "Sec. III, Theorem 1; Sec. V", ("duration_s",))
 MATCHED_KEY = "continuous-observer-on-truth"
+#: the helix radius (Xref = 0.2 cos(0.12 k)): a noisy run whose RMS tracking error exceeds it
+#: has lost the helix
+HELIX_RADIUS_M = 0.2
 #: an error below this fraction of its start is zero to numerical precision
 NUMERICAL_ZERO = 1e-9
 
@@ -183,6 +197,21 @@ def slowest_pole(obs, ctl) -> float:
     return float(max(np.abs(mags)))
 
 
+def controller_config(sc: Scenario, gains, plant: str):
+    """The controller config a plant's loop runs: ``gains`` (a file, or None for the shipped
+    config); on the paper's plant its attitude prediction set to ``paper_attitude_prediction``
+    ("euler": the paper's form, eq. 5-7, exact on the Euler model; the shipped "zoh" is for
+    held-input continuous plants, mavobs/controllers/iecon2006.py)."""
+    try:
+        from mavobs.controllers import load_controller_config
+    except ImportError as exc:
+        raise common.Missing(f"mavobs.controllers not importable ({exc})") from None
+    cfg = load_controller_config(sc.controller, gains)
+    if plant == "paper" and hasattr(cfg, "attitude_prediction"):
+        cfg = dataclasses.replace(cfg, attitude_prediction=sc.paper_attitude_prediction)
+    return cfg
+
+
 def _decay(err: np.ndarray) -> tuple[float, float, float]:
     """(peak over the last quarter, peak over the quarter before, their ratio) of an (N,)
     error norm."""
@@ -195,13 +224,17 @@ class _Rows:
     """Adds the rows of one plant: the paper's plant as claims of the paper, the continuous
     plant beyond the paper (keys prefixed ``continuous-``)."""
 
-    def __init__(self, out: Outcome, sc: Scenario, rd: dict, plant: str, cond: str):
+    def __init__(self, out: Outcome, sc: Scenario, rd: dict, plant: str, cond: str,
+                 tag: str | None = None, label: str | None = None,
+                 deviation: str = "not the paper's plant (eq. 11)"):
         self.out, self.sc, self.rd, self.plant, self.cond = out, sc, rd, plant, cond
-        self.beyond = plant != "paper"
-        self.label = PLANTS[plant][0]
+        self.tag = tag or plant        # names the rows' keys and stored numbers
+        self.beyond = self.tag != "paper"
+        self.label = label or PLANTS[plant][0]
+        self.deviation = deviation     # what a beyond row changes from the paper's experiment
 
     def key(self, row: str) -> str:
-        return row if not self.beyond else f"{self.plant}-{row}"
+        return row if not self.beyond else f"{self.tag}-{row}"
 
     def add(self, row: str, paper: str, measured: str, holds: bool, why: str = "",
             ci95=None, condition: str | None = None, why_beyond: str = ""):
@@ -211,9 +244,9 @@ class _Rows:
         if self.beyond:
             claim = f"{claim} [{self.label}]"
             if why_beyond:
-                why = f"our deviation: not the paper's plant (eq. 11): {why_beyond}"
+                why = f"our deviation: {self.deviation}: {why_beyond}"
             elif not why.startswith("our deviation"):
-                why = "our deviation: not the paper's plant (eq. 11); " + why.split(": ", 1)[-1]
+                why = f"our deviation: {self.deviation}; " + why.split(": ", 1)[-1]
         names = [n for n in names if n in self.rd]
         fn = self.out.beyond if self.beyond else self.out.add
         fn(claim, paper, measured, holds, key=self.key(row), quote=quote, where=where,
@@ -260,10 +293,10 @@ def _theorem_row(r: _Rows, res, rho: float) -> None:
           f"decay of {rho ** q:.1e} from one quarter of the run to the next ({q} samples); we "
           f"ask for at least half that rate in log (ratio < {bound:.2g}) or numerical zero",
           "; ".join(parts), ok,
-          f"the paper's omission: X and Y's characteristic number 3 ('see [14]') leaves the "
-          f"thrust U1(k+1), U1(k+2) of their chains unstated; our controller holds U1 over "
-          f"them, so x, y keep a {n[f'{p}_tracking_last_quarter'] * 100:.2f} cm residual "
-          f"(z and psi decay)",
+          f"our deviation: the controller takes y_ref(k+i) from a 4th-order Taylor expansion "
+          f"of the helix (remainder 4e-5 m at k+4) instead of its samples (eq. 7), and the X, Y "
+          f"chains' DC gain 1/(1 + sum L1) = 27 leaves a "
+          f"{n[f'{p}_tracking_last_quarter'] * 100:.2f} cm residual in x, y (z and psi decay)",
           why_beyond="the controller's and observer's Euler models miss Ts^2/2 of the "
           "acceleration per sample on a held-input plant: the errors stop at a steady level")
 
@@ -338,11 +371,12 @@ def _clean_rows(r: _Rows, res, T: float, rho: float) -> None:
 
 
 def _noise_rows(r: _Rows, T: float, seed: int, n_seeds: int, gains, engine) -> object:
-    """The two rows under noise, over ``n_seeds`` seeds from ``seed`` (the first run kept)."""
-    sc, p = r.sc, r.plant
+    """The two rows under noise, over ``n_seeds`` seeds from ``seed`` (the first run kept).
+    A seed whose RMS tracking error exceeds the helix radius has lost the helix: counted."""
+    sc, p = r.sc, r.tag
     nrel = sc.noise_rel / sc.noise_amplitude_sigmas
     t0 = sc.track_from_frac * T
-    tasks = [(sc, p, T, nrel, seed + i, gains, i == 0) for i in range(n_seeds)]
+    tasks = [(sc, r.plant, T, nrel, seed + i, gains, i == 0) for i in range(n_seeds)]
     results = envelope.pmap(noisy_seed, tasks, engine)
     nums = [a for a, _ in results]
     first = results[0][1]
@@ -366,16 +400,27 @@ def _noise_rows(r: _Rows, T: float, seed: int, n_seeds: int, gains, engine) -> o
         return f"; 95 % [{ci[0] * scale:.2f}, {ci[1] * scale:.2f}]{unit}" if ci else ""
 
     trk, ci_t, hi_t = stat([a["rms_track"] for a in nums])
-    meas = float(np.mean([a["rms_meas"] for a in nums]))
+    meas = float(np.median([a["rms_meas"] for a in nums]))
+    lost = [a["rms_track"] > HELIX_RADIUS_M for a in nums]
+    n_lost = int(sum(lost))
+    median = float(np.median([a["rms_track"] for a in nums]))
     num = r.out.numbers
     num.update({f"{p}_rms_track_noisy_m": trk, f"{p}_rms_track_noisy_ci95": ci_t,
-                f"{p}_rms_meas_noise_m": meas, f"{p}_noise_seeds": n_seeds})
+                f"{p}_rms_meas_noise_m": meas, f"{p}_noise_seeds": n_seeds,
+                f"{p}_noise_lost_seeds": n_lost, f"{p}_rms_track_noisy_median_m": median})
     seeds_txt = f"over {n_seeds} seeds" if n_seeds > 1 else "one seed"
+    lost_txt = (f"; the helix lost (RMS above its {HELIX_RADIUS_M:g} m radius) on {n_lost} of "
+                f"{n_seeds} seeds, median {_cm(median)}" if n_lost else "")
+    why_lost = (f"the paper's omission: what the noise's 'amplitude' is: at a standard deviation "
+                f"of {nrel:.0%} of each measure the loop loses the helix on {n_lost} of "
+                f"{n_seeds} seeds (the start's swing under the noise; see the envelope of "
+                f"noise_amplitude_sigmas)")
     r.add("noise-tracking",
           f"no number printed; we test the 95 % interval of the mean RMS position error over "
           f"t >= {t0:g} s ({seeds_txt}) below {sc.noisy_track_tol_m:g} m",
-          f"RMS position error {_cm(trk)}{iv(ci_t)} (position noise RMS {_cm(meas)})",
+          f"RMS position error {_cm(trk)}{iv(ci_t)} (position noise RMS {_cm(meas)}){lost_txt}",
           hi_t < sc.noisy_track_tol_m,
+          why_lost if n_lost else
           f"the paper's omission: no horizon nor number for 'good performance'; with the noise "
           f"{nrel:.0%} of each measure (RMS {_cm(meas)}, growing with the height) the error "
           f"reaches {_cm(hi_t)} over {T:g} s",
@@ -384,7 +429,7 @@ def _noise_rows(r: _Rows, T: float, seed: int, n_seeds: int, gains, engine) -> o
     r_est = [a["rms_est"] / a["est0"] for a in nums]
     r_trk = [a["rms_track"] / a["track0"] for a in nums]
     worst, ci_w, hi_w = stat([max(a, b) for a, b in zip(r_est, r_trk)])
-    est = float(np.mean([a["rms_est"] for a in nums]))
+    est = float(np.median([a["rms_est"] for a in nums]))
     num.update({f"{p}_noise_conv_ratio": worst, f"{p}_noise_conv_ratio_ci95": ci_w,
                 f"{p}_rms_est_noisy_m": est, f"{p}_noise_est_ratio": float(np.mean(r_est)),
                 f"{p}_noise_track_ratio": float(np.mean(r_trk))})
@@ -393,10 +438,11 @@ def _noise_rows(r: _Rows, T: float, seed: int, n_seeds: int, gains, engine) -> o
           f"no number printed; we test that the estimation and tracking errors settle within "
           f"{band:.0%} of their initial norms (RMS over t >= {t0:g} s): the 95 % interval of the "
           f"mean of the larger ratio ({seeds_txt}) below {band:g}",
-          f"estimation RMS {_cm(est)} = {np.mean(r_est):.1%} of its start, tracking "
-          f"{_cm(trk)} = {np.mean(r_trk):.1%}; larger ratio {worst:.3f}"
-          + (f" (95 % [{ci_w[0]:.3f}, {ci_w[1]:.3f}])" if ci_w else ""),
+          f"median estimation RMS {_cm(est)} = {np.median(r_est):.1%} of its start, tracking "
+          f"{_cm(median)} = {np.median(r_trk):.1%}; larger ratio, mean {worst:.3f}"
+          + (f" (95 % [{ci_w[0]:.3f}, {ci_w[1]:.3f}])" if ci_w else "") + lost_txt,
           hi_w < band,
+          why_lost if n_lost else
           f"the paper's omission: no band for convergence under noise; the errors settle at "
           f"the noise's level (estimation {_cm(est)} RMS under {_cm(meas)} of position noise), "
           f"up to {hi_w:.1%} of their initial norms, above our {band:.0%}",
@@ -442,7 +488,8 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
     T = sc.duration_s
     k_end = round(T / sc.ts_s)
     try:
-        rho = slowest_pole(common.observer(sc.observer, veh), common.controller(sc.controller, veh, gains))
+        rho = slowest_pole(common.observer(sc.observer, veh),
+                           common.controller(sc.controller, veh, gains))
     except common.Missing:
         rho = math.nan
     for plant in sc.plants:
@@ -450,12 +497,22 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
         r = _Rows(out, sc, rd, plant, f"{label}, {T:g} s (k = 0..{k_end}), the paper's initial "
                   "conditions")
         try:
-            clean = run_fn(sc, veh, T, 0.0, seed, gains=gains)
+            cfg = controller_config(sc, gains, plant)
+            clean = run_fn(sc, veh, T, 0.0, seed, gains=cfg)
             out.runs[f"{plant}_clean"] = clean
             _clean_rows(r, clean, T, rho)
             if plant == "continuous" and sc.matched_start_check and not quick:
-                _matched_row(out, sc, rd, veh, T, seed, gains)
-            out.runs[f"{plant}_noisy"] = _noise_rows(r, T, seed, n_seeds, gains, engine)
+                _matched_row(out, sc, rd, veh, T, seed, cfg)
+            out.runs[f"{plant}_noisy"] = _noise_rows(r, T, seed, n_seeds, cfg, engine)
+            if plant == "paper" and sc.paper_attitude_prediction == "euler" \
+                    and getattr(cfg, "attitude_prediction", None) == "euler":
+                # beyond the paper: the noise rows with the shipped held-torque attitude form
+                z = _Rows(out, sc, rd, plant, r.cond + ", the controller's held-torque ('zoh') "
+                          "attitude form", tag="paper-zoh",
+                          label=f"{label}, our held-torque attitude form",
+                          deviation="not the paper's attitude form (eq. 5-7)")
+                _noise_rows(z, T, seed, n_seeds,
+                            dataclasses.replace(cfg, attitude_prediction="zoh"), engine)
         except common.Missing as exc:
             r.blocked(str(exc))
     return out

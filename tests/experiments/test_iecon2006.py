@@ -18,7 +18,8 @@ SEEDS = 4
 PAPERS = Path(__file__).resolve().parents[3] / "shared" / "papers"
 PAPER_KEYS = {"estimation-before-tracking", "helix-tracked", "velocity-estimates",
               "noise-tracking", "noise-convergence", "theorem1-exponential"}
-BEYOND_KEYS = {f"continuous-{k}" for k in PAPER_KEYS} | {"continuous-observer-on-truth"}
+BEYOND_KEYS = ({f"continuous-{k}" for k in PAPER_KEYS} | {"continuous-observer-on-truth"}
+               | {"paper-zoh-noise-tracking", "paper-zoh-noise-convergence"})
 
 
 @pytest.fixture(scope="module")
@@ -98,9 +99,11 @@ def test_noise_rows_carry_a_95_interval_over_the_seeds(out):
     lo, hi = n["paper_rms_track_noisy_ci95"]
     assert lo <= n["paper_rms_track_noisy_m"] <= hi
     assert n["paper_noise_seeds"] == SEEDS
-    for plant in ("paper", "continuous"):
-        # the loop filters the noise: its tracking error stays below the position noise it is fed
-        assert n[f"{plant}_rms_track_noisy_m"] < n[f"{plant}_rms_meas_noise_m"] < 0.1
+    for tag in ("paper", "paper-zoh", "continuous"):
+        # where it keeps the helix the loop filters the noise: its median tracking error stays
+        # below the position noise it is fed
+        assert n[f"{tag}_rms_track_noisy_median_m"] < n[f"{tag}_rms_meas_noise_m"] < 0.1
+        assert 0 <= n[f"{tag}_noise_lost_seeds"] <= SEEDS
     for c in out.claims:
         if "noise" not in c.key:
             assert c.ci95 is None
@@ -156,6 +159,21 @@ def test_paper_plant_loop_is_the_euler_model():
     r = iecon2006_loop.run_paper_plant(sc, veh, 2.0, 0.0, 0, x_hat0=np.zeros(12))
     assert not r.diverged
     np.testing.assert_allclose(r.x_hat, r.x, atol=1e-9)
+
+
+def test_paper_form_under_noise_can_lose_the_helix_where_the_held_torque_form_does_not():
+    # seed 5 at 5 % noise: the paper's Euler attitude form (eq. 5-7) on its own plant swings
+    # from the 10 deg start and loses the helix; the held-torque form keeps it (the rows'
+    # 'lost' count and the paper-zoh diagnostic rest on this)
+    sc = iecon2006.load()
+    paper = iecon2006.controller_config(sc, None, "paper")
+    assert paper.attitude_prediction == "euler"
+    assert iecon2006.controller_config(sc, None, "continuous").attitude_prediction == "zoh"
+    lost, _ = iecon2006_loop.noisy_seed((sc, "paper", 10.0, 0.05, 5, paper, False))
+    kept, _ = iecon2006_loop.noisy_seed((sc, "paper", 10.0, 0.05, 5,
+                                         iecon2006.controller_config(sc, None, "continuous"),
+                                         False))
+    assert lost["rms_track"] > iecon2006.HELIX_RADIUS_M > 0.05 > kept["rms_track"]
 
 
 @pytest.mark.parametrize("sigmas", [1.0, 2.0])
