@@ -245,7 +245,7 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
         out.runs[name] = res
         if res.diverged:
             out.add(f"{name.upper()} + backstepping run", "completes", f"diverged: {res.reason}",
-                    False, key=f"{name}-diverged", why=f"our deviation: the run diverged")
+                    False, key=f"{name}-diverged", why="our deviation: the run diverged")
             continue
         s = an.summary(res, tg, sc.window_s)
         s.update(an.scales(res))
@@ -298,11 +298,12 @@ def _hgo_rows(out, sc, s, part, rv, cond, d, tg):
          f"vanish (we test: max |x|, |y| error over the last {sc.window_s:g} s <= {f:g} x "
          f"{s['xy_move_m']:g} m = {xb:.3g} m)", f"{s['xy_end']:.1e} m", s["xy_end"] <= xb,
          {"near_zero_frac": f}, cond, "our deviation: a z gust moves x, y in our loop")
-    a7 = a8 = sc.alpha_z
+    a7, a8 = ctl.config.alpha_z
 
     def why_big(ez, zb):
-        return (WHY_GAINS + f"the closed form |d|(1 + 2 a eps a1/a2)/(1 + a^2) + eps^2 |d|/a2 "
-                f"gives {abs(ez):.2f} m > {zb:.2f} m at alpha_z = {a7:g}, eps = {sc.hgo_eps:g}")
+        return (WHY_GAINS + f"the closed form |d|(1 + (a7 + a8) a1 eps/a2)/(1 + a7 a8) + eps^2 "
+                f"|d|/a2 gives {abs(ez):.2f} m > {zb:.2f} m at (a7, a8) = ({a7:g}, {a8:g}), "
+                f"eps = {sc.hgo_eps:g}")
     _steady_z_rows(out, "hgo", s, f, rv, cond, why_big)
     ab = f * s["peak_angle_rad"]
     _add(out, "hgo-angles-zero", "HGO: real and estimated Euler angles tend to zero after the "
@@ -316,8 +317,8 @@ def _hgo_rows(out, sc, s, part, rv, cond, d, tg):
          f"tend to zero (we test, last {sc.window_s:g} s: |e_pos| <= {pb:.3g} m, |e_vel| <= "
          f"{vb:.3g} m/s: {f:g} x move, x peak speed)", f"|e_pos| {pe:.3f} m, |e_vel| {ve:.3f} m/s",
          pe <= pb and ve <= vb, {"hgo_eps": sc.hgo_eps, "near_zero_frac": f}, cond,
-         "a contradiction in the paper: the gust is not in the observer's model copy (eq. 22-23), "
-         f"so e_vz settles at a1 eps |d|/a2 = {2 * sc.hgo_eps * abs(d):.2f} m/s (closed form), "
+         "a contradiction in the paper: its error dynamics (eq. 23) leave out the gust it applies; "
+         f"not in the model copy, it makes e_vz settle at a1 eps |d|/a2 = {2 * sc.hgo_eps * abs(d):.2f} m/s (closed form), "
          "zero only as eps -> 0, and it is what makes the Fig. 5 z error")
     _smaller_eps_row(out, sc, s, obs, res, rv, cond, tg)
 
@@ -362,14 +363,14 @@ def _smo_rows(out, sc, s, part, rv, cond, d, tg):
     ok = s["xy_end"] <= xb and drift <= f * abs(ez) and abs(ez) <= zb
     lam1 = np.broadcast_to(np.asarray(obs.config.lambda1, float), (6,))[5]
     lam2 = np.broadcast_to(np.asarray(obs.config.lambda2, float), (6,))[5]
-    a = sc.alpha_z
+    a7, a8 = ctl.config.alpha_z
     _add(out, "smo-gust-robust", "SMO: under the gust the loop stays robust: x, y errors vanish, "
          "z error constant near zero (as for the HGO)",
          f"robust (we test, last {sc.window_s:g} s: |x|, |y| <= {xb:.3g} m; z constant and |z| <= "
          f"{zb:.3g} m)", f"|x|,|y| {s['xy_end']:.1e} m; z {ez:+.3f} m (spread {drift:.1e})", ok,
-         {"alpha_z": a, "near_zero_frac": f}, cond,
-         WHY_GAINS + f"the closed form |d|(1 + 2 a lambda1/lambda2)/(1 + a^2) gives "
-         f"{an.z_closed_form(d, a, a, lam1 / lam2, 0.0):.2f} m at alpha_z = {a:g}")
+         {k: rv[k] for k in ("alpha_z", "near_zero_frac") if k in rv}, cond,
+         WHY_GAINS + f"the closed form |d|(1 + (a7 + a8) lambda1/lambda2)/(1 + a7 a8) gives "
+         f"{an.z_closed_form(d, a7, a8, lam1 / lam2, 0.0):.2f} m at (a7, a8) = ({a7:g}, {a8:g})")
     lam1v = np.broadcast_to(np.asarray(obs.config.lambda1, float), (6,))
     reach = an.reaching(res, lam1v, sc.observer_dt_s, tg)
     worst = max(reach, key=lambda r: r["t1"] / r["bound"] if r["bound"] > 0 else math.inf)
@@ -470,7 +471,7 @@ def _tie_eps(parts) -> float:
 
 def _closed_form_rows(out, sc, name, s, part, rv, cond, d):
     """Beyond the paper: the steady vz bias and z error against their closed forms."""
-    obs, ctl, res = part
+    obs, ctl, _ = part
     a7, a8 = ctl.config.alpha_z
     if name == "hgo":
         c = obs.config

@@ -209,3 +209,22 @@ def test_figures_like_the_papers(out, tmp_path):
                     "obs_errors", "3d"):
             assert f"ireaco2013_{obs}_{fig}.png" in names
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in paths)
+
+
+def test_a_gains_file_keeps_its_own_z_gains(tmp_path):
+    from mavobs.config import CONFIG_DIR
+
+    g = tmp_path / "bs.toml"
+    g.write_text((CONFIG_DIR / "controllers" / "backstepping.toml").read_text())
+    sc = ireaco2013.load()
+    veh = load_vehicle(sc.vehicle)
+    _, ctl, _ = ireaco2013._parts(sc, "smo", veh, str(g))
+    a7, a8 = ctl.config.alpha_z
+    assert (a7, a8) != (sc.alpha_z, sc.alpha_z)        # the file's, not the reading's
+    o = ireaco2013.run(quick=True, gains=str(g))
+    assert all("alpha_z" not in (c.reading or {}) for c in o.claims)
+    # the SMO's z error follows the closed form with the file's (a7, a8)
+    d = abs(sc.gust_force_n[2]) / veh.mass_kg
+    s = make_observer("smo", veh).config
+    b = _gain(s.lambda1) / _gain(s.lambda2)
+    assert o.numbers["smo_z_end"] == pytest.approx(an.z_closed_form(d, a7, a8, b, 0.0), rel=0.05)
