@@ -21,12 +21,14 @@ The figures are :mod:`mavobs.experiments.ekbf_smc_plots`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from mavobs import metrics
+from mavobs.controllers import load_controller_config
 from mavobs.experiments import common, envelope
 from mavobs.experiments import ekbf_smc_cost as jcost
 from mavobs.experiments import readings as _readings
@@ -123,7 +125,26 @@ def _vehicles(sc: Scenario):
     return veh, laws
 
 
+#: the scenario fields only the claims' numbers read (the simulation does not depend on them)
+_METRIC_ONLY = ("settle_band", "settle_limit_s", "est_from_s", "ci_seeds", "j_duration_s",
+                "j_dt_s", "j_perturb", "j_effort_weight")
+
+
+def _sim_part(sc: Scenario) -> Scenario:
+    """``sc`` with the metric-only fields at their defaults: the key of the runs' cache."""
+    return dataclasses.replace(sc, **{f: Scenario.__dataclass_fields__[f].default
+                                      for f in _METRIC_ONLY})
+
+
 def _simulate(sc: Scenario, gains, seed: int, T: float, plant_aero: bool = True):
+    """One closed-loop run. The --envelope reruns the experiment at each grid point of the
+    readings, and most of them (the band, the J weight) change no run: the runs are cached
+    per process on (scenario without its metric-only fields, gains config, seed, T, drag)."""
+    return _simulate_cached(_sim_part(sc), gains, seed, T, plant_aero)
+
+
+@functools.lru_cache(maxsize=4)
+def _simulate_cached(sc: Scenario, gains, seed: int, T: float, plant_aero: bool):
     veh, laws = _vehicles(sc)
     plant = veh if plant_aero else dataclasses.replace(veh, drag_area_m2=0.0)
     obs = common.observer(sc.observer, laws, mask=MASK_FULL)
@@ -136,6 +157,17 @@ def _simulate(sc: Scenario, gains, seed: int, T: float, plant_aero: bool = True)
     return simulate(plant, obs, ctl, traj, x0, x_hat0, T, physics_dt=sc.physics_dt_s,
                     observer_dt=sc.observer_dt_s, control_dt=sc.control_dt_s,
                     noise_std=noise_std, seed=seed)
+
+
+@functools.lru_cache(maxsize=8)
+def _costs(sc: Scenario, gains) -> tuple[dict, dict]:
+    """(J around the gains on the paper's weights, J on the project's), cached per process
+    on the scenario and the gains config (the band's grid points share them)."""
+    veh, _ = _vehicles(sc)
+    js = jcost.JScenario(target_m=tuple(sc.target_m), start_rot=sc.rotational_start,
+                         rate_start=sc.rate_start_rad_s, duration_s=sc.j_duration_s,
+                         dt_s=sc.j_dt_s, **jcost.paper_weights(sc.j_effort_weight))
+    return jcost.evaluate(veh, gains, js, sc.j_perturb), jcost.project_weights(veh, gains, js)
 
 
 def rotor_speeds(res, veh) -> np.ndarray:
@@ -183,12 +215,10 @@ def _task(item):
     ("cost", sc, gains) -> (J around Table 2 on the paper's weights, J on the project's)."""
     kind, sc, gains = item[:3]
     if kind == "cost":
-        veh, _ = _vehicles(sc)
-        js = jcost.JScenario(target_m=tuple(sc.target_m), start_rot=sc.rotational_start,
-                             rate_start=sc.rate_start_rad_s, duration_s=sc.j_duration_s,
-                             dt_s=sc.j_dt_s, **jcost.paper_weights(sc.j_effort_weight))
-        return (jcost.evaluate(veh, gains, js, sc.j_perturb),
-                jcost.project_weights(veh, gains, js))
+        return _costs(dataclasses.replace(sc, settle_band=Scenario.settle_band,
+                                          settle_limit_s=Scenario.settle_limit_s,
+                                          est_from_s=Scenario.est_from_s,
+                                          ci_seeds=Scenario.ci_seeds), gains)
     seed, T = item[3], item[4]
     if kind == "noaero":
         return _simulate(sc, gains, seed, T, plant_aero=False)
@@ -224,6 +254,8 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
         veh, laws = _vehicles(sc)
         common.observer(sc.observer, laws, mask=MASK_FULL)
         common.controller(sc.controller, laws, gains)
+        # the gains as a config (hashable: the runs' cache key is its content, not a path)
+        gains = load_controller_config(sc.controller, gains)
         tx, ty, tz = sc.target_m
         common.trajectory(f"hold:{tx},{ty},{tz},0")
     except common.Missing as exc:
@@ -231,7 +263,8 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
             out.blocked(f"{a} settles in < 2 s", "< 2 s", str(exc), key=f"{a}-settles-2s")
         return out
     items = [("seed", sc, gains, seed + i, T, i == 0) for i in range(n)]
-    items += [("noaero", sc, gains, seed, T), ("cost", sc, gains)]
+    items += [("noaero", sc, gains, seed, T),
+              ("cost", sc, gains if sc.controller == "smc" else None)]
     results = envelope.pmap(_task, items, engine)
     per_seed = [r[0] for r in results[:n]]
     res = results[0][1]

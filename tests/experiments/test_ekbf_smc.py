@@ -184,3 +184,16 @@ def test_json_rows_carry_the_keys(capsys, tmp_path):
     names = sorted(p.name for p in tmp_path.glob("*.png"))
     assert any("fig6_rotors" in n for n in names) and any("fig7_trajectory_3d" in n for n in names)
     assert len(names) == 6
+
+
+def test_band_reading_changes_the_numbers_not_the_run():
+    # the settling band is read off the run (no run depends on it): a narrower band gives
+    # later settling on the very same trajectory (the envelope reuses the cached run)
+    wide = ekbf_smc.run(seed=0, quick=True, seeds=1)
+    narrow = ekbf_smc.run(seed=0, quick=True, seeds=1, overrides={"settle_band": 0.01})
+    assert np.array_equal(wide.runs["ekbf_smc"].x, narrow.runs["ekbf_smc"].x)
+    assert narrow.numbers["settle_yaw_s"] > wide.numbers["settle_yaw_s"]
+    assert _row(narrow, "yaw-settles-2s").reading["settle_band"] == 0.01
+    # a reading the run does depend on is not served from the cache
+    other = ekbf_smc.run(seed=0, quick=True, seeds=1, overrides={"rate_start_rad_s": 0.2})
+    assert not np.array_equal(other.runs["ekbf_smc"].x, wide.runs["ekbf_smc"].x)
