@@ -413,8 +413,7 @@ def _noise_rows(r: _Rows, T: float, seed: int, n_seeds: int, gains, engine) -> o
                 f"{n_seeds} seeds, median {_cm(median)}" if n_lost else "")
     why_lost = (f"the paper's omission: what the noise's 'amplitude' is: at a standard deviation "
                 f"of {nrel:.0%} of each measure the loop loses the helix on {n_lost} of "
-                f"{n_seeds} seeds (the start's swing under the noise; see the envelope of "
-                f"noise_amplitude_sigmas)")
+                f"{n_seeds} seeds (the swing from the start under the noise)")
     r.add("noise-tracking",
           f"no number printed; we test the 95 % interval of the mean RMS position error over "
           f"t >= {t0:g} s ({seeds_txt}) below {sc.noisy_track_tol_m:g} m",
