@@ -66,8 +66,8 @@ def add_rows(out: Outcome, sc: Scenario, rd: dict, idx: dict, T: float) -> None:
                          if not isinstance(r.get(n), dict))
 
     def alpha_why(what: str) -> str:
-        return (f"the paper's omission: alpha is not printed; at alpha = {sc.alpha:g} {what} "
-                "(the envelope over alpha shows where it holds)")
+        return (f"the paper's omission: alpha (and the disturbances) are not printed; at "
+                f"alpha = {sc.alpha:g} {what} (see the envelope)")
 
     # Table 3: MSE and SPM lower for the SMFO in all cases
     for key, index, quote in (("table3-mse-lower", "mse", Q_MSE), ("table3-spm-lower", "spm", Q_SPM)):
