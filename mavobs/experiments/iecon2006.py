@@ -187,14 +187,17 @@ NUMERICAL_ZERO = 1e-9
 def slowest_pole(obs, ctl) -> float:
     """|p| of the slowest designed pole of the coupled loop: the controller's chains
     (eigenvalues of A_j - B_j L_j, eq. 8, the companion matrix of each L_j) and the observer's
-    placed poles (Sec. IV.B: 0.70..0.75)."""
-    mags = [max(obs.config.poles1), max(obs.config.poles2)]
+    placed poles (Sec. IV.B: 0.70..0.75); NaN when neither is the paper's (the row then fails)."""
+    ocfg, ccfg = getattr(obs, "config", None), getattr(ctl, "config", None)
+    mags = [max(getattr(ocfg, k)) for k in ("poles1", "poles2") if hasattr(ocfg, k)]
     for name in ("L1", "L2", "L3", "L4"):
-        gains = np.asarray(getattr(ctl.config, name), dtype=float)
+        if not hasattr(ccfg, name):       # another scenario controller: its own poles unknown
+            continue
+        gains = np.asarray(getattr(ccfg, name), dtype=float)
         comp = np.eye(gains.size, k=1)
         comp[-1, :] = -gains
         mags.append(float(np.abs(np.linalg.eigvals(comp)).max()))
-    return float(max(np.abs(mags)))
+    return float(max(np.abs(mags))) if mags else math.nan
 
 
 def controller_config(sc: Scenario, gains, plant: str):
