@@ -19,7 +19,8 @@ from mavobs.experiments.smfo2023 import (
 )
 
 SEC41, SEC42 = "Sec. 4.1", "Sec. 4.2"
-Q_MSE = "In this table, it can be specified that the MSE is lower for all cases in the proposed SMFO approach."
+Q_MSE = ("In this table, it can be specified that the MSE is lower for all cases in the proposed "
+         "SMFO approach.")
 Q_SPM = ("From Table 3, it can be concluded that for all cases, the SPM is greater in the SMCO "
          "approach than in the proposed SMFO approach.")
 Q_BQR = ("considering the BQR indicator, it is possible to conclude that the SMFO performs better "
@@ -70,7 +71,8 @@ def add_rows(out: Outcome, sc: Scenario, rd: dict, idx: dict, T: float) -> None:
                 f"alpha = {sc.alpha:g} {what} (see the envelope)")
 
     # Table 3: MSE and SPM lower for the SMFO in all cases
-    for key, index, quote in (("table3-mse-lower", "mse", Q_MSE), ("table3-spm-lower", "spm", Q_SPM)):
+    for key, index, quote in (("table3-mse-lower", "mse", Q_MSE),
+                              ("table3-spm-lower", "spm", Q_SPM)):
         label = index.upper()
         claim = f"Table 3: the SMFO's {label} is lower than the SMCO's for all three disturbances"
         paper = "; ".join(f"xi_{_fig(s)} {PAPER_TABLE3[s][0 if index == 'mse' else 2][0]}/"
@@ -78,7 +80,8 @@ def add_rows(out: Outcome, sc: Scenario, rd: dict, idx: dict, T: float) -> None:
             + " (SMCO/SMFO)"
         blocked = [s for s in SHAPES if not ok[s]]
         if blocked:
-            out.blocked(claim, paper, reason(blocked[0]), key=key, quote=quote, where="Table 3, " + SEC42,
+            out.blocked(claim, paper, reason(blocked[0]), key=key, quote=quote,
+                        where="Table 3, " + SEC42,
                         reading=all_r, condition=cond)
             continue
         lower = {s: idx[s]["smfo"][index] < idx[s]["smco"][index] for s in SHAPES}
@@ -104,7 +107,8 @@ def add_rows(out: Outcome, sc: Scenario, rd: dict, idx: dict, T: float) -> None:
         else:
             c, f, best = idx[shape]["smco"], idx[shape]["smfo"], idx[shape]["bqr"]
             out.add(claim, paper, f"MSE {c['mse']:.4g}/{f['mse']:.4g}, SPM {c['spm']:.4g}/"
-                    f"{f['spm']:.4g}: BQR = {best} (gain of xi_hat {c['gain']:.3f}/{f['gain']:.3f})",
+                    f"{f['spm']:.4g}: BQR = {best} (gain of xi_hat {c['gain']:.3f}/"
+                    f"{f['gain']:.3f})",
                     best == "SMFO", key=f"xi{i}-bqr",
                     why="" if best == "SMFO" else alpha_why(f"BQR = {best}"), **kw)
         # Table 3's values, as far as they are scale-free
@@ -190,7 +194,8 @@ def add_rows(out: Outcome, sc: Scenario, rd: dict, idx: dict, T: float) -> None:
                             "with eq. 24's filtered v as the estimate)"), **kw)
         # the SMFO without oscillations (Figs. 6-8)
         claim = f"{tag}: the SMFO's reconstruction has no oscillation"
-        paper = "without oscillations (we test: no excursion out of its steady band after convergence)"
+        paper = ("without oscillations (we test: no excursion out of its steady band after "
+                 "convergence)")
         kw = {"quote": Q_FREE, "where": f"Fig. {5 + i}, {SEC41}",
               "reading": all_r, "condition": cond}
         r = idx[shape].get("smfo")
@@ -213,7 +218,8 @@ def _beyond(out: Outcome, sc: Scenario, all_r: dict, idx: dict, ok: dict, cond: 
         b = {s: idx[s]["bqr_signal"] for s in SHAPES}
         out.beyond("BQR with the other reading of SPM (moments of xi_hat itself, which allows "
                    "Table 3's SPM > MSE): SMFO for all three", "SMFO for all three",
-                   "; ".join(f"xi_{_fig(s)} {b[s]} (SPM of xi_hat {idx[s]['smco']['spm_signal']:.4g}/"
+                   "; ".join(f"xi_{_fig(s)} {b[s]} (SPM of xi_hat "
+                             f"{idx[s]['smco']['spm_signal']:.4g}/"
                              f"{idx[s]['smfo']['spm_signal']:.4g})" for s in SHAPES),
                    all(v == "SMFO" for v in b.values()), key="beyond-bqr-spm-of-reconstruction",
                    reading=all_r, condition=cond.split("; SPM")[0],
