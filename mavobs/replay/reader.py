@@ -33,12 +33,12 @@ id is decoded without one) is one clear :class:`NotATlogError`.
 
 from __future__ import annotations
 
+import mmap
 import os
 import stat
 import struct
 from collections.abc import Callable, Collection, Iterator
 
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavobs.errors import UserError
@@ -100,12 +100,13 @@ def unknown_id(msg) -> int:
         return msg.get_msgId()
 
 
-#: message types decoded as they are read (what replay's collector reads); any other type is
-#: a :class:`LazyMessage`, decoded on first use. Only speed depends on this set, never a result
+#: message types decoded as they are read (what replay's collector reads: its _WANTED); any
+#: other type is a :class:`LazyMessage`, decoded on first use. Only speed depends on this set,
+#: never a result
 EAGER_TYPES = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HEARTBEAT",
                          "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET", "PARAM_VALUE", "STATUSTEXT",
-                         "EXTENDED_SYS_STATE", "ODOMETRY", "EKF_STATUS_REPORT"))
-_STAMP = struct.Struct(">Q").unpack
+                         "EXTENDED_SYS_STATE", "ODOMETRY"))
+_STAMP_AT = struct.Struct(">Q").unpack_from
 _MAP = mavlink2.mavlink_map
 _X25 = mavlink2.x25crc
 _V2 = mavlink2.PROTOCOL_MARKER_V2
@@ -155,8 +156,8 @@ class _Parser(mavlink2.MAVLink):
     """pymavlink's parser; a record of a type outside ``eager`` whose CRC checks is returned
     as a :class:`LazyMessage` instead of being decoded (see the module's docstring)."""
 
-    def __init__(self, file, eager: frozenset[int]):
-        super().__init__(file, srcSystem=255, srcComponent=0)
+    def __init__(self, eager: frozenset[int]):
+        super().__init__(None, srcSystem=255, srcComponent=0)
         self.robust_parsing = True
         self._eager = eager
 
@@ -194,95 +195,111 @@ def _ids(types) -> frozenset[int]:
 _EAGER_IDS = _ids(EAGER_TYPES)
 
 
-class _TlogFile(mavutil.mavlogfile):
-    """pymavlink's tlog reader with the dialect fixed to MAVLink 2 ardupilotmega, a lean
-    recv_msg and post_message, and records of types outside ``eager`` (ids) left undecoded."""
+class _TlogFile:
+    """A tlog read record by record the way pymavlink's ``mavutil.mavlogfile`` reads one
+    (its ``pre_message`` / ``recv_msg`` / ``scan_timestamp`` / ``post_message``, tlog format),
+    on a memory map of the file instead of a file object, with the dialect's parser
+    (:class:`_Parser`, robust parsing) fed exactly the chunks mavlogfile feeds it
+    (``bytes_needed()`` at a time). ``mavutil`` itself is not imported: it loads its default
+    MAVLink 1 dialect and the link machinery a log does not use (docs/replay_speed.md).
+
+    Records of types outside ``eager`` (ids) are left undecoded (:class:`LazyMessage`)."""
 
     def __init__(self, path: str, eager: frozenset[int] = _EAGER_IDS):
-        super().__init__(path, robust_parsing=True)
-        self.mav = _Parser(self, eager)
-        self.first_byte = False            # no auto-switch of the process-wide dialect
-        self.WIRE_PROTOCOL_VERSION = "2.0"
+        self._fh = open(path, "rb")
+        self.filesize = os.fstat(self._fh.fileno()).st_size
+        self.data = (mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ)
+                     if self.filesize else b"")
+        self.pos = 0            # file offset of the next byte to read
+        self.mav = _Parser(eager)
+        self._last_timestamp: float | None = None      # the scan's reference stamp
+        self._last_bad = False                          # the last record was BAD_DATA
+        self._timestamp = 0.0
+        self._link = 0
         self._run = 0          # decoded records in a row agreeing on a new reference stamp
         self._cand = 0.0
-        self.skipped = 0       # bytes pymavlink's scan_timestamp skipped (not in any record)
+        self.skipped = 0       # bytes the stamp scan skipped (not in any record)
         self.pad_from = self.filesize   # where trailing zero padding starts (see read_tlog)
         self.padding_skipped = 0
         self._start = 0        # file offset of the current record's stamp, after any scan
+
+    def close(self) -> None:
+        if isinstance(self.data, mmap.mmap):
+            self.data.close()
+        self._fh.close()
 
     def start_at(self, reference: float, scan_first: bool) -> None:
         """Start reading with ``reference`` as the scan's reference stamp (found by
         :func:`_find_reference`). ``scan_first``: the file does not start with a trusted
         record, so the first stamp is scanned like one after a BAD_DATA record."""
         self._last_timestamp = reference
-        self._last_message = mavlink2.MAVLink_bad_data(bytearray(), "start of file") \
-            if scan_first else mavlink2.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 0)
+        self._last_bad = scan_first
 
-    def pre_message(self):
-        """mavlogfile.pre_message (tlog format, no planner format) in one call, counting the
-        bytes its stamp scan skips: the 8-byte big-endian microsecond stamp, and after a
-        BAD_DATA record one further than SCAN_WINDOW_S from the reference makes pymavlink's
-        ``scan_timestamp`` look byte by byte for a plausible one. ``percent`` is not kept."""
-        f = self.f
-        pos = f.tell()
-        tbuf = f.read(8)
-        if len(tbuf) == 8:
-            tusec = _STAMP(tbuf)[0]
+    def recv_msg(self):
+        """The next record (a message or BAD_DATA), None at the end of the file: mavlogfile's
+        ``pre_message``, mavfile's ``recv_msg`` and what replay needs of ``post_message``, in
+        one call (this runs once a record).
+
+        The stamp (``pre_message``, tlog format): 8 bytes big-endian microseconds; after a
+        BAD_DATA record, one further than SCAN_WINDOW_S from the reference is looked for byte
+        by byte, as pymavlink's ``scan_timestamp`` does (up to the end of the file; ``_link``
+        stays the first stamp's low bits, as there); the bytes skipped are counted. Then the
+        parser is fed ``bytes_needed()`` bytes at a time until it returns a record (no raw
+        log, no dialect switch, no output log).
+
+        The message gets its tlog stamp; the link bookkeeping of ``mavfile.post_message``
+        (per-system message tables, sequence loss, flight mode) is not needed for a log and
+        is skipped. The scan's reference stamp is only moved to a stamp within SCAN_WINDOW_S
+        of it (or to a new one that REFERENCE_RUN decoded records in a row agree on): a
+        single packet whose stamp bytes were damaged (they carry no CRC) would otherwise
+        become the reference, and after the next corrupt record the scan would skip the rest
+        of the file looking for a stamp near that garbage. Only CRC-checked records move it:
+        an unknown message id is decoded without a CRC check, so random bytes make one every
+        few hundred bytes."""
+        pos = self.pos
+        size = self.filesize
+        data = self.data
+        if pos + 8 <= size:
+            tusec = _STAMP_AT(data, pos)[0]
             t = tusec * 1.0e-6
-            if (self._last_timestamp is not None and self._last_message.get_type() == "BAD_DATA"
-                    and abs(t - self._last_timestamp) > SCAN_WINDOW_S):
-                t = self.scan_timestamp(tbuf)
+            start = pos
+            ref = self._last_timestamp
+            if self._last_bad and ref is not None and abs(t - ref) > SCAN_WINDOW_S:
+                while start + 8 < size:
+                    start += 1
+                    t = _STAMP_AT(data, start)[0] * 1.0e-6
+                    if abs(t - ref) <= SCAN_WINDOW_S:
+                        break
             self._link = tusec & 0x3
             self._timestamp = t
-            start = f.tell() - 8
+            p = start + 8
         else:
+            t = self._timestamp                  # a short stamp: read to the end, no record
             start = pos
+            p = size
         self._start = start
         if start > pos:                          # [pos, start) skipped: junk, or padding
             pad = max(0, start - max(pos, self.pad_from))
             self.padding_skipped += pad
             self.skipped += start - pos - pad
-
-    def recv_msg(self):
-        """mavfile.recv_msg for a log file: no raw log, no dialect auto-switch, no output log
-        (none is set here), so their checks are left out of the per-record loop."""
-        self.pre_message()
         mav = self.mav
-        read = self.f.read
         parse = mav.parse_char
+        need = mav.bytes_needed
         while True:
-            s = read(mav.bytes_needed())
+            s = data[p:p + need()]
+            p += len(s)
+            self.pos = p                         # before parsing: pymavlink may raise
             msg = parse(s)
             if msg:
-                self.post_message(msg)
-                return msg
+                break
             if not s:
                 return None
-
-    @property
-    def record_start(self) -> int:
-        """File offset where the current record's stamp began (after any scan)."""
-        return self._start
-
-    def post_message(self, msg):
-        """What replay needs of ``mavlogfile.post_message``: the tlog stamp on the message and
-        the last message/stamp that ``pre_message``'s garbage-stamp scan reads. The link
-        bookkeeping of ``mavfile.post_message`` (per-system message tables, sequence loss,
-        flight mode) is not needed for a log and is skipped.
-
-        The scan's reference stamp is only moved to a stamp within SCAN_WINDOW_S of it (or to a
-        new one that REFERENCE_RUN decoded records in a row agree on): a single packet whose
-        stamp bytes were damaged (they carry no CRC) would otherwise become the reference, and
-        after the next corrupt record pymavlink's scan would skip the rest of the file looking
-        for a stamp near that garbage. Only CRC-checked records move it: an unknown message id
-        is decoded without a CRC check, so random bytes make one every few hundred bytes."""
-        t = self._timestamp
         msg._posted = True
         msg._timestamp = t
         msg._link = self._link
-        self.timestamp = t
-        self._last_message = msg
-        if _crc_checked(msg):
+        mtype = msg._type
+        bad = self._last_bad = mtype == "BAD_DATA"
+        if not bad and not mtype.startswith("UNKNOWN_"):        # _crc_checked
             ref = self._last_timestamp
             if ref is None or abs(t - ref) <= SCAN_WINDOW_S:
                 self._last_timestamp = t
@@ -295,6 +312,12 @@ class _TlogFile(mavutil.mavlogfile):
                     self._run = 0
             else:
                 self._run, self._cand = 1, t
+        return msg
+
+    @property
+    def record_start(self) -> int:
+        """File offset where the current record's stamp began (after any scan)."""
+        return self._start
 
 
 def _find_reference(path: str) -> tuple[float | None, bool]:
@@ -316,11 +339,11 @@ def _find_reference(path: str) -> tuple[float | None, bool]:
     first_untrusted = None
     last_err_pos = -1
     try:
-        while tlog.f.tell() <= RESYNC_BYTES:
+        while tlog.pos <= RESYNC_BYTES:
             try:
                 msg = tlog.recv_msg()
             except Exception:
-                pos = tlog.f.tell()
+                pos = tlog.pos
                 if pos == last_err_pos or pos >= tlog.filesize:
                     break
                 last_err_pos = pos
@@ -416,7 +439,7 @@ def read_tlog(path: str, damage: Damage | None = None,
                 msg = recv()
             except Exception:                     # pymavlink raised on odd bytes: count, go on
                 dmg.decode_errors += 1
-                pos = tlog.f.tell()
+                pos = tlog.pos
                 if pos == last_err_pos or pos >= dmg.file_bytes:
                     break
                 last_err_pos = pos
@@ -431,14 +454,14 @@ def read_tlog(path: str, damage: Damage | None = None,
                 break
             n += 1
             if progress is not None and n % progress_every == 0:
-                progress(tlog.f.tell())
+                progress(tlog.pos)
             mtype = msg._type
             if mtype == "BAD_DATA":
                 if tlog.record_start >= tlog.pad_from:   # a record of the zero padding
                     pad_start = min(pad_start, tlog.record_start)
                 else:
                     dmg.add_bad(msg)
-                if checked == 0 and tlog.f.tell() > PROBE_BYTES:
+                if checked == 0 and tlog.pos > PROBE_BYTES:
                     raise NotATlogError(f"{path}: not a tlog: no MAVLink packet with a valid "
                                         f"CRC in the first {PROBE_BYTES} bytes: {PROBE_BYTES} "
                                         f"bytes of garbage{_sniff(path)}")
