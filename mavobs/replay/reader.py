@@ -3,7 +3,9 @@
 :func:`read_tlog` yields every record pymavlink's ``mavutil.mavlogfile`` decodes from a tlog
 (8-byte big-endian microsecond stamp before each raw MAVLink packet), MAVLink 1, 2 or both
 mixed, with robust parsing so corrupt bytes come back as ``BAD_DATA`` records and are counted
-in a :class:`~mavobs.replay.damage.Damage` instead of stopping the read.
+in a :class:`~mavobs.replay.damage.Damage` instead of stopping the read. It reads them as
+mavlogfile does (:class:`_TlogFile`: the same stamp steps, the dialect's parser fed the same
+chunks) on a memory map of the file, without importing ``mavutil``.
 
 The parser is pymavlink's MAVLink 2 ``ardupilotmega`` dialect (a superset of ``common``; it
 parses MAVLink 1 frames as well), set on the reader explicitly rather than through
