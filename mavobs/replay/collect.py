@@ -30,18 +30,18 @@ from __future__ import annotations
 import re
 from array import array
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 
 import numpy as np
 
 from mavobs.mavlink.estimator_reset import Reset, ResetDetector
 from mavobs.mavlink.requests import mode_name
-from mavobs.mavlink.measurement import (MeasurementBuilder, servo_vehicle, TelemetryStats, inputs_from_attitude_target,
-                                        inputs_from_servo)
+from mavobs.mavlink.measurement import (MeasurementBuilder, servo_vehicle, TelemetryStats,
+                                        inputs_from_attitude_target)
 from mavobs.model import state as S
 from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
 from mavobs.model.params import VehicleParams
 from mavobs.replay.reader import ReplayError
+from mavobs.replay.servo_inputs import servo_inputs
 
 #: a system id needs this many accepted ATTITUDE messages to count as a vehicle
 MIN_ATTITUDE = 10
@@ -59,6 +59,8 @@ MAV_TYPE_QUADROTOR = 2
 _WANTED = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HEARTBEAT",
                      "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET", "PARAM_VALUE", "STATUSTEXT",
                      "EXTENDED_SYS_STATE", "ODOMETRY"))
+#: the types whose records go to the measurement builder (ATTITUDE makes a sample)
+_STATE_TYPES = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"))
 #: MAV_MODE_FLAG_SAFETY_ARMED in HEARTBEAT.base_mode
 ARMED_FLAG = 128
 #: a STATUSTEXT that says the vehicle crashed: ArduCopter's crash check ("Crash: Disarming",
@@ -191,6 +193,12 @@ class Collector:
 
     def feed(self, msg) -> None:
         t = msg._type
+        if t in _STATE_TYPES:               # most records: the measurement builder's
+            acc = self._get(msg.get_srcSystem(), msg.get_srcComponent())
+            m = acc.builder.feed(msg)
+            if m is not None:
+                self._add(acc, m)
+            return
         if t not in _WANTED:
             return
         sysid = msg.get_srcSystem()
@@ -230,11 +238,6 @@ class Collector:
             acc.n_target += 1
             acc.target_i = acc.add_input(
                 inputs_from_attitude_target(msg, self.vehicle, self.vehicle.hover_throttle))
-            return
-        acc = self._get(sysid, msg.get_srcComponent())
-        m = acc.builder.feed(msg)
-        if m is not None:
-            self._add(acc, m)
 
     def _on_armed(self, sysid: int, msg) -> None:
         acc = self._get(sysid)
@@ -289,7 +292,7 @@ class Collector:
         acc.t_us.append(m.t_us)
         acc.segment.append(m.segment)
         acc.gap.append(m.gap)
-        acc.values.extend(m.values)
+        acc.values.frombytes(np.asarray(m.values, dtype=float).tobytes())
         acc.fresh.extend(m.fresh.tobytes())
         acc.have.extend(m.have.tobytes())
         acc.pos_src.append(_POS_CODES.get(m.position_source, 0))
@@ -315,15 +318,11 @@ class Collector:
         return v, line
 
     def _servo_inputs(self, a: _Acc, expo: float, vehicle: VehicleParams) -> np.ndarray:
-        """u (N, 5) of each sample's latest SERVO_OUTPUT_RAW through inputs_from_servo with the
-        thrust curve known at the end of the log (its PARAM_VALUE may come after the outputs)."""
+        """u (N, 5) of each sample's latest SERVO_OUTPUT_RAW through inputs_from_servo (in one
+        pass: :func:`mavobs.replay.servo_inputs.servo_inputs`) with the thrust curve known at the end of the log (its PARAM_VALUE may come after the outputs)."""
         pwm = np.asarray(a.servo_pwm, dtype=np.int64).reshape(-1, 4)
         table = np.full((pwm.shape[0] + 1, S.N_INPUT), np.nan)   # last row: none yet
-        for i, (s1, s2, s3, s4) in enumerate(pwm):
-            u = inputs_from_servo(SimpleNamespace(servo1_raw=s1, servo2_raw=s2, servo3_raw=s3,
-                                                  servo4_raw=s4), vehicle, expo)
-            if u is not None:
-                table[i] = u
+        table[:-1] = servo_inputs(pwm, vehicle, expo)
         return table[np.asarray(a.u_servo_pwm, dtype=np.int64)]
 
     @staticmethod
