@@ -21,6 +21,7 @@ Observer time never comes from these stamps (it is the autopilot's ``time_boot_m
 
 from __future__ import annotations
 
+import math
 import re
 from array import array
 from collections import Counter
@@ -87,7 +88,7 @@ class Damage:
         if t.size == 0:
             return
         self.naive_span_s = float(t.max() - t.min())
-        med = float(np.median(t))
+        med = median(t)
         good = np.abs(t - med) <= GARBAGE_S
         self.garbage_stamps = int((~good).sum())
         tg = t[good]
@@ -169,6 +170,21 @@ class Damage:
                        f"(longest {self.max_stamp_gap_s:.1f} s)")
         out += self.notes
         return out
+
+
+def median(x) -> float:
+    """``np.median`` of the finite values ``x`` (1-D; NaN when empty): the middle element, or
+    the mean of the two middle ones, of a partition, as numpy computes it, without its NaN
+    check (which imports ``numpy.ma``: 20 ms of a short replay's start-up)."""
+    a = np.asarray(x, dtype=float).ravel()
+    n = a.size
+    if n == 0:
+        return math.nan
+    k = n // 2
+    if n % 2:
+        return float(np.partition(a, k)[k])
+    p = np.partition(a, (k - 1, k))
+    return float((p[k - 1] + p[k]) / 2.0)
 
 
 def counted(count: int, noun: str) -> str:

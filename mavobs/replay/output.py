@@ -211,7 +211,7 @@ def log_entry(res, label: str) -> dict:
     seg = tr.segment[rep.idx] if n_sel else np.zeros(0, dtype=int)
     pos = {POS_NAMES[c]: int((tr.pos_src[rep.idx] == c).sum()) for c in range(len(POS_NAMES))}
     segments = []
-    for k in (np.unique(seg) if n_sel else ()):
+    for k in sorted(set(seg.tolist())):      # (np.unique imports numpy.ma: start-up)
         sel = seg == k
         tb = tr.t_us[rep.idx][sel] // 1000
         segments.append({"segment": int(k), "samples": int(sel.sum()),

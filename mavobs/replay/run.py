@@ -50,6 +50,7 @@ Inputs (``input_mode``):
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -64,6 +65,7 @@ from mavobs.model.params import VehicleParams
 from mavobs.observers import ObserverInputError, flight_config, make_observer
 from mavobs.replay import phases
 from mavobs.replay.collect import Track
+from mavobs.replay.damage import median
 
 GROUND_THRUST = 0.1
 SERVO_FIT = (0.7, 1.3)
@@ -159,7 +161,7 @@ def thrust_fit(u: np.ndarray, count: int, vehicle: VehicleParams) -> float | Non
         return None
     th = u[:, S.U_THRUST]
     th = th[np.isfinite(th) & (th >= GROUND_THRUST * vehicle.hover_thrust_n)]
-    return float(np.median(th)) / vehicle.hover_thrust_n if th.size else None
+    return median(th) / vehicle.hover_thrust_n if th.size else None
 
 
 def servo_fit(track: Track, vehicle: VehicleParams) -> float | None:
@@ -455,6 +457,22 @@ def _warm_up(name, vehicle, mask, config, y, u, dts) -> float:
     return time.process_time() - t0
 
 
+def _plausible(x: np.ndarray) -> bool:
+    """An estimate (12,) every entry finite, velocities within MAX_VEL_M_S and rates within
+    MAX_RATE_RAD_S (the measurement path's bounds); on its floats, a step at a time."""
+    v = x.tolist()
+    for e in v:
+        if not math.isfinite(e):
+            return False
+    for e in v[S.VEL]:
+        if not abs(e) <= MAX_VEL_M_S:
+            return False
+    for e in v[S.RATE]:
+        if not abs(e) <= MAX_RATE_RAD_S:
+            return False
+    return True
+
+
 def _run_one(name, vehicle, mask, y, u, dts, restart, progress, paper_configs=False) -> ObserverRun:
     # a log is a real flight, with the forces the papers' models leave out: the observers run
     # with the configs a live flight uses (mavobs run), unless the paper's are asked for. On the
@@ -486,8 +504,7 @@ def _run_one(name, vehicle, mask, y, u, dts, restart, progress, paper_configs=Fa
             run.first_error = run.first_error or str(exc)
             need_reset = True
             continue
-        if not (np.all(np.isfinite(est.x)) and np.all(np.abs(est.x[S.VEL]) <= MAX_VEL_M_S)
-                and np.all(np.abs(est.x[S.RATE]) <= MAX_RATE_RAD_S)):
+        if not _plausible(est.x):
             run.diverged += 1
             need_reset = True
             continue

@@ -20,9 +20,9 @@ import numpy as np
 from mavobs.model.params import VehicleParams
 from mavobs.replay import phases
 from mavobs.replay.collect import MIN_ATTITUDE, POS_NAMES, Collector, Track, select_track
-from mavobs.replay.damage import Damage, counted
+from mavobs.replay.damage import Damage, counted, median
 from mavobs.replay.reader import NotATlogError, ReplayError, check_path, read_tlog
-from mavobs.replay import ulog
+from mavobs.replay.ulog_file import is_ulog
 from mavobs.replay.run import Replay, describe_inputs, replay_track, time_axis
 from mavobs.replay.score import Score, score, table_lines
 
@@ -88,7 +88,8 @@ def replay_log(path: str, observers: list[str], vehicle: VehicleParams, *,
     size = os.path.getsize(path)
     col = Collector(vehicle, position_source=position_source, gap_s=gap_s, thrust_expo=thrust_expo)
     ulog_read = None
-    if ulog.is_ulog(path):
+    if is_ulog(path):
+        from mavobs.replay import ulog      # pyulog's reader: imported for a ULog only
         dmg = ulog.UlogDamage(path, gap_s=gap_s)
         ulog_read = ulog.read_ulog(path, dmg)
         bar = _progress_bar(path, size, progress, total=ulog_read.n_messages, unit="msg")
@@ -147,6 +148,7 @@ def _read_tlog_into(col: Collector, path: str, dmg: Damage, size: int, progress)
     except NotATlogError:
         if not named_ulog:
             raise
+        from mavobs.replay import ulog
         raise ulog.NotAULogError(
             f"{path}: not a ULog: it does not start with the ULog header ('ULog' 01 12 35)"
             f"{ulog.sniff(path)}, and it is not a MAVLink tlog either") from None
@@ -203,7 +205,7 @@ def check_gap(track: Track, path: str, gap_s: float) -> None:
     dt = dt[dt > 0]
     if not dt.size:
         return
-    step = float(np.median(dt))
+    step = median(dt)
     if gap_s < step:
         raise ReplayError(f"--gap {gap_s:g}: shorter than the sample period of {path} (median "
                           f"{step:.3g} s between ATTITUDE samples): every step would restart the "
