@@ -237,6 +237,38 @@ def oscillation_in(conv: dict, window: tuple[float, float]) -> tuple[bool, str]:
     return bool(inside) and not after, words
 
 
+#: runs of this process: (observer, shape, duration, seed, observer config, scenario) ->
+#: (result, xi_hat, indices) or the reason it did not run. The envelope's grids repeat runs
+#: (each reading's grid holds the declared values, and the SMCO does not depend on alpha:
+#: 48 of its 168 runs), and the runs are deterministic (noise-free)
+_CACHE: dict = {}
+CACHE_MAX = 64
+
+
+def _one_run(sc: Scenario, veh, obs, xi, x0, x_hat0, T: float, seed: int):
+    """(result, xi_hat (N,), indices) of one observer on one disturbance, or why not."""
+    ch = sc.channel
+    name = obs.name
+    res = simulate(veh, obs, None, None, x0, x_hat0, T, physics_dt=sc.physics_dt_s,
+                   observer_dt=sc.observer_dt_s, input_disturbances=[xi], seed=seed)
+    if res.diverged or res.d_hat is None:
+        return res.reason if res.diverged else f"{name} gives no disturbance estimate"
+    xh = reconstruction(res, obs, veh)[:, ch]
+    e = xh - res.xi[:, ch]
+    if not np.all(np.isfinite(e)):
+        return f"{name}: the reconstruction is not finite"
+    conv = convergence(res.t, e, res.xi[:, ch], sc)
+    return res, xh, {
+        "mse": float(metrics.mse(e)), "fpm": float(metrics.fpm(e)),
+        "spm": float(metrics.spm(e)), **conv,
+        # least-squares gain of xi_hat on xi after 1 s (1 = full amplitude recovered)
+        "gain": float(np.polyfit(res.xi[res.after(1.0), ch], xh[res.after(1.0)], 1)[0]),
+        "mse_zero_estimate": float(metrics.mse(res.xi[:, ch])),
+        # the other reading of the paper's FPM/SPM: moments of xi_hat itself
+        "fpm_signal": float(metrics.fpm(xh)), "spm_signal": float(metrics.spm(xh)),
+    }
+
+
 def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, substep=None) -> dict:
     """Run every (disturbance, observer) pair; indices per shape and observer name (or the
     reason it could not run). ``substep``: the observers' max_substep_s replaced."""
@@ -263,28 +295,21 @@ def _indices(sc: Scenario, veh, T: float, seed: int, out: Outcome | None, subste
                 # config allows (smfo: memory / sub-step above its work bound): that row says so
                 idx[shape][name] = str(exc)
                 continue
-            res = simulate(veh, obs, None, None, x0, x_hat0, T, physics_dt=sc.physics_dt_s,
-                           observer_dt=sc.observer_dt_s, input_disturbances=[xi], seed=seed)
-            if res.diverged or res.d_hat is None:
-                idx[shape][name] = res.reason if res.diverged else f"{name} gives no disturbance estimate"
+            key = (name, shape, T, seed, obs.config,
+                   sc if name == "smfo" else dataclasses.replace(sc, alpha=0.0))
+            got = _CACHE.get(key)
+            if got is None:
+                got = _one_run(sc, veh, obs, xi, x0, x_hat0, T, seed)
+                if len(_CACHE) >= CACHE_MAX:
+                    _CACHE.pop(next(iter(_CACHE)))
+                _CACHE[key] = got
+            if isinstance(got, str):
+                idx[shape][name] = got
                 continue
-            xh = reconstruction(res, obs, veh)[:, ch]
-            e = xh - res.xi[:, ch]
-            if not np.all(np.isfinite(e)):
-                idx[shape][name] = f"{name}: the reconstruction is not finite"
-                continue
+            res, xh, entry = got
             if out is not None:
                 out.runs[f"{shape}_{name}"] = (res, xh)
-            conv = convergence(res.t, e, res.xi[:, ch], sc)
-            idx[shape][name] = {
-                "mse": float(metrics.mse(e)), "fpm": float(metrics.fpm(e)),
-                "spm": float(metrics.spm(e)), **conv,
-                # least-squares gain of xi_hat on xi after 1 s (1 = full amplitude recovered)
-                "gain": float(np.polyfit(res.xi[res.after(1.0), ch], xh[res.after(1.0)], 1)[0]),
-                "mse_zero_estimate": float(metrics.mse(res.xi[:, ch])),
-                # the other reading of the paper's FPM/SPM: moments of xi_hat itself
-                "fpm_signal": float(metrics.fpm(xh)), "spm_signal": float(metrics.spm(xh)),
-            }
+            idx[shape][name] = dict(entry)
         r = idx[shape]
         if all(isinstance(r.get(n), dict) for n in ("smco", "smfo")):
             r["bqr"] = metrics.bqr({"SMCO": (r["smco"]["mse"], r["smco"]["spm"]),

@@ -189,3 +189,15 @@ def test_reading_value_out_of_the_scenario_range_is_one_line_exit_2(tmp_path, ca
     assert cli.main(["experiment", "smfo2023", "--quick", "--config", str(cfg)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "channel" in err and "0..3" in err, err
+
+
+def test_runs_are_reused_only_where_the_reading_does_not_reach():
+    # the SMCO does not depend on alpha: the envelope's alpha grid reuses its runs, never the
+    # SMFO's (a deterministic, noise-free experiment)
+    a = smfo2023.run(seed=0, quick=True, overrides={"alpha": 0.95})
+    b = smfo2023.run(seed=0, quick=True, overrides={"alpha": 1.005})
+    assert a.runs["sine_smco"][0] is b.runs["sine_smco"][0]
+    assert a.runs["sine_smfo"][0] is not b.runs["sine_smfo"][0]
+    assert a.numbers["indices"]["sine"]["smfo"]["mse"] != b.numbers["indices"]["sine"]["smfo"]["mse"]
+    c = smfo2023.run(seed=0, quick=True, overrides={"amplitude": 1.0})
+    assert c.runs["sine_smco"][0] is not a.runs["sine_smco"][0]
