@@ -309,7 +309,8 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
     ts = m0["settle_pos_s"]
     out.add(f"position stabilised at {tuple(sc.target_m)} m: x, y, z within {band:.0%} of "
             f"the 2 m step before the run ends ({T:g} s)",
-            "stabilised (no time printed); we test the slowest axis settles within the run",
+            "stabilised (no time printed); we test the slowest axis settles within the run "
+            "(the 95 % interval's upper end)",
             "x, y, z settle at " + ", ".join(f"{v:.2f}" for v in ts) + f" s (seed {seed}); "
             f"final error {m0['final_pos_error_m']:.3f} m" + (f"; slowest axis {txt}" if txt else ""),
             holds, key="position-stabilised",
@@ -321,7 +322,8 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
     holds, ci, txt = _noise_stat(vals, lambda v: v < 1.0)
     out.add(f"EKBF estimation errors small: RMS(estimate - truth) below the RMS of the "
             f"measurement noise in all 12 states (t >= {sc.est_from_s:g} s)",
-            "'good tracking' of the estimates (no number); we test the worst ratio < 1",
+            "'good tracking' of the estimates (no number); we test the worst ratio < 1 (the "
+            "95 % interval's upper end)",
             f"worst RMS(est)/RMS(noise) {vals[0]:.2f} (seed {seed})"
             + (f"; {txt}" if txt else ""), holds, key="ekbf-estimation",
             quote="Fig.4 and Fig.5, show the estimated errors results, obtained for the attitude "
@@ -335,7 +337,8 @@ def run(seed: int = 0, quick: bool = False, config=None, gains=None, overrides=N
     holds, ci, txt = _noise_stat(vals, lambda v: v < T)
     out.add(f"rotor speeds settle at the hover speed sqrt(m g / 4 b) = {wh:.1f} rad/s: all "
             f"four within {band:.0%} of it before the run ends",
-            "stable (no number); we test the slowest rotor settles within the run",
+            "stable (no number); we test the slowest rotor settles within the run (the 95 % "
+            "interval's upper end)",
             "rotors settle at " + ", ".join(f"{v:.2f}" for v in m0["settle_rotor_s"])
             + f" s (seed {seed}); last-second mean "
             + ", ".join(f"{v:.1f}" for v in m0["final_rotor_rad_s"]) + " rad/s"
