@@ -19,6 +19,11 @@ Figures (best of ``--repeat`` runs each, interleaved so both see the same machin
   GOAL_X against the whole mavlogdump process on the same file (``ratio_process`` =
   mavlogdump seconds / mavobs replay seconds).
 
+The timed processes (mavlogdump's and mavobs replay's) run in the same Python and the same
+environment; with ``--bytecode cached`` (the default) both have their modules' bytecode cached
+in a temporary PYTHONPYCACHEPREFIX filled by their untimed warm-up runs, as an installed
+package has (``--bytecode env``: the environment as it is; see :func:`_env`).
+
 Every figure is the best of ``--repeat`` runs, the four interleaved. ``/proc/loadavg`` is read
 before and after and printed with the figures (they vary with the machine's load). Several
 ``--file`` are measured one after the other, each with its own rows and ratios.
@@ -53,20 +58,24 @@ def add_arguments(p) -> None:
                    f"present, else {_SIM.name})")
     p.add_argument("--observer", default="hgo", help="the observer run by replay (default hgo)")
     p.add_argument("--repeat", type=int, default=3, help="runs of each; the best is kept (default 3)")
+    p.add_argument("--bytecode", choices=BYTECODE_MODES, default="cached",
+                   help="the processes' bytecode: 'cached' (default: both with their modules' "
+                   "bytecode cached, as an installed package runs, in a temporary "
+                   "PYTHONPYCACHEPREFIX) or 'env' (this environment as it is)")
     p.add_argument("--json", action="store_true", help="print rows {name, msgs_per_s} and the ratio as JSON")
 
 
-def _mavlogdump(path: str, check: bool = True) -> float:
+def _mavlogdump(path: str, env: dict, check: bool = True) -> float:
     t0 = time.perf_counter()
     with open(os.devnull, "wb") as null:
         subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", path],
-                       stdout=null, stderr=subprocess.DEVNULL, check=check, timeout=600)
+                       stdout=null, stderr=subprocess.DEVNULL, check=check, timeout=600, env=env)
     return time.perf_counter() - t0
 
 
-def _count_mavlogdump_lines(path: str) -> int:
+def _count_mavlogdump_lines(path: str, env: dict) -> int:
     out = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", path],
-                         capture_output=True, check=True, timeout=600).stdout
+                         capture_output=True, check=True, timeout=600, env=env).stdout
     return out.count(b"\n")
 
 
@@ -79,13 +88,40 @@ def _loadavg() -> str:
         return ""
 
 
-def _env() -> dict:
-    """The environment of the subprocesses: this mavobs first on the path (a source checkout
-    run as ``python -m mavobs`` is not installed)."""
+#: --bytecode: ``cached`` (the default) runs both processes with their bytecode cached, as
+#: in an installed package; ``env`` runs them with this environment as it is
+BYTECODE_MODES = ("cached", "env")
+
+
+def _env(bytecode: str = "cached", pycache: str | None = None) -> dict:
+    """The environment of the timed processes (mavlogdump's and mavobs replay's alike): this
+    mavobs first on the path (a source checkout run as ``python -m mavobs`` is not installed).
+
+    ``cached``: PYTHONDONTWRITEBYTECODE is dropped and the bytecode of both goes to
+    ``pycache`` (PYTHONPYCACHEPREFIX, a directory of this run, filled by the untimed warm-up
+    runs), so neither recompiles its modules at each start, as with an installed package
+    (pip compiles them at install) or a checkout run twice; nothing is written into the
+    checkout. ``env``: the environment unchanged (where it sets PYTHONDONTWRITEBYTECODE, a
+    source checkout's modules are compiled again at every start: 0.15 s of mavobs replay's on
+    this project's box, docs/replay_speed.md)."""
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    if bytecode == "cached" and pycache is not None:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = pycache
     return env
+
+
+def _bytecode_text(bytecode: str) -> str:
+    if bytecode == "cached":
+        return ("bytecode cached for both (as installed; PYTHONDONTWRITEBYTECODE "
+                + ("of this environment dropped" if os.environ.get("PYTHONDONTWRITEBYTECODE")
+                   else "not set") + ")")
+    return ("environment as it is (PYTHONDONTWRITEBYTECODE "
+            + (f"={os.environ['PYTHONDONTWRITEBYTECODE']}: modules outside site-packages "
+               "recompiled at every start)" if os.environ.get("PYTHONDONTWRITEBYTECODE")
+               else "not set)"))
 
 
 def _mavobs_replay(path: str, observer: str, out: str, env: dict) -> float:
@@ -123,10 +159,11 @@ def run(args) -> int:
         doc = results[0] if len(results) == 1 else {
             "files": results, "goal": GOAL_X, "loadavg": [load0, load1],
             "met": all(r["met"] for r in results),
-            "met_process": all(r["met_process"] for r in results)}
+            "met_process": all(r["met_process"] for r in results), "bytecode": args.bytecode}
         print(json.dumps(doc, indent=2))
         return 0
     print(f"load (/proc/loadavg 1, 5, 15 min) before {load0 or 'n/a'}, after {load1 or 'n/a'}")
+    print(f"processes: {sys.executable}, {_bytecode_text(args.bytecode)}")
     for n, r in enumerate(results):
         if n:
             print()
@@ -162,16 +199,17 @@ def _bench_file(path: str, args) -> dict:
     from mavobs.replay.session import replay_file
 
     vehicle = load_vehicle("ekbf_smc")
+    bytecode = getattr(args, "bytecode", "cached")
     with tempfile.TemporaryDirectory() as d:
         small = Path(d) / "one.tlog"
         with open(path, "rb") as f:
             small.write_bytes(f.read(64))
-        n_dump = _count_mavlogdump_lines(path)
+        env = _env(bytecode, str(Path(d) / "pycache"))
+        n_dump = _count_mavlogdump_lines(path, env)           # warm: its bytecode, the page cache
         # in-process, start-up excluded: the kernels compiled (interpreted only pays off
         # where numba's start-up counts, as in the whole-process row: mavobs._jit)
         replay_file(path, [args.observer], vehicle, progress=False, t_to=1.0,
                     kernels="compiled")                     # warm: JIT, caches
-        env = _env()
         csv = str(Path(d) / "replay.csv")
         _mavobs_replay(path, args.observer, csv, env)        # warm: the page cache, numba's
         t_rep, t_dump, t_start, t_user = [], [], [], []
@@ -181,8 +219,8 @@ def _bench_file(path: str, args) -> dict:
             res = replay_file(path, [args.observer], vehicle, progress=False, kernels="compiled")
             t_rep.append(time.perf_counter() - t0)
             n_rep = res.messages
-            t_dump.append(_mavlogdump(path))
-            t_start.append(_mavlogdump(str(small), check=False))
+            t_dump.append(_mavlogdump(path, env))
+            t_start.append(_mavlogdump(str(small), env, check=False))
             t_user.append(_mavobs_replay(path, args.observer, csv, env))
     rep_rate = n_rep / min(t_rep)
     dump_rate = n_dump / min(t_dump)
@@ -206,4 +244,5 @@ def _bench_file(path: str, args) -> dict:
             "met": bool(reliable and ratio >= GOAL_X),
             "mavlogdump_s": round(min(t_dump), 4), "mavobs_replay_s": round(min(t_user), 4),
             "ratio_process": round(ratio_process, 3), "met_process": bool(ratio_process >= GOAL_X),
-            "command": f"python -m mavobs replay {path} --observer {args.observer} --out X.csv"}
+            "command": f"python -m mavobs replay {path} --observer {args.observer} --out X.csv",
+            "bytecode": bytecode}

@@ -17,6 +17,7 @@ def test_bench_replay_prints_the_process_row_and_its_ratio(capsys):
     assert cli.main(["bench", "replay", "--file", str(SIM4), "--repeat", "1"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("load (/proc/loadavg")
+    assert "processes: " in out and "bytecode cached for both" in out
     for row in ("replay (hgo)", "mavlogdump ", "mavlogdump_net", "mavobs replay (process)"):
         assert row in out, out
     assert "as a user runs it (whole processes): mavlogdump " in out
@@ -36,6 +37,21 @@ def test_bench_replay_json_of_two_logs(capsys):
         assert res["met_process"] == (res["ratio_process"] >= 1.5)
         assert "--observer hgo --out" in res["command"]
     assert doc["met_process"] == all(r["met_process"] for r in doc["files"])
+    assert doc["bytecode"] == "cached" and all(r["bytecode"] == "cached" for r in doc["files"])
+
+
+def test_bench_replay_env_bytecode_keeps_the_environment(monkeypatch):
+    """--bytecode cached: both processes write their bytecode to the run's own prefix (nothing
+    into the checkout) whatever PYTHONDONTWRITEBYTECODE says; env: the environment as it is."""
+    from mavobs.bench import replay as B
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    monkeypatch.delenv("PYTHONPYCACHEPREFIX", raising=False)
+    cached = B._env("cached", "/tmp/x-pycache")
+    assert "PYTHONDONTWRITEBYTECODE" not in cached and cached["PYTHONPYCACHEPREFIX"] == "/tmp/x-pycache"
+    env = B._env("env", "/tmp/x-pycache")
+    assert env["PYTHONDONTWRITEBYTECODE"] == "1" and "PYTHONPYCACHEPREFIX" not in env
+    for e in (cached, env):
+        assert e["PYTHONPATH"].split(":")[0] == str(Path(B.__file__).resolve().parents[2])
 
 
 def test_bench_replay_checks_every_file_before_measuring(tmp_path, capsys):
