@@ -26,6 +26,7 @@ import numpy as np
 
 from mavobs import metrics
 from mavobs.model import state as S
+from mavobs.model.angles import wrap_pi_array
 from mavobs.replay.damage import counted
 from mavobs.replay.run import Replay
 
@@ -82,7 +83,7 @@ def score(rep: Replay) -> tuple[list[Score], dict[str, str]]:
             est, ref = r.x[ok][:, chans], rep.reference[ok][:, chans]
             if S.PSI in chans:                 # psi unwrapped on both sides: wrap the error
                 j = chans.index(S.PSI)
-                est[:, j] = ref[:, j] + (est[:, j] - ref[:, j] + np.pi) % (2 * np.pi) - np.pi
+                est[:, j] = ref[:, j] + wrap_pi_array(est[:, j] - ref[:, j])
             for k, f in (("rms", metrics.rms), ("mse", metrics.mse), ("fpm", metrics.fpm),
                          ("spm", metrics.spm)):
                 vals[k][jj_ok] = f(est, ref)
