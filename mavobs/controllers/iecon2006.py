@@ -147,8 +147,20 @@ class Iecon2006:
         return self._gain_cache[key]
 
     def update(self, t: float, x_hat: np.ndarray, ref: Reference, dt: float) -> Command:
+        """The law with y_ref(k + i) from the Taylor expansion of the present sample ``ref``
+        (all a flight's controller is given)."""
         x, dt, _, _, _ = check_update_args(t, x_hat, ref, dt)
-        return self._law(float(t), x, ref, dt)
+        psir = [ref.yaw_rad + i * dt * ref.yaw_rate_rad_s + (i * dt) ** 2 / 2 * ref.yaw_acc_rad_s2
+                for i in range(3)]
+        return self._law(x, self._future(ref, dt, 5), psir, dt)
+
+    def update_previewed(self, t: float, x_hat: np.ndarray, refs, dt: float) -> Command:
+        """The law with y_ref(k + i) the trajectory's own samples, as eq. 7 writes it: ``refs``
+        the references at t + i dt, i = 0..4 (a sequence of 5 :class:`Reference`)."""
+        if len(refs) < 5:
+            raise ValueError(f"iecon2006: update_previewed needs the references at k..k+4, got {len(refs)}")
+        x, dt, _, _, _ = check_update_args(t, x_hat, refs[0], dt)
+        return self._law(x, [r.pos_m.tolist() for r in refs[:5]], [r.yaw_rad for r in refs[:3]], dt)
 
     # the reference y_ref(k + i) needs the trajectory at future samples: use its Taylor
     # expansion from the analytic derivatives (exact for polynomials up to degree 4; for the
@@ -164,14 +176,13 @@ class Iecon2006:
             out.append([p[k] + h * v[k] + c2 * a[k] + c3 * j[k] + c4 * s[k] for k in range(3)])
         return out
 
-    def _law(self, t: float, x: np.ndarray, ref: Reference, T: float) -> Command:
+    def _law(self, x: np.ndarray, fut: list, psir: list, T: float) -> Command:
+        """The law at x^(k) (12,) with ``fut[i]`` the position reference [x, y, z] m at k + i
+        (i = 0..4) and ``psir[i]`` the yaw reference rad at k + i (i = 0..2), T s the step."""
         L1, L2, L3, L4 = self.gains(T)
         p, pv = self.vehicle, self._pv
         m, g = p.mass_kg, p.g_m_s2
         X, Y, Z, vx, vy, vz, phi, th, psi, dphi, dth, dpsi = x.tolist()
-        fut = self._future(ref, T, 5)
-        psir = [ref.yaw_rad + i * T * ref.yaw_rate_rad_s + (i * T) ** 2 / 2 * ref.yaw_acc_rad_s2
-                for i in range(3)]
         # --- Z chain (r = 1): z3 = [Z(k), Z(k+1)]
         z1n = Z + T * vz
         v3 = -L3[0] * (Z - fut[0][2]) - L3[1] * (z1n - fut[1][2]) + fut[2][2]

@@ -268,7 +268,7 @@ class _Rows:
 
 
 def _cm(v: float) -> str:
-    return f"{v * 100:.2f} cm"
+    return f"{v * 100:.2f} cm" if abs(v) >= 1e-4 or v == 0 else f"{v * 100:.1e} cm"
 
 
 def _theorem_row(r: _Rows, res, rho: float) -> None:
@@ -296,10 +296,10 @@ def _theorem_row(r: _Rows, res, rho: float) -> None:
           f"decay of {rho ** q:.1e} from one quarter of the run to the next ({q} samples); we "
           f"ask for at least half that rate in log (ratio < {bound:.2g}) or numerical zero",
           "; ".join(parts), ok,
-          f"our deviation: the controller takes y_ref(k+i) from a 4th-order Taylor expansion "
-          f"of the helix (remainder 4e-5 m at k+4) instead of its samples (eq. 7), and the X, Y "
-          f"chains' DC gain 1/(1 + sum L1) = 27 leaves a "
-          f"{n[f'{p}_tracking_last_quarter'] * 100:.2f} cm residual in x, y (z and psi decay)",
+          f"our deviation: this scenario's loop (controller {r.sc.controller}, observer "
+          f"{r.sc.observer}) is not eq. 5-11's, and its errors stop at "
+          f"{n[f'{p}_tracking_last_quarter']:.2g} (tracking), "
+          f"{n[f'{p}_estimation_last_quarter']:.2g} (estimation) over the last quarter",
           why_beyond="the controller's and observer's Euler models miss Ts^2/2 of the "
           "acceleration per sample on a held-input plant: the errors stop at a steady level")
 

@@ -63,7 +63,8 @@ def run_paper_plant(sc, veh, T, noise_rel, seed, x_hat0=None, gains=None) -> Sim
     """The loop on the paper's plant, the Euler model x(k+1) = x(k) + Ts f(x(k), u(k))
     (eq. 11), k = 0 .. round(T / Ts). Same sequencing as :func:`mavobs.simulate.simulate`
     (measure y(k), observer step with u(k-1) -- the first step corrects with y(0) --,
-    controller on x^(k), input held over the sample)."""
+    controller on x^(k), input held over the sample). A controller with ``update_previewed``
+    (paper 3's) is given the reference's samples at k..k+4, as eq. 7 writes y_ref(k + i)."""
     obs = common.observer(sc.observer, veh, mask=MASK_POSE)
     ctl = common.controller(sc.controller, veh, gains)
     ref_of = reference_fn(common.trajectory(sc.mission))
@@ -76,6 +77,7 @@ def run_paper_plant(sc, veh, T, noise_rel, seed, x_hat0=None, gains=None) -> Sim
     x_hat = (initial_estimate(sc) if x_hat0 is None else np.asarray(x_hat0, float)).copy()
     obs.reset(x_hat.copy())
     ctl.reset()
+    previewed = getattr(ctl, "update_previewed", None)
     u = np.append(hover_input(veh), 0.0)
     rows = {k: [] for k in ("t", "x", "y", "xh", "rp", "rv", "ry", "u", "at")}
     diverged, reason = False, ""
@@ -85,7 +87,10 @@ def run_paper_plant(sc, veh, T, noise_rel, seed, x_hat0=None, gains=None) -> Sim
         if k > 0:
             x_hat = np.asarray(obs.step(y, u, Ts).x, dtype=float)
         ref = ref_of(t)
-        cmd = ctl.update(t, x_hat, ref, Ts)
+        if previewed is not None:           # eq. 7: y_ref(k + i) from the samples themselves
+            cmd = previewed(t, x_hat, [ref] + [ref_of(t + i * Ts) for i in range(1, 5)], Ts)
+        else:
+            cmd = ctl.update(t, x_hat, ref, Ts)
         u = np.empty(5)
         u[:4] = cmd.wrench
         u[4] = mixing.rotor_residual(np.sqrt(np.clip(m_inv @ u[:4], *w2)))

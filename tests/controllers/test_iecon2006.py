@@ -99,3 +99,34 @@ def test_angular_acceleration_bound(tmp_path):
     free = make_controller("iecon2006", "iecon2006").update(
         0.0, x, make_trajectory("hold:0,0,0,60").sample(0.0), TS)
     assert abs(free.wrench[1]) > 3 * ix * 5.0
+
+
+def test_previewed_reference_is_the_taylor_form_on_a_quartic_and_the_samples_on_a_helix():
+    """update() expands the present sample to k + 4 (exact for a polynomial of degree <= 4);
+    update_previewed() takes the samples themselves (eq. 7): equal on a quartic, apart by the
+    expansion's remainder on the helix."""
+    from mavobs.controllers.base import Reference
+
+    ctrl = make_controller("iecon2006", "iecon2006")
+    c = np.array([0.3, -0.2, 0.1])              # pos(t) = c t^4 / 24 + 1 (snap constant)
+
+    def quartic(t):
+        return Reference(pos_m=c * t**4 / 24 + 1, vel_m_s=c * t**3 / 6, acc_m_s2=c * t**2 / 2,
+                         jerk_m_s3=c * t, snap_m_s4=c.copy(), yaw_rad=0.1 + 0.05 * t,
+                         yaw_rate_rad_s=0.05, yaw_acc_rad_s2=0.0)
+
+    x = np.zeros(12)
+    x[S.POS] = [1.05, 0.98, 1.02]
+    t = 0.7
+    a = ctrl.update(t, x, quartic(t), TS)
+    ctrl.reset()
+    b = ctrl.update_previewed(t, x, [quartic(t + i * TS) for i in range(5)], TS)
+    np.testing.assert_allclose(a.wrench, b.wrench, rtol=1e-9, atol=1e-9)
+    helix = make_trajectory("helix")
+    ctrl.reset()
+    a = ctrl.update(t, x, helix.sample(t), TS)
+    ctrl.reset()
+    b = ctrl.update_previewed(t, x, [helix.sample(t + i * TS) for i in range(5)], TS)
+    assert 0 < np.abs(a.wrench - b.wrench).max() < 1e-2
+    with pytest.raises(ValueError, match="k..k\\+4"):
+        ctrl.update_previewed(t, x, [helix.sample(t)], TS)

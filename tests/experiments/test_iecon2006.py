@@ -133,10 +133,12 @@ def test_continuous_plant_from_paper_start_is_not_thrown(out):
 
 def test_theorem1_on_the_paper_plant(out):
     # the observer's error dynamics are exact on the Euler model: the estimation error reaches
-    # numerical zero; the tracking error decays from 22 cm to below 0.2 cm
+    # numerical zero; with y_ref(k + i) the helix's own samples (eq. 7) the tracking error
+    # decays from 22 cm to below 1e-6 m (with the Taylor expansion it stopped at 0.06 cm)
     n = out.numbers
     assert n["paper_estimation_last_quarter"] < 1e-9
-    assert n["paper_tracking_last_quarter"] < 2e-3
+    assert n["paper_tracking_last_quarter"] < 1e-6
+    assert row(out, "theorem1-exponential").holds
     assert n["continuous_estimation_last_quarter"] > 1e-4       # the continuous plant: a floor
 
 
