@@ -31,15 +31,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
 from mavobs.errors import UserError  # noqa: E402
 from mavobs.mavlink import signing  # noqa: E402
+from mavobs.mavlink.vehicle_types import NON_VEHICLE_TYPES  # noqa: E402,F401
 
 #: the tlog is flushed to the OS at least this often (wall s), so a kill -9 loses at most this
 TLOG_FLUSH_S = 1.0
 
-#: MAV_TYPEs that are not a vehicle (a heartbeat from these is not the autopilot)
-NON_VEHICLE_TYPES = frozenset({
-    mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_TYPE_GIMBAL,
-    mavlink2.MAV_TYPE_ADSB, mavlink2.MAV_TYPE_CAMERA, mavlink2.MAV_TYPE_ANTENNA_TRACKER,
-})
 
 DEFAULT_SOURCE_SYSTEM = 1
 DEFAULT_SOURCE_COMPONENT = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER  # 191

@@ -39,13 +39,13 @@ from mavobs.mavlink.measurement import (MeasurementBuilder, servo_vehicle, Telem
                                         inputs_from_attitude_target)
 from mavobs.model import state as S
 from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
+from mavobs.mavlink.vehicle_types import NON_VEHICLE_TYPES
 from mavobs.model.params import VehicleParams
 from mavobs.replay.reader import ReplayError
 from mavobs.replay.servo_inputs import servo_inputs
 
 #: a system id needs this many accepted ATTITUDE messages to count as a vehicle
 MIN_ATTITUDE = 10
-_GCS_TYPES = (6, 18, 26, 27)       # MAV_TYPE GCS, onboard controller, ADSB, ...
 _MAV_TYPES = {1: "fixed wing", 2: "quadrotor", 3: "coaxial", 4: "helicopter", 13: "hexarotor",
               14: "octorotor", 15: "tricopter", 6: "GCS"}
 _AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
@@ -206,7 +206,7 @@ class Collector:
             # a companion shares its vehicle's system id (mavobs run: component 191, MAV_TYPE
             # ONBOARD_CONTROLLER): its heartbeat must not make the system a ground station
             hb = (msg.type, msg.autopilot)
-            if msg.type in _GCS_TYPES or msg.autopilot == MAV_AUTOPILOT_INVALID:
+            if msg.type in NON_VEHICLE_TYPES or msg.autopilot == MAV_AUTOPILOT_INVALID:
                 self._hb_other[sysid] = hb
             else:
                 self._hb[sysid] = hb

@@ -4,6 +4,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from mavobs.cli import main
 from mavobs.model import state as S
@@ -58,15 +59,21 @@ def test_a_log_without_frame_parameters_keeps_the_vehicle_files_layout():
     assert res.track.frame == VEHICLE.frame and "no FRAME_TYPE" in res.track.frame_source
 
 
-def test_a_companions_own_tlog_replays_though_its_heartbeats_share_the_vehicles_sysid(tmp_path):
+@pytest.mark.parametrize("comp_id, mav_type, autopilot", [
+    (191, 18, 8),     # mavobs run's own: MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID
+    (100, 30, 3),     # a camera component on the vehicle's system id that names ArduPilot
+])
+def test_a_companions_own_tlog_replays_though_its_heartbeats_share_the_vehicles_sysid(
+        tmp_path, comp_id, mav_type, autopilot):
     # mavobs run --tlog records both directions; the companion is system 1 too (component 191,
-    # MAV_TYPE_ONBOARD_CONTROLLER): its HEARTBEAT last made replay drop system 1 as a GCS
+    # MAV_TYPE_ONBOARD_CONTROLLER): its HEARTBEAT last made replay drop system 1 as a GCS. A
+    # component of another non-vehicle type (mavobs.mavlink.vehicle_types) is not the vehicle
     from pymavlink import mavutil
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
     from sim_vehicle.links import TlogWriter
     src = mavutil.mavlink_connection(str(SAMPLE_TLOG), dialect="ardupilotmega")
     out = TlogWriter(str(tmp_path / "companion.tlog"))
-    comp = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    comp = mavlink.MAVLink(None, srcSystem=1, srcComponent=comp_id)
     while True:
         m = src.recv_match()
         if m is None:
@@ -75,8 +82,7 @@ def test_a_companions_own_tlog_replays_though_its_heartbeats_share_the_vehicles_
             continue
         out.record(m.get_msgbuf(), int(src.timestamp * 1e6))
         if m.get_type() == "HEARTBEAT":
-            hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
-                                                   mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3)
+            hb = mavlink.MAVLink_heartbeat_message(mav_type, autopilot, 0, 0, 4, 3)
             out.record(hb.pack(comp), int(src.timestamp * 1e6) + 4)
     out.close()
     res = replay_file(tmp_path / "companion.tlog", ["hgo"], VEHICLE, progress=False)
