@@ -36,6 +36,8 @@ from mavobs.companion.log import CsvLog
 from mavobs.companion.loop import CompanionLoop, LoopConfig
 from mavobs.companion.mission import MissionRunner, align_gust, parse_mission
 from mavobs.companion.report import Console, RateMeter, status_text
+from mavobs.companion.streams import SETUP_HZ, TelemetryStreams, telemetry_rates  # noqa: F401
+from mavobs.companion.signals import TakenOver, Terminated, terminate_as_interrupt  # noqa: F401 (re-exported)
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
 from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link_retrying
@@ -48,8 +50,6 @@ from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
 #: downward magnitude (SessionOptions.gust_n, N) into the parameter's value (SIM_GUST_FD is NED
 #: down, positive downwards)
 GUST_PARAMS = {"SIM_GUST_FD": 1.0}
-#: telemetry rate while setting up, taking off and landing in control mode
-SETUP_HZ = 4.0
 #: exit code of a flight that ended in a fault (ground contact while airborne, control given up)
 EXIT_FLIGHT_FAULT = 4
 #: telemetry time (s) after control start within which the mission must have begun (the
@@ -92,87 +92,6 @@ LINK_GAP_S = 1.5
 HELD_US = 1 << 62
 #: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
 MAVLINK_IFLAG_SIGNED = 0x01
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM (kill, timeout, systemd stop) or SIGHUP (the terminal or ssh session closed):
-    handled as Ctrl-C is (land, disarm, restore the parameters), exit code 128 + the signal
-    number, as a shell reports it. Raised by the handler :func:`terminate_as_interrupt`
-    installs."""
-
-    def __init__(self, signum: int = 15):
-        super().__init__(signum)
-        self.signum = int(signum)
-
-    @property
-    def name(self) -> str:
-        import signal
-        try:
-            return signal.Signals(self.signum).name
-        except ValueError:
-            return f"signal {self.signum}"
-
-    @property
-    def exit_code(self) -> int:
-        return 128 + self.signum
-
-
-class TakenOver(Exception):
-    """Someone else took the vehicle over while we fly it (the autopilot's HEARTBEAT left our
-    mode, or reports it disarmed, and not by our command)."""
-
-
-def terminate_as_interrupt():
-    """Context manager: SIGTERM and SIGHUP raise :class:`Terminated` in the main thread while
-    inside (the previous handlers are put back on exit; a no-op outside the main thread). On
-    SIGHUP the terminal is gone, so standard output and error, when they were a terminal,
-    are pointed at /dev/null first: the landing must not fail on a write to it."""
-    import contextlib
-    import os
-    import signal
-    import stat
-    import threading
-
-    @contextlib.contextmanager
-    def cm():
-        if threading.current_thread() is not threading.main_thread():
-            yield
-            return
-
-        def handler(signum, frame):
-            if signum == signal.SIGHUP:
-                _detach_from_terminal()
-            if hasattr(signal, "SIGHUP"):
-                # a dropped ssh session can hang us up twice (bash passes it on, the kernel
-                # sends its own): only a real second Ctrl-C may abandon the landing
-                signal.signal(signal.SIGHUP, signal.SIG_IGN)
-            raise Terminated(signum)
-        sigs = [signal.SIGTERM]
-        # (under nohup, SIGHUP is ignored on purpose: leave it so)
-        if hasattr(signal, "SIGHUP") and signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:
-            sigs.append(signal.SIGHUP)
-        old = {s: signal.signal(s, handler) for s in sigs}
-        try:
-            yield
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
-
-    def _detach_from_terminal():
-        try:
-            null = os.open(os.devnull, os.O_WRONLY)
-        except OSError:
-            return
-        for fd in (1, 2):
-            try:
-                # a terminal (a hung-up pty no longer answers isatty) is a character device;
-                # files and pipes (nohup, a log, journald) are kept
-                if stat.S_ISCHR(os.fstat(fd).st_mode):
-                    os.dup2(null, fd)
-            except OSError:
-                pass
-        os.close(null)
-    return cm()
 
 
 def is_signed_packet(msg) -> bool:
@@ -301,11 +220,7 @@ class Session:
         self._last_att_wall: float | None = None
         self._stale_reported = False
         self._last_pub_us = 0
-        self._asked_hz = 0.0
-        self._slow_run = 0
-        self._last_rerequest_us = -(1 << 62)
-        self._requesting = False
-        self.rerequests = 0
+        self.streams = TelemetryStreams(tel, opts.control, self.event, self._signing_hint)
         #: the streams are watched (asked for again when they stop) from the monitor's or the
         #: mission's start: before, a lock-stepped emulator holds its time still between
         #: set-up commands and sends no telemetry meanwhile
@@ -314,12 +229,6 @@ class Session:
         self._streams_first_ask_wall: float | None = None
         self._rx_prev_wall: float | None = None          # any message: for link dropouts
         self._alive_since_wall = -math.inf               # the end of the last dropout
-        self._segment_seen: int | None = None
-        #: telemetry time counted over time_boot_ms segments (monitor --duration across a
-        #: reboot): the finished segments' sum, and where the counting started in this one
-        self._counted_us = 0
-        self._count_t0_us: int | None = None
-        self._meas_t_last_us: int | None = None
         self.guard: rq.ParamGuard | None = None
         #: the autopilot's family (ArduCopter GUIDED, PX4 OFFBOARD): from its first HEARTBEAT
         self.dialect: Dialect | None = None
@@ -455,9 +364,9 @@ class Session:
                 self._stale_reported = False
                 self._streams_asked_wall = self._streams_first_ask_wall = None
             self._last_att_wall = now
-            self._on_segment(loop.last_meas.segment, loop.last_meas.t_us)
+            self.streams.on_segment(self.link, loop.last_meas.segment, loop.last_meas.t_us)
             self.meas_rate.add(loop.last_meas.t_us * 1e-6)
-            self._rate_watchdog()
+            self.streams.rate_watchdog(self.link, loop.last_meas, loop.controlling)
             self._publish()
         if sp is not None:
             send_setpoint(self.link, sp)
@@ -587,28 +496,6 @@ class Session:
             self.loop.paused_until_us = HELD_US      # a link pause meanwhile ended it early
         self.console.status(lambda: status_text(self.loop, self.meas_rate, self.sp_rate, self.phase_name))
 
-    def _on_segment(self, segment: int, t_us: int) -> None:
-        """Every measurement's segment and time. A new time_boot_ms segment: the autopilot
-        rebooted and forgot our message intervals (as MAVProxy and MAVSDK do, they are asked
-        for again), and the telemetry time counted goes on from the new clock's start."""
-        if self._segment_seen is not None and segment != self._segment_seen:
-            if self._count_t0_us is not None and self._meas_t_last_us is not None:
-                self._counted_us += self._meas_t_last_us - self._count_t0_us
-                self._count_t0_us = t_us
-            if self._asked_hz:
-                self.rerequests += 1
-                self.event("autopilot rebooted (its time_boot_ms went back): telemetry asked "
-                           f"for again at {self._asked_hz:g} Hz")
-                rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
-        self._segment_seen = segment
-        self._meas_t_last_us = t_us
-
-    def telemetry_time_counted_us(self) -> int:
-        """Telemetry time since :attr:`_count_t0_us` was set, summed over reboots."""
-        if self._count_t0_us is None or self._meas_t_last_us is None:
-            return 0
-        return self._counted_us + self._meas_t_last_us - self._count_t0_us
-
     def _streams_stopped(self, since: float, link_age: float, now: float) -> None:
         """No ATTITUDE for ``since`` s while other messages kept arriving (the last
         ``link_age`` s ago, none missing for LINK_GAP_S since the last ATTITUDE or the end of a
@@ -616,21 +503,21 @@ class Session:
         the rate asked for, whichever is longer. Asked for again every threshold; a monitor
         gives up after ``link_timeout_s``, once a re-request has had that long to be answered
         (a flight goes on: the autopilot still takes its LAND)."""
-        if not self._watch_streams or self._last_att_wall is None or not self._asked_hz:
+        asked_hz = self.streams.asked_hz
+        if not self._watch_streams or self._last_att_wall is None or not asked_hz:
             return
-        wait_s = max(STREAMS_STOPPED_S, 5.0 / self._asked_hz)
+        wait_s = max(STREAMS_STOPPED_S, 5.0 / asked_hz)
         alive_for = now - max(self._last_att_wall, self._alive_since_wall)
-        if alive_for <= wait_s or link_age >= LINK_GAP_S or self._requesting:
+        if alive_for <= wait_s or link_age >= LINK_GAP_S or self.streams.requesting:
             return
         if self._streams_asked_wall is None or now - self._streams_asked_wall > wait_s:
             if self._streams_asked_wall is None:
                 self._streams_first_ask_wall = now
                 self.event(f"no ATTITUDE for {since:.1f} s while the autopilot's other messages "
                            "arrive (its streams stopped: a reboot, or another client turned them "
-                           f"off): asked again at {self._asked_hz:g} Hz")
+                           f"off): asked again at {asked_hz:g} Hz")
             self._streams_asked_wall = now
-            self.rerequests += 1
-            rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
+            self.streams.resend(self.link)
         if (not self.opts.control and since > self.opts.link_timeout_s
                 and now - self._streams_first_ask_wall > wait_s):
             raise LinkError(f"telemetry lost: no ATTITUDE from {self.link.url} for "
@@ -721,7 +608,7 @@ class Session:
                 self.dialect.refuse(opts)
                 self._refuse_if_armed()
                 self._check_signing()
-            self._request_telemetry(SETUP_HZ if opts.control else None)
+            self.streams.request(self.link, SETUP_HZ if opts.control else None, on_other=self.dispatch)
             self._wait_position()
             self._servo_frame()
             if opts.control:
@@ -772,58 +659,6 @@ class Session:
                                   config=self.loop_cfg, log=self.log, on_event=self.event,
                                   on_phase=self.on_phase)
 
-    def _request_telemetry(self, hz: float | None = None, quiet: bool = False) -> None:
-        """Ask for the measured messages at ``hz`` (default the full telemetry rate). In
-        control mode the set-up, take-off and landing run at SETUP_HZ: an autopilot that is
-        not yet lock-stepped to our setpoints (sim_vehicle free-running) would otherwise flood
-        the link faster than it can be read."""
-        hz = self.telemetry_hz if hz is None else hz
-        rates = self._rates(hz)
-        self._asked_hz = hz
-        self._requesting = True        # no watchdog repeats while the acks are awaited
-        try:
-            how, unanswered = rq.request_telemetry(self.link, rates, on_other=self.dispatch)
-        finally:
-            self._requesting = False
-        if unanswered:
-            self.event(f"no answer to the {hz:g} Hz request for {', '.join(unanswered)} (a lossy "
-                       "link?): asked again if it stays slow")
-        if not quiet:
-            when = (f" for set-up and take-off, {self.telemetry_hz:g} Hz once flying"
-                    if self.opts.control and hz != self.telemetry_hz else "")
-            self.event(f"telemetry requested at {hz:g} Hz{when} ("
-                       + ("SET_MESSAGE_INTERVAL" if how == "interval" else
-                          "REQUEST_DATA_STREAM: SET_MESSAGE_INTERVAL was refused") + ")")
-            if how != "interval" and self._signing_hint():
-                self.event("note: " + self._signing_hint())
-
-    @staticmethod
-    def _rates(hz: float) -> dict:
-        return {"LOCAL_POSITION_NED": hz, "ATTITUDE": hz, "SERVO_OUTPUT_RAW": hz,
-                "GLOBAL_POSITION_INT": min(hz, 10.0), "ATTITUDE_TARGET": min(hz, 10.0)}
-
-    def _rate_watchdog(self) -> None:
-        """While flying, telemetry far slower than asked for (a request or its ack lost on a
-        lossy link, an autopilot that rebooted) is asked for again, at most once a second."""
-        m = self.loop.last_meas
-        if (not self.loop.controlling or m is None or m.dt_s is None or not self._asked_hz
-                or self._requesting):
-            self._slow_run = 0
-            return
-        if m.dt_s <= 2.5 / self._asked_hz:
-            self._slow_run = 0
-            return
-        self._slow_run += 1
-        # at most once a second of telemetry time (a lock-stepped emulator's time is what the
-        # flight runs on; on a real autopilot it is the wall clock)
-        since_us = m.t_us - self._last_rerequest_us
-        if self._slow_run >= 3 and (since_us > 1_000_000 or since_us < 0):
-            self._last_rerequest_us = m.t_us
-            self.rerequests += 1
-            self.event(f"telemetry at {1.0 / m.dt_s:.0f} Hz, {self._asked_hz:g} Hz asked for: "
-                       "asked again")
-            rq.send_telemetry_request(self.link, self._rates(self._asked_hz))
-
     def _wait_position(self) -> None:
         """Wait for every measured channel (a real ArduCopter sends no position until its
         EKF has an origin, which can take a minute)."""
@@ -854,12 +689,11 @@ class Session:
         dur_us = None if self.opts.duration_s is None else int(self.opts.duration_s * 1e6)
         wall_end = None if self.opts.duration_s is None else time.monotonic() + self.opts.duration_s * 2 + 30
         # --duration is telemetry time monitored, summed over time_boot_ms segments (after a
-        # reboot the autopilot's clock starts again near 0; see _on_segment)
-        self._count_t0_us = self._meas_t_last_us = self.loop.last_meas.t_us
-        self._counted_us = 0
+        # reboot the autopilot's clock starts again near 0; see TelemetryStreams.on_segment)
+        self.streams.start_count(self.loop.last_meas.t_us)
         try:
             while True:
-                if dur_us is not None and self.telemetry_time_counted_us() >= dur_us:
+                if dur_us is not None and self.streams.counted_us() >= dur_us:
                     break
                 if wall_end is not None and time.monotonic() > wall_end:
                     self.event("monitor: telemetry time advanced slower than the wall clock allowed; stopping")
@@ -981,7 +815,7 @@ class Session:
         # raise the telemetry rate only now: the first setpoints lock a lock-stepped autopilot
         # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
         # keep flowing through dispatch)
-        self._request_telemetry(quiet=True)
+        self.streams.request(self.link, quiet=True, on_other=self.dispatch)
         if held:
             self.dialect.enter_control(self)
             self._our_modes = self.dialect.control_modes
@@ -1085,9 +919,7 @@ class Session:
         # lock-stepped emulator free-running in LAND at 50x sent 100 Hz of telemetry time,
         # ~5,000 messages a second, past which the parameter restores' echoes were not seen
         # in their six tries (a CI-like run at load 10: "parameters restored" missing)
-        if self._asked_hz != SETUP_HZ:
-            self._asked_hz = SETUP_HZ
-            rq.send_telemetry_request(link, self._rates(SETUP_HZ))
+        self.streams.drop_to(link, SETUP_HZ)
         land_acked = False
         try:
             self._watch = "land"
