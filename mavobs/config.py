@@ -1,8 +1,15 @@
-"""Validated, frozen configuration loaded from TOML (``tomllib``); unknown keys are errors.
+"""The edge where configs are read: validated, frozen configuration loaded from TOML
+(``tomllib``); unknown keys are errors.
 
-Every config file under ``configs/`` maps onto a frozen dataclass. :func:`build` checks each
-key against the dataclass fields, coerces numbers and sequences, and raises
+Every config file under ``configs/`` maps onto a frozen dataclass of the core. :func:`build`
+checks each key against the dataclass fields, coerces numbers and sequences, and raises
 :class:`ConfigError` with one line naming the file, the key and what is accepted.
+
+The core (``mavobs.model``, ``.observers``, ``.controllers``, ``.trajectories``) reads no
+file: it takes these dataclasses as arguments. Loading one by name or path happens here:
+:func:`load_vehicle`, :func:`load_observer_config`, :func:`load_controller_config`,
+:func:`load_mission` (the registries ``make_observer``, ``make_controller`` and
+``make_trajectory`` call them for a name).
 """
 
 from __future__ import annotations
@@ -15,9 +22,11 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any, TypeVar
 
-import numpy as np
-
 from mavobs.errors import UserError
+from mavobs.model.params import VehicleParams
+# the core's error type and vector check, re-exported (``mavobs.config.ConfigError`` is the
+# name every caller catches)
+from mavobs.model.validate import ConfigError, as_array  # noqa: F401
 
 #: The shipped configs (package data: mavobs/configs/<kind>/<name>.toml), found the same way from
 #: a source checkout, an editable install or a wheel. The package is installed unzipped, so this
@@ -28,10 +37,6 @@ CONFIG_DIR = Path(str(files("mavobs") / "configs"))
 KINDS = ("vehicles", "observers", "controllers", "missions", "experiments", "sweeps")
 
 T = TypeVar("T")
-
-
-class ConfigError(UserError, ValueError):
-    """A config file or value a user supplied is wrong; the message is one clear line."""
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -183,11 +188,6 @@ def load(cls: type[T], kind: str, name_or_path: str | Path, section: str | None 
     return build(cls, data, where=str(path))
 
 
-def as_array(values, n: int, where: str) -> np.ndarray:
-    """A length-``n`` float vector from a scalar or a sequence (per-axis gains)."""
-    a = np.asarray(values, dtype=float)
-    if a.ndim == 0:
-        a = np.full(n, float(a))
-    if a.shape != (n,):
-        raise ConfigError(f"{where}: expected {n} values, got shape {a.shape}")
-    return a
+def load_vehicle(name_or_path: str | Path) -> VehicleParams:
+    """A vehicle by shipped name (``ekbf_smc``) or TOML path; errors name the accepted names."""
+    return load(VehicleParams, "vehicles", name_or_path)

@@ -57,9 +57,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavobs import config
 from mavobs.model.params import FRAMES, VehicleParams
 from mavobs.model.state import N_INPUT
+from mavobs.model.validate import ConfigError
 
 #: SERVO_TO_ROTOR[k] is the model rotor index (0-based) of servo output / ArduPilot motor k+1
 #: (every layout; for the papers' "+": 0 front, 1 right, 2 rear, 3 left)
@@ -111,8 +111,8 @@ def layout(p: VehicleParams) -> Layout:
     """The vehicle's rotor layout; ConfigError for ``frame = "none"`` (no layout known)."""
     lay = LAYOUTS.get(p.frame)
     if lay is None:
-        raise config.ConfigError(f"vehicle {p.name}: frame '{p.frame}' has no rotor layout "
-                                 f"(choose one of {', '.join(LAYOUTS)})")
+        raise ConfigError(f"vehicle {p.name}: frame '{p.frame}' has no rotor layout "
+                          f"(choose one of {', '.join(LAYOUTS)})")
     return lay
 
 

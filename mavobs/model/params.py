@@ -1,4 +1,5 @@
-"""Physical parameters of a quadrotor (SI), loaded from ``configs/vehicles/NAME.toml``.
+"""Physical parameters of a quadrotor (SI). The shipped ones are ``configs/vehicles/NAME.toml``,
+read at the edge (:func:`mavobs.config.load_vehicle`); this module reads no file.
 
 ``frame`` selects the rotor layout (:mod:`mavobs.model.mixing` has the tables and the frame
 conventions): ``"plus"`` (default) the papers' "+" (= ArduPilot's QUAD PLUSREV, FRAME_TYPE 6),
@@ -26,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mavobs import config
+from mavobs.model.validate import ConfigError
 
 #: the rotor layouts ``frame`` accepts (see the module docstring)
 FRAMES = ("plus", "x", "plus_ardupilot", "none")
@@ -58,8 +59,8 @@ class VehicleParams:
 
     def __post_init__(self):
         if self.frame not in FRAMES:
-            raise config.ConfigError(f"vehicle {self.name}: frame '{self.frame}': choose one of "
-                                     f"{', '.join(FRAMES)}")
+            raise ConfigError(f"vehicle {self.name}: frame '{self.frame}': choose one of "
+                              f"{', '.join(FRAMES)}")
         pos = {
             "mass_kg": self.mass_kg, "arm_m": self.arm_m, "g_m_s2": self.g_m_s2,
             "rotor_inertia_kg_m2": self.rotor_inertia_kg_m2,
@@ -69,15 +70,15 @@ class VehicleParams:
         }
         for k, v in pos.items():
             if not v > 0:
-                raise config.ConfigError(f"vehicle {self.name}: {k} must be > 0, got {v}")
+                raise ConfigError(f"vehicle {self.name}: {k} must be > 0, got {v}")
         if min(self.inertia_kg_m2) <= 0:
-            raise config.ConfigError(f"vehicle {self.name}: inertia_kg_m2 must be > 0")
+            raise ConfigError(f"vehicle {self.name}: inertia_kg_m2 must be > 0")
         if self.motor_tau_s < 0 or self.drag_area_m2 < 0:
-            raise config.ConfigError(f"vehicle {self.name}: motor_tau_s, drag_area_m2 must be >= 0")
+            raise ConfigError(f"vehicle {self.name}: motor_tau_s, drag_area_m2 must be >= 0")
         if not 0 <= self.rotor_speed_min_rad_s < self.rotor_speed_max_rad_s:
-            raise config.ConfigError(f"vehicle {self.name}: need 0 <= rotor_speed_min < max")
+            raise ConfigError(f"vehicle {self.name}: need 0 <= rotor_speed_min < max")
         if self.hover_rotor_speed_rad_s >= self.rotor_speed_max_rad_s:
-            raise config.ConfigError(f"vehicle {self.name}: cannot hover below rotor_speed_max")
+            raise ConfigError(f"vehicle {self.name}: cannot hover below rotor_speed_max")
 
     # --- derived quantities -------------------------------------------------------------
     @property
@@ -138,8 +139,11 @@ class PV:
 
 
 def load_vehicle(name_or_path: str | Path) -> VehicleParams:
-    """A vehicle by shipped name (``ekbf_smc``) or TOML path; errors name the accepted names."""
-    return config.load(VehicleParams, "vehicles", name_or_path)
+    """:func:`mavobs.config.load_vehicle` (the edge reads the TOML), kept here for its many
+    callers; the loader is imported when this is called, never when this module is."""
+    from mavobs.config import load_vehicle as load_at_edge
+
+    return load_at_edge(name_or_path)
 
 
 DEFAULT_VEHICLE = "ekbf_smc"
