@@ -119,7 +119,7 @@ def _one(n: str, args, plot_dir, engine) -> list:
         readings = mod.readings(args.config) if hasattr(mod, "readings") else {}
         if readings:
             env, notes = envelope.compute(n, readings, engine, quick=args.quick,
-                                          config=args.config, gains=args.gains)
+                                          config=args.config, gains=args.gains, seeds=args.seeds)
             out.with_envelopes(env)
         else:
             notes = [f"{n}: no readings declared"]

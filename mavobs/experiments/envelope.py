@@ -2,8 +2,9 @@
 (:mod:`mavobs.sweep.engine`: an embedded Dask cluster or a running scheduler) or in-process.
 
 The envelope of a reading: the experiment is run again with the reading set to each point of
-its grid (the others at their declared values, seed 0), and for every row the grid points
-where it holds and fails are joined into ranges ("holds for alpha in [1.001, 1.05]; fails for
+its grid (the others at their declared values, from seed 0 over the same seeds as the rows'
+95 % intervals), and for every row the grid points where it holds and fails are joined into
+ranges ("holds for alpha in [1.001, 1.05]; fails for
 alpha in [0.8, 1]"). Rows are matched across runs by their ``key``.
 
 Seed intervals: :func:`pmap` maps a picklable function over seeds (or any items) on the
@@ -96,13 +97,15 @@ def describe(r: Reading, grid: list, flags: list[bool | None]) -> tuple[str, dic
 
 
 def compute(name: str, readings: dict[str, Reading], engine=None, quick: bool = False,
-            config=None, gains=None) -> tuple[dict[str, dict], list[str]]:
+            config=None, gains=None, seeds: int | None = None) -> tuple[dict[str, dict], list[str]]:
     """({key: envelope}, notes) of experiment ``name`` over each of its ``readings``.
 
-    One run per grid point and reading (the other readings at their values, seed 0); a
+    One run per grid point and reading (the other readings at their values, seed 0, and
+    ``seeds`` seeds for the rows under noise: None is the experiment's own ``ci_seeds``, as
+    in the run the envelope describes, so a row's envelope at its reading is its verdict); a
     point that fails to run is reported in ``notes`` and left out of the ranges."""
     tasks, index = [], []
-    base = {"seed": 0, "quick": quick, "config": config, "gains": gains, "seeds": 1}
+    base = {"seed": 0, "quick": quick, "config": config, "gains": gains, "seeds": seeds}
     for r in readings.values():
         for v in r.grid():
             tasks.append((name, {r.name: v}, base))

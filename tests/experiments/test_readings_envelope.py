@@ -113,6 +113,28 @@ def test_compute_matches_rows_by_key(monkeypatch):
     assert env["b"]["ranges"]["eps"]["missing"] == [0.2]
 
 
+class _SeedsModule:
+    """An experiment whose row holds only when it is run over fewer than 5 seeds (a claim
+    that one lucky seed passes and the interval over 30 does not)."""
+
+    @staticmethod
+    def run(seed=0, quick=False, config=None, gains=None, overrides=None, seeds=None):
+        n = 30 if seeds is None else seeds
+        out = claims.Outcome("fake")
+        out.add("a holds", "p", f"{n} seeds", n < 5, key="a")
+        return out
+
+
+@pytest.mark.parametrize("seeds, holds", [(None, False), (30, False), (1, True)])
+def test_envelope_runs_the_seeds_of_the_rows_it_describes(monkeypatch, seeds, holds):
+    import mavobs.experiments as ex
+
+    monkeypatch.setattr(ex, "get", lambda name: _SeedsModule)
+    rd = {"eps": readings.Reading("eps", 0.04, 0.01, 0.2, JUST, values=(0.02, 0.04))}
+    env, _ = envelope.compute("fake", rd, seeds=seeds)
+    assert env["a"]["ranges"]["eps"]["holds" if holds else "fails"] == [[0.02, 0.04]]
+
+
 def test_ci95_and_pmap_without_engine():
     lo, hi = envelope.ci95([1.0, 2.0, 3.0, 4.0])
     assert lo < 2.5 < hi
