@@ -191,3 +191,20 @@ def load(cls: type[T], kind: str, name_or_path: str | Path, section: str | None 
 def load_vehicle(name_or_path: str | Path) -> VehicleParams:
     """A vehicle by shipped name (``ekbf_smc``) or TOML path; errors name the accepted names."""
     return load(VehicleParams, "vehicles", name_or_path)
+
+
+def load_observer_config(name: str, config=None):
+    """The frozen config of observer ``name`` (:data:`mavobs.observers.OBSERVERS`): ``config``
+    None -> the shipped ``configs/observers/<name>.toml``; an instance of the observer's
+    ``config_cls`` as is; a dict -> built and validated; a str/Path -> that shipped name or
+    TOML file. Anything else is left to the observer's own one-line check."""
+    from mavobs.observers import observer_class
+
+    cls = observer_class(name).config_cls
+    if config is None:
+        return load(cls, "observers", name)
+    if isinstance(config, dict):
+        return build(cls, config, where=f"{name} config")
+    if isinstance(config, (str, Path)):
+        return load(cls, "observers", config)
+    return config

@@ -17,13 +17,16 @@ smfo       sliding-mode fractional observer, paper 4 eq. 32-40         full
 
 ``config`` is None (the shipped configs/observers/<name>.toml), a config dataclass, a dict,
 or a TOML name/path. ``vehicle`` is a VehicleParams or a vehicle name (configs/vehicles/).
+:func:`make_observer` is this package's edge: a name or a path becomes a config there
+(:mod:`mavobs.config`, imported when it is called); each observer class takes its config
+dataclass and a VehicleParams and reads no file (``config=None``: the dataclass defaults).
 """
 
 from __future__ import annotations
 
 import importlib
 
-from mavobs.config import ConfigError
+from mavobs.model.validate import ConfigError
 from mavobs.observers.base import Estimate, ObserverInputError
 
 #: name -> (module, class)
@@ -65,13 +68,20 @@ def flight_config(name: str) -> str | None:
 def make_observer(name: str, vehicle, mask=None, config=None):
     """Build observer ``name`` for ``vehicle`` with measurement ``mask`` ((12,) bool, a
     state.MASKS name, or None for the observer's default) and ``config``."""
+    from pathlib import Path
+
+    from mavobs import config as edge
+
     cls = observer_class(name)
     if isinstance(mask, str):
         from mavobs.model.state import MASKS
         if mask not in MASKS:
             raise ConfigError(f"unknown mask '{mask}': choose one of {', '.join(MASKS)}")
         mask = MASKS[mask]
-    return cls(config=config, vehicle=vehicle, mask=mask)
+    cfg = edge.load_observer_config(name, config)
+    if isinstance(vehicle, (str, Path)):
+        vehicle = edge.load_vehicle(vehicle)
+    return cls(config=cfg, vehicle=vehicle, mask=mask)
 
 
 __all__ = ["OBSERVERS", "make_observer", "flight_config", "observer_class", "Estimate", "ObserverInputError"]

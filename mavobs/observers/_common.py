@@ -1,48 +1,41 @@
-"""Helpers shared by the observers: vehicle and config resolution, measured-index arrays,
-per-channel gain vectors, angle wrapping of innovations. No I/O beyond config loading at
-construction (never inside ``step``)."""
+"""Helpers shared by the observers: vehicle and config checks, measured-index arrays,
+per-channel gain vectors, angle wrapping of innovations. No I/O: a config or vehicle named by
+a string is loaded at the edge (:func:`mavobs.observers.make_observer`,
+:mod:`mavobs.config`) and passed in built."""
 
 from __future__ import annotations
 
-import dataclasses
-from pathlib import Path
-
 import numpy as np
 
-from mavobs import config as _config
-from mavobs.model.angles import wrap_pi_array
 from mavobs.model import state as S
-from mavobs.model.params import VehicleParams, load_vehicle
+from mavobs.model.angles import wrap_pi_array
+from mavobs.model.params import VehicleParams
+from mavobs.model.validate import ConfigError, as_array
 from mavobs.observers.base import check_mask
 
 #: attitude indices whose innovation is wrapped to (-pi, pi]
 ANGLE_IDX = np.arange(S.ATT.start, S.ATT.stop)
 
 
-def resolve_vehicle(vehicle) -> VehicleParams:
-    """A :class:`VehicleParams`, or the name/path of a vehicle TOML."""
+def check_vehicle(vehicle) -> VehicleParams:
+    """``vehicle`` if it is a :class:`VehicleParams`, else a one-line :class:`ConfigError`."""
     if isinstance(vehicle, VehicleParams):
         return vehicle
-    if isinstance(vehicle, (str, Path)):
-        return load_vehicle(vehicle)
-    raise _config.ConfigError(f"vehicle must be a VehicleParams or a vehicle name, got {vehicle!r}")
+    raise ConfigError(f"vehicle must be a VehicleParams, got {vehicle!r} (make_observer takes a "
+                      f"vehicle name or TOML path too: mavobs.config.load_vehicle)")
 
 
-def resolve_config(cls, name: str, cfg):
-    """``cfg`` None -> configs/observers/<name>.toml; a dataclass instance of ``cls`` as is;
-    a str/Path -> that shipped name or TOML file; a dict -> built and validated."""
+def check_config(cls, name: str, cfg):
+    """``cfg`` if it is a ``cls``; None: ``cls()``, the dataclass defaults (make_observer's None
+    is the shipped configs/observers/<name>.toml instead); anything else a one-line
+    :class:`ConfigError` (make_observer builds one from a dict or a TOML name)."""
     if cfg is None:
-        return _config.load(cls, "observers", name)
+        return cls()
     if isinstance(cfg, cls):
         return cfg
-    if isinstance(cfg, dict):
-        return _config.build(cls, cfg, where=f"{name} config")
-    if isinstance(cfg, (str, Path)):
-        return _config.load(cls, "observers", cfg)
-    if dataclasses.is_dataclass(cfg):
-        raise _config.ConfigError(
-            f"{name}: config must be a {cls.__name__}, got a {type(cfg).__name__}")
-    raise _config.ConfigError(f"{name}: config must be a {cls.__name__}, a dict or a TOML name")
+    raise ConfigError(f"{name}: config must be a {cls.__name__}, got a {type(cfg).__name__} "
+                      f"(make_observer takes a dict or a TOML name too: "
+                      f"mavobs.config.load_observer_config)")
 
 
 def mask_or_default(mask, default) -> np.ndarray:
@@ -65,15 +58,15 @@ def innovation(y: np.ndarray, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def channel_vector(values, where: str) -> np.ndarray:
     """Six per-channel values in state.CHANNELS order (phi, theta, psi, x, y, z) from a scalar
     or a 6-sequence, all > 0."""
-    a = _config.as_array(values, len(S.CHANNELS), where)
+    a = as_array(values, len(S.CHANNELS), where)
     if not np.all(a > 0):
-        raise _config.ConfigError(f"{where}: every value must be > 0, got {a.tolist()}")
+        raise ConfigError(f"{where}: every value must be > 0, got {a.tolist()}")
     return a
 
 
 def positive(value: float, where: str) -> float:
     if not value > 0:
-        raise _config.ConfigError(f"{where}: must be > 0, got {value}")
+        raise ConfigError(f"{where}: must be > 0, got {value}")
     return float(value)
 
 
@@ -96,7 +89,7 @@ def in_range(value: float, lo: float, hi: float, where: str, unit: str = "", why
     if not lo <= v <= hi:
         u = f" {unit}" if unit else ""
         w = f" ({why})" if why else ""
-        raise _config.ConfigError(f"{where}: must be in {lo:g}..{hi:g}{u}{w}, got {value:g}")
+        raise ConfigError(f"{where}: must be in {lo:g}..{hi:g}{u}{w}, got {value:g}")
     return v
 
 

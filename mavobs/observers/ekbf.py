@@ -28,11 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavobs import config as _config
 from mavobs.model import state as S
+from mavobs.model.validate import ConfigError
 from mavobs.observers import _kernels
 from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, n_substeps,
-                                      resolve_config, resolve_vehicle, substep_s)
+                                      check_config, check_vehicle, substep_s)
 from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
 
 _PAPER2_DIAG = (1e-4,) * 7 + (1e-3,) * 5
@@ -61,14 +61,14 @@ class EKBFConfig:
         for key in ("q_diag", "r_diag"):
             v = np.asarray(getattr(self, key), dtype=float)
             if v.shape != (S.N_STATE,) or not np.all(v > 0):
-                raise _config.ConfigError(f"ekbf.{key}: need {S.N_STATE} values > 0")
+                raise ConfigError(f"ekbf.{key}: need {S.N_STATE} values > 0")
             lo, hi = NOISE_RANGE
             if not np.all((v >= lo) & (v <= hi)):
-                raise _config.ConfigError(
+                raise ConfigError(
                     f"ekbf.{key}: every value must be in {lo:g}..{hi:g} (R^-1 and the Riccati "
                     f"rates stay within float range), got {v.min():g}..{v.max():g}")
         if self.order != "mavobs" and self.order not in S.PAPER_ORDERS:
-            raise _config.ConfigError(
+            raise ConfigError(
                 f"ekbf.order: '{self.order}' is not one of mavobs, {', '.join(S.PAPER_ORDERS)}")
         in_range(self.p_floor, *P_FLOOR_RANGE, "ekbf.p_floor", "",
                  "a lower bound of diag(P), in the units of Q s")
@@ -108,11 +108,12 @@ class EKBF:
     ``P`` (12, 12) covariance, mavobs order. Estimate.P is a copy."""
 
     name = "ekbf"
+    config_cls = EKBFConfig
     default_mask = S.MASK_FULL
 
-    def __init__(self, config: EKBFConfig | None = None, vehicle="ekbf_smc", mask=None):
-        self.config = cfg = resolve_config(EKBFConfig, "ekbf", config)
-        self.vehicle = resolve_vehicle(vehicle)
+    def __init__(self, config: EKBFConfig | None = None, vehicle=None, mask=None):
+        self.config = cfg = check_config(EKBFConfig, "ekbf", config)
+        self.vehicle = check_vehicle(vehicle)
         self.mask = mask_or_default(mask, self.default_mask)
         self._pv = self.vehicle.vector()
         self.Q, r_full = cfg.matrices()

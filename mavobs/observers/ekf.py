@@ -22,7 +22,7 @@ from mavobs import _jit
 from mavobs.model import kernels as _mk
 from mavobs.model import state as S
 from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, n_substeps,
-                                      resolve_config, resolve_vehicle, wrap_angle)
+                                      check_config, check_vehicle, wrap_angle)
 from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
 from mavobs.observers.ekbf import EKBFConfig, check_p0, default_p0
 
@@ -101,11 +101,12 @@ class FilterpyEKF:
     """Discrete EKF (filterpy) on the papers' model. See module docstring."""
 
     name = "ekf"
+    config_cls = DiscreteKFConfig
     default_mask = S.MASK_FULL
 
-    def __init__(self, config: DiscreteKFConfig | None = None, vehicle="ekbf_smc", mask=None):
-        self.config = cfg = resolve_config(DiscreteKFConfig, self.name, config)
-        self.vehicle = resolve_vehicle(vehicle)
+    def __init__(self, config: DiscreteKFConfig | None = None, vehicle=None, mask=None):
+        self.config = cfg = check_config(DiscreteKFConfig, self.name, config)
+        self.vehicle = check_vehicle(vehicle)
         self.mask = mask_or_default(mask, self.default_mask)
         self.Q, r_full = cfg.matrices()
         self._meas = np.flatnonzero(self.mask)

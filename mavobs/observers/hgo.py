@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavobs import config as _config
 from mavobs.model import state as S
+from mavobs.model.validate import ConfigError
 from mavobs.observers._common import (channel_vector, in_range, mask_or_default,
-                                      resolve_config, resolve_vehicle)
+                                      check_config, check_vehicle)
 from mavobs.observers._injection import InjectionObserver
 
 
@@ -63,7 +63,7 @@ class HGOConfig:
         # fastest pole of s^2 + a1 s + a2 (in units of 1/eps) times the sub-step (in eps)
         fastest = max(float(np.max(np.abs(np.roots([1.0, p, q])))) for p, q in zip(a1, a2))
         if fastest * self.substep_eps > RK4_STABLE:
-            raise _config.ConfigError(
+            raise ConfigError(
                 f"hgo.substep_eps: {self.substep_eps:g} times the fastest error pole "
                 f"{fastest:g}/eps (a1, a2) is {fastest * self.substep_eps:g}, above RK4's "
                 f"stability limit {RK4_STABLE:g}: lower substep_eps or a1, a2")
@@ -73,13 +73,14 @@ class HGO(InjectionObserver):
     """High-gain observer (paper 1 eq. 22-28). See module docstring."""
 
     name = "hgo"
+    config_cls = HGOConfig
     default_mask = S.MASK_POSE
 
-    def __init__(self, config: HGOConfig | None = None, vehicle="ireaco2013", mask=None):
-        self.config = cfg = resolve_config(HGOConfig, "hgo", config)
+    def __init__(self, config: HGOConfig | None = None, vehicle=None, mask=None):
+        self.config = cfg = check_config(HGOConfig, "hgo", config)
         a1 = channel_vector(cfg.a1, "hgo.a1")
         a2 = channel_vector(cfg.a2, "hgo.a2")
         k1 = a1 / cfg.eps                  # eq. 28: K1 = a1 / eps
         k2 = a2 / cfg.eps**2               #         K2 = a2 / eps^2
-        self._setup(resolve_vehicle(vehicle), mask_or_default(mask, self.default_mask),
+        self._setup(check_vehicle(vehicle), mask_or_default(mask, self.default_mask),
                     k1, k2, mode=0, boundary=[1.0] * 6, h_max=cfg.substep_eps * cfg.eps)

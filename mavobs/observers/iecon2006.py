@@ -55,11 +55,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavobs import _jit
-from mavobs import config as _config
 from mavobs.model import state as S
+from mavobs.model.validate import ConfigError
 from mavobs.observers import _kernels
-from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, resolve_config,
-                                      resolve_vehicle)
+from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, check_config,
+                                      check_vehicle)
 from mavobs.observers.base import Estimate, check_step_args, check_x0
 
 _SIGMA1 = (0.70, 0.71, 0.72, 0.73, 0.74, 0.75)
@@ -89,7 +89,7 @@ class IECON2006Config:
         for key in ("poles1", "poles2"):
             v = np.asarray(getattr(self, key), dtype=float)
             if v.shape != (6,) or not np.all((v > 0) & (v < 1)):
-                raise _config.ConfigError(f"iecon2006.{key}: need 6 poles in (0, 1)")
+                raise ConfigError(f"iecon2006.{key}: need 6 poles in (0, 1)")
 
 
 def gain_h(theta: float, ts: float, p1, p2) -> tuple[np.ndarray, np.ndarray]:
@@ -116,11 +116,12 @@ class IECON2006Observer:
     """Discrete high-gain observer (paper 3 eq. 10). See module docstring."""
 
     name = "iecon2006"
+    config_cls = IECON2006Config
     default_mask = S.MASK_POSE
 
-    def __init__(self, config: IECON2006Config | None = None, vehicle="iecon2006", mask=None):
-        self.config = cfg = resolve_config(IECON2006Config, "iecon2006", config)
-        self.vehicle = resolve_vehicle(vehicle)
+    def __init__(self, config: IECON2006Config | None = None, vehicle=None, mask=None):
+        self.config = cfg = check_config(IECON2006Config, "iecon2006", config)
+        self.vehicle = check_vehicle(vehicle)
         self.mask = mask_or_default(mask, self.default_mask)
         self._pv = self.vehicle.vector()
         self._p1 = np.asarray(cfg.poles1, dtype=float)

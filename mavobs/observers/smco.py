@@ -55,11 +55,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
-from mavobs import config as _config
 from mavobs.model import dynamics, state as S
+from mavobs.model.validate import ConfigError
 from mavobs.observers import _kernels
 from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default,
-                                      resolve_config, resolve_vehicle, wrap_angle)
+                                      check_config, check_vehicle, wrap_angle)
 from mavobs.observers.base import (Estimate, ObserverInputError, check_step_args, check_x0)
 from mavobs.observers.linear_hover import hover_linear_model
 
@@ -89,19 +89,19 @@ class SMCOConfig:
 
     def __post_init__(self):
         if self.reconstruction not in ("error_equation", "v"):
-            raise _config.ConfigError(f"reconstruction '{self.reconstruction}': choose "
+            raise ConfigError(f"reconstruction '{self.reconstruction}': choose "
                                       "'error_equation' (v + F22s e) or 'v' (eq. 24 literally)")
         f = np.asarray(self.f22s_diag, dtype=float)
         if f.shape != (12,) or not np.all(f < 0):
-            raise _config.ConfigError("f22s_diag: need 12 negative (stable) eigenvalues")
+            raise ConfigError("f22s_diag: need 12 negative (stable) eigenvalues")
         lo, hi = F22S_RANGE
         if not np.all((f >= lo) & (f <= hi)):
-            raise _config.ConfigError(
+            raise ConfigError(
                 f"f22s_diag: every eigenvalue must be in {lo:g}..{hi:g} 1/s (Q2 = 1/(2|s|) "
                 f"stays finite), got {f.min():g}..{f.max():g}")
         q = np.asarray(self.q2_diag, dtype=float)
         if q.size and (q.shape != (12,) or not np.all(q > 0)):
-            raise _config.ConfigError("q2_diag: need 12 positive values, or [] to derive it")
+            raise ConfigError("q2_diag: need 12 positive values, or [] to derive it")
         in_range(self.rho, 1e-6, 1e3, "rho", "state-derivative units",
                  "injection magnitude, > ||D xi||; its chattering is about rho h")
         in_range(self.d2_norm, 1e-6, 1e3, "d2_norm", "", "||D2||, Gnl = d2_norm I12")
@@ -111,7 +111,7 @@ class SMCOConfig:
                  "call each)")
         fmax = float(np.max(np.abs(f)))
         if fmax * self.max_substep_s >= 2.0:
-            raise _config.ConfigError(
+            raise ConfigError(
                 f"max_substep_s: {self.max_substep_s:g} s times the fastest F22s eigenvalue "
                 f"{fmax:g} 1/s is {fmax * self.max_substep_s:g}: forward Euler needs < 2 "
                 f"(|1 + h s| < 1)")
@@ -128,14 +128,15 @@ class SMCO:
     """Sliding-mode classical observer (paper 4 eq. 11-24). See module docstring."""
 
     name = "smco"
+    config_cls = SMCOConfig
     default_mask = S.MASK_FULL
 
-    def __init__(self, config: SMCOConfig | None = None, vehicle="smfo2023", mask=None):
-        self.config = cfg = resolve_config(self._config_cls(), self.name, config)
-        self.vehicle = resolve_vehicle(vehicle)
+    def __init__(self, config: SMCOConfig | None = None, vehicle=None, mask=None):
+        self.config = cfg = check_config(self.config_cls, self.name, config)
+        self.vehicle = check_vehicle(vehicle)
         self.mask = mask_or_default(mask, self.default_mask)
         if not self.mask.all():
-            raise _config.ConfigError(
+            raise ConfigError(
                 f"{self.name} needs every state measured (paper 4: C = I12), got mask "
                 f"{''.join('1' if m else '0' for m in self.mask)}")
         self.A, self.input_matrix = hover_linear_model(self.vehicle)
@@ -155,10 +156,6 @@ class SMCO:
         self._is_angle[ANGLE_IDX] = True
         self._work = np.zeros((5, S.N_STATE))
         self.reset(np.zeros(S.N_STATE))
-
-    @staticmethod
-    def _config_cls():
-        return SMCOConfig
 
     def reset(self, x0, P0=None) -> None:
         """Start from ``x0`` (12,); the disturbance estimate starts at 0."""

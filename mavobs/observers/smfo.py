@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavobs import config as _config
 from mavobs.model import state as S
+from mavobs.model.validate import ConfigError
 from mavobs.observers.fractional import gl_derivative_weights, truncation_bound
 from mavobs.observers.smco import SMCO, SMCOConfig
 
@@ -67,17 +67,17 @@ class SMFOConfig(SMCOConfig):
     def __post_init__(self):
         super().__post_init__()
         if not 0.0 <= self.alpha < ALPHA_MAX:
-            raise _config.ConfigError(
+            raise ConfigError(
                 f"smfo.alpha: must be in 0..{ALPHA_MAX:g} (0 included, {ALPHA_MAX:g} excluded: "
                 f"paper 4 Definition 3 takes alpha >= 0, and the finite memory cannot hold an "
                 f"integral of order {ALPHA_MAX:g} or more), got {self.alpha}")
         if not 1 <= self.memory <= MEMORY_MAX:
-            raise _config.ConfigError(
+            raise ConfigError(
                 f"smfo.memory: must be 1..{MEMORY_MAX} samples (the ring buffer costs "
                 f"{_MEM_BYTES} bytes a sample: {MEMORY_MAX} is "
                 f"{MEMORY_MAX * _MEM_BYTES // 10**6} MB), got {self.memory}")
         if self.memory / self.max_substep_s > WORK_MAX:
-            raise _config.ConfigError(
+            raise ConfigError(
                 f"smfo.memory: {self.memory} samples with max_substep_s {self.max_substep_s:g} s "
                 f"is {self.memory / self.max_substep_s:.3g} memory rows summed per second of "
                 f"telemetry, above {WORK_MAX:g} (every sub-step sums the whole memory): "
@@ -88,11 +88,8 @@ class SMFO(SMCO):
     """Sliding-mode fractional observer (paper 4 eq. 32-40). See module docstring."""
 
     name = "smfo"
+    config_cls = SMFOConfig
     default_mask = S.MASK_FULL
-
-    @staticmethod
-    def _config_cls():
-        return SMFOConfig
 
     def _reset_memory(self) -> None:
         # the ring buffer of past right-hand sides and the GL weights (fractional.py)

@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavobs import config as _config
 from mavobs.model import state as S
+from mavobs.model.validate import ConfigError, as_array
 from mavobs.observers._common import (channel_vector, mask_or_default, substep_s,
-                                      resolve_config, resolve_vehicle)
+                                      check_config, check_vehicle)
 from mavobs.observers._injection import InjectionObserver
 
 
@@ -49,26 +49,27 @@ class SMOConfig:
         channel_vector(self.lambda1, "smo.lambda1")
         channel_vector(self.lambda2, "smo.lambda2")
         substep_s(self.max_substep_s, "smo.max_substep_s")
-        b = _config.as_array(self.boundary_layer, 6, "smo.boundary_layer")
+        b = as_array(self.boundary_layer, 6, "smo.boundary_layer")
         if np.any(b < 0):
-            raise _config.ConfigError("smo.boundary_layer: must be >= 0 (0 = off)")
+            raise ConfigError("smo.boundary_layer: must be >= 0 (0 = off)")
 
 
 class SMO(InjectionObserver):
     """Sliding-mode observer (paper 1 eq. 29-33). See module docstring."""
 
     name = "smo"
+    config_cls = SMOConfig
     default_mask = S.MASK_POSE
 
-    def __init__(self, config: SMOConfig | None = None, vehicle="ireaco2013", mask=None):
-        self.config = cfg = resolve_config(SMOConfig, "smo", config)
+    def __init__(self, config: SMOConfig | None = None, vehicle=None, mask=None):
+        self.config = cfg = check_config(SMOConfig, "smo", config)
         l1 = channel_vector(cfg.lambda1, "smo.lambda1")
         l2 = channel_vector(cfg.lambda2, "smo.lambda2")
-        bl = _config.as_array(cfg.boundary_layer, 6, "smo.boundary_layer")
+        bl = as_array(cfg.boundary_layer, 6, "smo.boundary_layer")
         if np.any(bl > 0) and not np.all(bl > 0):
-            raise _config.ConfigError("smo.boundary_layer: set it for all channels or none")
+            raise ConfigError("smo.boundary_layer: set it for all channels or none")
         mode = 2 if np.all(bl > 0) else 1
-        self._setup(resolve_vehicle(vehicle), mask_or_default(mask, self.default_mask),
+        self._setup(check_vehicle(vehicle), mask_or_default(mask, self.default_mask),
                     l1, l2, mode=mode, boundary=np.where(bl > 0, bl, 1.0),
                     h_max=cfg.max_substep_s)
 
