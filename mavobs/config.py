@@ -193,6 +193,14 @@ def load_vehicle(name_or_path: str | Path) -> VehicleParams:
     return load(VehicleParams, "vehicles", name_or_path)
 
 
+def load_mission(name_or_path: str | Path):
+    """A :class:`mavobs.trajectories.waypoints.Mission` by shipped name
+    (``configs/missions/NAME.toml``) or TOML path."""
+    from mavobs.trajectories.waypoints import Mission
+
+    return load(Mission, "missions", name_or_path)
+
+
 def load_observer_config(name: str, config=None):
     """The frozen config of observer ``name`` (:data:`mavobs.observers.OBSERVERS`): ``config``
     None -> the shipped ``configs/observers/<name>.toml``; an instance of the observer's
@@ -208,3 +216,26 @@ def load_observer_config(name: str, config=None):
     if isinstance(config, (str, Path)):
         return load(cls, "observers", config)
     return config
+
+
+def load_controller_config(name: str, gains=None):
+    """The frozen config of controller ``name`` (:data:`mavobs.controllers.CONTROLLERS`): from
+    ``gains`` (a config instance as is, a TOML path or a name in configs/controllers/), or the
+    shipped ``configs/controllers/<name>.toml``; a gains file for another controller (its
+    ``controller`` key) is refused."""
+    from mavobs.controllers import _check_name
+
+    _, cfg_cls = _check_name(name)
+    if gains is None:
+        gains = name
+    if dataclasses.is_dataclass(gains) and not isinstance(gains, type):
+        if not isinstance(gains, cfg_cls):
+            raise ConfigError(f"controller '{name}' needs a {cfg_cls.__name__}, got "
+                              f"{type(gains).__name__}")
+        return gains
+    path = resolve("controllers", gains)
+    data = read_toml(path)
+    other = data.get("controller", name)
+    if other != name:
+        raise ConfigError(f"{path}: gains file is for controller '{other}', not '{name}'")
+    return build(cfg_cls, data, where=str(path))

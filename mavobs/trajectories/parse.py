@@ -11,13 +11,15 @@
                           its first waypoint
 
 Errors are :class:`mavobs.config.ConfigError` (one line naming the accepted forms).
+``make_trajectory`` is this package's edge: ``waypoints:FILE`` is the one spec that reads a
+file (:func:`mavobs.config.load_mission`, imported for that spec only).
 """
 
 from __future__ import annotations
 
 import math
 
-from mavobs.config import ConfigError
+from mavobs.model.validate import ConfigError
 from mavobs.trajectories.base import MAX_XY_M, MAX_Z_M, check_point
 from mavobs.trajectories.helix import Helix
 from mavobs.trajectories.hold import Hold

@@ -1,5 +1,6 @@
 """Waypoint missions: a chain of minimum-jerk segments (see :mod:`quintic`), at rest at each
-waypoint for its ``hold_s``, from a TOML file in ``configs/missions/``::
+waypoint for its ``hold_s``. A :class:`Mission` is built by the caller; the shipped ones are
+TOML files in ``configs/missions/``, read at the edge (:func:`mavobs.config.load_mission`)::
 
     name = "square"
     max_speed_m_s = 1.0          # each segment's duration keeps its peak speed below this
@@ -20,7 +21,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from mavobs import config
 from mavobs.controllers.base import Reference
 from mavobs.trajectories.base import check_point, check_time, wrap_pi
 from mavobs.trajectories.quintic import PointToPoint, duration_for
@@ -75,8 +75,11 @@ class Mission:
 
 
 def load_mission(name_or_path: str | Path) -> Mission:
-    """A mission by shipped name (``configs/missions/NAME.toml``) or TOML path."""
-    return config.load(Mission, "missions", name_or_path)
+    """:func:`mavobs.config.load_mission` (the edge reads the TOML), kept here for its callers;
+    the loader is imported when this is called, never when this module is."""
+    from mavobs.config import load_mission as load_at_edge
+
+    return load_at_edge(name_or_path)
 
 
 class Waypoints:
