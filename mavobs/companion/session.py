@@ -37,6 +37,8 @@ from mavobs.companion.loop import CompanionLoop, LoopConfig
 from mavobs.companion.mission import MissionRunner, align_gust, parse_mission
 from mavobs.companion.report import Console, RateMeter, status_text
 from mavobs.companion.streams import SETUP_HZ, TelemetryStreams, telemetry_rates  # noqa: F401
+from mavobs.companion.clock import Clock
+from mavobs.companion.health import LINK_GAP_S, PEER_CHECK_S, STREAMS_STOPPED_S, Health  # noqa: F401
 from mavobs.companion.signals import TakenOver, Terminated, terminate_as_interrupt  # noqa: F401 (re-exported)
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
@@ -75,18 +77,6 @@ PAIR_WAIT_S = 0.05
 PAIR_WAIT_MIN_S = 0.03
 PAIR_WAIT_MAX_S = 0.1
 PAIR_DELAYS_N = 32
-#: wall seconds of a quiet link before Session.peer_alive (if any) is asked
-PEER_CHECK_S = 0.5
-#: wall seconds without an ATTITUDE, while the autopilot's other messages (HEARTBEATs) still
-#: arrive, after which the telemetry is asked for again, and again every as many seconds: its
-#: streams stopped (a reboot forgets every SET_MESSAGE_INTERVAL; another client turned them
-#: off). Longer than a lock-stepped emulator's command hold (0.6 s), during which no telemetry
-#: time passes
-STREAMS_STOPPED_S = 2.0
-#: no message at all for this long is a link dropout, not stopped streams (HEARTBEATs come at
-#: 1 Hz): the streams count as stopped only once the link has lived again, without ATTITUDE,
-#: for the whole threshold (a radio at the edge of range ends each dropout with a HEARTBEAT)
-LINK_GAP_S = 1.5
 #: the mission's start while the autopilot is not yet in our mode (PX4's OFFBOARD is entered
 #: on a stream of setpoints: level hover ones until then), as loop.paused_until_us
 HELD_US = 1 << 62
@@ -170,12 +160,15 @@ class SessionResult:
 
 
 class Session:
-    def __init__(self, opts: SessionOptions, console: Console | None = None, link: Link | None = None):
+    def __init__(self, opts: SessionOptions, console: Console | None = None, link: Link | None = None,
+                 clock: Clock | None = None):
         from mavobs.controllers import make_controller
         from mavobs.model.params import load_vehicle
         from mavobs.observers import make_observer
 
         self.opts = opts
+        #: the wall clock every part reads (time.monotonic unless given)
+        self.clock = clock or Clock()
         self.console = console or Console(quiet=opts.quiet)
         if opts.control and link is None and is_serial_url(opts.url) and not opts.url.startswith("/dev/pts/"):
             pass  # control over a real serial device is explicit (--arm); nothing else to do
@@ -210,25 +203,17 @@ class Session:
         self.telemetry_hz = tel
         self.link = link
         self.result = SessionResult()
-        self._t_wall0 = time.monotonic()
+        self._t_wall0 = self.clock.now_s()
         self.meas_rate = RateMeter()
         self.sp_rate = RateMeter()
         self.phase_name = "connecting"
         self.gust_param: str | None = None
         self.gust_on = False
         self._gust_window = None
-        self._last_att_wall: float | None = None
-        self._stale_reported = False
         self._last_pub_us = 0
         self.streams = TelemetryStreams(tel, opts.control, self.event, self._signing_hint)
-        #: the streams are watched (asked for again when they stop) from the monitor's or the
-        #: mission's start: before, a lock-stepped emulator holds its time still between
-        #: set-up commands and sends no telemetry meanwhile
-        self._watch_streams = False
-        self._streams_asked_wall: float | None = None   # last re-request after they stopped
-        self._streams_first_ask_wall: float | None = None
-        self._rx_prev_wall: float | None = None          # any message: for link dropouts
-        self._alive_since_wall = -math.inf               # the end of the last dropout
+        self.health = Health(self.clock, self.streams, self.event, opts.stale_s, opts.link_timeout_s,
+                             monitor=not opts.control)
         self.guard: rq.ParamGuard | None = None
         #: the autopilot's family (ArduCopter GUIDED, PX4 OFFBOARD): from its first HEARTBEAT
         self.dialect: Dialect | None = None
@@ -262,7 +247,6 @@ class Session:
         self.taken_over: str | None = None
         self.interrupted = False
         self.terminated = False
-        self.link_lost = False         # nothing heard for link_timeout_s: no request can be answered
         #: for a peer we started ourselves (mavobs demo's emulator): a callable that says
         #: whether it still runs, asked once the link has been quiet for PEER_CHECK_S, so a
         #: dead emulator is named at once instead of after link_timeout_s
@@ -277,7 +261,7 @@ class Session:
         self.result.events.append(text)
         if os.environ.get("MAVOBS_DEBUG_TIMES"):
             m = self.loop.last_meas if self.loop is not None else None
-            text = f"[wall {time.monotonic() - self._t_wall0:6.2f} s, ap " \
+            text = f"[wall {self.clock.now_s() - self._t_wall0:6.2f} s, ap " \
                    f"{m.t_us * 1e-6 if m is not None else float('nan'):7.2f} s] {text}"
         self.console.event(text)
 
@@ -315,10 +299,8 @@ class Session:
 
     # -- message pump ---------------------------------------------------------------------
     def dispatch(self, msg) -> None:
-        w = time.monotonic()
-        if self._rx_prev_wall is not None and w - self._rx_prev_wall > LINK_GAP_S:
-            self._alive_since_wall = w
-        self._rx_prev_wall = w
+        w = self.clock.now_s()
+        self.health.on_message(w)
         t = msg.get_type()
         if t in ("SYS_STATUS", "EKF_STATUS_REPORT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "STATUSTEXT") \
                 and msg.get_srcSystem() == self.link.target_system:
@@ -358,12 +340,7 @@ class Session:
         measurement is counted, watched and published, the setpoint sent."""
         loop = self.loop
         if loop.stats.measurements != n_before:
-            now = time.monotonic()
-            if self._stale_reported or self._streams_asked_wall is not None:
-                self.event(f"telemetry back after {now - self._last_att_wall:.1f} s without it")
-                self._stale_reported = False
-                self._streams_asked_wall = self._streams_first_ask_wall = None
-            self._last_att_wall = now
+            self.health.on_measurement()
             self.streams.on_segment(self.link, loop.last_meas.segment, loop.last_meas.t_us)
             self.meas_rate.add(loop.last_meas.t_us * 1e-6)
             self.streams.rate_watchdog(self.link, loop.last_meas, loop.controlling)
@@ -374,7 +351,7 @@ class Session:
             self._sp_n += 1
             if self._sp_first_ms is None:
                 self._sp_first_ms = sp.time_boot_ms
-                self._sp_first_wall = time.monotonic()
+                self._sp_first_wall = self.clock.now_s()
             self._sp_last_ms = sp.time_boot_ms
 
     def streamed_n(self) -> int:
@@ -387,7 +364,7 @@ class Session:
         backlog of telemetry answered at once is a burst to the autopilot, not a stream)."""
         if self._sp_first_ms is None or self._sp_last_ms is None:
             return 0.0
-        return min((self._sp_last_ms - self._sp_first_ms) * 1e-3, time.monotonic() - self._sp_first_wall)
+        return min((self._sp_last_ms - self._sp_first_ms) * 1e-3, self.clock.now_s() - self._sp_first_wall)
 
     def _on_autopilot_heartbeat(self, msg) -> None:
         self.ap_armed = rq.is_armed(msg)
@@ -475,7 +452,7 @@ class Session:
                 for _ in range(200):
                     wait = 0.0
                     if self._held is not None:
-                        wait = max(0.0, self._held[1] + self._pair_wait_s() - time.monotonic())
+                        wait = max(0.0, self._held[1] + self._pair_wait_s() - self.clock.now_s())
                     msg = link.recv(wait)
                     if msg is None:
                         break
@@ -487,65 +464,20 @@ class Session:
         except LinkError:
             # the port itself died (a serial device unplugged, its pty closed): as after a
             # silent link, nothing we ask can be answered (LAND is sent once, blind)
-            self.link_lost = True
+            self.health.link_lost = True
             raise
-        self._health()
+        self.health.check(self.link, self.loop.controlling,
+                          self.dialect.hold_text if self.dialect is not None else "?", self.peer_alive)
         if self.log is not None:
             self.log.tick()
         if self._mission_held and self.loop.controlling and self.loop.paused_until_us != HELD_US:
             self.loop.paused_until_us = HELD_US      # a link pause meanwhile ended it early
         self.console.status(lambda: status_text(self.loop, self.meas_rate, self.sp_rate, self.phase_name))
 
-    def _streams_stopped(self, since: float, link_age: float, now: float) -> None:
-        """No ATTITUDE for ``since`` s while other messages kept arriving (the last
-        ``link_age`` s ago, none missing for LINK_GAP_S since the last ATTITUDE or the end of a
-        dropout): the streams stopped. The threshold is STREAMS_STOPPED_S or five periods of
-        the rate asked for, whichever is longer. Asked for again every threshold; a monitor
-        gives up after ``link_timeout_s``, once a re-request has had that long to be answered
-        (a flight goes on: the autopilot still takes its LAND)."""
-        asked_hz = self.streams.asked_hz
-        if not self._watch_streams or self._last_att_wall is None or not asked_hz:
-            return
-        wait_s = max(STREAMS_STOPPED_S, 5.0 / asked_hz)
-        alive_for = now - max(self._last_att_wall, self._alive_since_wall)
-        if alive_for <= wait_s or link_age >= LINK_GAP_S or self.streams.requesting:
-            return
-        if self._streams_asked_wall is None or now - self._streams_asked_wall > wait_s:
-            if self._streams_asked_wall is None:
-                self._streams_first_ask_wall = now
-                self.event(f"no ATTITUDE for {since:.1f} s while the autopilot's other messages "
-                           "arrive (its streams stopped: a reboot, or another client turned them "
-                           f"off): asked again at {asked_hz:g} Hz")
-            self._streams_asked_wall = now
-            self.streams.resend(self.link)
-        if (not self.opts.control and since > self.opts.link_timeout_s
-                and now - self._streams_first_ask_wall > wait_s):
-            raise LinkError(f"telemetry lost: no ATTITUDE from {self.link.url} for "
-                            f"{self.opts.link_timeout_s:g} s although the autopilot's HEARTBEATs "
-                            "arrive, and asking again did not bring it back")
-
-    def _health(self) -> None:
-        now = time.monotonic()
-        since = link_age = self.link.seconds_since_rx()
-        if self._last_att_wall is not None:
-            since = now - self._last_att_wall
-        if self.loop.controlling and not self._stale_reported and since > self.opts.stale_s:
-            self._stale_reported = True
-            self.event(f"telemetry stale ({since:.1f} s without ATTITUDE): setpoints stopped, "
-                       f"{self.dialect.hold_text}")
-        self._streams_stopped(since, link_age, now)
-        if link_age > PEER_CHECK_S and self.peer_alive is not None and not self.peer_alive():
-            self.link_lost = True
-            raise LinkError(f"link lost: the emulator behind {self.link.url} has exited")
-        if link_age > self.opts.link_timeout_s:
-            self.link_lost = True
-            raise LinkError(f"link lost: nothing received on {self.link.url} for "
-                            f"{self.opts.link_timeout_s:g} s")
-
     def pump_until(self, cond, wall_timeout_s: float, what: str) -> None:
-        deadline = time.monotonic() + wall_timeout_s
+        deadline = self.clock.now_s() + wall_timeout_s
         while not cond():
-            if time.monotonic() > deadline:
+            if self.clock.now_s() > deadline:
                 raise UserError(f"timed out after {wall_timeout_s:g} s waiting for {what}")
             self.pump_once()
 
@@ -663,17 +595,17 @@ class Session:
         """Wait for every measured channel (a real ArduCopter sends no position until its
         EKF has an origin, which can take a minute)."""
         said = False
-        deadline = time.monotonic() + max(self.opts.heartbeat_timeout_s, 120.0)
+        deadline = self.clock.now_s() + max(self.opts.heartbeat_timeout_s, 120.0)
         mask = self.observer.mask
         while True:
             m = self.loop.last_meas
             if m is not None and np.all(m.have[mask]):
                 return
-            if not said and m is not None and time.monotonic() > deadline - 115.0:
+            if not said and m is not None and self.clock.now_s() > deadline - 115.0:
                 self.event("waiting for position telemetry (LOCAL_POSITION_NED or "
                            "GLOBAL_POSITION_INT): the autopilot's EKF may still be getting its origin")
                 said = True
-            if time.monotonic() > deadline:
+            if self.clock.now_s() > deadline:
                 hint = self._signing_hint()
                 raise LinkError(f"no position telemetry from {self.opts.url}: the observer needs "
                                 "LOCAL_POSITION_NED or GLOBAL_POSITION_INT"
@@ -685,9 +617,9 @@ class Session:
         self.phase_name = "monitor"
         self.event(f"monitor mode: observer {self.opts.observer} only, no setpoint, mode, arm "
                    "or parameter write will be sent")
-        self._watch_streams = True
+        self.health.watch_streams = True
         dur_us = None if self.opts.duration_s is None else int(self.opts.duration_s * 1e6)
-        wall_end = None if self.opts.duration_s is None else time.monotonic() + self.opts.duration_s * 2 + 30
+        wall_end = None if self.opts.duration_s is None else self.clock.now_s() + self.opts.duration_s * 2 + 30
         # --duration is telemetry time monitored, summed over time_boot_ms segments (after a
         # reboot the autopilot's clock starts again near 0; see TelemetryStreams.on_segment)
         self.streams.start_count(self.loop.last_meas.t_us)
@@ -695,7 +627,7 @@ class Session:
             while True:
                 if dur_us is not None and self.streams.counted_us() >= dur_us:
                     break
-                if wall_end is not None and time.monotonic() > wall_end:
+                if wall_end is not None and self.clock.now_s() > wall_end:
                     self.event("monitor: telemetry time advanced slower than the wall clock allowed; stopping")
                     break
                 self.pump_once()
@@ -781,7 +713,7 @@ class Session:
             self.loop.stop_control()
             if self.gust_on and self.gust_param is not None:
                 self._set_gust(False)
-            if flying and self.link_lost:
+            if flying and self.health.link_lost:
                 self._land_blind()
             elif flying:
                 self._land()
@@ -811,7 +743,7 @@ class Session:
             # until it is, then the settle and the mission
             self._mission_held = True
             self.loop.paused_until_us = HELD_US
-        self._watch_streams = True
+        self.health.watch_streams = True
         # raise the telemetry rate only now: the first setpoints lock a lock-stepped autopilot
         # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
         # keep flowing through dispatch)
@@ -835,7 +767,7 @@ class Session:
             total = end_s = opts.duration_s
         self.event(f"control: {opts.observer} + {opts.controller}, SET_ATTITUDE_TARGET at "
                    f"{opts.rate_hz:g} Hz, mission {opts.mission} ({total:.1f} s)")
-        wall_end = time.monotonic() + 3.0 * total + 30.0
+        wall_end = self.clock.now_s() + 3.0 * total + 30.0
         # the mission clock starts when the settle ends (loop.t_ctrl0_us moves there; later
         # than planned when the telemetry was too sparse to fly on meanwhile, e.g. a lost rate
         # request): the end is taken from it on every pass, so a late start never cuts it short
@@ -856,7 +788,7 @@ class Session:
                                   f"control start ({self.meas_rate.hz():.0f} Hz, "
                                   f"{self.telemetry_hz:g} Hz asked for): landing")
                 break
-            if time.monotonic() > wall_end:
+            if self.clock.now_s() > wall_end:
                 raise UserError(f"mission took more than {3.0 * total + 30.0:.0f} s of wall time")
             self.pump_once()
         self.loop.stop_control()
@@ -982,12 +914,12 @@ class Session:
     # -- the end ----------------------------------------------------------------------------
     def _finish(self, own_link: bool) -> None:
         self.console.done()
-        if self.dialect is not None and self.link is not None and not self.link_lost:
+        if self.dialect is not None and self.link is not None and not self.health.link_lost:
             try:
                 self.dialect.finish(self)
             except OSError:
                 pass
-        if self.guard is not None and self.link is not None and self.link_lost and self.guard.saved:
+        if self.guard is not None and self.link is not None and self.health.link_lost and self.guard.saved:
             self.event("could not restore parameters (link lost): "
                        + ", ".join(f"{n} (was {v:g})" for n, v in self.guard.saved.items())
                        + " left as we set them; set them back once the link is up")
