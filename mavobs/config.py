@@ -65,7 +65,7 @@ def resolve(kind: str, name_or_path: str | Path) -> Path:
 
     Raises :class:`ConfigError` naming the accepted names when neither exists; something that
     looks like a path (a directory separator or a file extension) that does not exist is "no
-    such file", a directory "is a directory" (they were "unknown NAME: choose one of ...").
+    such file", a directory "is a directory".
     """
     s = str(name_or_path)
     p = Path(s)
@@ -85,7 +85,7 @@ def resolve(kind: str, name_or_path: str | Path) -> Path:
 
 
 #: seeds numpy's generators accept (np.random.default_rng, SeedSequence: 0 .. 2**32 - 1 as
-#: the CLIs document it; a negative one was a ValueError traceback from numpy)
+#: the CLIs document it)
 SEED_MAX = 2**32 - 1
 
 

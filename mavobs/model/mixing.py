@@ -4,7 +4,7 @@ and QUAD "+" layouts, and motor lag.
 ``w`` (4,) rotor speeds in rad/s, in the model's rotor order (``p.frame`` of the vehicle,
 :mod:`mavobs.model.params`). The papers' "+" (``frame = "plus"``, the default) is kept
 exactly as the papers write it: :func:`mixer_matrix` and :func:`rotor_residual` compute it
-with the same expressions as before, so experiments and golden files do not move.
+with the papers' expressions (eq. 7-8), not from the motor table below.
 
 **ArduPilot's motor table** (libraries/AP_Motors/AP_MotorsMatrix.cpp, ``setup_quad_matrix``):
 each motor k = 1..4 has an arm angle a_k (degrees from the nose, positive towards the right,

@@ -70,14 +70,11 @@ def positive(value: float, where: str) -> float:
     return float(value)
 
 
-#: Sub-step bounds shared by every observer that integrates over the real dt. The floor keeps the
-#: work per second of telemetry bounded (1e5 sub-steps per second at most: a 10 ms sample is at
-#: most 1000 sub-steps; 1e-9 s made a single step run for minutes); the ceiling keeps the
-#: integration first-order accurate against the fastest dynamics we model (paper 4's Ts = 25 ms
-#: is the coarsest step a shipped config uses; 0.1 s is 4 of those). Measured at the floor on
-#: one 10 ms sample (this box, one run): ekbf 7.0 ms, smo 1.2 ms, hgo at its own floor (eps
-#: 1 ms, substep_eps 0.01) 1.1 ms: slow, but each sample ends. ekf and ukf have a floor of their
-#: own, 1e-4 s (at 1e-5 the ukf took 26 ms a sample, the ekf 2.3 ms).
+#: Sub-step bounds (s) shared by every observer that integrates over the real dt. The floor
+#: bounds the work per second of telemetry (1e5 sub-steps a second: a 10 ms sample is at most
+#: 1000); the ceiling keeps the integration first-order accurate against the fastest dynamics
+#: modelled (paper 4's Ts = 25 ms is the coarsest shipped step; 0.1 s is 4 of those). ekf and
+#: ukf have a floor of their own, 1e-4 s. docs/design-notes.md has the measured costs.
 MIN_SUBSTEP_S = 1e-5
 MAX_SUBSTEP_S = 0.1
 

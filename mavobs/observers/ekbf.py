@@ -37,8 +37,9 @@ from mavobs.observers.base import Estimate, ObserverInputError, check_step_args,
 
 _PAPER2_DIAG = (1e-4,) * 7 + (1e-3,) * 5
 
-#: accepted q_diag / r_diag entries (spectral densities; the shipped ones are 1e-4 .. 10) and
-#: p_floor: 1e-300 in R made R^-1 inf; the sub-step is _common.MIN/MAX_SUBSTEP_S
+#: accepted q_diag / r_diag entries (spectral densities; the shipped ones are 1e-4 .. 10: R^-1
+#: and the Riccati rates stay within float range) and p_floor; the sub-step is
+#: _common.MIN/MAX_SUBSTEP_S
 NOISE_RANGE = (1e-12, 1e6)
 P_FLOOR_RANGE = (1e-12, 1e3)
 
@@ -47,8 +48,8 @@ P_FLOOR_RANGE = (1e-12, 1e3)
 class EKBFConfig:
     """q_diag, r_diag: 12 diagonal entries each, in ``order`` (a paper name of
     state.PAPER_ORDERS, or "mavobs"), each in NOISE_RANGE. p_floor: lower bound of diag(P)
-    (P_FLOOR_RANGE). max_substep_s: 1e-5 .. 0.1 s (1e-9 s made one 10 ms sample take
-    minutes: 10 million Riccati sub-steps)."""
+    (P_FLOOR_RANGE). max_substep_s: 1e-5 .. 0.1 s (the floor bounds the Riccati sub-steps of
+    a sample)."""
 
     q_diag: tuple[float, ...] = _PAPER2_DIAG
     r_diag: tuple[float, ...] = _PAPER2_DIAG

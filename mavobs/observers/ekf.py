@@ -26,7 +26,7 @@ from mavobs.observers._common import (ANGLE_IDX, in_range, mask_or_default, n_su
 from mavobs.observers.base import Estimate, ObserverInputError, check_step_args, check_x0
 from mavobs.observers.ekbf import EKBFConfig, check_p0, default_p0
 
-# called from Python every step: the numba dispatchers themselves (compiled as before)
+# called from Python every step: the numba dispatchers themselves (always compiled)
 jac_x_into = _jit.compiled(_mk.jac_x_into)
 rk4_into = _jit.compiled(_mk.rk4_into)
 
@@ -43,8 +43,7 @@ class DiscreteKFConfig(EKBFConfig):
 
     def __post_init__(self):
         # the sub-steps only propagate the model (the covariance step is discrete, once per
-        # sample), so the floor is 0.1 ms, not the EKBF's 10 us: at 10 us one 10 ms sample cost
-        # the ekf 2.3 ms and the ukf (25 sigma points) 26 ms, slower than a 100 Hz stream
+        # sample), so the floor is 0.1 ms, not the EKBF's 10 us (docs/design-notes.md)
         in_range(self.max_substep_s, 1e-4, 0.1, "max_substep_s", "s",
                  "model propagation sub-step; the floor bounds the work per sample")
         super().__post_init__()

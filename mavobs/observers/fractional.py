@@ -44,7 +44,7 @@ import numpy as np
 from mavobs import _jit
 from mavobs.observers import _kernels
 
-#: called from Python every step: the numba dispatcher itself (compiled as before)
+#: called from Python every step: the numba dispatcher itself (always compiled)
 ring_weighted_sum = _jit.compiled(_kernels.ring_weighted_sum)
 
 

@@ -43,8 +43,8 @@ class HGOConfig:
     Ranges (refused otherwise, one line): eps in EPS_RANGE_S, 1 ms .. 10 s: poles at
     -(roots of s^2 + a1 s + a2)/eps, so eps = 1 ms is 1000 1/s, as fast as the fastest
     telemetry we ask for (1 kHz); a faster observer only copies the samples and multiplies
-    their noise by 1/eps^2, and the RK4 sub-step substep_eps * eps shrinks with it (1e-9 s
-    was minutes per sample). substep_eps in 0.01..0.5, and the fastest error pole times the
+    their noise by 1/eps^2, and the RK4 sub-step substep_eps * eps shrinks with it.
+    substep_eps in 0.01..0.5, and the fastest error pole times the
     sub-step within RK4's real-axis stability limit (2.78, with margin: 2.5)."""
 
     eps: float = 0.05

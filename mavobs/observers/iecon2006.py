@@ -40,10 +40,7 @@ First step after reset. Eq. 10 at k = 0 corrects x^(1) with y(0). A runner (mavo
 the companion) resets the observer with x^(0) and first calls ``step`` with y(1): y(0) never
 reaches the observer. The first step therefore corrects with y(1) in place of y(0) (they
 differ by the motion of one sample, O(Ts |dq|), against an initial estimation error of any
-size). Before (no correction on the first step, so the initial error is carried one sample
-longer), paper 3's coupled loop from its offset start was thrown about 35 m; with the
-correction it tracks the helix from the same start (tests/observers/test_iecon2006.py,
-tests/experiments/test_iecon2006.py).
+size; docs/design-notes.md).
 Channels whose rate is measured as well (a mask beyond the paper's) get an extra first-order
 correction (1 - p) on dq; channels with q unmeasured get only that, or none.
 """

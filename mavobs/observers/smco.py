@@ -28,19 +28,18 @@ the measurement interpolated linearly between samples (first-order hold), e_y ta
 same instant as x^. The filter (eq. 24) is integrated exactly per sub-step. In discrete time
 the unit-vector injection chatters with amplitude about rho h. With the paper's tau = 0.02 s
 < Ts the filter hardly averages v: the reconstruction is good on a uniform 25 ms stream but
-noisy when dt jitters (20 % jitter: correlation with the true disturbance drops from 0.99 to
-about 0.8); tau = 0.1 s restores it (tests/observers/test_smco_smfo.py).
+noisy when dt jitters; a longer tau averages it (docs/design-notes.md).
 Disturbance estimate in discrete time (``reconstruction``). Eq. 24 filters v because on the
 sliding surface (e = 0, de/dt = 0) the error equation de = F22s e + v - D xi gives v = D xi.
 Stepped by forward Euler at h = 25 ms the error never reaches e = 0: it chatters in a band of
 size rho h, and the error recursion e(k+1) = (I + h F22s) e(k) + h (v(k) - w(k)), w the plant's
 per-step increment not in the model (= D xi), averaged over the chattering with e bounded,
 gives mean(v) = mean(w) - F22s mean(e): the filtered v alone is biased, and the chattering is
-not centred on e = 0 (measured: 86 % of a 2 N sine on U1 recovered, 81 % of a square).
+not centred on e = 0.
 "error_equation" (default) filters the whole equivalent injection v + F22s e (the error
 equation with its de/dt, zero on average, left to the filter), unbiased for the Euler
 recursion and equal to the paper's v in the continuous-time limit (e -> 0); "v" is the
-paper's eq. 24 literally. Measured on the smfo2023 scenario, sine: recovered gain 0.86 -> 1.00.
+paper's eq. 24 literally (docs/design-notes.md has the measured gains of both).
 The same formula is used for the SMFO, whose fractional update has no such exact balance.
 
 F22s and Q2 are given in paper 4's order [phi, dphi, theta, dtheta, psi, dpsi, x, dx, y, dy,

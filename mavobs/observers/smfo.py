@@ -44,8 +44,7 @@ from mavobs.observers.fractional import gl_derivative_weights, truncation_bound
 from mavobs.observers.smco import SMCO, SMCOConfig
 
 #: memory cap: the ring buffer holds 12 float64 per sample plus one GL weight: 104 bytes a
-#: sample, so 1e6 samples (at Ts = 25 ms, 7 hours of history) are 104 MB; 1e9 was an 89 GiB
-#: MemoryError
+#: sample, so 1e6 samples (at Ts = 25 ms, 7 hours of history) are 104 MB
 MEMORY_MAX = 1_000_000
 _MEM_BYTES = 104
 #: memory rows (12 multiply-adds each) summed per second of telemetry: memory / max_substep_s

@@ -8,7 +8,7 @@ Wm . X, covariance with wrapped residuals, + Q_d) -> sigma points redrawn from (
 measurement transform (+ R_d), cross covariance, K = P_xz S^-1, x += K r, P -= K S K'.
 What differs is only how it is computed: the whole step is one compiled kernel (numba, like
 the other observers' inner loops in :mod:`mavobs.observers._kernels`), each sum over sigma
-points one matrix product (filterpy loops in Python: 1.1-1.5 ms a step, too slow for 250 Hz).
+points one matrix product (filterpy loops over them in Python; docs/design-notes.md).
 :class:`FilterpyReferenceUKF` runs filterpy itself on the same model; a test holds the two
 equal to float rounding on seeded runs.
 """

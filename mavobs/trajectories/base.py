@@ -20,7 +20,7 @@ __all__ = ["Trajectory", "reference", "check_time", "check_point", "wrap_pi", "M
 
 #: the largest mission coordinates a user may give (world NWU from the local origin, metres): a
 #: small quadrotor's mission stays within a few km of home and ArduPilot's fence caps altitude
-#: at 1000 m; a point beyond (1e9 m was accepted) is a typo, not a mission
+#: at 1000 m; a point beyond is a typo, not a mission
 MAX_XY_M = 10_000.0
 MAX_Z_M = 1_000.0
 

@@ -27,11 +27,11 @@ from mavobs.trajectories.quintic import PointToPoint, duration_for
 
 
 #: fastest mission speed accepted (m/s): 50 m/s is past any multirotor these papers model
-#: (ArduCopter's own WPNAV_SPEED stops at 20 m/s); 1e9 was accepted and made every segment
-#: its 0.5 s floor, whatever its length
+#: (ArduCopter's own WPNAV_SPEED stops at 20 m/s); faster would make every segment its 0.5 s
+#: floor, whatever its length
 MAX_SPEED_M_S = 50.0
-#: longest hold and segment (s): a day, as mission.MAX_PHASE_S caps @SECONDS (1e12 was
-#: accepted; longer is a typo and overflows microsecond clocks)
+#: longest hold and segment (s): a day, as mission.MAX_PHASE_S caps @SECONDS (longer is a typo
+#: and overflows microsecond clocks)
 MAX_HOLD_S = 86400.0
 #: most waypoints in one file
 MAX_WAYPOINTS = 10_000
