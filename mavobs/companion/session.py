@@ -39,6 +39,7 @@ from mavobs.companion.report import Console, RateMeter, status_text
 from mavobs.companion.streams import SETUP_HZ, TelemetryStreams, telemetry_rates  # noqa: F401
 from mavobs.companion.clock import Clock
 from mavobs.companion.health import LINK_GAP_S, PEER_CHECK_S, STREAMS_STOPPED_S, Health  # noqa: F401
+from mavobs.companion.watch import MAVLINK_IFLAG_SIGNED, AutopilotWatch, is_signed_packet  # noqa: F401
 from mavobs.companion.signals import TakenOver, Terminated, terminate_as_interrupt  # noqa: F401 (re-exported)
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
@@ -80,16 +81,6 @@ PAIR_DELAYS_N = 32
 #: the mission's start while the autopilot is not yet in our mode (PX4's OFFBOARD is entered
 #: on a stream of setpoints: level hover ones until then), as loop.paused_until_us
 HELD_US = 1 << 62
-#: MAVLink 2 incompat flag of a signed packet (its header says so even when we cannot check it)
-MAVLINK_IFLAG_SIGNED = 0x01
-
-
-def is_signed_packet(msg) -> bool:
-    """True when ``msg`` arrived with a MAVLink 2 signature (checked or not)."""
-    h = getattr(msg, "_header", None)
-    return bool(h is not None and int(getattr(h, "incompat_flags", 0)) & MAVLINK_IFLAG_SIGNED)
-
-
 @dataclass
 class SessionOptions:
     url: str
@@ -217,9 +208,6 @@ class Session:
         self.guard: rq.ParamGuard | None = None
         #: the autopilot's family (ArduCopter GUIDED, PX4 OFFBOARD): from its first HEARTBEAT
         self.dialect: Dialect | None = None
-        #: the modes that are ours while we fly (the dialect's; PX4: HOLD and TAKEOFF until
-        #: OFFBOARD shows, then OFFBOARD alone)
-        self._our_modes: frozenset = frozenset()
         self._mission_held = False
         #: setpoints sent since control started: how many, and the first and last time_boot_ms
         self._sp_n = 0
@@ -228,22 +216,14 @@ class Session:
         self._sp_first_wall = 0.0
         self.log: CsvLog | None = None
         self.loop: CompanionLoop | None = None
-        #: the autopilot's armed flag and mode, from its first HEARTBEAT on (every one updates
-        #: them); _hb_count counts those HEARTBEATs, so a wait can ask for one sent after it began
-        self.ap_armed = False
-        self.ap_mode = None
-        self._hb_count = 0
+        #: the autopilot's state from its HEARTBEATs, and the take-over watch while we fly
+        self.watch = AutopilotWatch()
         #: what the autopilot says of its readiness to arm (SYS_STATUS, EKF_STATUS_REPORT,
         #: PreArm texts)
         self.readiness = Readiness(position=not opts.nogps)
         #: the ATTITUDE the builder holds for its position: (its t_us, wall time it was held)
         self._held: tuple[int, float] | None = None
         self._pair_delays: list[float] = []
-        #: a HEARTBEAT signed by the autopilot was seen (we may have no key to answer it with)
-        self.ap_signs = False
-        #: while we fly: "armed" once a HEARTBEAT showed the vehicle armed in our mode; a
-        #: HEARTBEAT after that in another mode, or disarmed, is a take-over (None: not watching)
-        self._watch: str | None = None
         self.taken_over: str | None = None
         self.interrupted = False
         self.terminated = False
@@ -310,12 +290,9 @@ class Session:
         elif t == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "ignore")
             self.event(f"autopilot says: {text.strip()}")
-            if (self._watch == "armed" and self.dialect is not None and self.dialect.is_disarm_text(text)
+            if (self.watch.state == "armed" and self.dialect is not None and self.dialect.is_disarm_text(text)
                     and msg.get_srcSystem() == self.link.target_system):
-                # a disarm we did not send, known before the next HEARTBEAT (up to a second
-                # later, when the vehicle may already have fallen: not a crash of ours)
-                self.ap_armed = False
-                self._raise_taken_over()
+                self.watch.on_disarm_text(self.loop)
         loop = self.loop
         n_before = loop.stats.measurements
         paired = loop.builder.stats.paired
@@ -367,58 +344,33 @@ class Session:
         return min((self._sp_last_ms - self._sp_first_ms) * 1e-3, self.clock.now_s() - self._sp_first_wall)
 
     def _on_autopilot_heartbeat(self, msg) -> None:
-        self.ap_armed = rq.is_armed(msg)
-        self.ap_mode = rq.mode_name(msg)
-        self._hb_count += 1
-        if is_signed_packet(msg):
-            self.ap_signs = True
-        if self._watch is None:
-            return
-        if self._watch == "land":
-            self._watch_landing()
-            return
-        ours = self.ap_mode in self._our_modes
-        if self._watch == "waiting":
-            if ours and self.ap_armed:
-                self._watch = "armed"     # our mode change and arming have shown up
-            return
-        if ours and self.ap_armed:
-            return
-        self._raise_taken_over()
+        self.watch.on_heartbeat(msg, self.loop, self.dialect)
 
-    def _raise_taken_over(self) -> None:
-        """Not our doing: we send no mode change or disarm while watching. Stop the setpoints
-        at once (this very message may be handled inside a request's wait)."""
-        self._watch = None
-        self.loop.stop_control()
-        m = self.loop.last_meas
-        t = f" at t={m.t_us * 1e-6:.2f} s" if m is not None else ""
-        if not self.ap_armed:
-            why = (f"vehicle disarmed mid-flight, not by us{t} (mode {self.ap_mode}; a pilot, a "
-                   "GCS or the autopilot's own failsafe): control stopped, no landing commanded")
-        else:
-            why = (f"pilot took over (mode {self.ap_mode}){t}: control stopped, the vehicle is "
-                   f"left in {self.ap_mode}")
-        raise TakenOver(why)
+    @property
+    def ap_armed(self) -> bool:
+        """The autopilot's armed flag, from its last HEARTBEAT."""
+        return self.watch.armed
+
+    @property
+    def ap_mode(self):
+        """The autopilot's mode name, from its last HEARTBEAT."""
+        return self.watch.mode
+
+    @property
+    def _hb_count(self) -> int:
+        """The autopilot's HEARTBEATs seen so far."""
+        return self.watch.hb_count
+
+    @property
+    def ap_signs(self) -> bool:
+        """A HEARTBEAT signed by the autopilot was seen."""
+        return self.watch.signs
 
     def _landing_timeout_s(self, z_m: float) -> float:
         """Wall time allowed for a landing from model-frame height ``z_m``: a minute, or three
         times what ArduCopter's LAND takes at its slowest (LAND_SPEED 0.5 m/s all the way)."""
         h = z_m - (self._ground_z if self._ground_z is not None else 0.0)
         return max(60.0, 3.0 * abs(h) / 0.5 if math.isfinite(h) else 60.0)
-
-    def _watch_landing(self) -> None:
-        """While we land, a mode other than LAND while still armed is someone else's (a pilot
-        taking the landing over on the RC): we stop waiting for the touch-down and send no
-        disarm (the vehicle may be flying low under the pilot). Our own mode (GUIDED, OFFBOARD)
-        is not one: a HEARTBEAT sent just before our LAND can arrive after it."""
-        if self.ap_mode == self.dialect.land_mode or self.ap_mode in self._our_modes or not self.ap_armed:
-            return
-        self._watch = None
-        m = self.loop.last_meas
-        t = f" at t={m.t_us * 1e-6:.2f} s" if m is not None else ""
-        raise TakenOver(f"pilot took over during our landing (mode {self.ap_mode}){t}: the "
-                        f"vehicle is left in {self.ap_mode}, no disarm sent")
 
     def _armed_since(self, hb_count: int, wait_s: float) -> bool:
         """A HEARTBEAT sent after ``hb_count`` of them reports the vehicle armed, waiting up to
@@ -432,7 +384,7 @@ class Session:
 
     def _disarmed_since(self, hb_count: int) -> bool:
         """A HEARTBEAT sent after ``hb_count`` of them reports the vehicle disarmed."""
-        return self._hb_count > hb_count and not self.ap_armed
+        return self.watch.disarmed_since(hb_count)
 
     def _signing_hint(self) -> str | None:
         if self.ap_signs and not self.link.signed:
@@ -679,26 +631,26 @@ class Session:
         flying = False
         if self.loop.last_meas is not None:
             self._ground_z = float(self.loop.last_meas.values[S.Z])
-        self._our_modes = dialect.setup_modes | dialect.control_modes
+        self.watch.our_modes = dialect.setup_modes | dialect.control_modes
         try:
             dialect.arm(self)
             flying = True
             # from the first HEARTBEAT showing it armed in our mode, another mode or a disarm
             # is someone else's (a pilot's RC switch, a second GCS, a failsafe)
-            self._watch = "armed" if self.ap_armed and self.ap_mode in self._our_modes else "waiting"
+            self.watch.state = "armed" if self.ap_armed and self.ap_mode in self.watch.our_modes else "waiting"
             self.event("armed")
             dialect.takeoff(self)
             self._fly()
-            self._watch = None
+            self.watch.state = None
         except TakenOver as exc:
             # the vehicle is someone else's now: no setpoint, no LAND, no disarm
-            self._watch = None
+            self.watch.state = None
             self.loop.stop_control()
             flying = False
             self.taken_over = str(exc)
             self.flight_fault(str(exc))
         except KeyboardInterrupt as exc:
-            self._watch = None
+            self.watch.state = None
             self.loop.stop_control()
             self.interrupted = True
             if isinstance(exc, Terminated):
@@ -708,7 +660,7 @@ class Session:
             else:
                 self.event("interrupted: landing and disarming before exit")
         finally:
-            self._watch = None
+            self.watch.state = None
             self._mission_held = False
             self.loop.stop_control()
             if self.gust_on and self.gust_param is not None:
@@ -750,7 +702,7 @@ class Session:
         self.streams.request(self.link, quiet=True, on_other=self.dispatch)
         if held:
             self.dialect.enter_control(self)
-            self._our_modes = self.dialect.control_modes
+            self.watch.our_modes = self.dialect.control_modes
             self._mission_held = False
             self.loop.paused_until_us = self.loop.last_meas.t_us + int(self.loop.config.settle_s * 1e6)
         m0 = self.loop.last_meas
@@ -799,7 +751,7 @@ class Session:
     def flight_fault(self, text: str) -> None:
         """A fault that fails the flight (non-zero exit, listed under faults). We land after
         it, so the autopilot's own reaction (a crash detector's disarm) is no take-over."""
-        self._watch = None
+        self.watch.state = None
         self.flight_faults.append(text)
         self.event(text)
 
@@ -854,7 +806,7 @@ class Session:
         self.streams.drop_to(link, SETUP_HZ)
         land_acked = False
         try:
-            self._watch = "land"
+            self.watch.state = "land"
             # an accepted DO_SET_MODE means ArduCopter is in LAND already (set_mode is done
             # before the ACK); the HEARTBEAT that shows it can come up to a second later
             land_acked = self.dialect.set_mode(self, self.dialect.land_mode)
@@ -904,12 +856,12 @@ class Session:
             self.flight_fault(str(exc))
         except KeyboardInterrupt:
             land = self.dialect.land_mode
-            in_land = self.ap_mode == land or (land_acked and self.ap_mode in self._our_modes)
+            in_land = self.ap_mode == land or (land_acked and self.ap_mode in self.watch.our_modes)
             self.event(f"interrupted again: leaving the vehicle in {land} mode" if in_land
                        else f"interrupted again before {land} took effect: the vehicle is left in "
                        f"{self.ap_mode} (its {self.dialect.lost_text} when our setpoints stop)")
         finally:
-            self._watch = None
+            self.watch.state = None
 
     # -- the end ----------------------------------------------------------------------------
     def _finish(self, own_link: bool) -> None:
