@@ -2,7 +2,9 @@
 (tests/observers/test_conformance.py) runs each through it.
 
 An observer is built whole from a frozen config and the vehicle (no attribute-setting after
-construction), then::
+construction), ``Cls(config, vehicle, mask=None)``: ``config`` an instance of the class's
+``config_cls`` (None: its defaults), ``vehicle`` a VehicleParams; it reads no file (names and
+TOML paths become configs at the edge, :func:`mavobs.observers.make_observer`). Then::
 
     obs.reset(x0, P0=None)          # x0 (12,) mavobs state order, model frame (state.py)
     est = obs.step(y, u, dt)        # y (12,) measurement, u (5,) input, dt > 0 seconds
