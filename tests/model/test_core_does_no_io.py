@@ -4,9 +4,11 @@ and vehicles are loaded at the edge (mavobs.config) and passed in.
 Each check runs in a fresh interpreter with ``builtins.open``/``io.open``,
 ``tomllib.load``/``loads`` and ``pathlib.Path.open``/``read_text``/``read_bytes`` patched to
 record the call and raise (a BaseException, so no ``except Exception`` in the code under test
-can hide it). numba's own reads (its kernel cache, ``cache=True``, and its plugins' entry
-points when it first compiles) are numba's I/O, not the core's: calls from numba's package pass. The observers' kernels run interpreted (``mavobs._jit``), so
-a clean checkout compiles nothing here.
+can hide it). Third-party modules the core imports are imported before the patches, and
+numba's own reads (its kernel cache, ``cache=True``, and its plugins' entry points when it
+first compiles) pass: they are numba's I/O, not the core's. Kernels under ``mavobs._jit`` run
+interpreted; the few always compiled (the ekf's, the ukf's, the allocator's) load from numba's
+cache, or compile on a clean checkout (hence the long timeout).
 """
 
 from __future__ import annotations
