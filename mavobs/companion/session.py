@@ -22,48 +22,35 @@ EXIT_TAKEN_OVER. An autopilot that signs while we have no key is named as such.
 
 from __future__ import annotations
 
-import math
 import os
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavobs.companion.arming import Readiness
+from mavobs.companion.clock import Clock
 from mavobs.companion.dialects import Dialect, dialect_for
+from mavobs.companion.flight import HELD_US, Flight
+from mavobs.companion.gust import Gusts
+from mavobs.companion.health import Health
 from mavobs.companion.log import CsvLog
 from mavobs.companion.loop import CompanionLoop, LoopConfig
-from mavobs.companion.mission import MissionRunner, align_gust, parse_mission
+from mavobs.companion.mission import MissionRunner, parse_mission
+from mavobs.companion.publish import EstimatePublisher, SetpointStream
 from mavobs.companion.report import Console, RateMeter, status_text
-from mavobs.companion.streams import SETUP_HZ, TelemetryStreams, telemetry_rates  # noqa: F401
-from mavobs.companion.clock import Clock
-from mavobs.companion.health import LINK_GAP_S, PEER_CHECK_S, STREAMS_STOPPED_S, Health  # noqa: F401
-from mavobs.companion.watch import MAVLINK_IFLAG_SIGNED, AutopilotWatch, is_signed_packet  # noqa: F401
-from mavobs.companion.signals import TakenOver, Terminated, terminate_as_interrupt  # noqa: F401 (re-exported)
+# re-exported: the CLI commands import these from here
+from mavobs.companion.signals import TakenOver, Terminated, terminate_as_interrupt  # noqa: F401
+from mavobs.companion.streams import SETUP_HZ, TelemetryStreams
+from mavobs.companion.watch import AutopilotWatch
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
 from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link_retrying
 from mavobs.mavlink.measurement import MeasurementBuilder
-from mavobs.mavlink.setpoint import SetpointLimits, send_setpoint
-from mavobs.model import state as S
+from mavobs.mavlink.setpoint import SetpointLimits
 from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
 
-#: parameters a sim_vehicle offers for a live gust force: name -> sign turning the gust's
-#: downward magnitude (SessionOptions.gust_n, N) into the parameter's value (SIM_GUST_FD is NED
-#: down, positive downwards)
-GUST_PARAMS = {"SIM_GUST_FD": 1.0}
 #: exit code of a flight that ended in a fault (ground contact while airborne, control given up)
 EXIT_FLIGHT_FAULT = 4
-#: telemetry time (s) after control start within which the mission must have begun (the
-#: settle ends only on telemetry dense enough to fly on): otherwise a flight fault, landing
-START_WAIT_S = 10.0
-#: height above the take-off ground (m) that counts as ground contact once airborne
-GROUND_CONTACT_M = 0.15
-#: height above the take-off ground (m) from which the vehicle counts as airborne
-AIRBORNE_M = 0.5
-#: descent rate (m/s) at ground contact that is an impact whoever was flying
-CRASH_VZ_M_S = 0.5
 #: exit code when someone else took the vehicle over mid-flight (a pilot's or GCS's mode
 #: change out of our mode, an autopilot's failsafe leaving it, or a disarm): control stopped, the vehicle left as it is
 EXIT_TAKEN_OVER = 5
@@ -78,9 +65,8 @@ PAIR_WAIT_S = 0.05
 PAIR_WAIT_MIN_S = 0.03
 PAIR_WAIT_MAX_S = 0.1
 PAIR_DELAYS_N = 32
-#: the mission's start while the autopilot is not yet in our mode (PX4's OFFBOARD is entered
-#: on a stream of setpoints: level hover ones until then), as loop.paused_until_us
-HELD_US = 1 << 62
+
+
 @dataclass
 class SessionOptions:
     url: str
@@ -198,22 +184,16 @@ class Session:
         self.meas_rate = RateMeter()
         self.sp_rate = RateMeter()
         self.phase_name = "connecting"
-        self.gust_param: str | None = None
-        self.gust_on = False
-        self._gust_window = None
-        self._last_pub_us = 0
+        self.gusts = Gusts(opts.gust_n, opts.gust_windows, opts.gust_lead_s, self.event)
+        self.publisher = EstimatePublisher(opts.publish)
         self.streams = TelemetryStreams(tel, opts.control, self.event, self._signing_hint)
         self.health = Health(self.clock, self.streams, self.event, opts.stale_s, opts.link_timeout_s,
                              monitor=not opts.control)
         self.guard: rq.ParamGuard | None = None
         #: the autopilot's family (ArduCopter GUIDED, PX4 OFFBOARD): from its first HEARTBEAT
         self.dialect: Dialect | None = None
-        self._mission_held = False
-        #: setpoints sent since control started: how many, and the first and last time_boot_ms
-        self._sp_n = 0
-        self._sp_first_ms: int | None = None
-        self._sp_last_ms: int | None = None
-        self._sp_first_wall = 0.0
+        #: the setpoints sent, counted since control started
+        self.setpoints = SetpointStream(self.clock)
         self.log: CsvLog | None = None
         self.loop: CompanionLoop | None = None
         #: the autopilot's state from its HEARTBEATs, and the take-over watch while we fly
@@ -233,8 +213,8 @@ class Session:
         self.peer_alive = None
         self.term_signal = 15          # the signal that terminated us (SIGTERM or SIGHUP)
         self.flight_faults: list[str] = []
-        self._ground_z: float | None = None
-        self._airborne = False
+        #: the flight phases of control mode
+        self.flight = Flight(self)
 
     # -- events ---------------------------------------------------------------------------
     def event(self, text: str) -> None:
@@ -253,29 +233,13 @@ class Session:
         self.phase_name = phase.kind
         self.event(f"mission phase {phase.kind} ({phase.spec}) at t={t:.2f} s")
         want = bool(phase.gust)
-        if want != self.gust_on:
-            self._set_gust(want)
+        if want != self.gusts.on:
+            self.gusts.set(self.link, want)
 
-    def _set_gust(self, on: bool) -> None:
-        if self.gust_param is None:
-            if on and self._gust_window is not None:
-                g0, gd = self._gust_window
-                self.event(f"gust phase: the autopilot applies its scheduled gust at t={g0:.2f} s "
-                           f"for {gd:g} s")
-                self.gust_on = True
-                return
-            if on:
-                self.event("this vehicle offers no gust parameter (looked for "
-                           f"{', '.join(GUST_PARAMS)}) and no gust was scheduled: gust phase "
-                           "flown as a plain hold")
-            self.gust_on = on
-            return
-        value = GUST_PARAMS[self.gust_param] * self.opts.gust_n if on else 0.0
-        # no wait for the echo: a lock-stepped autopilot must keep getting setpoints
-        self.link.mav.param_set_send(self.link.target_system, self.link.target_component,
-                                     self.gust_param.encode(), float(value), mavlink2.MAV_PARAM_TYPE_REAL32)
-        self.gust_on = on
-        self.event(f"gust {'on' if on else 'off'}: {self.gust_param}={value:g} N")
+    @property
+    def _gust_window(self):
+        """The scheduled gust window the mission was aligned to, (start_s, duration_s), or None."""
+        return self.gusts.window
 
     # -- message pump ---------------------------------------------------------------------
     def dispatch(self, msg) -> None:
@@ -321,27 +285,18 @@ class Session:
             self.streams.on_segment(self.link, loop.last_meas.segment, loop.last_meas.t_us)
             self.meas_rate.add(loop.last_meas.t_us * 1e-6)
             self.streams.rate_watchdog(self.link, loop.last_meas, loop.controlling)
-            self._publish()
+            self.publisher.publish(self.link, loop)
         if sp is not None:
-            send_setpoint(self.link, sp)
+            self.setpoints.send(self.link, sp)
             self.sp_rate.add(sp.time_boot_ms * 1e-3)
-            self._sp_n += 1
-            if self._sp_first_ms is None:
-                self._sp_first_ms = sp.time_boot_ms
-                self._sp_first_wall = self.clock.now_s()
-            self._sp_last_ms = sp.time_boot_ms
 
     def streamed_n(self) -> int:
         """Setpoints sent since control started."""
-        return self._sp_n
+        return self.setpoints.n
 
     def streamed_s(self) -> float:
-        """How long setpoints have streamed since control started: autopilot seconds between
-        the first and the last one, and no more than the wall seconds since the first (a
-        backlog of telemetry answered at once is a burst to the autopilot, not a stream)."""
-        if self._sp_first_ms is None or self._sp_last_ms is None:
-            return 0.0
-        return min((self._sp_last_ms - self._sp_first_ms) * 1e-3, self.clock.now_s() - self._sp_first_wall)
+        """How long setpoints have streamed since control started (SetpointStream.streamed_s)."""
+        return self.setpoints.streamed_s()
 
     def _on_autopilot_heartbeat(self, msg) -> None:
         self.watch.on_heartbeat(msg, self.loop, self.dialect)
@@ -365,12 +320,6 @@ class Session:
     def ap_signs(self) -> bool:
         """A HEARTBEAT signed by the autopilot was seen."""
         return self.watch.signs
-
-    def _landing_timeout_s(self, z_m: float) -> float:
-        """Wall time allowed for a landing from model-frame height ``z_m``: a minute, or three
-        times what ArduCopter's LAND takes at its slowest (LAND_SPEED 0.5 m/s all the way)."""
-        h = z_m - (self._ground_z if self._ground_z is not None else 0.0)
-        return max(60.0, 3.0 * abs(h) / 0.5 if math.isfinite(h) else 60.0)
 
     def _armed_since(self, hb_count: int, wait_s: float) -> bool:
         """A HEARTBEAT sent after ``hb_count`` of them reports the vehicle armed, waiting up to
@@ -422,7 +371,7 @@ class Session:
                           self.dialect.hold_text if self.dialect is not None else "?", self.peer_alive)
         if self.log is not None:
             self.log.tick()
-        if self._mission_held and self.loop.controlling and self.loop.paused_until_us != HELD_US:
+        if self.flight.mission_held and self.loop.controlling and self.loop.paused_until_us != HELD_US:
             self.loop.paused_until_us = HELD_US      # a link pause meanwhile ended it early
         self.console.status(lambda: status_text(self.loop, self.meas_rate, self.sp_rate, self.phase_name))
 
@@ -432,25 +381,6 @@ class Session:
             if self.clock.now_s() > deadline:
                 raise UserError(f"timed out after {wall_timeout_s:g} s waiting for {what}")
             self.pump_once()
-
-    def _publish(self) -> None:
-        mode = self.opts.publish
-        loop = self.loop
-        if mode == "none" or loop.est is None:
-            return
-        t_us = loop.last_meas.t_us
-        if t_us - self._last_pub_us < 100_000:
-            return
-        self._last_pub_us = t_us
-        x = loop.est.x
-        ms = int(t_us // 1000)
-        if mode == "debug":
-            self.link.mav.debug_vect_send(b"EST_VEL", t_us, float(x[S.VX]), float(x[S.VY]), float(x[S.VZ]))
-            self.link.mav.debug_vect_send(b"EST_RATE", t_us, float(x[S.DPHI]), float(x[S.DTHETA]),
-                                          float(x[S.DPSI]))
-        else:
-            for i in (S.VX, S.VY, S.VZ, S.DPHI, S.DTHETA, S.DPSI):
-                self.link.mav.named_value_float_send(ms, f"e_{S.STATE_NAMES[i]}"[:10].encode(), float(x[i]))
 
     # -- the session --------------------------------------------------------------------
     def run(self) -> SessionResult:
@@ -496,7 +426,7 @@ class Session:
             self._wait_position()
             self._servo_frame()
             if opts.control:
-                self._control()
+                self.flight.control()
             else:
                 self._monitor()
             self.result.exit_code = (128 + self.term_signal if self.terminated else
@@ -611,257 +541,13 @@ class Session:
         self.event(self.dialect.servo_frame(self))
 
     def _probe_gust_param(self) -> None:
-        """The vehicle's runtime gust parameter (GUST_PARAMS), when the mission has gust phases."""
-        if any(ph.gust for ph in self.phases) and not self.opts.gust_windows:
-            # (probing an absent parameter costs its whole timeout: skipped when the gusts are
-            # scheduled on the autopilot's clock anyway)
-            for name in GUST_PARAMS:
-                if rq.param_read(self.link, name, timeout_s=0.3, on_other=self.dispatch, retries=0) is not None:
-                    self.gust_param = name
-                    break
+        """The vehicle's runtime gust parameter, when the mission has gust phases (Gusts.probe)."""
+        self.gusts.probe(self.link, self.phases, on_other=self.dispatch)
 
     def new_guard(self) -> rq.ParamGuard:
         """The parameter guard of the flight: what it sets is put back on exit."""
         self.guard = rq.ParamGuard(self.link, on_other=self.dispatch)
         return self.guard
-
-    def _control(self) -> None:
-        dialect = self.dialect
-        dialect.setup(self)
-        flying = False
-        if self.loop.last_meas is not None:
-            self._ground_z = float(self.loop.last_meas.values[S.Z])
-        self.watch.our_modes = dialect.setup_modes | dialect.control_modes
-        try:
-            dialect.arm(self)
-            flying = True
-            # from the first HEARTBEAT showing it armed in our mode, another mode or a disarm
-            # is someone else's (a pilot's RC switch, a second GCS, a failsafe)
-            self.watch.state = "armed" if self.ap_armed and self.ap_mode in self.watch.our_modes else "waiting"
-            self.event("armed")
-            dialect.takeoff(self)
-            self._fly()
-            self.watch.state = None
-        except TakenOver as exc:
-            # the vehicle is someone else's now: no setpoint, no LAND, no disarm
-            self.watch.state = None
-            self.loop.stop_control()
-            flying = False
-            self.taken_over = str(exc)
-            self.flight_fault(str(exc))
-        except KeyboardInterrupt as exc:
-            self.watch.state = None
-            self.loop.stop_control()
-            self.interrupted = True
-            if isinstance(exc, Terminated):
-                self.terminated = True
-                self.term_signal = exc.signum
-                self.event(f"terminated ({exc.name}): landing and disarming before exit")
-            else:
-                self.event("interrupted: landing and disarming before exit")
-        finally:
-            self.watch.state = None
-            self._mission_held = False
-            self.loop.stop_control()
-            if self.gust_on and self.gust_param is not None:
-                self._set_gust(False)
-            if flying and self.health.link_lost:
-                self._land_blind()
-            elif flying:
-                self._land()
-
-    def _align_gust(self) -> None:
-        """With gusts scheduled on the autopilot's clock (no runtime gust parameter): the
-        mission's first gust phase meets the first window it can reach (mission.align_gust)."""
-        if self.gust_param is not None or not self.opts.gust_windows:
-            return
-        t_c = self.loop.last_meas.t_us * 1e-6 + self.loop.config.settle_s
-        phases, window, notes = align_gust(self.loop.mission.phases, t_c, self.opts.gust_windows,
-                                           self.opts.gust_lead_s)
-        for text in notes:
-            self.event(text)
-        if window is not None:
-            self.loop.mission = MissionRunner(phases)
-            self._gust_window = window
-
-    def _fly(self) -> None:
-        opts = self.opts
-        self._align_gust()
-        self.loop.start_control()
-        self._sp_n, self._sp_first_ms, self._sp_last_ms = 0, None, None
-        held = self.ap_mode not in self.dialect.control_modes
-        if held:
-            # not yet in our mode (PX4: OFFBOARD comes on the stream): level hover setpoints
-            # until it is, then the settle and the mission
-            self._mission_held = True
-            self.loop.paused_until_us = HELD_US
-        self.health.watch_streams = True
-        # raise the telemetry rate only now: the first setpoints lock a lock-stepped autopilot
-        # to us, so the faster stream cannot flood the link (acks are awaited while setpoints
-        # keep flowing through dispatch)
-        self.streams.request(self.link, quiet=True, on_other=self.dispatch)
-        if held:
-            self.dialect.enter_control(self)
-            self.watch.our_modes = self.dialect.control_modes
-            self._mission_held = False
-            self.loop.paused_until_us = self.loop.last_meas.t_us + int(self.loop.config.settle_s * 1e6)
-        m0 = self.loop.last_meas
-        # the start wait counts from the answered request: its resends are paced in wall time,
-        # and a lock-stepped autopilot on a lossy link ran 10 s of telemetry time meanwhile
-        # (CI: "still too sparse" 0.45 s after the request was answered)
-        planned_us = m0.t_us
-        total = self.loop.mission.total_duration_s(m0.values[S.POS], float(m0.values[S.PSI]))
-        # the mission ends itself (mission_done); its planned length from here, plus a margin
-        # (the settle moves the start a little, and a waypoint leg with it), is a backstop;
-        # --duration cuts it exactly
-        end_s = total + 0.5
-        if opts.duration_s is not None and opts.duration_s < total:
-            total = end_s = opts.duration_s
-        self.event(f"control: {opts.observer} + {opts.controller}, SET_ATTITUDE_TARGET at "
-                   f"{opts.rate_hz:g} Hz, mission {opts.mission} ({total:.1f} s)")
-        wall_end = self.clock.now_s() + 3.0 * total + 30.0
-        # the mission clock starts when the settle ends (loop.t_ctrl0_us moves there; later
-        # than planned when the telemetry was too sparse to fly on meanwhile, e.g. a lost rate
-        # request): the end is taken from it on every pass, so a late start never cuts it short
-        while ((self.loop.mission_pending
-                or self.loop.last_meas.t_us < self.loop.t_ctrl0_us + int(end_s * 1e6))
-               and not self.loop.mission_done):
-            if self.loop.gave_up:
-                self.flight_fault("control given up after repeated observer faults: landing")
-                break
-            if self.loop.lost_track is not None:
-                self.flight_fault(self.loop.lost_track + " (--max-track-error): landing")
-                break
-            if self._ground_contact():
-                break
-            if (self.loop.mission_pending
-                    and self.loop.last_meas.t_us > planned_us + int(START_WAIT_S * 1e6)):
-                self.flight_fault(f"telemetry still too sparse to fly on {START_WAIT_S:g} s after "
-                                  f"control start ({self.meas_rate.hz():.0f} Hz, "
-                                  f"{self.telemetry_hz:g} Hz asked for): landing")
-                break
-            if self.clock.now_s() > wall_end:
-                raise UserError(f"mission took more than {3.0 * total + 30.0:.0f} s of wall time")
-            self.pump_once()
-        self.loop.stop_control()
-        self.result.control_t0_s = self.loop.t_ctrl0_us * 1e-6
-        self.event(f"mission {'stopped' if self.flight_faults else 'done'} at "
-                   f"t={self.loop.last_meas.t_us * 1e-6:.2f} s")
-
-    def flight_fault(self, text: str) -> None:
-        """A fault that fails the flight (non-zero exit, listed under faults). We land after
-        it, so the autopilot's own reaction (a crash detector's disarm) is no take-over."""
-        self.watch.state = None
-        self.flight_faults.append(text)
-        self.event(text)
-
-    def _ground_contact(self) -> bool:
-        """Ground contact while the mission is airborne (once it has been above AIRBORNE_M):
-        a crash, reported as a flight fault; the session then lands (disarms on the ground)."""
-        m = self.loop.last_meas
-        if m is None or self._ground_z is None or not np.isfinite(m.values[S.Z]):
-            return False
-        h = float(m.values[S.Z]) - self._ground_z
-        if h > AIRBORNE_M:
-            self._airborne = True
-        vz = float(m.values[S.VZ])
-        loop = self.loop
-        flown = loop.flown_by_us
-        # contact while we fly it, or an impact (descending faster than CRASH_VZ_M_S) at any
-        # time; found resting on the ground after a link fault (the autopilot's own GUID_TIMEOUT
-        # flew it meanwhile) is reported, and the mission goes on (control resumes and climbs)
-        if self._airborne and h < GROUND_CONTACT_M and not (flown or vz < -CRASH_VZ_M_S):
-            self._airborne = False
-            self.event(f"on the ground at t={m.t_us * 1e-6:.2f} s after a link fault "
-                       f"({h:+.2f} m above the take-off point): the mission goes on")
-            return False
-        if self._airborne and h < GROUND_CONTACT_M:
-            self.flight_fault(f"crash: ground contact at t={m.t_us * 1e-6:.2f} s during mission "
-                              f"phase {self.phase_name} ({h:+.2f} m above the take-off point, "
-                              f"vz {vz:+.1f} m/s): landing")
-            return True
-        return False
-
-    def _land_blind(self) -> None:
-        """The link is lost while flying: nothing we ask can be answered, so LAND is sent once
-        without waiting (it may still get through a link that died one way) and the vehicle is
-        left to the autopilot, whose GUID_TIMEOUT levels it and whose own failsafes act."""
-        try:
-            self.dialect.send_mode_once(self.link, self.dialect.land_mode)
-        except OSError:
-            pass
-        self.event(f"link lost while flying: {self.dialect.land_mode} sent once, unacknowledged; "
-                   f"the vehicle is the autopilot's now ({self.dialect.lost_text}, then its own "
-                   "failsafes)")
-
-    def _land(self) -> None:
-        self.phase_name = "land"
-        link = self.link
-        # the set-up rate again, without waiting for acks: the landing comes first (up to 15 s
-        # of acked requests on a lossy link used to delay it, after a fault too). On every way
-        # here (mission end, fault, Ctrl-C): after a Ctrl-C the flight rate stayed on, and a
-        # lock-stepped emulator free-running in LAND at 50x sent 100 Hz of telemetry time,
-        # ~5,000 messages a second, past which the parameter restores' echoes were not seen
-        # in their six tries (a CI-like run at load 10: "parameters restored" missing)
-        self.streams.drop_to(link, SETUP_HZ)
-        land_acked = False
-        try:
-            self.watch.state = "land"
-            # an accepted DO_SET_MODE means ArduCopter is in LAND already (set_mode is done
-            # before the ACK); the HEARTBEAT that shows it can come up to a second later
-            land_acked = self.dialect.set_mode(self, self.dialect.land_mode)
-            if (not land_acked
-                    and rq.command_long(link, mavlink2.MAV_CMD_NAV_LAND, on_other=self.dispatch)
-                    != mavlink2.MAV_RESULT_ACCEPTED):
-                self.event("LAND refused or unanswered (mode and MAV_CMD_NAV_LAND): waiting to see "
-                           "the vehicle come down anyway")
-            else:
-                self.event("landing")
-            z0 = self.loop.last_meas.values[S.Z] if self.loop.last_meas is not None else 0.0
-            t_land0 = self.loop.last_meas.t_us if self.loop.last_meas is not None else 0
-            hb0 = self._hb_count
-
-            def down():
-                m = self.loop.last_meas
-                # only a HEARTBEAT sent after the landing began counts: the one before may
-                # predate our own arming (HEARTBEATs come at 1 Hz)
-                if self._disarmed_since(hb0):
-                    return True
-                if m is None:
-                    return False
-                # landed: near the ground and still for a while (or the autopilot disarmed)
-                return (m.t_us - t_land0 > 2e6 and abs(m.values[S.VZ]) < 0.05
-                        and m.values[S.Z] < min(z0, 0.0) + 0.3 + 0.1 * abs(z0))
-            while True:
-                try:
-                    self.pump_until(down, self._landing_timeout_s(z0), "landing")
-                    if not self._disarmed_since(hb0):
-                        self.dialect.disarm_on_the_ground(self)
-                    break
-                except KeyboardInterrupt as exc:
-                    if self.interrupted:
-                        raise
-                    # the first Ctrl-C came while landing: keep landing (exit 130 after)
-                    self.interrupted = True
-                    self.terminated = isinstance(exc, Terminated)
-                    if self.terminated:
-                        self.term_signal = exc.signum
-                    self.event("interrupted: still landing, waiting for disarm before exit "
-                               "(Ctrl-C again leaves the vehicle in LAND mode)")
-            crashed = any(f.startswith("crash") for f in self.flight_faults)
-            self.event("landed and disarmed" + (" after a crash" if crashed else
-                                                " after a flight fault" if self.flight_faults else ""))
-        except TakenOver as exc:
-            self.taken_over = str(exc)
-            self.flight_fault(str(exc))
-        except KeyboardInterrupt:
-            land = self.dialect.land_mode
-            in_land = self.ap_mode == land or (land_acked and self.ap_mode in self.watch.our_modes)
-            self.event(f"interrupted again: leaving the vehicle in {land} mode" if in_land
-                       else f"interrupted again before {land} took effect: the vehicle is left in "
-                       f"{self.ap_mode} (its {self.dialect.lost_text} when our setpoints stop)")
-        finally:
-            self.watch.state = None
 
     # -- the end ----------------------------------------------------------------------------
     def _finish(self, own_link: bool) -> None:
