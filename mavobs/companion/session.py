@@ -23,7 +23,6 @@ EXIT_TAKEN_OVER. An autopilot that signs while we have no key is named as such.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,6 +35,9 @@ from mavobs.companion.health import Health
 from mavobs.companion.log import CsvLog
 from mavobs.companion.loop import CompanionLoop, LoopConfig
 from mavobs.companion.mission import MissionRunner, parse_mission
+from mavobs.companion.monitor import monitor
+from mavobs.companion.options import SessionOptions, SessionResult
+from mavobs.companion.params import Parameters
 from mavobs.companion.publish import EstimatePublisher, SetpointStream
 from mavobs.companion.report import Console, RateMeter, status_text
 # re-exported: the CLI commands import these from here
@@ -65,75 +67,6 @@ PAIR_WAIT_S = 0.05
 PAIR_WAIT_MIN_S = 0.03
 PAIR_WAIT_MAX_S = 0.1
 PAIR_DELAYS_N = 32
-
-
-@dataclass
-class SessionOptions:
-    url: str
-    observer: str = "hgo"
-    controller: str = "backstepping"
-    vehicle: str = "ekbf_smc"
-    gains: str | None = None
-    observer_config: str | None = None
-    mask: str | None = None
-    #: rotor layout of SERVO_OUTPUT_RAW: "auto" reads FRAME_CLASS/FRAME_TYPE, a frame name
-    #: (model.params.FRAMES) sets it; None: "auto" in control mode, the vehicle file's in
-    #: monitor mode (which sends nothing but HEARTBEAT and stream requests)
-    frame: str | None = None
-    mission: str = "hold"
-    rate_hz: float = 50.0
-    telemetry_hz: float | None = None     # default max(100, 2 * rate)
-    control: bool = False
-    baud: int = 115200
-    log: str | None = None
-    tlog: str | None = None
-    duration_s: float | None = None
-    takeoff_alt_m: float = 2.0
-    nogps: bool = False
-    inputs: str = "auto"
-    publish: str = "none"                 # none | named | debug
-    heartbeat_timeout_s: float = 10.0
-    #: wall seconds to wait for the autopilot's readiness and its acceptance of the arm (a
-    #: real ArduCopter needs 20-45 s after boot: EKF origin, home, GPS)
-    arm_timeout_s: float = 120.0
-    stale_s: float = 0.5
-    #: ArduCopter's GUID_TIMEOUT (s) set while flying, restored on exit (None leaves the
-    #: autopilot's): how long it holds our last setpoint, turning by its body rate, before it
-    #: levels the vehicle when our setpoints stop (README's blackout row: why 1 s)
-    guid_timeout_s: float | None = 1.0
-    link_timeout_s: float = 10.0
-    max_track_error_m: float = 1.0      # control lost beyond this for 2 s: land (0: off)
-    quiet: bool = False
-    gust_n: float = 6.0
-    hover_refine: bool = True
-    source_system: int = 1
-    source_component: int = 191
-    #: gusts the autopilot applies on its own clock, (start_s, duration_s) in autopilot time
-    #: (sim_vehicle --gust): 'gust' phases are aligned to the first window they can reach
-    gust_windows: tuple = ()
-    gust_lead_s: float = 2.0
-    #: MOT_THST_EXPO for SERVO_OUTPUT_RAW inputs (None: read it in control mode; in monitor mode,
-    #: which reads no parameter, ArduCopter's default 0.65)
-    thrust_expo: float | None = None
-    #: MAVLink 2 signing key file (32 raw bytes or a passphrase, as MAVProxy); None: unsigned
-    signing_key: str | None = None
-    #: with a key: refuse unsigned telemetry too (counted, in the summary)
-    require_signed: bool = False
-    #: send the controller's body-rate feed-forward (an autopilot keeps applying the last one
-    #: until GUID_TIMEOUT when the link dies: the vehicle drifts)
-    rate_ff: bool = True
-
-
-@dataclass
-class SessionResult:
-    exit_code: int = 0
-    loop: CompanionLoop | None = None
-    events: list = field(default_factory=list)
-    rows: list = field(default_factory=list)
-    control_t0_s: float | None = None
-    phases: list = field(default_factory=list)   # (name, t_start_s autopilot time)
-    hover_start: float | None = None
-    hover_final: float | None = None
 
 
 class Session:
@@ -189,7 +122,7 @@ class Session:
         self.streams = TelemetryStreams(tel, opts.control, self.event, self._signing_hint)
         self.health = Health(self.clock, self.streams, self.event, opts.stale_s, opts.link_timeout_s,
                              monitor=not opts.control)
-        self.guard: rq.ParamGuard | None = None
+        self.params = Parameters(self.dispatch, self.event)
         #: the autopilot's family (ArduCopter GUIDED, PX4 OFFBOARD): from its first HEARTBEAT
         self.dialect: Dialect | None = None
         #: the setpoints sent, counted since control started
@@ -421,7 +354,7 @@ class Session:
             if opts.control:
                 self.dialect.refuse(opts)
                 self._refuse_if_armed()
-                self._check_signing()
+                self.params.check_signing(self.link, self.dialect.probe_param, self._signing_hint())
             self.streams.request(self.link, SETUP_HZ if opts.control else None, on_other=self.dispatch)
             self._wait_position()
             self._servo_frame()
@@ -444,18 +377,6 @@ class Session:
             raise UserError(f"the vehicle is already armed (mode {self.ap_mode}): mavobs --arm "
                             "takes off from the ground and sends nothing to an armed vehicle; "
                             "land and disarm it first")
-
-    def _check_signing(self) -> None:
-        """An autopilot that signs its packets while we have no key most likely ignores our
-        unsigned requests (ArduPilot does, except on USB): one parameter read decides before
-        anything else waits on answers that never come."""
-        if self._signing_hint() is None:
-            return
-        if rq.param_read(self.link, self.dialect.probe_param, timeout_s=1.0, on_other=self.dispatch,
-                         retries=1) is None:
-            raise UserError(self._signing_hint())
-        self.event("the autopilot signs its messages but answers unsigned requests (a USB "
-                   "link?): going on unsigned")
 
     def prepare(self) -> None:
         """Build the loop and compile the observer and controller kernels (idempotent); call it
@@ -497,23 +418,9 @@ class Session:
     # -- monitor --------------------------------------------------------------------------
     def _monitor(self) -> None:
         self.phase_name = "monitor"
-        self.event(f"monitor mode: observer {self.opts.observer} only, no setpoint, mode, arm "
-                   "or parameter write will be sent")
-        self.health.watch_streams = True
-        dur_us = None if self.opts.duration_s is None else int(self.opts.duration_s * 1e6)
-        wall_end = None if self.opts.duration_s is None else self.clock.now_s() + self.opts.duration_s * 2 + 30
-        # --duration is telemetry time monitored, summed over time_boot_ms segments (after a
-        # reboot the autopilot's clock starts again near 0; see TelemetryStreams.on_segment)
-        self.streams.start_count(self.loop.last_meas.t_us)
-        try:
-            while True:
-                if dur_us is not None and self.streams.counted_us() >= dur_us:
-                    break
-                if wall_end is not None and self.clock.now_s() > wall_end:
-                    self.event("monitor: telemetry time advanced slower than the wall clock allowed; stopping")
-                    break
-                self.pump_once()
-        except KeyboardInterrupt as exc:
+        exc = monitor(self.pump_once, self.clock, self.streams, self.health, self.loop, self.event,
+                      self.opts.observer, self.opts.duration_s)
+        if exc is not None:
             self.terminated = isinstance(exc, Terminated)
             self.interrupted = not self.terminated      # exit 130, as README's exit codes say
             if self.terminated:
@@ -523,7 +430,7 @@ class Session:
 
     # -- control ---------------------------------------------------------------------------
     def _param(self, name: str) -> float | None:
-        return rq.param_read(self.link, name, on_other=self.dispatch)
+        return self.params.read(self.link, name)
 
     def _servo_frame(self) -> None:
         """SERVO_OUTPUT_RAW's rotor layout, said once: from FRAME_CLASS/FRAME_TYPE (``frame``
@@ -546,8 +453,7 @@ class Session:
 
     def new_guard(self) -> rq.ParamGuard:
         """The parameter guard of the flight: what it sets is put back on exit."""
-        self.guard = rq.ParamGuard(self.link, on_other=self.dispatch)
-        return self.guard
+        return self.params.new_guard(self.link)
 
     # -- the end ----------------------------------------------------------------------------
     def _finish(self, own_link: bool) -> None:
@@ -557,19 +463,7 @@ class Session:
                 self.dialect.finish(self)
             except OSError:
                 pass
-        if self.guard is not None and self.link is not None and self.health.link_lost and self.guard.saved:
-            self.event("could not restore parameters (link lost): "
-                       + ", ".join(f"{n} (was {v:g})" for n, v in self.guard.saved.items())
-                       + " left as we set them; set them back once the link is up")
-        elif self.guard is not None and self.link is not None:
-            try:
-                failed = self.guard.restore()
-                if failed:
-                    self.event(f"could not restore {', '.join(failed)}")
-                else:
-                    self.event("parameters restored")
-            except (UserError, OSError):
-                self.event("could not restore parameters (link lost)")
+        self.params.restore(self.link, self.health.link_lost)
         if self.log is not None:
             self.log.close()
         if self.loop is not None:
