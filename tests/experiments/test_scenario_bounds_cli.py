@@ -14,8 +14,15 @@ from mavobs.config import CONFIG_DIR
 
 
 def _copy_with(tmp_path, name: str, key: str, value: str):
+    """The scenario with ``key = value``; ``key`` "readings.NAME.FIELD" sets FIELD of the
+    reading NAME's table."""
     text = (CONFIG_DIR / "experiments" / f"{name}.toml").read_text()
-    new, n = re.subn(rf"(?m)^{key}\s*=[^#\n]*", f"{key} = {value}  ", text)
+    if key.startswith("readings."):
+        _, reading, field = key.split(".")
+        new, n = re.subn(rf"(?ms)(^\[readings\.{reading}\][^\[]*?^{field}\s*=)[^#\n]*",
+                         rf"\g<1> {value}  ", text)
+    else:
+        new, n = re.subn(rf"(?m)^{key}\s*=[^#\n]*", f"{key} = {value}  ", text)
     assert n == 1, f"{key} not in {name}.toml"
     path = tmp_path / f"{name}_bad.toml"
     path.write_text(new)
@@ -40,7 +47,9 @@ CASES = [
     ("smfo2023", "conv_frac", "0.0", "1e-06..1"),
     ("iecon2006", "ts_s", "1e-9", "0.001..1"),
     ("iecon2006", "physics_substeps", "100000000", "1..10000"),
-    ("iecon2006", "duration_s", "1e9", "0.1..600"),
+    # duration_s is a reading of iecon2006: refused outside its declared range (and a range
+    # widened past the scenario's bound: test_a_reading_widened_past_the_scenarios_bound)
+    ("iecon2006", "readings.duration_s.value", "1e9", "range [5, 20]"),
     ("iecon2006", "noise_rel", "50.0", "0..1"),
     # unknown names in a user's scenario were 'blocked' claims and exit 0
     ("ekbf_smc", "observer", '"nosuch"', "choose one of"),
@@ -58,7 +67,17 @@ def test_out_of_range_scenario_is_one_line_exit_2(tmp_path, capsys, name, key, v
     assert rc == 2, cap.err
     assert len(lines) == 1 and lines[0].startswith("mavobs: "), cap.err
     assert "Traceback" not in cap.err and cap.out == ""
-    assert str(path) in lines[0] and key.split("_dt")[0] in lines[0] and rng in lines[0], lines[0]
+    named = key.split(".")[1] if key.startswith("readings.") else key.split("_dt")[0]
+    assert str(path) in lines[0] and named in lines[0] and rng in lines[0], lines[0]
+
+
+def test_a_reading_widened_past_the_scenarios_bound_is_refused_by_the_bound(tmp_path, capsys):
+    path = _copy_with(tmp_path, "iecon2006", "readings.duration_s.range", "[5.0, 1e9]")
+    path.write_text(re.sub(r"(?ms)(^\[readings\.duration_s\][^\[]*?^value\s*=)[^#\n]*",
+                           r"\g<1> 1e9  ", path.read_text()))
+    rc = cli.main(["experiment", "iecon2006", "--config", str(path), "--quick"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "duration_s: must be in 0.1..600 s" in err[0], err
 
 
 @pytest.mark.parametrize("name", ["ekbf_smc", "ireaco2013", "smfo2023", "iecon2006"])
