@@ -37,6 +37,7 @@ from mavobs.companion.loop import CompanionLoop, LoopConfig
 from mavobs.companion.mission import MissionRunner, parse_mission
 from mavobs.companion.monitor import monitor
 from mavobs.companion.options import SessionOptions, SessionResult
+from mavobs.companion.pairing import PairWait
 from mavobs.companion.params import Parameters
 from mavobs.companion.publish import EstimatePublisher, SetpointStream
 from mavobs.companion.report import Console, RateMeter, status_text
@@ -46,7 +47,7 @@ from mavobs.companion.streams import SETUP_HZ, TelemetryStreams
 from mavobs.companion.watch import AutopilotWatch
 from mavobs.errors import UserError
 from mavobs.mavlink import requests as rq
-from mavobs.mavlink.link import Link, LinkError, is_serial_url, open_link_retrying
+from mavobs.mavlink.link import Link, LinkError, open_link_retrying
 from mavobs.mavlink.measurement import MeasurementBuilder
 from mavobs.mavlink.setpoint import SetpointLimits
 from mavobs.model.mixing import ARDUCOPTER_THST_EXPO
@@ -56,20 +57,15 @@ EXIT_FLIGHT_FAULT = 4
 #: exit code when someone else took the vehicle over mid-flight (a pilot's or GCS's mode
 #: change out of our mode, an autopilot's failsafe leaving it, or a disarm): control stopped, the vehicle left as it is
 EXIT_TAKEN_OVER = 5
-#: wall seconds an ATTITUDE held for the position of its instant waits for it (ArduCopter 4.x
-#: sends the position after it, in the same burst: microseconds over UDP, ~7 ms per message
-#: at 57600 baud; a loaded machine may deschedule the sender between two messages): four
-#: times the longest of the last PAIR_DELAYS_N such waits that ended with the position,
-#: within PAIR_WAIT_MIN_S..PAIR_WAIT_MAX_S (PAIR_WAIT_S before any). Only a lost position
-#: costs the whole wait, and only when the next ATTITUDE is later (low rates, or an emulator
-#: in lock-step that sends nothing until answered)
-PAIR_WAIT_S = 0.05
-PAIR_WAIT_MIN_S = 0.03
-PAIR_WAIT_MAX_S = 0.1
-PAIR_DELAYS_N = 32
 
 
 class Session:
+    """One session with an autopilot, composed of its parts (mavobs.companion: streams,
+    health, watch, params, gust, publish, pairing, flight, monitor), given what each needs;
+    it keeps the receive pump (:meth:`pump_once`, :meth:`pump_until`) that every wait is a
+    condition on, and is the facade the dialects and arming drive. ``clock``: the wall clock
+    every part reads (time.monotonic unless given)."""
+
     def __init__(self, opts: SessionOptions, console: Console | None = None, link: Link | None = None,
                  clock: Clock | None = None):
         from mavobs.controllers import make_controller
@@ -80,8 +76,6 @@ class Session:
         #: the wall clock every part reads (time.monotonic unless given)
         self.clock = clock or Clock()
         self.console = console or Console(quiet=opts.quiet)
-        if opts.control and link is None and is_serial_url(opts.url) and not opts.url.startswith("/dev/pts/"):
-            pass  # control over a real serial device is explicit (--arm); nothing else to do
         self.signing_key = None
         if opts.require_signed and not opts.signing_key:
             raise UserError("--require-signed needs --signing-key FILE")
@@ -134,9 +128,8 @@ class Session:
         #: what the autopilot says of its readiness to arm (SYS_STATUS, EKF_STATUS_REPORT,
         #: PreArm texts)
         self.readiness = Readiness(position=not opts.nogps)
-        #: the ATTITUDE the builder holds for its position: (its t_us, wall time it was held)
-        self._held: tuple[int, float] | None = None
-        self._pair_delays: list[float] = []
+        #: the ATTITUDE the builder holds for its position
+        self.pairing = PairWait()
         self.taken_over: str | None = None
         self.interrupted = False
         self.terminated = False
@@ -194,20 +187,9 @@ class Session:
         n_before = loop.stats.measurements
         paired = loop.builder.stats.paired
         self._after_feed(loop.feed(msg), n_before)
-        held = loop.builder.pending_t_us
-        if self._held is not None and held != self._held[0]:
-            if loop.builder.stats.paired != paired and t in ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"):
-                self._pair_delays.append(w - self._held[1])      # held until its position came
-                del self._pair_delays[:-PAIR_DELAYS_N]
-            self._held = None
-        if held is not None and self._held is None:
-            self._held = (held, w)
-
-    def _pair_wait_s(self) -> float:
-        """How long a held ATTITUDE waits for its position (PAIR_WAIT_S)."""
-        if not self._pair_delays:
-            return PAIR_WAIT_S
-        return min(PAIR_WAIT_MAX_S, max(PAIR_WAIT_MIN_S, 4.0 * max(self._pair_delays)))
+        self.pairing.update(loop.builder.pending_t_us,
+                            loop.builder.stats.paired != paired
+                            and t in ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"), w)
 
     def _after_feed(self, sp, n_before: int) -> None:
         """What follows a message the loop took (``sp``: its answer, if any): a new
@@ -284,17 +266,14 @@ class Session:
                 # drain what is already there without waiting; an ATTITUDE held for the
                 # position of its instant (ArduCopter 4.x sends it after) waits PAIR_WAIT_S
                 for _ in range(200):
-                    wait = 0.0
-                    if self._held is not None:
-                        wait = max(0.0, self._held[1] + self._pair_wait_s() - self.clock.now_s())
-                    msg = link.recv(wait)
+                    msg = link.recv(self.pairing.remaining_s(self.clock))
                     if msg is None:
                         break
                     self.dispatch(msg)
                 if self.loop.builder.pending:      # its position was lost: answer without it
                     n_before = self.loop.stats.measurements
                     self._after_feed(self.loop.flush(), n_before)
-                    self._held = None
+                    self.pairing.held = None
         except LinkError:
             # the port itself died (a serial device unplugged, its pty closed): as after a
             # silent link, nothing we ask can be answered (LAND is sent once, blind)

@@ -259,3 +259,29 @@ def test_the_setpoint_stream_lasts_no_longer_than_the_wall_clock_allowed(monkeyp
     assert st.streamed_s() == pytest.approx(2.0)
     st.reset()
     assert st.n == 0 and st.streamed_s() == 0.0
+
+
+def test_a_held_attitude_waits_four_times_the_longest_recent_pairing_within_bounds():
+    from mavobs.companion.pairing import PAIR_WAIT_MAX_S, PAIR_WAIT_MIN_S, PAIR_WAIT_S, PairWait
+    clock = FakeClock(10.0)
+    p = PairWait()
+    assert p.remaining_s(clock) == 0.0 and p.wait_s() == PAIR_WAIT_S
+    p.update(1_000, False, clock.now_s())            # the builder holds the ATTITUDE at t_us 1000
+    clock.advance(0.01)
+    assert p.remaining_s(clock) == pytest.approx(PAIR_WAIT_S - 0.01)
+    p.update(None, True, clock.now_s())              # its position came 10 ms later
+    assert p.held is None and p.wait_s() == pytest.approx(0.04)
+    p.update(2_000, False, clock.now_s())
+    p.update(None, False, clock.now_s())             # answered without it: not a pairing delay
+    assert p.wait_s() == pytest.approx(0.04)
+    p.update(3_000, False, clock.now_s())
+    clock.advance(0.001)
+    p.update(None, True, clock.now_s())
+    assert p.wait_s() == pytest.approx(0.04)         # the longest of the recent ones
+    p2 = PairWait()
+    p2.update(1, False, 0.0)
+    p2.update(None, True, 0.001)
+    assert p2.wait_s() == PAIR_WAIT_MIN_S
+    p2.update(2, False, 0.0)
+    p2.update(None, True, 0.5)
+    assert p2.wait_s() == PAIR_WAIT_MAX_S
