@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import inspect
+import json
 import sys
 from pathlib import Path
 
@@ -34,6 +35,9 @@ def add_parser(sub) -> None:
                    "noise-free as in their papers)")
     p.add_argument("--json", action="store_true",
                    help="print the claims as a JSON list (experiment, claim, paper, measured, holds)")
+    p.add_argument("--markdown", action="store_true",
+                   help="print the claims as a Markdown document (every row with its quote, "
+                   "readings, envelope and why; as in docs/papers.md)")
     p.add_argument("--quick", action="store_true",
                    help="shortened runs (a smoke test; claims are then indicative only)")
     p.add_argument("--config", metavar="FILE",
@@ -75,6 +79,8 @@ def run(args) -> int:
             plot_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UserError(f"--plot {args.plot}: cannot create directory ({exc.strerror})") from None
+    if args.json and args.markdown:
+        raise UserError("--json and --markdown: choose one")
     if args.seeds is not None and not 1 <= args.seeds <= MAX_SEEDS:
         raise UserError(f"--seeds {args.seeds}: choose 1..{MAX_SEEDS}")
     parallel = args.envelope or args.workers is not None or args.scheduler is not None
@@ -84,6 +90,10 @@ def run(args) -> int:
             all_claims.extend(_one(n, args, plot_dir, engine))
     if args.json:
         print(to_json(all_claims))
+    elif args.markdown:
+        from mavobs.experiments.markdown import render
+
+        print(render(json.loads(to_json(all_claims)), EXPERIMENTS), end="")
     return 0
 
 
@@ -124,7 +134,7 @@ def _one(n: str, args, plot_dir, engine) -> list:
         else:
             notes = [f"{n}: no readings declared"]
     figures = mod.plot(out, plot_dir) if plot_dir is not None else []
-    if args.json:
+    if args.json or args.markdown:
         for line in [*notes, *(f"figure: {f}" for f in figures)]:
             print(line, file=sys.stderr)
         return out.claims
