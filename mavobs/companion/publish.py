@@ -21,9 +21,15 @@ class SetpointStream:
         self._first_ms: int | None = None
         self._last_ms: int | None = None
         self._first_wall = 0.0
+        self._last_wall: float | None = None
 
     def reset(self) -> None:
-        self.n, self._first_ms, self._last_ms = 0, None, None
+        self.n, self._first_ms, self._last_ms, self._last_wall = 0, None, None, None
+
+    def silent_s(self) -> float | None:
+        """Wall seconds since the last setpoint was sent (None before the first since
+        :meth:`reset`)."""
+        return None if self._last_wall is None else self.clock.now_s() - self._last_wall
 
     def send(self, link, sp) -> None:
         """``sp`` (mavobs.mavlink.setpoint.Setpoint) onto ``link``, counted."""
@@ -33,6 +39,7 @@ class SetpointStream:
             self._first_ms = sp.time_boot_ms
             self._first_wall = self.clock.now_s()
         self._last_ms = sp.time_boot_ms
+        self._last_wall = self.clock.now_s()
 
     def streamed_s(self) -> float:
         """How long setpoints have streamed since control started: autopilot seconds between

@@ -202,8 +202,20 @@ class Session:
             self.streams.rate_watchdog(self.link, loop.last_meas, loop.controlling)
             self.publisher.publish(self.link, loop)
         if sp is not None:
+            self._check_stream_gap()
             self.setpoints.send(self.link, sp)
             self.sp_rate.add(sp.time_boot_ms * 1e-3)
+
+    def _check_stream_gap(self) -> None:
+        """In our control mode, a setpoint after a silence longer than the dialect's
+        stream_loss_s is not sent (:meth:`AutopilotWatch.stream_lost`)."""
+        d = self.dialect
+        limit = None if d is None else d.stream_loss_s
+        if limit is None or self.watch.state != "armed" or self.ap_mode not in d.control_modes:
+            return
+        silent = self.setpoints.silent_s()
+        if silent is not None and silent > limit:
+            self.watch.stream_lost(self.loop, silent, d)
 
     def streamed_n(self) -> int:
         """Setpoints sent since control started."""
@@ -214,7 +226,7 @@ class Session:
         return self.setpoints.streamed_s()
 
     def _on_autopilot_heartbeat(self, msg) -> None:
-        self.watch.on_heartbeat(msg, self.loop, self.dialect)
+        self.watch.on_heartbeat(msg, self.loop, self.dialect, self.setpoints.silent_s())
 
     @property
     def ap_armed(self) -> bool:

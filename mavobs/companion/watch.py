@@ -37,9 +37,10 @@ class AutopilotWatch:
         #: OFFBOARD shows, then OFFBOARD alone)
         self.our_modes: frozenset = frozenset()
 
-    def on_heartbeat(self, msg, loop, dialect) -> None:
+    def on_heartbeat(self, msg, loop, dialect, silent_s: float | None = None) -> None:
         """The autopilot's HEARTBEAT ``msg``; raises TakenOver (after stopping ``loop``'s
-        setpoints) when it is someone else's decision."""
+        setpoints) when it is someone else's decision. ``silent_s``: wall seconds since our
+        last setpoint (names the autopilot's stream-loss failsafe as the cause)."""
         self.armed = rq.is_armed(msg)
         self.mode = rq.mode_name(msg)
         self.hb_count += 1
@@ -57,7 +58,28 @@ class AutopilotWatch:
             return
         if ours and self.armed:
             return
+        limit = getattr(dialect, "stream_loss_s", None)
+        if limit is not None and silent_s is not None and silent_s > limit and self.armed:
+            self.stream_lost(loop, silent_s, dialect)
         self.take_over(loop)
+
+    def stream_lost(self, loop, silent_s: float, dialect) -> None:
+        """No setpoint was sent for ``silent_s`` wall seconds, longer than the dialect's
+        ``stream_loss_s`` (telemetry stopped, or this process stalled): the autopilot's
+        stream-loss failsafe has the vehicle, and a setpoint now would hand it back to us
+        (on a stalled process's backlog, to stale control). Stop, send nothing."""
+        self.state = None
+        loop.stop_control()
+        m = loop.last_meas
+        t = f" at t={m.t_us * 1e-6:.2f} s" if m is not None else ""
+        mode = (f"mode {self.mode}" if self.mode not in self.our_modes else
+                f"its fallback mode; the last HEARTBEAT read, from before, said {self.mode}")
+        raise TakenOver(
+            f"no setpoint sent for {silent_s:.1f} s{t} (no telemetry answered: it stopped, or "
+            f"this process stalled), longer than "
+            f"{dialect.stream_loss_param} {dialect.stream_loss_s:g} s: {dialect.stream_loss_text} "
+            f"has the vehicle ({mode}); control stopped and nothing more is sent "
+            "(a stale setpoint would put it back under our control)")
 
     def on_disarm_text(self, loop) -> None:
         """The autopilot announced a disarm (STATUSTEXT) while armed in our mode: a disarm we

@@ -217,7 +217,9 @@ def test_a_pilots_mode_change_out_of_offboard_leaves_the_vehicle_to_the_pilot(tm
 
 def test_the_offboard_loss_failsafe_when_our_stream_stops_is_a_take_over(tmp_path):
     """The companion frozen (SIGSTOP) for 3 s mid-hold: no setpoint for COM_OF_LOSS_T, PX4 falls
-    back to Position mode by itself; thawed, the companion sees it and commands nothing."""
+    back to Position mode by itself, its user intention still OFFBOARD (a setpoint would put it
+    back in OFFBOARD: docs/px4_sitl_check.md, where a real PX4 climbed 4.3 m on a thawed
+    companion's backlog); thawed, the companion sends nothing more and names the failsafe."""
     with Px4Sim(tmp_path) as sim:
         p = _run(sim, "hgo", "backstepping", "hold@600", tmp_path / "run.csv")
         lines = []
@@ -228,21 +230,19 @@ def test_the_offboard_loss_failsafe_when_our_stream_stops_is_a_take_over(tmp_pat
             time.sleep(3.0)
             p.send_signal(signal.SIGCONT)
             out, err = finish(p, 60)
-            # thawed, the companion answers its backlog before it reads the fallback's
-            # HEARTBEAT, and PX4 (its intention still OFFBOARD) re-enters OFFBOARD on that
-            # stream; once the companion stopped, it falls back again 1.45 s later
-            deadline = time.monotonic() + 10.0
-            while time.monotonic() < deadline and sim.modes()[0][-1] != POSCTL_CM:
-                time.sleep(0.2)
+            time.sleep(3.0)                 # HEARTBEATs at 1 Hz: a re-entry would show by now
         except BaseException:
             p.send_signal(signal.SIGCONT)
             kill(p)
             raise
     text = "".join(lines) + out
     assert p.returncode == 5, text + err
-    assert "pilot took over (mode POSCTL)" in text, text
+    assert re.search(r"no setpoint sent for [0-9.]+ s .*longer than COM_OF_LOSS_T 1 s: PX4's "
+                     r"offboard-loss failsafe has the vehicle", text), text
     modes, armed = sim.modes()
     assert modes[-1] == POSCTL_CM and armed == 1, [hex(m) for m in modes]
+    fell = modes.index(POSCTL_CM)
+    assert OFFBOARD_CM not in modes[fell:], [hex(m) for m in modes]    # no stale re-entry
     assert "Failsafe activated" in sim.log_path.read_text()
     assert "parameters restored" in text and "Traceback" not in text + err
 

@@ -93,11 +93,13 @@ def test_leaving_offboard_is_a_take_over_nothing_commanded_after(how):
         px4 = ap.px4
         text = "".join(lines) + out
         assert p.returncode == 5, text + err
-        assert "pilot took over (mode POSCTL)" in text and "left in POSCTL" in text, text
+        if how == "pilot":
+            assert "pilot took over (mode POSCTL)" in text and "left in POSCTL" in text, text
+        else:       # the fallback's HEARTBEAT after our silence: the failsafe, named
+            assert "telemetry stale" in text and "COM_OF_LOSS_T" in text, text
+            assert "PX4's offboard-loss failsafe has the vehicle (mode POSCTL)" in text, text
         assert not ap.lands() and px4.armed and px4.mode == FakePX4.POSCTL
         assert "parameters restored" in text and "Traceback" not in text + err
-        if how == "failsafe":
-            assert "telemetry stale" in text and "COM_OF_LOSS_T" in text, text
 
 
 def test_link_loss_in_offboard_sends_auto_land_once_and_exits_3():

@@ -122,13 +122,16 @@ def test_a_pilots_mode_change_out_of_offboard_is_a_take_over():
 
 def test_the_offboard_loss_failsafe_is_a_take_over_too():
     """Telemetry stops for 2.5 s: no setpoint goes out without it, PX4 falls back to Position
-    mode after COM_OF_LOSS_T, and the companion leaves it there."""
+    mode after COM_OF_LOSS_T, and the companion leaves it there: the fallback's HEARTBEAT after
+    a silence over COM_OF_LOSS_T names the failsafe, and no setpoint follows (PX4 would
+    re-enter OFFBOARD on it)."""
     session, result, err, px4, events = _fly("hold@600", silent_from_s=2.0, silent_for_s=2.5,
                                              fallback_s=1.45)
     text = "\n".join(events)
     assert result.exit_code == EXIT_TAKEN_OVER, text
     assert any("telemetry stale" in e and "COM_OF_LOSS_T" in e for e in events), text
-    assert any("pilot took over (mode POSCTL)" in e for e in events), text
+    assert any("no setpoint sent for" in e and "PX4's offboard-loss failsafe has the vehicle "
+               "(mode POSCTL)" in e for e in events), text
     assert px4.mode == FakePX4.POSCTL and px4.armed
 
 

@@ -285,3 +285,63 @@ def test_a_held_attitude_waits_four_times_the_longest_recent_pairing_within_boun
     p2.update(2, False, 0.0)
     p2.update(None, True, 0.5)
     assert p2.wait_s() == PAIR_WAIT_MAX_S
+
+
+class FakePX4:
+    land_mode = "AUTO.LAND"
+    name = "PX4 OFFBOARD"
+    stream_loss_s = 1.0
+    stream_loss_param = "COM_OF_LOSS_T"
+    stream_loss_text = "PX4's offboard-loss failsafe"
+
+
+def _px4_hb(main, armed):
+    return mavlink2.MAVLink_heartbeat_message(
+        mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4,
+        (mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0) | 1, main << 16, 4, 3)
+
+
+def test_a_silence_longer_than_com_of_loss_t_is_the_failsafes_not_a_pilots():
+    """PX4 (docs/px4_sitl_check.md): the stream stopped for COM_OF_LOSS_T, it falls back to
+    Position and re-enters OFFBOARD on the next setpoint. Its HEARTBEAT read after our silence
+    names the failsafe; a mode change while we stream is a pilot's."""
+    w, loop, d = AutopilotWatch(), FakeLoop(), FakePX4()
+    w.our_modes, w.state = frozenset({"OFFBOARD"}), "armed"
+    w.on_heartbeat(_px4_hb(6, True), loop, d, silent_s=0.02)
+    with pytest.raises(TakenOver, match=r"no setpoint sent for 3\.0 s .*COM_OF_LOSS_T 1 s: "
+                       r"PX4's offboard-loss failsafe has the vehicle \(mode POSCTL\)"):
+        w.on_heartbeat(_px4_hb(3, True), loop, d, silent_s=3.0)
+    assert w.state is None and loop.stopped == 1
+    w.state = "armed"
+    with pytest.raises(TakenOver, match=r"pilot took over \(mode POSCTL\)"):
+        w.on_heartbeat(_px4_hb(3, True), loop, d, silent_s=0.02)
+
+
+def test_the_session_sends_no_setpoint_after_a_silence_longer_than_com_of_loss_t(monkeypatch):
+    """The backlog a stalled companion answers when it runs again: its first setpoint after a
+    silence over COM_OF_LOSS_T in OFFBOARD is not sent (PX4 would re-enter OFFBOARD on it)."""
+    from mavobs.companion import publish
+    from mavobs.companion.session import Session
+    sent = []
+    monkeypatch.setattr(publish, "send_setpoint", lambda link, sp: sent.append(sp.time_boot_ms))
+    clock = FakeClock(10.0)
+    s = Session.__new__(Session)                  # only the parts _after_feed touches
+    s.dialect, s.watch, s.loop = FakePX4(), AutopilotWatch(), FakeLoop()
+    s.dialect.control_modes = frozenset({"OFFBOARD"})
+    s.watch.our_modes, s.watch.state, s.watch.mode, s.watch.armed = (
+        frozenset({"OFFBOARD"}), "armed", "OFFBOARD", True)
+    s.setpoints = SetpointStream(clock)
+    s.link = None
+
+    class _Rate:
+        def add(self, t):
+            pass
+    s.sp_rate = _Rate()
+    s.loop.stats = type("St", (), {"measurements": 0})()
+    for ms in (1000, 1020, 1040):
+        s._after_feed(_Sp(ms), 0)
+        clock.advance(0.02)
+    clock.advance(3.0)                            # SIGSTOP, SIGCONT
+    with pytest.raises(TakenOver, match="no setpoint sent for 3.0 s"):
+        s._after_feed(_Sp(1060), 0)
+    assert sent == [1000, 1020, 1040] and s.loop.stopped == 1

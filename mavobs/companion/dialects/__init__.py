@@ -45,6 +45,12 @@ class Dialect:
     lost_text = "?"
     #: wall seconds on the ground before a disarm is sent (the land detector's own comes first)
     ground_disarm_wait_s = 3.0
+    #: seconds without a setpoint after which the autopilot has left our control mode by
+    #: itself and re-enters it on the next setpoint (PX4's COM_OF_LOSS_T; None: no such rule),
+    #: the parameter that sets it, and who then has the vehicle
+    stream_loss_s: float | None = None
+    stream_loss_param = ""
+    stream_loss_text = ""
 
     def __init__(self, nogps: bool = False):
         self.nogps = nogps

@@ -16,9 +16,12 @@ What PX4 does, from its commander (src/modules/commander) and mavlink receiver
 - SET_ATTITUDE_TARGET: with the attitude given, PX4 ignores the body rates (only a yaw rate
   as yaw_sp_move_rate), so type_mask 0x07; thrust normalised 0..1 along body -z, no tilt
   compensation, hovering at about MPC_THR_HOVER (learnt online as for ArduCopter).
-- When the stream stops for COM_OF_LOSS_T (1 s), PX4 leaves OFFBOARD by itself (COM_OBL_RC_ACT:
-  Position mode): a mode change away from OFFBOARD, by a pilot or by that failsafe, is a
-  take-over.
+- When the stream stops for COM_OF_LOSS_T (1 s), PX4 leaves OFFBOARD by itself about 0.1 s
+  later (COM_OBL_RC_ACT: Position mode) and keeps OFFBOARD as the user's intention, so the
+  next setpoint puts it back in OFFBOARD within 25 ms (docs/px4_sitl_check.md): a mode change
+  away from OFFBOARD, by a pilot or by that failsafe, is a take-over, and a companion that
+  sent nothing for longer than COM_OF_LOSS_T (a stalled process) sends nothing more, or its
+  backlog of stale setpoints would fly the vehicle again.
 - Landing: AUTO.LAND (MAV_CMD_NAV_LAND as fallback); its land detector disarms.
 """
 
@@ -64,6 +67,8 @@ class PX4Offboard(Dialect):
     hold_text = "PX4 leaves OFFBOARD after COM_OF_LOSS_T (its offboard-loss failsafe)"
     lost_text = "offboard-loss failsafe acts after COM_OF_LOSS_T"
     ground_disarm_wait_s = 4.0      # "Landing detected" ~1 s after touch-down, disarm 2 s later
+    stream_loss_param = "COM_OF_LOSS_T"
+    stream_loss_text = "PX4's offboard-loss failsafe"
 
     def __init__(self, nogps: bool = False):
         super().__init__(nogps)
@@ -148,6 +153,8 @@ class PX4Offboard(Dialect):
                           f"{session.vehicle.hover_throttle:.3f}")
             hover0 = session.vehicle.hover_throttle
         loss = session._param("COM_OF_LOSS_T")
+        # PX4's default where it does not answer (or a value it would not use)
+        self.stream_loss_s = float(loss) if loss is not None and 0.0 < loss <= 60.0 else 1.0
         mis_alt = session._param("MIS_TAKEOFF_ALT")
         session._probe_gust_param()
         if opts.thrust_expo is None:
