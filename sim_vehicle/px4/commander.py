@@ -7,14 +7,22 @@ takeoff / land; src/modules/land_detector), over the shared plant and kernel.
   disarmed"); the nav state follows the intention once that mode can run (OFFBOARD: only with the
   offboard signal: a setpoint younger than COM_OF_LOSS_T), so a DO_SET_MODE OFFBOARD without a
   stream is ACCEPTED and nothing changes. Armed, a mode that cannot run is refused
-  (TEMPORARILY_REJECTED, "Switching to <mode> is currently not possible").
+  (TEMPORARILY_REJECTED, "Switching to <mode> is currently not available"; a DO_SET_MODE
+  command has the MAVLink receiver's ACCEPTED before that, sim_vehicle.px4.vehicle).
 - Arming (COMPONENT_ARM_DISARM param1 1): refused until EKF2 has a position, in a mode that
   prevents arming (Takeoff is armable: it then takes off; Land, Return are not) and while the
   intended mode cannot run (OFFBOARD without a stream): "Arming denied: Resolve system health
   failures first", TEMPORARILY_REJECTED. param2 21196 forces it. Home is set where it arms.
+  Disarmed, the nav state is the intention whatever it needs (the failsafe state machine selects
+  nothing while disarmed): a DO_SET_MODE OFFBOARD without a stream shows OFFBOARD in the
+  HEARTBEAT (base_mode 0x01 before any setpoint), and arming then fails as above.
   Disarm only when landed (or forced); "Disarmed by landing" COM_DISARM_LAND s after the land
   detector, "Disarmed by auto preflight disarming" COM_DISARM_PRFLT s after an arm without
   takeoff.
+- After disarming, the intention (and the nav state) goes back to the last mode asked that does
+  not prevent arming and is not Takeoff (UserModeIntention::onDisarm, _nav_state_after_disarming):
+  after an OFFBOARD flight landed in AUTO.LAND that is OFFBOARD (measured on PX4 main SITL:
+  HEARTBEAT OFFBOARD, base_mode 0x11, disarmed), after a Hold it is Hold.
 - MAV_CMD_NAV_TAKEOFF: param7 is an altitude AMSL (NaN: MIS_TAKEOFF_ALT above home, "Using
   default takeoff altitude"); AUTO.TAKEOFF waits COM_SPOOLUP_TIME after arming, climbs at
   MPC_TKO_SPEED, then AUTO.LOITER (Hold) at the takeoff altitude.
@@ -23,11 +31,15 @@ takeoff / land; src/modules/land_detector), over the shared plant and kernel.
   RTL_RETURN_ALT, return, land.
 - Offboard loss (armed, in OFFBOARD, no setpoint for COM_OF_LOSS_T): the COM_OBL_RC_ACT fallback
   (0 Position, 1 Altitude, 2 Manual (flown as Altitude: no RC here), 3 Return, 4 Land, 5 Hold,
-  6 Terminate, 7 Disarm). PX4 1.16 SIH measured the switch to Position about 1.45 s after the
-  last setpoint: :data:`OFFBOARD_FALLBACK_LATENCY_S` after COM_OF_LOSS_T. The user's intention
+  6 Terminate, 7 Disarm). The fallback comes :data:`OFFBOARD_FALLBACK_LATENCY_S` after
+  COM_OF_LOSS_T (PX4 SITL's own log: 1.06-1.10 s after the last setpoint). PX4 main since
+  2026-01 (not 1.16) replaces a Position/Altitude/Stabilized fallback by NAV_RCL_ACT (Return)
+  when there is no RC, as in SITL without a joystick; not modelled here. The user's intention
   stays OFFBOARD (failsafe.cpp checkModeFallback leaves it), so a stream that resumes re-enters
   OFFBOARD; any mode change by the user ends that.
-- Position / Hold with nobody at the sticks (no RC): hold position and altitude.
+- Position / Hold with nobody at the sticks (no RC): hold position and altitude. (PX4 SITL
+  without RC does not: its Position flight task cannot run without sticks and it descends to the
+  ground, as main's Return lands; docs/px4_sitl_check.md. Not modelled.)
 
 Everything in simulated integer microseconds; no I/O (texts go to ``log``).
 """
@@ -51,9 +63,11 @@ DENIED = mavlink.MAV_RESULT_DENIED
 FAILED = mavlink.MAV_RESULT_FAILED
 FORCE_CODE = 21196
 
-#: seconds between offboard signal lost (COM_OF_LOSS_T) and the fallback mode in the HEARTBEAT
-#: (PX4 1.16 SIH: Position mode about 1.45 s after the last setpoint with COM_OF_LOSS_T 1 s)
-OFFBOARD_FALLBACK_LATENCY_S = 0.45
+#: seconds between offboard signal lost (COM_OF_LOSS_T) and the fallback nav state: PX4 SITL
+#: (SIH quad) vehicle_status in its own ULog, last offboard_control_mode -> fallback 1.064 s and
+#: 1.096 s with COM_OF_LOSS_T 1 s (the commander's and failsafe's cycles; docs/px4_sitl_check.md).
+#: An earlier 1.45 s was read off the 1 Hz HEARTBEAT
+OFFBOARD_FALLBACK_LATENCY_S = 0.08
 #: land detector: on the ground with |vz| below this for LAND_TRIGGER_US -> landed
 LAND_VZ_MAX = 0.3
 LAND_TRIGGER_US = 1_000_000
@@ -68,15 +82,17 @@ OBL_FALLBACK = {0: MD.POSCTL, 1: MD.ALTCTL, 2: MD.ALTCTL, 3: MD.RTL, 4: MD.LAND,
 
 
 class Commander:
-    def __init__(self, plant, params, gains, startup, log):
+    def __init__(self, plant, params, gains, startup, log, say=None):
         self.plant = plant
         self.params = params          # PX4's table (sim_vehicle.px4.params)
         self.gains = gains            # kernel gains: the ArduCopter personality's inner loops
         self.startup = startup
-        self.log = log                # log(text, severity)
+        self.log = log                # log(text, severity): a STATUSTEXT
+        self.say = say                # say(text): the emulator's own output only
         self.armed = False
         self.nav = MD.LOITER          # PX4 boots in Hold (measured: custom_mode 0x03040000)
         self.intention = MD.LOITER
+        self.after_disarm = MD.LOITER  # UserModeIntention's _nav_state_after_disarming
         self.landed = True
         self.home_nwu = plant.x[0:3].copy()
         self.origin_nwu = plant.x[0:3].copy()     # the local frame's origin: where it booted
@@ -118,6 +134,11 @@ class Commander:
     def text(self, s: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         self.log(s, severity)
 
+    def log_detail(self, s: str) -> None:
+        """What PX4 says in an EVENT (not modelled on the wire): the emulator's output only."""
+        if self.say is not None:
+            self.say(s)
+
     # --- state ---------------------------------------------------------------------------
     def signal_ok(self, t_us: int) -> bool:
         """OffboardChecks: a setpoint younger than COM_OF_LOSS_T (position/velocity ones also
@@ -156,11 +177,18 @@ class Commander:
             return self.takeoff(float("nan"), t_us)
         if self.armed and not self.can_run(mode, t_us):
             if say_reject:
-                self.text(f"Switching to {MD.name(mode)} is currently not possible\t", mavlink.MAV_SEVERITY_CRITICAL)
+                self.text(f"Switching to {MD.name(mode)} is currently not available\t", mavlink.MAV_SEVERITY_CRITICAL)
             return TEMP_REJECTED
-        self.intention = mode
+        self._intend(mode)
         self._select(t_us)
         return ACCEPTED
+
+    def _intend(self, mode) -> None:
+        """UserModeIntention::change: the intention, and the mode to go back to after disarming
+        when this one does not prevent arming and is not Takeoff."""
+        self.intention = mode
+        if mode in MD.ARMABLE:
+            self.after_disarm = mode
 
     def arm(self, arm: bool, force: bool, t_us: int) -> int:
         if arm:
@@ -198,11 +226,11 @@ class Commander:
         self.landed = True
         self.plant.tgt[K.T_MODE] = K.M_OFF
         self.text(why + "\t")
-        # Commander: after disarming, a mode that prevents arming (Land, Takeoff, Return)
-        # gives way to Hold; OFFBOARD stays the intention, entered again while the stream runs
-        if self.intention not in MD.ARMABLE:
-            self.intention = MD.LOITER
-        self.nav = MD.LOITER if self.intention == MD.OFFBOARD else self.intention
+        # UserModeIntention::onDisarm: back to the last mode asked that does not prevent
+        # arming (not Land, Return, Takeoff): OFFBOARD after an OFFBOARD flight ended in Land;
+        # disarmed, the nav state is the intention (no stream needed to show OFFBOARD)
+        self.intention = self.after_disarm
+        self.nav = self.intention
         self.takeoff_alt_nwu = None
         self._load_cfg()
 
@@ -210,9 +238,9 @@ class Commander:
         """MAV_CMD_NAV_TAKEOFF: param7 AMSL (NaN: MIS_TAKEOFF_ALT above home). Commander: the
         intention AUTO.TAKEOFF (always accepted disarmed; armed only if it can run)."""
         if self.armed and not self.can_run(MD.TAKEOFF, t_us):
-            self.text("Switching to Takeoff is currently not possible\t", mavlink.MAV_SEVERITY_CRITICAL)
+            self.text("Switching to Takeoff is currently not available\t", mavlink.MAV_SEVERITY_CRITICAL)
             return TEMP_REJECTED
-        self.intention = MD.TAKEOFF
+        self._intend(MD.TAKEOFF)
         if self.armed:
             self._start_takeoff(alt_amsl, t_us)
         self._select(t_us)
@@ -264,10 +292,11 @@ class Commander:
         return self.custom_mode()
 
     def _select(self, t_us: int) -> None:
-        """nav state <- the intention once it can run (disarmed: it waits; armed: refused
-        earlier, so it can)."""
+        """nav state <- the intention: disarmed at once (the failsafe state machine selects
+        nothing while disarmed, so the HEARTBEAT shows OFFBOARD without a stream); armed once
+        it can run (refused earlier otherwise)."""
         want = self.intention
-        if want != self.nav and self.can_run(want, t_us):
+        if want != self.nav and (not self.armed or self.can_run(want, t_us)):
             self.nav = want
             if want == MD.RTL:
                 self.rtl_stage = "climb"
@@ -327,12 +356,14 @@ class Commander:
                 (self.params["COM_OF_LOSS_T"] + OFFBOARD_FALLBACK_LATENCY_S) * 1e6)):
             act = int(self.params["COM_OBL_RC_ACT"])
             if act in (6, 7):
-                self.text("Failsafe activated: no offboard signal, disarming\t", mavlink.MAV_SEVERITY_CRITICAL)
+                # the STATUSTEXT is this alone (failsafe/framework.cpp notifyUser); what it
+                # switches to goes in an EVENT (the events protocol), not modelled
+                self.text("Failsafe activated\t", mavlink.MAV_SEVERITY_CRITICAL)
                 self.disarm("Disarmed by failsafe")
                 return
             fb = OBL_FALLBACK.get(act, MD.POSCTL)
-            self.text(f"Failsafe activated: no offboard signal, switching to {MD.name(fb)}\t",
-                      mavlink.MAV_SEVERITY_CRITICAL)
+            self.text("Failsafe activated\t", mavlink.MAV_SEVERITY_CRITICAL)
+            self.log_detail(f"offboard signal lost: switching to {MD.name(fb)}")
             # failsafe.cpp checkModeFallback: the user's intention stays OFFBOARD, so setpoints
             # flowing again put it back in OFFBOARD (a mode change by the user ends that)
             self.nav = fb
@@ -352,7 +383,7 @@ class Commander:
                 # navigator: takeoff done -> loiter at the takeoff setpoint
                 alt = self.takeoff_alt_nwu
                 self.takeoff_alt_nwu = None
-                self.intention = MD.LOITER
+                self._intend(MD.LOITER)
                 self.nav = MD.LOITER
                 self._load_cfg()
                 self._targets()
@@ -415,7 +446,7 @@ class Commander:
         return MD.encode(self.nav)
 
     def base_mode(self) -> int:
-        return MD.base_mode(self.nav, self.armed)
+        return MD.base_mode(self.nav, self.armed, offboard_seen=self.sp is not None)
 
     def system_status(self) -> int:
         """STANDBY disarmed, ACTIVE armed (measured 3 / 4)."""

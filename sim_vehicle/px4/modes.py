@@ -73,17 +73,20 @@ def name(mode: tuple[int, int]) -> str:
     return MODELLED.get(mode) or NOT_MODELLED.get(mode) or f"mode {mode[0]}.{mode[1]}"
 
 
-def base_mode(mode: tuple[int, int], armed: bool) -> int:
-    """HEARTBEAT.base_mode: CUSTOM_MODE_ENABLED always; STABILIZE; GUIDED and AUTO in the AUTO
-    modes; MANUAL_INPUT, GUIDED in Position; MANUAL_INPUT in Altitude; OFFBOARD has STABILIZE only
-    (measured 0x91 armed); SAFETY_ARMED when armed."""
+def base_mode(mode: tuple[int, int], armed: bool, offboard_seen: bool = True) -> int:
+    """HEARTBEAT.base_mode (streams/HEARTBEAT.hpp, from vehicle_control_mode): CUSTOM_MODE_ENABLED
+    always; STABILIZE; GUIDED and AUTO in the AUTO modes only; MANUAL_INPUT in Position and
+    Altitude (PX4 SITL in the offboard-loss Position fallback: 0xd1); OFFBOARD has STABILIZE only
+    (measured 0x91 armed), and not even that before any offboard setpoint arrived (its control
+    flags come from the last offboard_control_mode: PX4 SITL disarmed in OFFBOARD without one
+    sends 0x01); SAFETY_ARMED when armed."""
     F = mavlink
-    b = F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | F.MAV_MODE_FLAG_STABILIZE_ENABLED
+    b = F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if mode != OFFBOARD or offboard_seen:
+        b |= F.MAV_MODE_FLAG_STABILIZE_ENABLED
     if mode[0] == MAIN_AUTO:
         b |= F.MAV_MODE_FLAG_AUTO_ENABLED | F.MAV_MODE_FLAG_GUIDED_ENABLED
-    elif mode == POSCTL:
-        b |= F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | F.MAV_MODE_FLAG_GUIDED_ENABLED
-    elif mode == ALTCTL:
+    elif mode in (POSCTL, ALTCTL):
         b |= F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
     if armed:
         b |= F.MAV_MODE_FLAG_SAFETY_ARMED

@@ -5,7 +5,12 @@ each link's streams; incoming messages -> commander / parameters / streams.
 Real time (or ``speedup`` times it); a message is applied at the simulated time it arrives.
 Each link is one PX4 MAVLink instance with its own stream set (``onboard`` or ``normal``);
 COMMAND_ACK, PARAM_VALUE and requested messages answer on the link (to the peer) they came from;
-STATUSTEXT goes to every link (PX4's mavlink_log), chunked as PX4 chunks one over 50 bytes.
+STATUSTEXT (PX4's mavlink_log) goes to every link that heard a ground station's HEARTBEAT
+(type MAV_TYPE_GCS) in the last 2.5 s, as PX4's STATUSTEXT stream (``is_gcs_connected()``): a
+companion that says it is an onboard controller (MAVSDK in its default GCS role does not) gets
+none; chunked as PX4 chunks one over 50 bytes. A DO_SET_MODE command is acknowledged twice, as
+PX4 since 2025-04 (mavlink_receiver.cpp publishes it and ACKs ACCEPTED at once; Commander then
+ACKs its own result): ACCEPTED, then ACCEPTED or TEMPORARILY_REJECTED.
 """
 
 from __future__ import annotations
@@ -35,6 +40,9 @@ from sim_vehicle.px4.streams import NAME as MSG_NAME, Builder
 M = mavlink
 #: the commander's periodic update at least every 20 ms (it also runs at every stream event)
 TICK_US = 20_000
+#: a link is a ground station's for STATUSTEXT while its last GCS HEARTBEAT is this recent
+#: (telemetry_status HEARTBEAT_TIMEOUT_US)
+GCS_HEARTBEAT_TIMEOUT_US = 2_500_000
 UNSUPPORTED = M.MAV_RESULT_UNSUPPORTED
 
 
@@ -74,7 +82,8 @@ class Px4Vehicle:
         hover = cfg.vehicle.hover_thrust_n / self.plant.max_thrust_n
         self.params = PP.default_table(hover, sysid=cfg.sysid, vehicle=cfg.vehicle)
         self.startup = Startup(cfg.warmup_s)
-        self.commander = Commander(self.plant, self.params, gains, self.startup, self._status)
+        self.commander = Commander(self.plant, self.params, gains, self.startup, self._status,
+                                   say=lambda s: self.say(f"t={self.plant.t_us / 1e6:.3f}s {s}"))
         self.commander.origin_amsl_m = cfg.home[2]
         self.ap = self.commander          # what sim_vehicle.truth reads (mode, armed)
         self.builder = Builder(self)
@@ -84,6 +93,7 @@ class Px4Vehicle:
         self._logged: set[str] = set()
         self.pending_texts: list = []
         self._text_id = 0
+        self._gcs_hb_us: dict[int, int] = {}      # id(link) -> last GCS HEARTBEAT heard on it
         self.stop = False
         self.next_tick_us = 0
         self.wall_unix0 = time.time()
@@ -132,9 +142,15 @@ class Px4Vehicle:
             chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)] or [b""]
             self._text_id = (self._text_id + 1) & 0xFFFF or 1
             tid = self._text_id if len(chunks) > 1 else 0
+            to = [ln for ln, _ in self.links if self.gcs_connected(ln)]
             for k, c in enumerate(chunks):
-                for ln, _ in self.links:
+                for ln in to:
                     self._send(M.MAVLink_statustext_message(sev, c, tid, k), ln)
+
+    def gcs_connected(self, link) -> bool:
+        """PX4's is_gcs_connected(): a MAV_TYPE_GCS HEARTBEAT on this link within 2.5 s."""
+        t = self._gcs_hb_us.get(id(link))
+        return t is not None and self.plant.t_us - t <= GCS_HEARTBEAT_TIMEOUT_US
 
     def send_due(self, t_us: int) -> None:
         for ln, st in self.links:
@@ -196,6 +212,10 @@ class Px4Vehicle:
             self.log_once("handler_error", f"{mtype} dropped after an internal error: {exc!r}")
         self._flush_texts()
 
+    def _on_heartbeat(self, m, link, st, peer, t_us):
+        if m.type == M.MAV_TYPE_GCS:
+            self._gcs_hb_us[id(link)] = t_us
+
     def _on_set_attitude_target(self, m, link, st, peer, t_us):
         self.commander.setpoint(OB.parse_attitude_target(m), t_us)
 
@@ -253,6 +273,8 @@ class Px4Vehicle:
         elif cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             res = c.rtl(t_us)
         elif cmd == M.MAV_CMD_DO_SET_MODE:
+            # the MAVLink receiver's own ACCEPTED first, then Commander's answer
+            self._ack(cmd, ACCEPTED, m, link, peer)
             res = self._do_set_mode(p[0], p[1], p[2], t_us, m.get_srcComponent() == 190)
         elif cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             res = self._set_interval(st, p[0], p[1], t_us)

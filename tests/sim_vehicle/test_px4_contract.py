@@ -21,6 +21,22 @@ ARM_DENIED = "Arming denied: Resolve system health failures first"
 RATES = 0x07
 
 
+def as_ground_station(v) -> None:
+    """The client sends a MAV_TYPE_GCS HEARTBEAT (every 0.3 s wall) as MAVSDK does: PX4 sends
+    STATUSTEXT only to a link that heard one in the last 2.5 s (of simulated time, hence the
+    margin for --speedup)."""
+    last = [0.0]
+
+    def beat():
+        now = time.monotonic()
+        if now - last[0] >= 0.3:
+            last[0] = now
+            v.conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    v.also = beat
+    beat()
+    v.pump(0.2)
+
+
 @pytest.fixture
 def px4():
     made = []
@@ -28,6 +44,7 @@ def px4():
     def start(*extra, **kw):
         v = Px4(*extra, **kw)
         made.append(v)
+        as_ground_station(v)
         return v
 
     yield start
@@ -96,12 +113,13 @@ def test_start_up_arming_refused_until_ekf2_has_a_position(px4):
 
 
 def test_offboard_needs_a_live_stream_ack_accepted_without_change(px4):
-    """Disarmed, DO_SET_MODE OFFBOARD without setpoints is ACCEPTED and nothing changes; the
-    arm then fails (the intended mode cannot run); setpoints flowing put it in OFFBOARD."""
+    """Disarmed, DO_SET_MODE OFFBOARD without setpoints is ACCEPTED and the HEARTBEAT shows
+    OFFBOARD at once (base_mode 0x01: no offboard control mode yet; as PX4 SITL); the arm then
+    fails (the intended mode cannot run); with setpoints flowing it stays in OFFBOARD."""
     v = px4()
     assert v.set_mode(OFFBOARD) == ACCEPTED
     v.pump(1.5)
-    assert v.hb.custom_mode == HOLD
+    assert v.hb.custom_mode == OFFBOARD and v.hb.base_mode == 0x01
     assert v.arm() == TEMP_REJECTED
     v.until(lambda s: any(ARM_DENIED in t for t in s.texts), 5, "the arming refusal text")
     assert not v.armed
@@ -120,8 +138,14 @@ def test_takeoff_to_mis_takeoff_alt_then_offboard_position_attitude_and_stream_l
     tko = v.param("MIS_TAKEOFF_ALT").param_value
     assert -lp.z == pytest.approx(tko, abs=0.5)
     assert v.wait("EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_IN_AIR
-    # armed, no stream: refused, and the HEARTBEAT says Hold
-    assert v.set_mode(OFFBOARD) == TEMP_REJECTED
+    # armed, no stream: refused (after the MAVLink receiver's own ACCEPTED, as PX4 since
+    # 2025-04), and the HEARTBEAT says Hold
+    n = len(v.acks)
+    assert v.set_mode(OFFBOARD) == ACCEPTED
+    v.until(lambda s: len([a for a in s.acks[n:] if a.command == M.MAV_CMD_DO_SET_MODE]) >= 2, 5,
+            "Commander's own ACK")
+    assert [a.result for a in v.acks[n:] if a.command == M.MAV_CMD_DO_SET_MODE] == [ACCEPTED, TEMP_REJECTED]
+    v.pump(1.2)
     assert v.hb.custom_mode == HOLD
     # stream at 20 Hz for 1 s, then switch: OFFBOARD, holding the setpoint
     v.stream(lambda s: s.send_position(1.0, -1.0, -3.0, 0.0), hz=20)
@@ -147,7 +171,7 @@ def test_takeoff_to_mis_takeoff_alt_then_offboard_position_attitude_and_stream_l
     v.stream(lambda s: s.send_attitude(q, min(hover + 0.15, 1.0)), hz=50)
     v.until(lambda s: s.latest("LOCAL_POSITION_NED").vz < -0.5, 5, "a climb at thrust above hover")
     # back to a position, then the stream stops: COM_OBL_RC_ACT 0 -> Position mode, not before
-    # COM_OF_LOSS_T (1 s) of simulated time (the real SIH: about 1.45 s)
+    # COM_OF_LOSS_T (1 s) of simulated time (PX4 SITL's log: 1.06-1.10 s)
     v.stream(lambda s: s.send_position(1.0, -1.0, -3.0, 0.0), hz=20)
     v.pump(1.0)
     v.stream(None)

@@ -55,7 +55,14 @@ def test_the_fixtures_flight_looks_the_same_on_the_ground_station_link():
         gcs = v.gcs
         got_modes, got_landed, got_texts = [], [], []
 
+        last_hb = [0.0]
+
         def read_gcs():
+            # a ground station's HEARTBEAT, as the fixture's recorder sent one (1 Hz there; 0.3 s
+            # here): PX4 sends STATUSTEXT only to a link that heard one in the last 2.5 s
+            if time.monotonic() - last_hb[0] >= 0.3:
+                last_hb[0] = time.monotonic()
+                gcs.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             while True:
                 m = gcs.recv_match(blocking=False)
                 if m is None:
@@ -96,6 +103,10 @@ def test_the_fixtures_flight_looks_the_same_on_the_ground_station_link():
         v.wait_mode(OFFBOARD, 5)
         step(3.0)
         v.stream(None)
+        # MAVSDK's offboard.stop() asks Hold, then action.land(): the fixture's ULog has Hold
+        # 12 ms before Land (no HEARTBEAT between), and Hold is what it comes back to disarmed
+        v.conn.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                     4, 3, 0, 0, 0, 0)
         assert v.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
         v.wait_mode(LAND, 5)
         v.until(lambda s: not s.armed, 60, "disarmed")
