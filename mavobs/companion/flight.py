@@ -263,6 +263,7 @@ class Flight:
             crashed = any(f.startswith("crash") for f in s.flight_faults)
             s.event("landed and disarmed" + (" after a crash" if crashed else
                                              " after a flight fault" if s.flight_faults else ""))
+            s.dialect.after_landing(s)
         except TakenOver as exc:
             s.taken_over = str(exc)
             self.fault(str(exc))

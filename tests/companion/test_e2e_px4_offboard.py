@@ -28,6 +28,7 @@ pytestmark = pytest.mark.e2e
 OFFBOARD_CM = 6 << 16
 POSCTL_CM = 3 << 16
 AUTO_LAND_CM = 4 << 16 | 6 << 24
+HOLD_CM = 4 << 16 | 3 << 24
 
 
 class Px4Sim:
@@ -159,6 +160,9 @@ def test_the_hold_takes_off_enters_offboard_holds_lands_and_disarms(tmp_path):
     assert "parameters restored" in text and "Traceback" not in text
     modes, armed = sim.modes()
     assert OFFBOARD_CM in modes and armed == 0, [hex(m) for m in modes]
+    # disarmed, PX4 goes back to OFFBOARD (the last armable mode asked), where the next arm
+    # is refused: the companion asks Hold
+    assert "mode Hold asked after the disarm" in text and modes[-1] == HOLD_CM, [hex(m) for m in modes]
     sc = score_run(str(log), str(sim.truth), phases=_phases(text))
     tr = sc.phase_track["hold"]
     sel = sc.controlled & np.isfinite(sc.ref[:, 0])

@@ -169,6 +169,9 @@ class Dialect:
     def enter_control(self, session) -> None:
         """After the loop started streaming setpoints: the vehicle into the control mode."""
 
+    def after_landing(self, session) -> None:
+        """After our landing ended disarmed (none for ArduCopter)."""
+
     def finish(self, session) -> None:
         """On exit, with the link alive: undo what :meth:`setup` changed beyond parameters."""
 

@@ -191,6 +191,14 @@ class PX4Offboard(Dialect):
             rq.send_default_intervals(session.link, UNREAD_STREAMS)
             self._streams_off = False
 
+    def after_landing(self, session) -> None:
+        """Hold asked once disarmed: on disarming PX4 goes back to the last mode asked that
+        allows arming, OFFBOARD after our flight, where the next arm is refused ("Resolve
+        system health failures first"); MAVSDK's offboard.stop() asks Hold too."""
+        if self.set_mode(session, HOLD):
+            session.event("mode Hold asked after the disarm (PX4 would keep OFFBOARD, where "
+                          "the next arm is refused)")
+
     def takeoff(self, session) -> None:
         alt = session.opts.takeoff_alt_m
         # param7 is an AMSL altitude on PX4: NaN takes MIS_TAKEOFF_ALT above home (as MAVSDK)
