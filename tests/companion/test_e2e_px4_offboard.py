@@ -163,6 +163,7 @@ def test_the_hold_takes_off_enters_offboard_holds_lands_and_disarms(tmp_path):
     # disarmed, PX4 goes back to OFFBOARD (the last armable mode asked), where the next arm
     # is refused: the companion asks Hold
     assert "mode Hold asked after the disarm" in text and modes[-1] == HOLD_CM, [hex(m) for m in modes]
+    assert re.search(r"faults +none", text), text                # asking Hold is no fault
     sc = score_run(str(log), str(sim.truth), phases=_phases(text))
     tr = sc.phase_track["hold"]
     sel = sc.controlled & np.isfinite(sc.ref[:, 0])

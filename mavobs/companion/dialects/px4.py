@@ -196,8 +196,8 @@ class PX4Offboard(Dialect):
         allows arming, OFFBOARD after our flight, where the next arm is refused ("Resolve
         system health failures first"); MAVSDK's offboard.stop() asks Hold too."""
         if self.set_mode(session, HOLD):
-            session.event("mode Hold asked after the disarm (PX4 would keep OFFBOARD, where "
-                          "the next arm is refused)")
+            session.event("mode Hold asked after the disarm (PX4 would stay in OFFBOARD, "
+                          "where it cannot be armed again)")
 
     def takeoff(self, session) -> None:
         alt = session.opts.takeoff_alt_m
