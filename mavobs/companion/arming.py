@@ -145,6 +145,14 @@ HEALTH_RATES = {"SYS_STATUS": 2.0, "EKF_STATUS_REPORT": 2.0}
 FIRST_STATUS_WAIT_S = 1.5
 
 
+def arm_refusal_words(code: str, reason: str | None, no_reason_text: str = "") -> str:
+    """An arming refusal in words: the ack's ``code`` and the autopilot's ``reason`` (its
+    STATUSTEXT), or where none came the dialect's ``no_reason_text`` (where to read it)."""
+    if reason:
+        return f"{code}: {reason}"
+    return f"{code}; {no_reason_text}" if no_reason_text else code
+
+
 def arm_when_ready(session, mode: str, timeout_s: float, clock=None, set_mode=None) -> None:
     """Put the vehicle in ``mode`` and arm it, waiting for the autopilot's readiness and
     trying again while it refuses for a reason that clears by itself, up to ``timeout_s``
@@ -219,7 +227,8 @@ def arm_when_ready(session, mode: str, timeout_s: float, clock=None, set_mode=No
         reason = rd.last_refusal if rd.refusals != n_ref else None
         code = "no answer" if res is None else rq.RESULT_TEXT.get(res, str(res))
         person = rd.person_needed(since=n_ref)
-        what = f"{code}: {person or reason}" if (person or reason) else code
+        what = arm_refusal_words(code, person or reason,
+                            getattr(getattr(session, "dialect", None), "no_reason_text", ""))
         if person:
             raise rq.RequestError(f"autopilot refused to arm ({what}); this does not clear by "
                                   "waiting: it needs a person at the vehicle or its configuration")

@@ -262,3 +262,18 @@ def test_ekf_flags_without_a_position_are_not_ready():
     nogps = Readiness(position=False)
     nogps.feed(msg)
     assert nogps.waiting_for() is None
+
+
+def test_a_refusal_without_a_statustext_says_where_its_reason_is():
+    """PX4 sends STATUSTEXT to ground-station links only (docs/px4_sitl_check.md): its arming
+    refusals reach the companion as an ack code alone, and the message says where to look."""
+    from mavobs.companion.arming import arm_refusal_words
+    from mavobs.companion.dialects.ardupilot import ArduCopterGuided
+    from mavobs.companion.dialects.px4 import PX4Offboard
+    px4, apm = PX4Offboard().no_reason_text, ArduCopterGuided().no_reason_text
+    assert arm_refusal_words("TEMPORARILY_REJECTED", None, px4) == (
+        "TEMPORARILY_REJECTED; PX4 sends its reasons to ground stations only: QGroundControl "
+        "on its GCS link shows them")
+    assert arm_refusal_words("TEMPORARILY_REJECTED", "Arm: Need Position Estimate", px4) == \
+        "TEMPORARILY_REJECTED: Arm: Need Position Estimate"
+    assert arm_refusal_words("FAILED", None, apm) == "FAILED"

@@ -51,6 +51,8 @@ class Dialect:
     stream_loss_s: float | None = None
     stream_loss_param = ""
     stream_loss_text = ""
+    #: where the reason of a refusal that came without a STATUSTEXT can be read ("": none)
+    no_reason_text = ""
 
     def __init__(self, nogps: bool = False):
         self.nogps = nogps

@@ -69,6 +69,10 @@ class PX4Offboard(Dialect):
     ground_disarm_wait_s = 4.0      # "Landing detected" ~1 s after touch-down, disarm 2 s later
     stream_loss_param = "COM_OF_LOSS_T"
     stream_loss_text = "PX4's offboard-loss failsafe"
+    #: PX4 sends STATUSTEXT only to links that heard a MAV_TYPE_GCS HEARTBEAT in the last
+    #: 2.5 s (streams/STATUSTEXT.hpp), never to an onboard controller's
+    no_reason_text = ("PX4 sends its reasons to ground stations only: QGroundControl on "
+                      "its GCS link shows them")
 
     def __init__(self, nogps: bool = False):
         super().__init__(nogps)
