@@ -89,7 +89,9 @@ class FakePX4:
       MAV_CMD_NAV_TAKEOFF to MIS_TAKEOFF_ALT, then AUTO.LOITER;
     - in OFFBOARD, no setpoint for COM_OF_LOSS_T: POSCTL after ``fallback_s`` (COM_OBL_RC_ACT);
     - AUTO.LAND (or MAV_CMD_NAV_LAND) descends, and on the ground "Disarmed by landing" after
-      1 s, back in AUTO.LOITER.
+      1 s, back in AUTO.LOITER;
+    - STATUSTEXT only while a MAV_TYPE_GCS HEARTBEAT came in the last 2.5 s (PX4's
+      streams/STATUSTEXT.hpp: an onboard controller, as the companion is, gets none).
 
     ``pilot_at_s``: (seconds after OFFBOARD was entered, mode name) of a pilot's mode change;
     ``silent_from_s`` / ``silent_for_s``: telemetry stops that long after OFFBOARD (everything
@@ -129,6 +131,7 @@ class FakePX4:
         self._ground_since = None
         self._last = self.t0
         self._next_tel = self._next_hb = self.t0
+        self._gcs_hb_t = None          # wall time of the last MAV_TYPE_GCS HEARTBEAT heard
 
     # -- helpers
     def ms(self, now=None):
@@ -153,7 +156,8 @@ class FakePX4:
         return 0.0 <= dt < self.silent_for_s
 
     def _text(self, text):
-        self.mav.statustext_send(mavlink2.MAV_SEVERITY_INFO, text.encode())
+        if self._gcs_hb_t is not None and self.clock() - self._gcs_hb_t < 2.5:
+            self.mav.statustext_send(mavlink2.MAV_SEVERITY_INFO, text.encode())
 
     # -- the loop
     def step(self):
@@ -213,7 +217,9 @@ class FakePX4:
             if t == "BAD_DATA":
                 continue
             self.received.append(m)
-            if t == "SET_ATTITUDE_TARGET":
+            if t == "HEARTBEAT" and m.type == mavlink2.MAV_TYPE_GCS:
+                self._gcs_hb_t = now
+            elif t == "SET_ATTITUDE_TARGET":
                 self.setpoint_t.append(now)
                 del self.setpoint_t[:-200]
             elif t == "COMMAND_LONG":
