@@ -25,7 +25,9 @@ takeoff / land; src/modules/land_detector), over the shared plant and kernel.
   HEARTBEAT OFFBOARD, base_mode 0x11, disarmed), after a Hold it is Hold.
 - MAV_CMD_NAV_TAKEOFF: param7 is an altitude AMSL (NaN: MIS_TAKEOFF_ALT above home, "Using
   default takeoff altitude"); AUTO.TAKEOFF waits COM_SPOOLUP_TIME after arming, climbs at
-  MPC_TKO_SPEED, then AUTO.LOITER (Hold) at the takeoff altitude.
+  MPC_TKO_SPEED and is done once within NAV_MC_ALT_RAD (0.8 m) of the takeoff altitude
+  (navigator's MissionBlock::is_mission_item_reached: no speed condition), then AUTO.LOITER
+  (Hold) at the takeoff altitude, climbing on to it (a real PX4 SITL: Hold at 1.74 m of 2.5).
 - AUTO.LAND / MAV_CMD_NAV_LAND: descend at MPC_LAND_SPEED; the land detector ("Landing
   detected": 1 s on the ground, no vertical speed) then COM_DISARM_LAND. AUTO.RTL: climb to
   RTL_RETURN_ALT, return, land.
@@ -73,8 +75,6 @@ LAND_VZ_MAX = 0.3
 LAND_TRIGGER_US = 1_000_000
 #: takeoff detected once this far above the ground it left (m) or climbing faster (m/s)
 TAKEOFF_DETECT_M = 0.3
-#: AUTO.TAKEOFF done within this of the takeoff altitude (navigator's acceptance, m)
-TAKEOFF_ACCEPT_M = 0.3
 #: RTL: near home horizontally (m) before the descent
 RTL_HOME_RADIUS_M = 1.0
 
@@ -379,7 +379,7 @@ class Commander:
         elif self.nav == MD.TAKEOFF and self.plant.tgt[K.T_MODE] == K.M_IDLE:
             self._targets()
         if self.nav == MD.TAKEOFF and self.takeoff_alt_nwu is not None:
-            if abs(x[S.Z] - self.takeoff_alt_nwu) < TAKEOFF_ACCEPT_M and abs(x[S.VZ]) < 0.3:
+            if abs(x[S.Z] - self.takeoff_alt_nwu) <= self.params["NAV_MC_ALT_RAD"]:
                 # navigator: takeoff done -> loiter at the takeoff setpoint
                 alt = self.takeoff_alt_nwu
                 self.takeoff_alt_nwu = None

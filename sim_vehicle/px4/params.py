@@ -68,6 +68,7 @@ def default_table(hover_thrust: float, sysid: int = 1, vehicle=None) -> ParamTab
         P("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.0, 1000.0, "default takeoff altitude above home, m"),
         P("MPC_THR_HOVER", round(float(hover_thrust), 4), REAL32, 0.1, 0.8, "hover thrust, normalised 0..1"),
         P("MPC_TKO_SPEED", 1.5, REAL32, 0.1, 5.0, "takeoff climb rate, m/s"),
+        P("NAV_MC_ALT_RAD", 0.8, REAL32, 0.05, 200.0, "altitude acceptance radius of a takeoff (multicopter), m"),
         P("MPC_LAND_SPEED", 0.7, REAL32, 0.2, 3.0, "landing descent rate, m/s"),
         P("MPC_Z_VEL_MAX_UP", 3.0, REAL32, 0.5, 8.0, "maximum climb rate, m/s"),
         P("MPC_Z_VEL_MAX_DN", 1.5, REAL32, 0.5, 4.0, "maximum descent rate, m/s"),

@@ -113,6 +113,8 @@ def test_mavsdk_flies_the_px4_personality_unchanged():
     assert seen["disarmed"] and seen["position_held"], out
     assert abs(seen["attitude_dz_m"]) < 0.6, seen
     assert 0.1 < seen["hover"] < 0.8
-    assert seen["takeoff_down_m"] == pytest.approx(-2.5, abs=0.5)     # MIS_TAKEOFF_ALT
+    # Hold is declared within NAV_MC_ALT_RAD (0.8 m) of MIS_TAKEOFF_ALT (2.5 m), seen here up to
+    # a HEARTBEAT later (a real PX4 SITL: 1.74 m)
+    assert -2.6 <= seen["takeoff_down_m"] <= -1.6, seen
     assert "Traceback" not in err, err
     print(f"MAVSDK flight: {wall:.1f} s wall")

@@ -189,3 +189,25 @@ def test_do_set_mode_is_acknowledged_twice_accepted_first():
     veh.handle(_incoming(M.MAVLink_set_mode_message(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                                     MD.encode(MD.LOITER))), ln, None, None)
     assert [a.result for a in ln.of_type("COMMAND_ACK")[n:]] == [ACCEPTED]
+
+
+def test_takeoff_is_done_within_nav_mc_alt_rad_and_climbs_on_in_hold():
+    """The navigator takes the takeoff as reached within NAV_MC_ALT_RAD (0.8 m) of its altitude,
+    however fast it climbs (the real SITL: Hold at 1.74 m of MIS_TAKEOFF_ALT 2.5 m, climbing on);
+    Hold then keeps the takeoff altitude as its target."""
+    from mavobs.model import state as S
+
+    veh, _ = make()
+    c = veh.commander
+    z0 = veh.plant.x[S.Z]
+    assert c.arm(True, False, veh.plant.t_us) == ACCEPTED
+    assert c.takeoff(float("nan"), veh.plant.t_us) == ACCEPTED
+    t, hold_at = veh.plant.t_us, None
+    while veh.plant.t_us < t + 20_000_000 and hold_at is None:
+        run_to(veh, veh.plant.t_us + 10_000)
+        if c.nav == MD.LOITER:
+            hold_at = (veh.plant.x[S.Z] - z0, veh.plant.x[S.VZ])
+    assert hold_at is not None
+    assert 2.5 - 0.8 - 0.05 <= hold_at[0] <= 2.5 - 0.8 + 0.1 and hold_at[1] > 0.3, hold_at
+    run_to(veh, veh.plant.t_us + 5_000_000)
+    assert abs(veh.plant.x[S.Z] - z0 - 2.5) < 0.1 and c.nav == MD.LOITER
