@@ -41,7 +41,7 @@ def add_options(p: argparse.ArgumentParser) -> None:
 
 
 #: ArduCopter-only options refused with --autopilot px4 (they would silently do nothing)
-_NOT_PX4 = (("lockstep", "--lockstep"), ("serial", "--serial"), ("signing_key", "--signing-key"),
+_NOT_PX4 = (("serial", "--serial"), ("signing_key", "--signing-key"),
             ("crash", "--crash"), ("msg_order", "--msg-order"), ("cycle_jitter_ms", "--cycle-jitter-ms"),
             ("ekf_align", "--ekf-align"))
 
@@ -101,6 +101,10 @@ def build(args):
         raise UserError(f"--speedup {args.speedup}: must be > 0")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise UserError(f"--duration {args.duration}: must be > 0")
+    if not (math.isfinite(args.lockstep_timeout) and args.lockstep_timeout > 0):
+        raise UserError(f"--lockstep-timeout {args.lockstep_timeout}: must be > 0")
+    if not (math.isfinite(args.lockstep_start_wait) and args.lockstep_start_wait >= 0):
+        raise UserError(f"--lockstep-start-wait {args.lockstep_start_wait}: must be >= 0")
     if args.physics_hz < 500 or 1_000_000 % args.physics_hz:
         raise UserError(f"--physics-hz {args.physics_hz}: choose >= 500 Hz dividing 1000000 (e.g. 1000, 2000)")
     if not 50 <= args.loop_hz <= args.physics_hz:
@@ -139,7 +143,8 @@ def build(args):
     cfg = Px4Config(vehicle=vehicle, sysid=args.sysid, home=home, heading_deg=heading,
                     physics_hz=args.physics_hz, loop_hz=args.loop_hz, speedup=args.speedup,
                     duration_s=args.duration, seed=args.seed, noise=args.noise, wind=wind, gusts=gusts,
-                    input_dists=idists, warmup_s=warm, quiet=args.quiet)
+                    input_dists=idists, warmup_s=warm, quiet=args.quiet, lockstep=args.lockstep,
+                    lockstep_timeout_s=args.lockstep_timeout, lockstep_start_wait_s=args.lockstep_start_wait)
     return Px4Vehicle(cfg, links=links, tlog=tlog, truth=truth)
 
 
@@ -155,7 +160,7 @@ def run(args, say, notify, go_fd) -> int:
     try:
         t0 = time.monotonic()
         say(f"PX4 personality (PX4 1.16 as SITL runs it), vehicle {args.vehicle}, sysid {args.sysid}, "
-            f"real time x{args.speedup:g}")
+            + ("lock-step" if args.lockstep else f"real time x{args.speedup:g}"))
         veh = build(args)
         notify(f"kernels {time.monotonic() - t0:.2f} cached")
         if go_fd is not None:

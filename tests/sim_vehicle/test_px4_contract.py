@@ -271,7 +271,8 @@ def test_onboard_stream_rates(px4):
 def test_px4_option_mistakes_are_one_line_exit_2():
     import subprocess
     import sys
-    for argv, needle in ((["--lockstep"], "--lockstep"), (["--offboard-port", "70000"], "0..65535"),
+    for argv, needle in ((["--lockstep", "--lockstep-timeout", "0"], "--lockstep-timeout"),
+                         (["--offboard-port", "70000"], "0..65535"),
                          (["--out", "127.0.0.1:14550"], "--out")):
         r = subprocess.run([sys.executable, "-m", "sim_vehicle", "--autopilot", "px4", "--duration", "1", *argv],
                            capture_output=True, text=True, timeout=120)
