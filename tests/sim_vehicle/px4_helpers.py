@@ -15,6 +15,8 @@ from pymavlink.dialects.v20 import common as M
 
 from sv_helpers import SimProc, free_udp_port
 
+#: pymavlink's process-wide dialect before anyone changes it
+DEFAULT_DIALECT = mavutil.current_dialect if hasattr(mavutil, "current_dialect") else "ardupilotmega"
 HOLD = 0x03040000        # AUTO.LOITER: main 4, sub 3
 TAKEOFF = 0x02040000
 LAND = 0x06040000
@@ -43,6 +45,10 @@ class Px4:
             args += ["--gcs-port", str(self.gcs_port), "--gcs-local-port", "0"]
         else:
             args += ["--gcs-port", "0"]
+        # mavlink_connection(dialect=...) sets pymavlink's dialect for the whole process: put the
+        # default back, or every later connection of this test worker decoded ArduPilot's
+        # EKF_STATUS_REPORT and SIMSTATE as UNKNOWN (two ArduCopter tests failed after a PX4 one)
+        mavutil.set_dialect(DEFAULT_DIALECT)
         if warmup is not None:
             args += ["--ekf-warmup", str(warmup)]
         self.sim = SimProc([*args, *extra], ready=False)
