@@ -32,14 +32,17 @@ class SetpointStream:
         return None if self._last_wall is None else self.clock.now_s() - self._last_wall
 
     def send(self, link, sp) -> None:
-        """``sp`` (mavobs.mavlink.setpoint.Setpoint) onto ``link``, counted."""
+        """``sp`` (mavobs.mavlink.setpoint.Setpoint) onto ``link``, counted. The wall time is
+        read before the send: a process stopped as the send returns (SIGSTOP takes effect at
+        the syscall's exit) must count its silence from the send, not from its thaw."""
+        now = self.clock.now_s()
         send_setpoint(link, sp)
         self.n += 1
         if self._first_ms is None:
             self._first_ms = sp.time_boot_ms
-            self._first_wall = self.clock.now_s()
+            self._first_wall = now
         self._last_ms = sp.time_boot_ms
-        self._last_wall = self.clock.now_s()
+        self._last_wall = now
 
     def streamed_s(self) -> float:
         """How long setpoints have streamed since control started: autopilot seconds between

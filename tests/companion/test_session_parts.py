@@ -345,3 +345,14 @@ def test_the_session_sends_no_setpoint_after_a_silence_longer_than_com_of_loss_t
     with pytest.raises(TakenOver, match="no setpoint sent for 3.0 s"):
         s._after_feed(_Sp(1060), 0)
     assert sent == [1000, 1020, 1040] and s.loop.stopped == 1
+
+
+def test_the_silence_counts_from_the_send_not_from_a_stop_at_its_return(monkeypatch):
+    """A process stopped as its send returns (a SIGSTOP takes effect at the syscall's exit) is
+    thawed with the send done: the silence before its next setpoint counts from the send."""
+    from mavobs.companion import publish
+    clock = FakeClock(100.0)
+    monkeypatch.setattr(publish, "send_setpoint", lambda link, sp: clock.advance(3.0))
+    st = SetpointStream(clock)
+    st.send(None, _Sp(1000))                     # stopped for 3 s as the send returned
+    assert st.silent_s() == pytest.approx(3.0)
