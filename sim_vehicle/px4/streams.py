@@ -265,10 +265,10 @@ class Builder:
         (:func:`mavobs.model.mixing.servo_pwm_from_rotor_speeds`)."""
         p = self.veh.plant
         if not self.veh.commander.armed:
-            return M.MAVLink_servo_output_raw_message(t_us, 0, *([900] * 8), *([900] * 8))
+            return M.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *([900] * 8), *([900] * 8))
         f = float(self.veh.params["THR_MDL_FAC"])
         pwm = [int(round(v)) for v in mixing.servo_pwm_from_rotor_speeds(p.rotor_commands(), p.vehicle, f)]
-        return M.MAVLink_servo_output_raw_message(t_us, 0, *pwm, 900, 900, 900, 900, *([900] * 8))
+        return M.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *pwm, 900, 900, 900, 900, *([900] * 8))
 
     def _vfr_hud(self, t_us):
         d = self._r(t_us)

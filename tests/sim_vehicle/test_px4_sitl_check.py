@@ -211,3 +211,13 @@ def test_takeoff_is_done_within_nav_mc_alt_rad_and_climbs_on_in_hold():
     assert 2.5 - 0.8 - 0.05 <= hold_at[0] <= 2.5 - 0.8 + 0.1 and hold_at[1] > 0.3, hold_at
     run_to(veh, veh.plant.t_us + 5_000_000)
     assert abs(veh.plant.x[S.Z] - z0 - 2.5) < 0.1 and c.nav == MD.LOITER
+
+
+def test_servo_output_raw_time_wraps_at_32_bits_as_mavlink_sends_it():
+    """SERVO_OUTPUT_RAW's time_usec is a uint32: past 4295 s of simulated time it wraps (as the
+    ArduCopter personality's does) instead of failing to pack."""
+    veh, _ = make()
+    t = (1 << 32) + 123_456
+    msg = veh.builder.build("SERVO_OUTPUT_RAW", t)
+    msg.pack(M.MAVLink(None, srcSystem=1, srcComponent=1))
+    assert msg.time_usec == 123_456
