@@ -34,7 +34,9 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0; ireaco2013 and smfo2023 are "
                    "noise-free as in their papers)")
     p.add_argument("--json", action="store_true",
-                   help="print the claims as a JSON list (experiment, claim, paper, measured, holds)")
+                   help="print the claims as a JSON list, one object per row (experiment, key, claim, "
+                   "quote, where, paper, measured, holds, reading, envelope, ci95, condition, why, "
+                   "beyond)")
     p.add_argument("--markdown", action="store_true",
                    help="print the claims as a Markdown document (every row with its quote, "
                    "readings, envelope and why; as in docs/papers.md)")
